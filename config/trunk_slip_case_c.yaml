@@ -1,0 +1,26 @@
+# Trunk-SLIP (thesis ch. 4), SI units, Table 4.1 physical parameters; feedback case (c) of Table 4.2 / eq 4.17.
+# Angles in degrees in this file, radians in code.
+model: trunk-slip
+physical:
+  gravity: 9.81                 # g, m/s^2 (Table 4.1; 9.8 matches some printed digits better)
+  mass: 80.0                    # m, kg
+  inertia: 4.58                 # I, kg m^2
+  leg_length: 1.0               # l0, m
+  hip_to_com: 0.1               # r0, m
+  stiffness: 20000.0            # k, N/m
+  damping: 50.0                 # c, N s/m
+control:
+  feedback_case: c             # proprioceptive stance (4.14), exproprioceptive flight reset
+  kp: 320.0
+  kd: 2.5
+  stance_reference_deg: 2.92    # phi_r
+  landing_angle_deg: 67.0       # beta_r
+guess:                          # fixed point at touchdown
+  speed_mps: 4.7423
+  velocity_angle_deg: 16.080
+  trunk_angle_deg: 13.783
+  trunk_rate_deg_s: 14.069
+integrator:
+  step: 2.0e-4                  # RK4 step, s
+  control_mode: continuous      # continuous | sampled
+  control_period: 1.0e-3        # s (sampled mode)

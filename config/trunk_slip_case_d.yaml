@@ -1,0 +1,26 @@
+# Trunk-SLIP (thesis ch. 4), SI units, Table 4.1 physical parameters; feedback case (d) of Table 4.2 / eq 4.17.
+# Angles in degrees in this file, radians in code.
+model: trunk-slip
+physical:
+  gravity: 9.81                 # g, m/s^2 (Table 4.1; 9.8 matches some printed digits better)
+  mass: 80.0                    # m, kg
+  inertia: 4.58                 # I, kg m^2
+  leg_length: 1.0               # l0, m
+  hip_to_com: 0.1               # r0, m
+  stiffness: 20000.0            # k, N/m
+  damping: 50.0                 # c, N s/m
+control:
+  feedback_case: d             # exproprioceptive stance (4.15) and flight reset
+  kp: 300.0
+  kd: 5.0
+  trunk_reference_deg: 5.0      # alpha_r
+  landing_angle_deg: 67.0       # beta_r
+guess:                          # fixed point at touchdown
+  speed_mps: 4.7846
+  velocity_angle_deg: 15.288
+  trunk_angle_deg: 12.824
+  trunk_rate_deg_s: -7.732
+integrator:
+  step: 2.0e-4                  # RK4 step, s
+  control_mode: continuous      # continuous | sampled
+  control_period: 1.0e-3        # s (sampled mode)

@@ -1,0 +1,31 @@
+"""ament_python package slip_biped (also installable with pip; dependencies pinned in requirements.txt)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "slip_biped"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["slip_sim", "slip_sim.*", "slip_control", "slip_control.*", "slip_msgs_py", "slip_msgs_py.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+    ],
+    python_requires=">=3.10",
+    zip_safe=True,
+    maintainer="slip_biped maintainers",
+    maintainer_email="maintainers@slip-biped.invalid",
+    description="Spring-mass runner simulation, layered hip-torque control and stability analysis (Shen 2014).",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "slip-analyze = slip_sim.analysis.cli:main",
+            "slip-reproduce = slip_sim.reproduce:main",
+        ],
+    },
+)

@@ -1,0 +1,208 @@
+"""Model configurations: YAML files in ``config/`` -> validated parameter objects -> simulators.
+
+A configuration file has a ``model`` key and sections::
+
+    model: trunk-slip            # actuated-slip | trunk-slip | biped
+    physical: {...}              # the model's physical parameters (Table 4.1, 5.1, ...)
+    control: {...}               # gains and references of the control laws
+    guess: {...}                 # a fixed-point guess, named section components
+    integrator: {step: ..., control_mode: continuous|sampled, control_period: ...}
+
+Angles are degrees in files (keys end in ``_deg``), radians in code. ``--set KEY=VALUE`` overrides a key
+in whichever section holds it (keys are unique across sections). Every problem raises
+:class:`ConfigError` with one line that names the file, the key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from slip_sim.models.hybrid import ControlMode, IntegratorSettings
+from slip_sim.params import ParameterError, from_mapping, specs
+
+MODELS = ("actuated-slip", "trunk-slip", "biped")
+DEFAULT_CONFIG = {
+    "actuated-slip": "actuated_slip.yaml",
+    "trunk-slip": "trunk_slip_case_d.yaml",
+    "biped": "biped.yaml",
+}
+SECTIONS = ("physical", "control", "guess", "integrator")
+INTEGRATOR_KEYS = ("step", "control_mode", "control_period", "max_phase_time")
+
+
+class ConfigError(ValueError):
+    """A configuration problem a user can fix; the message is one line."""
+
+
+def config_dir() -> Path:
+    """The directory holding the shipped configuration files."""
+    here = Path(__file__).resolve().parent.parent / "config"
+    if here.is_dir():
+        return here
+    installed = Path(sys.prefix) / "share" / "slip_biped" / "config"
+    if installed.is_dir():
+        return installed
+    raise ConfigError(f"cannot find the config directory (looked in {here} and {installed})")
+
+
+@dataclass
+class ModelConfig:
+    """A loaded, validated configuration (everything in internal units except ``raw``)."""
+
+    model: str
+    physical: Any
+    control: Any
+    guess: dict[str, float]
+    integrator: IntegratorSettings
+    source: str
+    raw: dict[str, Any] = field(default_factory=dict)
+
+
+def _parse_value(text: str) -> object:
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+    return value
+
+
+def parse_assignments(items: Iterable[str], flag: str) -> dict[str, object]:
+    """``["a=1", "b=x"]`` -> ``{"a": 1, "b": "x"}``; malformed items raise :class:`ConfigError`."""
+    out: dict[str, object] = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"{flag} {item!r}: expected NAME=VALUE")
+        name, _, text = item.partition("=")
+        name = name.strip()
+        if not name:
+            raise ConfigError(f"{flag} {item!r}: empty NAME")
+        out[name] = _parse_value(text.strip())
+    return out
+
+
+def read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{path}: malformed YAML{where}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping with a 'model' key at the top level")
+    return data
+
+
+def _model_types(model: str) -> tuple[type, type | None]:
+    if model == "actuated-slip":
+        from slip_sim.models.actuated_slip import ActuatedSlipParameters
+
+        return ActuatedSlipParameters, None
+    if model == "trunk-slip":
+        from slip_control.laws.trunk_slip import TrunkSlipControlParameters
+        from slip_sim.models.trunk_slip import TrunkSlipParameters
+
+        return TrunkSlipParameters, TrunkSlipControlParameters
+    from slip_control.laws.biped import BipedControlParameters
+    from slip_sim.models.biped import BipedParameters
+
+    return BipedParameters, BipedControlParameters
+
+
+def load_config(
+    path: str | Path | None = None,
+    *,
+    model: str | None = None,
+    overrides: Mapping[str, object] | None = None,
+    guess_overrides: Mapping[str, object] | None = None,
+) -> ModelConfig:
+    """Load and validate a configuration; ``model`` alone loads that model's shipped default."""
+    if model is not None and model not in MODELS:
+        raise ConfigError(f"unknown model {model!r}; choose one of: {', '.join(MODELS)}")
+    if path is None:
+        if model is None:
+            raise ConfigError("give a model or a configuration file")
+        path = config_dir() / DEFAULT_CONFIG[model]
+    path = Path(path)
+    data = read_yaml(path)
+    where = str(path)
+    file_model = data.get("model")
+    if file_model not in MODELS:
+        raise ConfigError(f"{where}: model={file_model!r} is unknown; choose one of: {', '.join(MODELS)}")
+    if model is not None and file_model != model:
+        raise ConfigError(f"{where}: is a {file_model} configuration, not {model}")
+    for key in data:
+        if key != "model" and key not in SECTIONS:
+            raise ConfigError(f"{where}: unknown section {key!r}; allowed: model, {', '.join(SECTIONS)}")
+    sections: dict[str, dict[str, object]] = {}
+    for name in SECTIONS:
+        value = data.get(name) or {}
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: section {name!r} must be a mapping")
+        sections[name] = dict(value)
+    physical_cls, control_cls = _model_types(file_model)
+    owners: dict[str, str] = {key: "physical" for key in specs(physical_cls)}
+    if control_cls is not None:
+        owners.update({key: "control" for key in specs(control_cls)})
+        owners.update({key: "control" for key in getattr(control_cls, "TEXT_KEYS", ())})
+    owners.update({key: "integrator" for key in INTEGRATOR_KEYS})
+    for key, value in (overrides or {}).items():
+        section = key.split(".", 1)[0] if "." in key else owners.get(key)
+        bare = key.split(".", 1)[1] if "." in key else key
+        if section is None or section not in SECTIONS:
+            allowed = ", ".join(sorted(owners))
+            raise ConfigError(f"--set {key}: unknown key for {file_model}; allowed: {allowed}")
+        sections[section][bare] = value
+    guess_raw = dict(sections["guess"])
+    guess_raw.update(guess_overrides or {})
+    guess: dict[str, float] = {}
+    for key, value in guess_raw.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ConfigError(f"{where}: guess {key}={value!r} must be a finite number")
+        guess[key] = float(value)
+    try:
+        physical = from_mapping(physical_cls, sections["physical"], f"{where} [physical]")
+        if control_cls is not None:
+            control = control_cls.from_section(sections["control"], f"{where} [control]")
+        elif sections["control"]:
+            raise ConfigError(f"{where}: {file_model} has no 'control' section (put keys under physical)")
+        else:
+            control = None
+        integrator = _integrator(sections["integrator"], where)
+    except ParameterError as exc:
+        raise ConfigError(str(exc)) from None
+    raw = {"model": file_model, **{name: sections[name] for name in SECTIONS}}
+    return ModelConfig(file_model, physical, control, guess, integrator, where, raw)
+
+
+def _integrator(section: Mapping[str, object], where: str) -> IntegratorSettings:
+    kwargs: dict[str, Any] = {}
+    for key, value in section.items():
+        if key not in INTEGRATOR_KEYS:
+            raise ConfigError(f"{where} [integrator]: unknown key {key!r}; allowed: {', '.join(INTEGRATOR_KEYS)}")
+        if key == "control_mode":
+            try:
+                kwargs[key] = ControlMode(value)
+            except ValueError:
+                raise ConfigError(
+                    f"{where} [integrator]: control_mode={value!r}; allowed: continuous, sampled"
+                ) from None
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+            raise ConfigError(f"{where} [integrator]: {key}={value!r} must be a finite number > 0")
+        kwargs[key] = float(value)
+    if "step" not in kwargs:
+        raise ConfigError(f"{where} [integrator]: 'step' is required")
+    return IntegratorSettings(**kwargs)

@@ -1,0 +1,66 @@
+"""Types shared by every model's stride map."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+Vector = NDArray[np.float64]
+
+
+@dataclass
+class GaitEvent:
+    """A touchdown, liftoff or fall, with the exact event time and the full state there."""
+
+    kind: str  # "touchdown", "liftoff", "fall"
+    time: float
+    state: Vector
+    leg: str = ""  # "left"/"right" for the biped, "" otherwise
+    reason: str = ""  # why a fall happened
+
+
+@dataclass
+class StrideResult:
+    """One application of a section (return) map.
+
+    ``section`` is the next section state (NaN-free only when ``fell`` is False).
+    ``hip_work`` is the positive-and-negative mechanical work of the hip actuators in the stride
+    (same units as the model: dimensionless in actuated-SLIP, J in the SI models).
+    """
+
+    section: Vector
+    fell: bool
+    fall_reason: str
+    stride_time: float
+    stride_length: float
+    hip_work: float
+    events: list[GaitEvent] = field(default_factory=list)
+
+    @property
+    def mean_speed(self) -> float:
+        return self.stride_length / self.stride_time if self.stride_time > 0 else float("nan")
+
+
+class Trajectory:
+    """Samples (t, state, command) collected by an integrator observer."""
+
+    def __init__(self) -> None:
+        self.t: list[float] = []
+        self.y: list[Vector] = []
+        self.u: list[Vector] = []
+        self.phase: list[str] = []
+        self._phase = ""
+
+    def set_phase(self, name: str) -> None:
+        self._phase = name
+
+    def __call__(self, t: float, y: Vector, u: Vector) -> None:
+        self.t.append(t)
+        self.y.append(np.array(y))
+        self.u.append(np.array(u))
+        self.phase.append(self._phase)
+
+    def arrays(self) -> tuple[Vector, Vector, Vector]:
+        return np.array(self.t), np.array(self.y), np.array(self.u)
