@@ -15,11 +15,11 @@ control:
   kd: 2.5                       # K_d, N m s/rad
   stance_reference_deg: 2.92    # phi_r
   leg_reference_deg: 143.0      # theta_r (printed, rounded; 143.22 reproduces case c's orbit)
-guess:                          # fixed point at touchdown
-  speed_mps: 4.7423
-  velocity_angle_deg: 16.080
-  trunk_angle_deg: 13.783
-  trunk_rate_deg_s: 14.069
+guess:                          # the (unstable) fixed point at the printed theta_r
+  speed_mps: 5.11093
+  velocity_angle_deg: 12.7347
+  trunk_angle_deg: 13.2675
+  trunk_rate_deg_s: 14.7611
 integrator:
   step: 2.0e-4                  # RK4 step, s
   control_mode: continuous      # continuous | sampled

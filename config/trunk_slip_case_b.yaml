@@ -15,11 +15,11 @@ control:
   kd: 5.0
   trunk_reference_deg: 5.0      # alpha_r
   leg_reference_deg: 143.0      # theta_r (printed, rounded; 144.18 reproduces case d's orbit)
-guess:                          # fixed point at touchdown
-  speed_mps: 4.7846
-  velocity_angle_deg: 15.288
-  trunk_angle_deg: 12.824
-  trunk_rate_deg_s: -7.732
+guess:                          # the (unstable) fixed point at the printed theta_r
+  speed_mps: 5.30371
+  velocity_angle_deg: 12.7414
+  trunk_angle_deg: 12.7732
+  trunk_rate_deg_s: -7.5743
 integrator:
   step: 2.0e-4                  # RK4 step, s
   control_mode: continuous      # continuous | sampled

@@ -105,7 +105,7 @@ def read_yaml(path: Path) -> dict[str, Any]:
     return data
 
 
-def _model_types(model: str) -> tuple[type, type | None]:
+def _model_types(model: str) -> tuple[type, Any]:
     if model == "actuated-slip":
         from slip_sim.models.actuated_slip import ActuatedSlipParameters
 
@@ -173,9 +173,9 @@ def load_config(
             raise ConfigError(f"{where}: guess {key}={value!r} must be a finite number")
         guess[key] = float(value)
     try:
-        physical = from_mapping(physical_cls, sections["physical"], f"{where} [physical]")
+        physical: Any = from_mapping(physical_cls, sections["physical"], f"{where} [physical]")
         if control_cls is not None:
-            control = control_cls.from_section(sections["control"], f"{where} [control]")
+            control: Any = control_cls.from_section(sections["control"], f"{where} [control]")
         elif sections["control"]:
             raise ConfigError(f"{where}: {file_model} has no 'control' section (put keys under physical)")
         else:

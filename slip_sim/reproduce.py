@@ -7,7 +7,6 @@ test suite holds us to.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -128,6 +127,16 @@ CASES: tuple[Case, ...] = (
                                    "-", 0.898),
     ),
     Case(
+        "Trunk-SLIP case (a), proprioceptive flight reset, printed theta_r 143 deg",
+        "trunk_slip_case_a.yaml",
+        checks=(Check("max |eig| (unstable)", key("max_abs_eigenvalue"), "> 1", 1.0, 0.0, kind="above"),),
+    ),
+    Case(
+        "Trunk-SLIP case (b), proprioceptive flight reset, printed theta_r 143 deg",
+        "trunk_slip_case_b.yaml",
+        checks=(Check("max |eig| (unstable)", key("max_abs_eigenvalue"), "> 1", 1.0, 0.0, kind="above"),),
+    ),
+    Case(
         "Trunk-SLIP case (a), proprioceptive flight reset, theta_r 143.22 (c's orbit)",
         "trunk_slip_case_a.yaml",
         overrides={"leg_reference_deg": 143.22},
@@ -148,10 +157,15 @@ CASES: tuple[Case, ...] = (
     Case(
         "biped default (k 22 kN/m), real-time layer, Table 5.2(a) gains",
         "biped.yaml",
-        checks=_fixed_point_checks(
-            BIPED, ("3.74", "18.34", "112.69", "107.65", "100.21", "13.52", "-15.73"),
-            (4.0192, 11.873, 111.776, 97.992, 190.93, 9.295, 41.57), "-", 0.915, eig_tol=0.01,
-        ) + (Check("mean speed (m/s)", key("mean_speed"), "-", 4.050, 1e-3, relative=True),),
+        checks=(
+            *_fixed_point_checks(
+                BIPED,
+                ("3.74", "18.34", "112.69", "107.65", "100.21", "13.52", "-15.73"),
+                (4.0192, 11.873, 111.776, 97.992, 190.93, 9.295, 41.57),
+                "-", 0.915, eig_tol=0.01,
+            ),
+            Check("mean speed (m/s)", key("mean_speed"), "-", 4.05, 0.001, relative=True),
+        ),
     ),
 )
 
@@ -211,7 +225,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def print_rows(rows: list[dict[str, Any]]) -> None:
     current = ""
-    header = f"  {'quantity':24s} {'thesis':>9s} {'conventions':>12s} {'ours':>12s} {'diff':>10s} {'tolerance':>10s}  ok"
+    header = (
+        f"  {'quantity':24s} {'thesis':>9s} {'conventions':>12s} {'ours':>12s} {'diff':>10s} {'tolerance':>10s}  ok"
+    )
     for row in rows:
         if row["case"] != current:
             current = row["case"]

@@ -60,8 +60,9 @@ class RealTimeLaw:
                          tau_i = k_p^phi (phi_i - phi_des) + k_d^phi phi_i_dot + k_p^vf (x_dot - v_des)
 
     The speed terms are skipped when their gain is zero. ``flight_speed_in_stance``: whether a leg
-    that swings during the other leg's stance also gets the k_p^vf term (5.29 says "during the flight
-    phase"; default False, flight phase only).
+    that swings during the other leg's stance also gets the k_p^vf term (default True: every leg off
+    the ground gets it, the reading that reproduces the checked case-(b) fixed point of
+    conventions.md; False applies it only in the flight phase, which moves that orbit by ~0.7 %).
     """
 
     trunk_kp: float = -400.0  # k_p^alpha, N m/rad
@@ -70,7 +71,7 @@ class RealTimeLaw:
     leg_kd: float = 30.0  # k_d^phi, N m s/rad
     stance_speed_gain: float = 0.0  # k_p^vs, N m s/m
     flight_speed_gain: float = 0.0  # k_p^vf, N m s/m
-    flight_speed_in_stance: bool = False
+    flight_speed_in_stance: bool = True
 
     def thesis_torques(
         self,

@@ -14,8 +14,8 @@ with positive gains are restoring.
 
 from __future__ import annotations
 
-import math
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import ClassVar, Protocol

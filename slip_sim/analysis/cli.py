@@ -100,7 +100,7 @@ def print_table(report: dict[str, Any]) -> None:
 def run_fixed_point(args: argparse.Namespace) -> int:
     overrides = parse_assignments(args.set, "--set")
     guesses = parse_assignments(args.guess, "--guess")
-    config = load_config(args.config, model=args.model, overrides=overrides, guess_overrides=guesses)  # type: ignore[arg-type]
+    config = load_config(args.config, model=args.model, overrides=overrides, guess_overrides=guesses)
     sim = registry.build(config)
     guess = registry.to_internal(sim, config.guess)
 

@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 
 from slip_sim.models.common import StrideResult, Vector
 
@@ -30,7 +31,7 @@ class FixedPoint:
     residual: float
     iterations: int
     jacobian: Vector
-    eigenvalues: Vector
+    eigenvalues: NDArray[np.complex128]
     stride: StrideResult
     history: list[float] = field(default_factory=list)
 
@@ -40,7 +41,7 @@ class FixedPoint:
 
     @property
     def singular_values(self) -> Vector:
-        return np.linalg.svd(self.jacobian, compute_uv=False)
+        return np.asarray(np.linalg.svd(self.jacobian, compute_uv=False), dtype=float)
 
     @property
     def contraction(self) -> float:
@@ -120,5 +121,5 @@ def find_fixed_point(
     if norm > tolerance:
         raise FixedPointError(f"no convergence in {max_iterations} Newton steps (residual {norm:.3e})")
     jac = jacobian(section_map, x, step)
-    eig = np.linalg.eigvals(jac)
+    eig = np.asarray(np.linalg.eigvals(jac), dtype=complex)
     return FixedPoint(x, norm, iterations, jac, eig, stride, history)

@@ -106,7 +106,7 @@ class ControlSignal:
         """In sampled mode, sample the law when ``t`` has reached the next tick."""
         if self.mode is ControlMode.SAMPLED and t >= self.next_tick - 1e-12:
             self._held = np.asarray(self.law(t, y), dtype=float)
-            self._tick_index = int(math.floor((t - self._t0) / self.period + 1e-9)) + 1
+            self._tick_index = math.floor((t - self._t0) / self.period + 1e-9) + 1
 
     def __call__(self, t: float, y: Vector) -> Vector:
         if self.mode is ControlMode.CONTINUOUS:

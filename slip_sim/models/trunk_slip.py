@@ -87,7 +87,7 @@ def vertical_ground_force(y: Vector, torque: float, foot_x: float, p: TrunkSlipP
 
 def stance_observation(y: Vector, foot_x: float, r0: float) -> StanceObservation:
     """Trunk angle/rate and the proprioceptive angle phi = alpha - theta + 90 deg and its rate."""
-    l, _, cth, sth, theta_dot, _ = leg_geometry(y, foot_x, r0)
+    _l, _, cth, sth, theta_dot, _ = leg_geometry(y, foot_x, r0)
     theta = math.atan2(sth, cth)
     return StanceObservation(float(y[2]), float(y[5]), float(y[2] - theta + 0.5 * math.pi), float(y[5] - theta_dot))
 

@@ -1,0 +1,80 @@
+"""slip-analyze and slip-reproduce as a user runs them: real processes, exit codes, JSON."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from support import ROOT
+
+
+def run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "slip_sim.analysis.cli", *args], capture_output=True, text=True, cwd=ROOT, timeout=300
+    )
+
+
+def test_fixed_point_json_actuated_slip() -> None:
+    proc = run("fixed-point", "actuated-slip", "--json", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert report["converged"] is True
+    assert report["fixed_point"]["speed"] == pytest.approx(0.970605, abs=1e-5)
+    assert report["fixed_point"]["velocity_angle_rad"] == pytest.approx(0.160691, abs=1e-5)
+    for key in ("eigenvalues", "max_abs_eigenvalue", "contraction", "cost_of_transport", "mean_speed",
+                "stride_time", "stride_length"):
+        assert key in report
+    assert report["contraction"] == pytest.approx(0.5648, abs=1e-4)
+
+
+def test_fixed_point_set_and_guess() -> None:
+    proc = run("fixed-point", "actuated-slip", "--set", "relative_stiffness=12", "--guess", "speed=0.97", "--json")
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert report["converged"]
+    assert report["fixed_point"]["speed"] != pytest.approx(0.970605, abs=1e-4)
+
+
+def test_fixed_point_trunk_slip_named_components() -> None:
+    proc = run("fixed-point", "trunk-slip", "--config", "config/trunk_slip_case_c.yaml", "--json", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    fp = json.loads(proc.stdout)["fixed_point"]
+    assert set(fp) == {"speed_mps", "velocity_angle_deg", "trunk_angle_deg", "trunk_rate_deg_s"}
+    assert fp["trunk_rate_deg_s"] == pytest.approx(14.069, rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (("fixed-point", "hopper"), "invalid choice"),
+        (("fixed-point", "actuated-slip", "--set", "relative_stiffness=-2"), "relative_stiffness"),
+        (("fixed-point", "actuated-slip", "--set", "nonsense"), "NAME=VALUE"),
+        (("fixed-point", "actuated-slip", "--guess", "speeed=1"), "speeed"),
+        (("fixed-point", "actuated-slip", "--config", "/no/such.yaml"), "no such file"),
+        (("fixed-point", "actuated-slip", "--config", "config/trunk_slip_case_d.yaml"), "trunk-slip"),
+        (("frobnicate",), "invalid choice"),
+    ],
+)
+def test_user_mistakes_are_one_line_exit_2(args: tuple[str, ...], fragment: str) -> None:
+    proc = run(*args)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert fragment in lines[0]
+
+
+def test_no_convergence_is_a_clear_failure() -> None:
+    proc = run("fixed-point", "actuated-slip", "--guess", "speed=0.3", "--guess", "velocity_angle_rad=1.3", "--json")
+    assert proc.returncode == 1
+    assert "Traceback" not in proc.stderr
+    assert json.loads(proc.stdout)["converged"] is False
+
+
+def test_help_explains() -> None:
+    proc = run("fixed-point", "--help")
+    assert proc.returncode == 0
+    assert "--guess" in proc.stdout and "Newton" in proc.stdout

@@ -1,0 +1,97 @@
+"""Configuration files and validated parameters: every bad value names its key."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from slip_sim.config import ConfigError, load_config
+from slip_sim.models.actuated_slip import ActuatedSlipParameters
+from slip_sim.params import ParameterError, from_mapping, to_mapping
+
+from support import CONFIG
+
+SHIPPED = sorted(p.name for p in CONFIG.glob("*.yaml"))
+
+
+def test_every_issue_config_is_shipped() -> None:
+    wanted = {"actuated_slip.yaml", "biped.yaml", "biped_table51.yaml"} | {
+        f"trunk_slip_case_{c}.yaml" for c in ("a", "b", "c", "d", "combined")
+    }
+    assert wanted <= set(SHIPPED)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_configs_load(name: str) -> None:
+    config = load_config(CONFIG / name)
+    assert config.model in ("actuated-slip", "trunk-slip", "biped")
+    assert config.guess
+
+
+def test_degrees_in_files_radians_in_code() -> None:
+    config = load_config(CONFIG / "actuated_slip.yaml")
+    assert config.physical.landing_angle == pytest.approx(math.radians(65.0), abs=1e-15)
+    assert to_mapping(config.physical)["landing_angle_deg"] == pytest.approx(65.0, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    "config, key, value, fragment",
+    [
+        ("trunk_slip_case_d.yaml", "mass", -80.0, "(0, 100000]"),
+        ("trunk_slip_case_d.yaml", "stiffness", 0.0, "(0, 1e+08)"),
+        ("trunk_slip_case_d.yaml", "damping", float("nan"), "finite"),
+        ("trunk_slip_case_d.yaml", "landing_angle_deg", 95.0, "(0, 90)"),
+        ("trunk_slip_case_d.yaml", "landing_angle_deg", 0.0, "(0, 90)"),
+        ("actuated_slip.yaml", "relative_stiffness", -3.0, "(0, 10000)"),
+        ("actuated_slip.yaml", "landing_angle_deg", 90.0, "(0, 90)"),
+        ("actuated_slip.yaml", "damping_ratio", "lots", "expected a number"),
+        ("biped.yaml", "body_mass", -55.0, ""),
+        ("biped.yaml", "stiffness", 0.0, ""),
+    ],
+)
+def test_bad_values_name_the_key_value_and_range(config: str, key: str, value: object, fragment: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        load_config(CONFIG / config, overrides={key: value})
+    message = str(info.value)
+    assert key in message
+    assert fragment in message
+    assert "\n" not in message
+
+
+def test_unknown_keys(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="'velocity'"):
+        load_config(CONFIG / "actuated_slip.yaml", overrides={"velocity": 1.0})
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("model: actuated-slip\nphysical:\n  relative_stiffnes: 10\n")
+    with pytest.raises(ConfigError, match="relative_stiffnes"):
+        load_config(bad)
+    bad.write_text("model: actuated-slip\nextras: {}\n")
+    with pytest.raises(ConfigError, match="extras"):
+        load_config(bad)
+
+
+@pytest.mark.parametrize(
+    "text, fragment",
+    [
+        ("model: [unclosed", "malformed YAML"),
+        ("- a list", "mapping"),
+        ("model: hopper", "hopper"),
+        ("model: actuated-slip\nintegrator: {control_mode: fast, step: 0.001}\n", "control_mode"),
+        ("model: actuated-slip\nintegrator: {step: -1}\n", "step"),
+        ("model: trunk-slip\ncontrol: {feedback_case: e}\nintegrator: {step: 0.001}\n", "feedback_case"),
+    ],
+)
+def test_malformed_files(tmp_path: Path, text: str, fragment: str) -> None:
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=fragment):
+        load_config(path)
+
+
+def test_dataclass_validates_on_creation() -> None:
+    with pytest.raises(ParameterError, match="relative_stiffness"):
+        ActuatedSlipParameters(relative_stiffness=float("inf"))
+    with pytest.raises(ParameterError, match="landing_angle_deg"):
+        from_mapping(ActuatedSlipParameters, {"landing_angle_deg": -5})
