@@ -167,6 +167,27 @@ CASES: tuple[Case, ...] = (
             Check("mean speed (m/s)", key("mean_speed"), "-", 4.05, 0.001, relative=True),
         ),
     ),
+    Case(
+        "biped (k 22 kN/m) + flight speed feedback k_vf 3, v_des 3.45 (Table 5.2(b) structure)",
+        "biped_speed_feedback.yaml",
+        checks=_fixed_point_checks(
+            BIPED, ("3.72", "21.57", "112.49", "110.82", "59.35", "14.46", "-1.59"),
+            (3.8395, 13.225, 111.361, 99.979, 171.54, 9.547, 36.72), "-", 0.758, eig_tol=0.01,
+        ),
+    ),
+    Case(
+        "biped (k 22 kN/m) + speed feedback + transition regulator (event-to-event layer)",
+        "biped_transition.yaml",
+        checks=_fixed_point_checks(
+            BIPED, ("3.73", "21.62", "112.53", "110.96", "58.11", "14.50", "-1.20"),
+            (3.8395, 13.225, 111.361, 99.979, 171.54, 9.547, 36.72), "-", 0.391, eig_tol=0.01,
+        ),
+    ),
+    Case(
+        "biped (k 22 kN/m) + all three layers, speed regulator v_cmd 3.70, k_i 0.15",
+        "biped_speed_regulator.yaml",
+        checks=(Check("mean speed (m/s)", key("mean_speed"), "3.45 = v_cmd", 3.700, 1e-4),),
+    ),
 )
 
 

@@ -4,11 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-from pathlib import Path
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
 os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="slip_ros_log_"))
-
-ROOT = Path(__file__).resolve().parent.parent
-CONFIG = ROOT / "config"

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 from slip_sim.analysis.return_map import FixedPoint, find_fixed_point
 from slip_sim.config import ModelConfig, config_dir, load_config
 from slip_sim.models import registry
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / "config"
 
 
 def build(name: str, **overrides: object) -> tuple[ModelConfig, Any]:

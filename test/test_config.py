@@ -39,7 +39,7 @@ def test_degrees_in_files_radians_in_code() -> None:
 @pytest.mark.parametrize(
     "config, key, value, fragment",
     [
-        ("trunk_slip_case_d.yaml", "mass", -80.0, "(0, 100000]"),
+        ("trunk_slip_case_d.yaml", "mass", -80.0, "(0, 100000) kg"),
         ("trunk_slip_case_d.yaml", "stiffness", 0.0, "(0, 1e+08)"),
         ("trunk_slip_case_d.yaml", "damping", float("nan"), "finite"),
         ("trunk_slip_case_d.yaml", "landing_angle_deg", 95.0, "(0, 90)"),
@@ -61,7 +61,7 @@ def test_bad_values_name_the_key_value_and_range(config: str, key: str, value: o
 
 
 def test_unknown_keys(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="'velocity'"):
+    with pytest.raises(ConfigError, match="--set velocity: unknown key"):
         load_config(CONFIG / "actuated_slip.yaml", overrides={"velocity": 1.0})
     bad = tmp_path / "bad.yaml"
     bad.write_text("model: actuated-slip\nphysical:\n  relative_stiffnes: 10\n")

@@ -35,6 +35,7 @@ followed by the controller memory (``LayeredController.memory()``) when an event
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -358,6 +359,12 @@ class Biped:
     def section_in_degrees(self) -> tuple[bool, ...]:
         return SECTION_IN_DEGREES + tuple(MEMORY_SECTION[n][1] for n in self.controller.memory_names())
 
+    @property
+    def weight(self) -> float:
+        """Total weight (m_b + 2 m_l) g, which makes the cost of transport dimensionless."""
+        p = self.params
+        return (p.body_mass + 2.0 * p.leg_mass) * p.gravity
+
     def initial_state(self, section: Vector) -> Vector:
         """State just after a left touchdown (x = 0, y = l0 sin phi_l) from the first 7 entries of P."""
         v, delta, pl, pr, prd, a, ad = (float(s) for s in section[:7])
@@ -386,11 +393,13 @@ class Biped:
         return impact(state, leg, self._p, foot_x)
 
     # the map ---------------------------------------------------------------------------------
-    def _law(self, stance_leg: str | None):  # type: ignore[no-untyped-def]
+    def _law(self, stance_leg: list[str | None]) -> Callable[[float, Vector], Vector]:
+        """The command function: controller torques from the observed state, for the phase whose
+        stance leg is ``stance_leg[0]`` (None in flight; the stride updates it at every event)."""
         torques = self.controller.torques
 
         def law(t: float, y: Vector) -> Vector:
-            return np.array(torques(stance_leg, y[2], y[7], y[3], y[8], y[4], y[9], y[5]))
+            return np.array(torques(stance_leg[0], y[2], y[7], y[3], y[8], y[4], y[9], y[5]))
 
         return law
 
@@ -413,7 +422,10 @@ class Biped:
         return Phase(
             f"{leg}_stance",
             lambda t, y, u: rhs(y, u[0], u[1], code, foot_x, p),
-            (EventFunction("liftoff", lambda t, y, u: vertical_ground_force(y, u[0], u[1], code, foot_x, p)), *self._fall_events()),
+            (
+                EventFunction("liftoff", lambda t, y, u: vertical_ground_force(y, u[0], u[1], code, foot_x, p)),
+                *self._fall_events(),
+            ),
         )
 
     def flight_phase(self, swing_leg: str) -> Phase:
@@ -433,7 +445,7 @@ class Biped:
         settings = self.settings
         n = len(self.section_names)
         nan = np.full(n, np.nan)
-        ctrl.set_memory(section[7:])
+        ctrl.set_memory(section[7:].tolist())
         state = self.initial_state(section)
         ctrl.on_touchdown("left", float(state[5]))
         y = np.concatenate([state, [0.0, 0.0]])
@@ -448,11 +460,16 @@ class Biped:
 
         leg = "left"
         foot_x = float(state[0]) - l0 * math.cos(float(state[3]))
+        # One control signal for the whole stride: in sampled mode the ticks are t = n T from the
+        # section instant, and a held command carries across touchdown and liftoff until the next
+        # tick, as in the lockstep ROS runtime.
+        stance_leg: list[str | None] = [leg]
+        control = ControlSignal(self._law(stance_leg), settings.control_mode, settings.control_period, 0.0)
         for _ in range(2):
             # stance on `leg`
             if trajectory is not None:
                 trajectory.set_phase(f"{leg}_stance")
-            control = ControlSignal(self._law(leg), settings.control_mode, settings.control_period, t)
+            stance_leg[0] = leg
             res = integrate_phase(self.stance_phase(leg, foot_x), t, y, control, settings, observer)
             if res.event != "liftoff":
                 reason = f"{leg} stance: {res.event if res.event != 'timeout' else 'phase timeout'}"
@@ -464,7 +481,7 @@ class Biped:
             swing = OTHER[leg]
             if trajectory is not None:
                 trajectory.set_phase("flight")
-            control = ControlSignal(self._law(None), settings.control_mode, settings.control_period, t)
+            stance_leg[0] = None
             res = integrate_phase(self.flight_phase(swing), t, y, control, settings, observer)
             if res.event != "touchdown":
                 reason = f"flight: {res.event if res.event != 'timeout' else 'phase timeout'}"
@@ -479,5 +496,5 @@ class Biped:
         length = float(y[0] - state[0])
         ctrl.on_stride(length / t)
         self.last_damper_work = float(y[11])
-        out = np.concatenate([self.section_of(y), ctrl.memory()])
+        out = np.concatenate([self.section_of(y), np.asarray(ctrl.memory(), dtype=float)])
         return StrideResult(out, False, "", t, length, float(y[10]), events)
