@@ -52,6 +52,20 @@ class BipedReferences:
 
 
 @dataclass(frozen=True)
+class BipedObservation:
+    """What the real-time layer measures (radians, rad/s, m/s): the robot's joint and IMU state."""
+
+    stance_leg: str | None  # "left", "right", or None in flight
+    alpha: float  # trunk angle, clockwise from vertical
+    alpha_dot: float
+    phi_l: float  # left leg angle, counter-clockwise from +x
+    phi_l_dot: float
+    phi_r: float  # right leg angle
+    phi_r_dot: float
+    x_dot: float  # forward hip speed
+
+
+@dataclass(frozen=True)
 class RealTimeLaw:
     """Real-time layer: PD hip torques 5.25-5.30 with optional speed feedback.
 
@@ -73,28 +87,18 @@ class RealTimeLaw:
     flight_speed_gain: float = 0.0  # k_p^vf, N m s/m
     flight_speed_in_stance: bool = True
 
-    def thesis_torques(
-        self,
-        stance_leg: str | None,
-        alpha: float,
-        alpha_dot: float,
-        phi_l: float,
-        phi_l_dot: float,
-        phi_r: float,
-        phi_r_dot: float,
-        x_dot: float,
-        refs: BipedReferences,
-    ) -> tuple[float, float]:
+    def thesis_torques(self, obs: BipedObservation, refs: BipedReferences) -> tuple[float, float]:
         """(tau_l, tau_r) in the thesis's own sign (5.25-5.30)."""
-        speed_error = x_dot - refs.desired_speed
+        stance_leg = obs.stance_leg
+        speed_error = obs.x_dot - refs.desired_speed
         swing_speed = 0.0
         if self.flight_speed_gain != 0.0 and (stance_leg is None or self.flight_speed_in_stance):
             swing_speed = self.flight_speed_gain * speed_error
         phi_des = refs.landing_angle
-        tau_l = self.leg_kp * (phi_l - phi_des) + self.leg_kd * phi_l_dot + swing_speed
-        tau_r = self.leg_kp * (phi_r - phi_des) + self.leg_kd * phi_r_dot + swing_speed
+        tau_l = self.leg_kp * (obs.phi_l - phi_des) + self.leg_kd * obs.phi_l_dot + swing_speed
+        tau_r = self.leg_kp * (obs.phi_r - phi_des) + self.leg_kd * obs.phi_r_dot + swing_speed
         if stance_leg is not None:
-            tau_s = self.trunk_kp * (alpha - refs.trunk_reference) + self.trunk_kd * alpha_dot
+            tau_s = self.trunk_kp * (obs.alpha - refs.trunk_reference) + self.trunk_kd * obs.alpha_dot
             if self.stance_speed_gain != 0.0:
                 tau_s -= self.stance_speed_gain * speed_error
             if stance_leg == "left":
@@ -105,22 +109,10 @@ class RealTimeLaw:
                 raise ValueError(f"stance_leg={stance_leg!r}; expected None, 'left' or 'right'")
         return tau_l, tau_r
 
-    def torques(
-        self,
-        stance_leg: str | None,
-        alpha: float,
-        alpha_dot: float,
-        phi_l: float,
-        phi_l_dot: float,
-        phi_r: float,
-        phi_r_dot: float,
-        x_dot: float,
-        refs: BipedReferences,
-    ) -> tuple[float, float]:
+    def torques(self, obs: BipedObservation, refs: BipedReferences) -> tuple[float, float]:
         """Model input (u_l, u_r): trunk-on-thigh hip torques about +y (N m)."""
-        tau_l, tau_r = self.thesis_torques(
-            stance_leg, alpha, alpha_dot, phi_l, phi_l_dot, phi_r, phi_r_dot, x_dot, refs
-        )
+        tau_l, tau_r = self.thesis_torques(obs, refs)
+        stance_leg = obs.stance_leg
         u_l = (STANCE_SIGN if stance_leg == "left" else FLIGHT_SIGN) * tau_l
         u_r = (STANCE_SIGN if stance_leg == "right" else FLIGHT_SIGN) * tau_r
         return u_l, u_r
@@ -194,21 +186,9 @@ class LayeredController:
         self._base = dataclasses.replace(self.references)
 
     # real-time layer -------------------------------------------------------------------------
-    def torques(
-        self,
-        stance_leg: str | None,
-        alpha: float,
-        alpha_dot: float,
-        phi_l: float,
-        phi_l_dot: float,
-        phi_r: float,
-        phi_r_dot: float,
-        x_dot: float,
-    ) -> tuple[float, float]:
+    def torques(self, obs: BipedObservation) -> tuple[float, float]:
         """Model input (u_l, u_r) for the current references."""
-        return self.real_time.torques(
-            stance_leg, alpha, alpha_dot, phi_l, phi_l_dot, phi_r, phi_r_dot, x_dot, self.references
-        )
+        return self.real_time.torques(obs, self.references)
 
     # event-to-event layer --------------------------------------------------------------------
     def on_touchdown(self, leg: str, x_dot: float) -> None:

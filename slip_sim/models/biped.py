@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slip_control.laws.biped import LayeredController
+from slip_control.laws.biped import BipedObservation, LayeredController
 from slip_sim.models.common import GaitEvent, StrideResult, Trajectory, Vector
 from slip_sim.models.hybrid import (
     ControlSignal,
@@ -322,6 +322,13 @@ def leg_axial_momentum(state: Vector, stance_leg: str, p: Constants) -> float:
 # ------------------------------------------------------------------------------------------------
 
 
+def observe(stance_leg: str | None, y: Vector) -> BipedObservation:
+    """What the real-time layer sees of the state ``y`` (stance leg None in flight)."""
+    return BipedObservation(
+        stance_leg, float(y[2]), float(y[7]), float(y[3]), float(y[8]), float(y[4]), float(y[9]), float(y[5])
+    )
+
+
 class _Observer:
     """Passes the 10-state (not the work accumulators) to a Trajectory."""
 
@@ -399,7 +406,7 @@ class Biped:
         torques = self.controller.torques
 
         def law(t: float, y: Vector) -> Vector:
-            return np.array(torques(stance_leg[0], y[2], y[7], y[3], y[8], y[4], y[9], y[5]))
+            return np.array(torques(observe(stance_leg[0], y)))
 
         return law
 
