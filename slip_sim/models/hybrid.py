@@ -152,8 +152,11 @@ def integrate_phase(
     control: ControlSignal,
     settings: IntegratorSettings,
     observer: Observer | None = None,
+    t_stop: float | None = None,
 ) -> PhaseResult:
-    """Integrate ``phase`` from ``(t0, y0)`` until its first event (or the phase time limit)."""
+    """Integrate ``phase`` from ``(t0, y0)`` until its first event, the phase time limit
+    (event ``"timeout"``) or, when given, ``t_stop`` (event ``"stopped"``, the last step shortened to
+    land on it exactly)."""
     t = float(t0)
     y = np.array(y0, dtype=float)
 
@@ -167,6 +170,10 @@ def integrate_phase(
     sampled = control.mode is ControlMode.SAMPLED
     while t < t_end:
         h = settings.step
+        if t_stop is not None:
+            if t >= t_stop - 1e-14:
+                return PhaseResult(t, y, "stopped", u)
+            h = min(h, t_stop - t)
         if sampled:
             h = min(h, control.next_tick - t)
             if h <= 1e-14:

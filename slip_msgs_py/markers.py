@@ -1,0 +1,126 @@
+"""RViz / Foxglove stick figure of the planar biped (``slip_sim.models.biped``) as a ``MarkerArray``.
+
+Frames. The model lives in the sagittal plane: model ``x`` forward, model ``y`` up. The markers are
+in a REP-103 world frame (``frame_id``, default ``"world"``): world ``x`` = model ``x`` (forward),
+world ``z`` = model ``y`` (up), world ``y`` = 0 (left), except that the left leg and foot are drawn at
+``y = +LEG_OFFSET`` and the right at ``y = -LEG_OFFSET`` so they can be told apart (REP-103: +y left).
+
+Model kinematics (see the biped module docstring): hip at ``(x, y)``; trunk (alpha clockwise from
+vertical, leaning forward positive) drawn from the hip to ``hip + trunk_length (sin alpha, cos alpha)``,
+its CoM at ``hip + r0 (sin alpha, cos alpha)``; leg i along ``-(cos phi_i, sin phi_i)`` from the hip,
+thigh to the knee at ``2 r_l``, shank from the knee to the foot at ``l_i`` (current spring length).
+
+Markers (namespace ``slip_biped``, fixed ids so each array replaces the last, action ADD, lifetime 0):
+0 trunk LINE_STRIP, 1 left leg LINE_STRIP (blue), 2 right leg LINE_STRIP (red), 3 hip SPHERE,
+4 trunk-CoM SPHERE, 5 left foot / 6 right foot SPHERE (green in contact, grey otherwise), 7 ground
+LINE_LIST from ``x - 5`` to ``x + 5`` at ``z = 0``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from slip_sim.models.biped import BipedParameters
+
+NAMESPACE = "slip_biped"
+LEG_OFFSET = 0.1  # m, world y of the left leg (right leg at -LEG_OFFSET)
+LINE_WIDTH = 0.03  # m
+JOINT_DIAMETER = 0.08  # m
+GROUND_HALF_LENGTH = 5.0  # m
+TRUNK_ID, LEFT_LEG_ID, RIGHT_LEG_ID, HIP_ID, COM_ID, LEFT_FOOT_ID, RIGHT_FOOT_ID, GROUND_ID = range(8)
+
+Rgb = tuple[float, float, float]  # dyadic fractions: exact in float32, so a serialization round trip is exact
+TRUNK_COLOR: Rgb = (0.875, 0.875, 0.875)
+LEFT_COLOR: Rgb = (0.125, 0.25, 1.0)
+RIGHT_COLOR: Rgb = (1.0, 0.125, 0.125)
+JOINT_COLOR: Rgb = (1.0, 0.75, 0.0)
+CONTACT_COLOR: Rgb = (0.0, 0.875, 0.0)
+SWING_COLOR: Rgb = (0.5, 0.5, 0.5)
+GROUND_COLOR: Rgb = (0.625, 0.375, 0.25)
+
+
+@dataclass(frozen=True)
+class BipedGeometry:
+    """Drawing dimensions in metres: trunk drawn from the hip, hip to thigh CoM r_l, leg rest length l0."""
+
+    hip_to_body_com: float = 0.2
+    hip_to_leg_com: float = 0.25
+    leg_length: float = 0.9
+    trunk_length: float = 0.4
+
+    @classmethod
+    def from_parameters(cls, p: BipedParameters) -> BipedGeometry:
+        """Geometry of a model parameter set; the trunk is drawn 2 r0 long (its CoM in the middle)."""
+        return cls(p.hip_to_body_com, p.hip_to_leg_com, p.leg_length, 2.0 * p.hip_to_body_com)
+
+
+def _point(x: float, z: float, y: float = 0.0) -> Point:
+    return Point(x=float(x), y=float(y), z=float(z))
+
+
+def _marker(mid: int, kind: int, rgb: Rgb, stamp: Time, frame_id: str, size: float) -> Marker:
+    m = Marker()
+    m.header.stamp = stamp
+    m.header.frame_id = frame_id
+    m.ns, m.id, m.type, m.action = NAMESPACE, mid, kind, Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.scale.x = m.scale.y = m.scale.z = float(size)
+    m.color = ColorRGBA(r=rgb[0], g=rgb[1], b=rgb[2], a=1.0)
+    return m
+
+
+def _sphere(mid: int, at: Point, rgb: Rgb, stamp: Time, frame_id: str) -> Marker:
+    m = _marker(mid, Marker.SPHERE, rgb, stamp, frame_id, JOINT_DIAMETER)
+    m.pose.position = at
+    return m
+
+
+def _line(mid: int, kind: int, points: list[Point], rgb: Rgb, stamp: Time, frame_id: str, width: float) -> Marker:
+    m = _marker(mid, kind, rgb, stamp, frame_id, width)
+    m.scale.y = m.scale.z = 0.0  # only scale.x (line width) is used by LINE_STRIP / LINE_LIST
+    m.points = points
+    return m
+
+
+def biped_markers(
+    state: Sequence[float] | Any,
+    leg_lengths: tuple[float, float],
+    contacts: tuple[bool, bool],
+    stamp: Time,
+    geometry: BipedGeometry,
+    frame_id: str = "world",
+) -> MarkerArray:
+    """Stick figure of the 10-state ``[x, y, alpha, phi_l, phi_r, ...]`` with current leg lengths (l_l, l_r)
+    and foot contacts (left, right); all markers carry ``stamp`` and ``frame_id``."""
+    x, y, alpha, phi_l, phi_r = (float(v) for v in state[:5])
+    sa, ca = math.sin(alpha), math.cos(alpha)
+    trunk_end = _point(x + geometry.trunk_length * sa, y + geometry.trunk_length * ca)
+    com = _point(x + geometry.hip_to_body_com * sa, y + geometry.hip_to_body_com * ca)
+    knee = 2.0 * geometry.hip_to_leg_com
+    markers = [
+        _line(TRUNK_ID, Marker.LINE_STRIP, [_point(x, y), trunk_end], TRUNK_COLOR, stamp, frame_id, 2 * LINE_WIDTH)
+    ]
+    feet: list[Marker] = []
+    legs = zip((phi_l, phi_r), leg_lengths, contacts, (LEG_OFFSET, -LEG_OFFSET), strict=True)
+    for i, (phi, length, contact, wy) in enumerate(legs):
+        cp, sp = math.cos(phi), math.sin(phi)
+        foot = _point(x - length * cp, y - length * sp, wy)
+        strip = [_point(x, y, wy), _point(x - knee * cp, y - knee * sp, wy), foot]
+        rgb = LEFT_COLOR if i == 0 else RIGHT_COLOR
+        markers.append(_line(LEFT_LEG_ID + i, Marker.LINE_STRIP, strip, rgb, stamp, frame_id, LINE_WIDTH))
+        foot_rgb = CONTACT_COLOR if contact else SWING_COLOR
+        feet.append(_sphere(LEFT_FOOT_ID + i, foot, foot_rgb, stamp, frame_id))
+    markers.append(_sphere(HIP_ID, _point(x, y), JOINT_COLOR, stamp, frame_id))
+    markers.append(_sphere(COM_ID, com, JOINT_COLOR, stamp, frame_id))
+    markers.extend(feet)
+    ground = [_point(x - GROUND_HALF_LENGTH, 0.0), _point(x + GROUND_HALF_LENGTH, 0.0)]
+    markers.append(_line(GROUND_ID, Marker.LINE_LIST, ground, GROUND_COLOR, stamp, frame_id, LINE_WIDTH / 3))
+    return MarkerArray(markers=markers)

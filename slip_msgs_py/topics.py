@@ -1,0 +1,73 @@
+"""Every topic and service of the slip_biped runtime: name, type and QoS, in one place.
+
+Only common_interfaces types are used on the wire, so bags open in off-the-shelf tools. See the
+README's topic table for each field's meaning and unit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: Lockstep traffic: every message matters, keep a deep queue.
+RELIABLE = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: Latched state (configuration, active layers): late joiners get the last sample.
+LATCHED = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+#: /clock as ROS publishes it (best-effort subscribers, depth 1, are compatible).
+CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str
+    type_name: str  # ROS 2 type, e.g. "sensor_msgs/msg/JointState"
+    description: str
+
+
+CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "simulation time, published every control tick")
+JOINT_STATES = Topic(
+    "/slip/joint_states", "sensor_msgs/msg/JointState",
+    "the robot state every tick: joints, floating base, contacts and the references in effect",
+)
+ODOM = Topic("/slip/odom", "nav_msgs/msg/Odometry", "hip pose and velocity in the world frame, every tick")
+HIP_TORQUE_CMD = Topic(
+    "/slip/hip_torque_cmd", "sensor_msgs/msg/JointState",
+    "hip torques (effort of left_hip, right_hip) from the active real-time layer, stamped with the state",
+)
+TOUCHDOWN = Topic("/slip/events/touchdown", "sensor_msgs/msg/JointState", "a touchdown: post-impact state")
+LIFTOFF = Topic("/slip/events/liftoff", "sensor_msgs/msg/JointState", "a liftoff: state at liftoff")
+STRIDE = Topic("/slip/events/stride", "sensor_msgs/msg/JointState", "a completed stride at the Poincare section")
+FALL = Topic("/slip/events/fall", "sensor_msgs/msg/JointState", "a fall: state when it was detected")
+EVENT_LAYER_REFERENCES = Topic(
+    "/slip/event_layer/references", "sensor_msgs/msg/JointState",
+    "trunk_reference / landing_angle_reference updates from the event-to-event layer, stamped with the event",
+)
+STRIDE_LAYER_REFERENCES = Topic(
+    "/slip/stride_layer/references", "sensor_msgs/msg/JointState",
+    "desired_speed updates from the stride-to-stride layer, stamped with the stride event",
+)
+ACTIVE_LAYERS = Topic(
+    "/slip/active_layers", "diagnostic_msgs/msg/DiagnosticStatus",
+    "latched: the active layer of each role (values: real_time, event, stride -> node name or '')",
+)
+MARKERS = Topic("/slip/markers", "visualization_msgs/msg/MarkerArray", "stick figure, every marker_period")
+DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "watchdog, rejected commands, falls")
+
+ALL_TOPICS = (
+    CLOCK, JOINT_STATES, ODOM, HIP_TORQUE_CMD, TOUCHDOWN, LIFTOFF, STRIDE, FALL,
+    EVENT_LAYER_REFERENCES, STRIDE_LAYER_REFERENCES, ACTIVE_LAYERS, MARKERS, DIAGNOSTICS,
+)
+EVENT_TOPICS = {"touchdown": TOUCHDOWN, "liftoff": LIFTOFF, "stride": STRIDE, "fall": FALL}
+
+# services (all on the simulator node)
+SWITCH_CONTROLLER = "/slip/switch_controller"  # rcl_interfaces/srv/SetParameters (see switch.py)
+RESET = "/slip/reset"  # std_srvs/srv/Trigger
+PAUSE = "/slip/pause"  # std_srvs/srv/SetBool (true = pause, false = resume)
+PERTURB = "/slip/perturb"  # rcl_interfaces/srv/SetParameters: d_speed, d_trunk_angle_deg, d_trunk_rate_deg_s

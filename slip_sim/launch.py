@@ -1,0 +1,122 @@
+"""Process management for bring-up and tests: start ROS nodes as separate OS processes, stop them all.
+
+There is no ``ros2 launch`` in the PyPI wheels, so this is ours. Children get a clean environment:
+``_ROS_WHEELS_BOOTSTRAP_COMPLETE`` and ``LD_LIBRARY_PATH`` are dropped so the venv's bootstrap sets the
+library path afresh, discovery is localhost-only and the domain id is the run's own.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import TracebackType
+
+NODE_MODULES = {
+    "simulator": "slip_sim.nodes.simulator",
+    "real_time": "slip_control.nodes.real_time",
+    "event": "slip_control.nodes.event_layer",
+    "stride": "slip_control.nodes.stride_layer",
+}
+
+
+def child_environment(domain_id: int, log_dir: str | None = None, network: bool = False) -> dict[str, str]:
+    """The environment of a child ROS process."""
+    env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    if not network:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("ROS_LOG_DIR", log_dir or str(Path.cwd() / ".ros_log"))
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def node_command(module: str, name: str | None = None, parameters: Mapping[str, object] | None = None,
+                 params_file: str | None = None) -> list[str]:
+    """``python -m module --ros-args [-r __node:=name] [--params-file F] [-p k:=v ...]``."""
+    cmd = [sys.executable, "-m", module, "--ros-args"]
+    if name:
+        cmd += ["-r", f"__node:={name}"]
+    if params_file:
+        cmd += ["--params-file", params_file]
+    for key, value in (parameters or {}).items():
+        cmd += ["-p", f"{key}:={_ros_value(value)}"]
+    return cmd
+
+
+def _ros_value(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(f"'{v}'" if isinstance(v, str) else str(v) for v in value) + "]"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+@dataclass
+class ManagedProcess:
+    name: str
+    process: subprocess.Popen[bytes]
+    log_path: Path
+
+
+@dataclass
+class ProcessGroup:
+    """Children started together and always stopped together (context manager: no orphans)."""
+
+    env: dict[str, str]
+    log_dir: Path
+    processes: list[ManagedProcess] = field(default_factory=list)
+
+    def start(self, name: str, command: Sequence[str]) -> ManagedProcess:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        log_path = self.log_dir / f"{name}.log"
+        log = log_path.open("wb")
+        process = subprocess.Popen(
+            list(command), env=self.env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        log.close()
+        managed = ManagedProcess(name, process, log_path)
+        self.processes.append(managed)
+        return managed
+
+    def dead(self) -> list[ManagedProcess]:
+        return [p for p in self.processes if p.process.poll() is not None]
+
+    def stop_all(self, timeout: float = 5.0) -> None:
+        """SIGINT every child (the nodes shut down cleanly), then SIGTERM, then SIGKILL."""
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+            alive = [p for p in self.processes if p.process.poll() is None]
+            if not alive:
+                return
+            for p in alive:
+                try:
+                    os.killpg(p.process.pid, sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + wait
+            for p in alive:
+                try:
+                    p.process.wait(timeout=max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+
+    def __enter__(self) -> ProcessGroup:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.stop_all()
+
+    def tail(self, name: str, lines: int = 20) -> str:
+        for p in self.processes:
+            if p.name == name and p.log_path.exists():
+                return "\n".join(p.log_path.read_text(errors="replace").splitlines()[-lines:])
+        return ""

@@ -1,0 +1,329 @@
+"""``slip-sim``: the simulator node, standing in for the robot.
+
+Lockstep (default): every control tick it publishes ``/clock`` and ``/slip/joint_states`` (stamp =
+sim time), waits for the active real-time layer's ``/slip/hip_torque_cmd`` stamped for that tick,
+and steps the plant one period holding that command. Gait events inside the period are published at
+their exact times; after each one the simulator waits for the active upper layer's reference update
+(stride-to-stride layer after a stride, event-to-event layer after a touchdown or liftoff) and
+applies it at the tick boundary. With no active real-time layer, or when its command does not come
+within ``watchdog_timeout`` (wall seconds), the safe policy holds: hip torques ``u = -b q_hip_dot``
+(a passive joint damper, ``b = safe_hip_damping``), reported on ``/diagnostics``.
+
+Services: ``/slip/switch_controller`` (see :mod:`slip_sim.nodes.switching`), ``/slip/pause``
+(std_srvs/SetBool), ``/slip/reset`` (std_srvs/Trigger), ``/slip/perturb`` (rcl_interfaces/SetParameters:
+``d_speed`` m/s, ``d_trunk_angle_deg``, ``d_trunk_rate_deg_s``, applied at the next Poincare section).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Sequence
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+from visualization_msgs.msg import MarkerArray
+
+from slip_control.laws.biped import BipedReferences, LayeredController
+from slip_msgs_py import biped_wire as wire
+from slip_msgs_py import topics
+from slip_msgs_py.markers import BipedGeometry, biped_markers
+from slip_sim.config import ConfigError, load_config
+from slip_sim.models import registry
+from slip_sim.nodes.switching import ROLES, LayerSwitcher, SwitchError, parse_switch_request
+from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
+
+NODE_NAME = "slip_simulator"
+
+
+class SimulatorNode(Node):
+    """The biped plant behind ROS topics and services (lockstep with the control layers)."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        self.declare_parameter("config", "", ParameterDescriptor(description="model YAML (config/biped*.yaml)"))
+        self.declare_parameter("control_period", 1e-3, ParameterDescriptor(description="s"))
+        self.declare_parameter("watchdog_timeout", 0.05, ParameterDescriptor(description="wall s"))
+        self.declare_parameter("safe_hip_damping", 5.0, ParameterDescriptor(description="N m s/rad"))
+        self.declare_parameter("marker_period", 0.02, ParameterDescriptor(description="sim s; 0 = off"))
+        self.declare_parameter("start_paused", True)
+        self.declare_parameter("layers", ["real_time:slip_real_time", "event:slip_event_layer",
+                                          "stride:slip_stride_layer"])
+        path = str(self.get_parameter("config").value)
+        if not path:
+            raise ConfigError("parameter 'config' is required (a biped model YAML, e.g. config/biped.yaml)")
+        self.config = load_config(path)
+        if self.config.model != "biped":
+            raise ConfigError(f"{path}: the simulator node runs the biped; got {self.config.model}")
+        self.period = float(self.get_parameter("control_period").value)
+        if not (math.isfinite(self.period) and 1e-5 <= self.period <= 0.1):
+            raise ConfigError(f"control_period={self.period}: must be in [1e-5, 0.1] s")
+        self.watchdog = float(self.get_parameter("watchdog_timeout").value)
+        self.safe_damping = float(self.get_parameter("safe_hip_damping").value)
+        self.marker_every = max(0, round(float(self.get_parameter("marker_period").value) / self.period))
+        self.paused = bool(self.get_parameter("start_paused").value)
+        self.biped = registry.build(self.config)
+        self.geometry = BipedGeometry.from_parameters(self.biped.params)
+        self.initial_section = registry.to_internal(self.biped, self.config.guess)
+        self.switcher = LayerSwitcher(self, [str(v) for v in self.get_parameter("layers").value])
+
+        self.pub_clock = self.create_publisher(Clock, topics.CLOCK.name, topics.CLOCK_QOS)
+        self.pub_state = self.create_publisher(JointState, topics.JOINT_STATES.name, topics.RELIABLE)
+        self.pub_odom = self.create_publisher(Odometry, topics.ODOM.name, topics.RELIABLE)
+        self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS.name, topics.RELIABLE)
+        self.pub_events = {
+            kind: self.create_publisher(JointState, topic.name, topics.RELIABLE)
+            for kind, topic in topics.EVENT_TOPICS.items()
+        }
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.RELIABLE)
+        self.pub_active = self.create_publisher(DiagnosticStatus, topics.ACTIVE_LAYERS.name, topics.LATCHED)
+        self.create_subscription(JointState, topics.HIP_TORQUE_CMD.name, self._on_command, topics.RELIABLE)
+        self.create_subscription(
+            JointState, topics.EVENT_LAYER_REFERENCES.name,
+            lambda m: self._on_reference(m, "event"), topics.RELIABLE,
+        )
+        self.create_subscription(
+            JointState, topics.STRIDE_LAYER_REFERENCES.name,
+            lambda m: self._on_reference(m, "stride"), topics.RELIABLE,
+        )
+        self.create_service(SetParameters, topics.SWITCH_CONTROLLER, self._on_switch)
+        self.create_service(SetBool, topics.PAUSE, self._on_pause)
+        self.create_service(Trigger, topics.RESET, self._on_reset)
+        self.create_service(SetParameters, topics.PERTURB, self._on_perturb)
+
+        self.commands: dict[int, tuple[float, float]] = {}
+        self.reference_updates: dict[str, dict[int, dict[str, float]]] = {"event": {}, "stride": {}}
+        self.rejected_commands = 0
+        self.watchdog_trips = 0
+        self.ticks = 0
+        self.executor_: SingleThreadedExecutor | None = None
+        self._reset_plant()
+        self.publish_active_layers()
+
+    # ---------------------------------------------------------------------------------- state
+    def _reset_plant(self) -> None:
+        self.plant = BipedPlant(self.biped, self.initial_section, self.period)
+        controller: LayeredController = self.config.control.controller()
+        controller.set_memory([float(v) for v in self.initial_section[7:]])
+        self.refs = BipedReferences(
+            controller.references.trunk_reference, controller.references.landing_angle,
+            controller.references.desired_speed,
+        )
+        self.last_torques = (0.0, 0.0)
+        self.initial_event_pending = True
+        self.commands.clear()
+
+    def publish_active_layers(self) -> None:
+        status = DiagnosticStatus(name="slip_biped/active_layers", hardware_id="slip_simulator")
+        status.values = [KeyValue(key=role, value=self.switcher.active[role]) for role in ROLES]
+        status.message = ", ".join(f"{r}={self.switcher.active[r] or '-'}" for r in ROLES)
+        self.pub_active.publish(status)
+
+    def _diagnostic(self, level: bytes, message: str, **values: object) -> None:
+        array = DiagnosticArray()
+        array.header.stamp = wire.to_time(wire.seconds_to_ns(self.plant.t))
+        status = DiagnosticStatus(level=level, name="slip_biped/simulator", message=message,
+                                  hardware_id="slip_simulator")
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        array.status = [status]
+        self.pub_diag.publish(array)
+
+    # ------------------------------------------------------------------------------ callbacks
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            stamp, u_l, u_r = wire.command_from(msg)
+        except wire.WireError as exc:
+            self.rejected_commands += 1
+            self._diagnostic(DiagnosticStatus.WARN, f"rejected command: {exc}", rejected=self.rejected_commands)
+            return
+        self.commands[stamp] = (u_l, u_r)
+
+    def _on_reference(self, msg: JointState, layer: str) -> None:
+        try:
+            values = wire.references_from(msg)
+        except wire.WireError as exc:
+            self._diagnostic(DiagnosticStatus.WARN, f"rejected {layer} reference update: {exc}")
+            return
+        self.reference_updates[layer][wire.stamp_ns(msg.header.stamp)] = values
+
+    def _on_switch(self, request: SetParameters.Request, response: SetParameters.Response) -> SetParameters.Response:
+        try:
+            activate, deactivate, strict = parse_switch_request(request.parameters)
+            report = self.switcher.switch(activate, deactivate, strict)
+            self.publish_active_layers()
+            response.results = [SetParametersResult(successful=True, reason=report)]
+            self.get_logger().info(f"switch at t={self.plant.t:.4f} s (tick {self.plant.tick}): {report}")
+        except SwitchError as exc:
+            response.results = [SetParametersResult(successful=False, reason=str(exc))]
+        return response
+
+    def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        self.paused = bool(request.data)
+        response.success = True
+        response.message = f"{'paused' if self.paused else 'running'} at t={self.plant.t:.4f} s"
+        return response
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self._reset_plant()
+        response.success = True
+        response.message = "reset to the configured initial section state"
+        return response
+
+    def _on_perturb(self, request: SetParameters.Request, response: SetParameters.Response) -> SetParameters.Response:
+        allowed = {"d_speed": 1.0, "d_trunk_angle_deg": math.pi / 180, "d_trunk_rate_deg_s": math.pi / 180}
+        values = {"d_speed": 0.0, "d_trunk_angle_deg": 0.0, "d_trunk_rate_deg_s": 0.0}
+        for p in request.parameters:
+            value = p.value.double_value if p.value.type == 3 else float(p.value.integer_value)
+            if p.name not in allowed or p.value.type not in (2, 3) or not math.isfinite(value):
+                response.results = [SetParametersResult(
+                    successful=False, reason=f"perturb takes finite numbers {sorted(allowed)}; got {p.name!r}")]
+                return response
+            values[p.name] = value * allowed[p.name]
+        self.plant.perturb(values["d_speed"], values["d_trunk_angle_deg"], values["d_trunk_rate_deg_s"])
+        response.results = [SetParametersResult(successful=True, reason="applied at the next Poincare section")]
+        return response
+
+    # ------------------------------------------------------------------------------- the loop
+    def spin_until(self, ready: object, timeout: float) -> bool:
+        """Spin the executor until ``ready()`` is true or ``timeout`` wall seconds pass."""
+        assert self.executor_ is not None
+        deadline = time.monotonic() + timeout
+        while not ready():  # type: ignore[operator]
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            self.executor_.spin_once(timeout_sec=min(remaining, 0.01))
+        return True
+
+    def _publish_state(self, stamp: int) -> None:
+        lengths, rates, forces = self.plant.leg_readings()
+        msg = wire.state_message(stamp, self.plant.y, self.plant.stance_leg,
+                                 wire.LegReadings(lengths, rates, forces), self.last_torques, self.refs)
+        clock = Clock()
+        clock.clock = msg.header.stamp
+        self.pub_clock.publish(clock)
+        self.pub_state.publish(msg)
+        odom = Odometry()
+        odom.header = msg.header
+        odom.child_frame_id = "hip"
+        odom.pose.pose.position.x = float(self.plant.y[0])
+        odom.pose.pose.position.z = float(self.plant.y[1])
+        odom.twist.twist.linear.x = float(self.plant.y[5])
+        odom.twist.twist.linear.z = float(self.plant.y[6])
+        self.pub_odom.publish(odom)
+        if self.marker_every and self.plant.tick % self.marker_every == 0:
+            contacts = (self.plant.stance_leg == "left", self.plant.stance_leg == "right")
+            self.pub_markers.publish(biped_markers(self.plant.y[:10], lengths, contacts, msg.header.stamp,
+                                                   self.geometry))
+
+    def _safe_torques(self) -> tuple[float, float]:
+        y = self.plant.y
+        return (-self.safe_damping * (-y[8] - y[7]), -self.safe_damping * (-y[9] - y[7]))
+
+    def _command_for(self, stamp: int) -> tuple[float, float]:
+        if not self.switcher.active["real_time"]:
+            return self._safe_torques()
+        if self.spin_until(lambda: stamp in self.commands, self.watchdog):
+            command = self.commands.pop(stamp)
+            for old in [s for s in self.commands if s < stamp]:
+                del self.commands[old]
+            return command
+        self.watchdog_trips += 1
+        self._diagnostic(DiagnosticStatus.ERROR, "watchdog: no command from the real-time layer; safe policy",
+                         trips=self.watchdog_trips, tick=self.plant.tick)
+        return self._safe_torques()
+
+    def _publish_event(self, event: PlantEvent) -> int:
+        stamp = wire.seconds_to_ns(event.time)
+        lengths, rates, forces = self.plant.leg_readings()
+        base = wire.state_message(stamp, event.state, self.plant.stance_leg if event.kind != "liftoff" else None,
+                                  wire.LegReadings(lengths, rates, forces), self.last_torques, self.refs)
+        extras: dict[str, float] = {}
+        if event.kind == "stride":
+            extras = {"stride_time": event.stride_time, "stride_length": event.stride_length,
+                      "mean_speed": event.mean_speed, "hip_work": event.hip_work}
+        self.pub_events[event.kind].publish(wire.event_message(base, event.leg, event.stride_index, extras))
+        return stamp
+
+    def _await_layer(self, layer: str, stamp: int) -> None:
+        """Wait for the active ``layer``'s update answering the event ``stamp``; apply it."""
+        if not self.switcher.active[layer]:
+            return
+        updates = self.reference_updates[layer]
+        if not self.spin_until(lambda: stamp in updates, self.watchdog * 20):
+            self._diagnostic(DiagnosticStatus.ERROR, f"{layer} layer did not answer an event; references kept",
+                             stamp_ns=stamp)
+            return
+        values = updates.pop(stamp)
+        self.refs.trunk_reference = values.get("trunk_reference", self.refs.trunk_reference)
+        self.refs.landing_angle = values.get("landing_angle_reference", self.refs.landing_angle)
+        self.refs.desired_speed = values.get("desired_speed", self.refs.desired_speed)
+
+    def _handle_event(self, event: PlantEvent) -> None:
+        stamp = self._publish_event(event)
+        if event.kind == "stride":
+            self._await_layer("stride", stamp)
+        elif event.kind in ("touchdown", "liftoff"):
+            self._await_layer("event", stamp)
+        elif event.kind == "fall":
+            self.get_logger().warning(f"fall at t={event.time:.4f} s: {event.reason}")
+            self._diagnostic(DiagnosticStatus.ERROR, f"fall: {event.reason}", time=event.time)
+
+    def tick(self) -> None:
+        """One lockstep control tick."""
+        if self.initial_event_pending:
+            self.initial_event_pending = False
+            start = PlantEvent("touchdown", self.plant.t, self.plant.state, "left", self.plant.stride_index)
+            self._handle_event(start)
+        stamp = wire.seconds_to_ns(self.plant.tick * self.period)
+        self._publish_state(stamp)
+        torques = self._command_for(stamp)
+        self.last_torques = torques
+        for event in self.plant.step(torques):
+            self._handle_event(event)
+        self.ticks += 1
+
+    def run(self, executor: SingleThreadedExecutor) -> None:
+        self.executor_ = executor
+        while rclpy.ok():
+            if self.paused or self.plant.fallen:
+                executor.spin_once(timeout_sec=0.02)
+                continue
+            self.tick()
+            executor.spin_once(timeout_sec=0.0)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    rclpy.init(args=list(argv) if argv is not None else sys.argv)
+    node: SimulatorNode | None = None
+    try:
+        node = SimulatorNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        node.run(executor)
+    except ConfigError as exc:
+        print(f"slip-sim: error: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.switcher.destroy()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+

@@ -1,0 +1,1 @@
+"""Tick-by-tick execution of the models: the core the ROS simulator node wraps (no ROS imports)."""

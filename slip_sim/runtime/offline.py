@@ -1,0 +1,77 @@
+"""Offline multi-stride runs on the tick-by-tick plant: exactly what the lockstep ROS system does,
+without ROS (the reference for the ROS-vs-offline exactness test)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from slip_control.laws.biped import LayeredController
+from slip_sim.models.biped import Biped
+from slip_sim.models.common import Vector
+from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
+
+
+@dataclass
+class RunResult:
+    """Every event of a run; ``sections`` are the Poincare section states after each stride."""
+
+    events: list[PlantEvent] = field(default_factory=list)
+    ticks: int = 0
+    fallen: str = ""
+
+    @property
+    def strides(self) -> list[PlantEvent]:
+        return [e for e in self.events if e.kind == "stride"]
+
+    @property
+    def sections(self) -> Vector:
+        return np.array([e.section for e in self.strides])
+
+
+def start_layers(controller: LayeredController, plant: BipedPlant, memory: Vector) -> None:
+    """Put the controller in the state it has at a section (as the stride map does)."""
+    controller.set_memory([float(v) for v in memory])
+    controller.on_touchdown("left", float(plant.y[5]))
+
+
+def dispatch(controller: LayeredController, event: PlantEvent) -> None:
+    """The event-to-event and stride-to-stride layers' reaction to one plant event."""
+    if event.kind == "stride":
+        controller.on_stride(event.mean_speed)
+    elif event.kind == "touchdown":
+        controller.on_touchdown(event.leg, float(event.state[5]))
+    elif event.kind == "liftoff":
+        controller.on_liftoff(event.leg, float(event.state[5]))
+
+
+def run_layered(
+    biped: Biped,
+    controller: LayeredController,
+    section: Vector,
+    period: float,
+    strides: int,
+    perturbations: Mapping[int, tuple[float, float, float]] | None = None,
+) -> RunResult:
+    """Run ``strides`` strides in sampled mode (hold per ``period``) from ``section``.
+
+    ``perturbations[n] = (d_speed, d_trunk_angle, d_trunk_rate)`` is applied at the section that
+    ends stride ``n`` (0-based)."""
+    plant = BipedPlant(biped, section, period)
+    start_layers(controller, plant, np.asarray(section, dtype=float)[7:])
+    result = RunResult()
+    pending = dict(perturbations or {})
+    if 0 in pending:
+        plant.perturb(*pending.pop(0))
+    while plant.stride_index < strides and not plant.fallen:
+        events = plant.step(controller.torques(plant.observation()))
+        result.ticks += 1
+        for event in events:
+            result.events.append(event)
+            dispatch(controller, event)
+            if event.kind == "stride" and event.stride_index + 1 in pending:
+                plant.perturb(*pending.pop(event.stride_index + 1))
+    result.fallen = plant.fallen
+    return result
