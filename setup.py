@@ -26,6 +26,12 @@ setup(
         "console_scripts": [
             "slip-analyze = slip_sim.analysis.cli:main",
             "slip-reproduce = slip_sim.reproduce:main",
+            "slip-bringup = slip_sim.bringup:main",
+            "slip-switch = slip_sim.switch_cli:main",
+            "slip-sim = slip_sim.nodes.simulator:main",
+            "slip-real-time = slip_control.nodes.real_time:main",
+            "slip-event-layer = slip_control.nodes.event_layer:main",
+            "slip-stride-layer = slip_control.nodes.stride_layer:main",
         ],
     },
 )

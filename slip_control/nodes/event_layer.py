@@ -28,7 +28,7 @@ class EventLayerNode(LayerNode):
         self.regulator = TransitionRegulator(g.trunk_regulator_gain, g.trunk_base, g.leg_regulator_gain, g.leg_base)
 
     def make_interfaces(self) -> None:
-        self.pub = self.create_lifecycle_publisher(
+        self.pub = self.create_publisher(
             JointState, topics.EVENT_LAYER_REFERENCES.name, topics.RELIABLE
         )
         self.create_subscription(JointState, topics.TOUCHDOWN.name, lambda m: self._on_event(m, True),

@@ -1,10 +1,17 @@
-"""Common plumbing of the three control-layer nodes: a lifecycle (managed) node whose gains are
+"""Common plumbing of the three control-layer nodes: a managed (lifecycle) node whose gains are
 ROS parameters with declared ranges, validated by the same :mod:`slip_sim.params` specs as the YAML
 files (an out-of-range set is rejected with the reason), and a law object rebuilt on every change.
 
-Subscriptions are created at *configure*, so an inactive node is already matched with the
-simulator and answers the very next message once activated (bumpless switching); outputs go through
-lifecycle publishers and callbacks do nothing while inactive.
+Lifecycle: the node serves the standard ``~/change_state`` and ``~/get_state`` services
+(lifecycle_msgs, the same ids as rclpy/rclcpp lifecycle nodes: unconfigured -> configure -> inactive
+-> activate -> active -> deactivate -> inactive -> cleanup / shutdown). It implements the small state
+machine itself (rather than ``rclpy.lifecycle.LifecycleNode``) so the same node class can be spun by
+any executor; in these wheels ``rclpy.experimental.EventsExecutor`` neither served rcl_lifecycle's
+services nor stopped on SIGTERM, so the layer nodes spin a SingleThreadedExecutor.
+
+Subscriptions and publishers are created with the node (before it is configured), so an inactive
+node is already matched with the simulator and answers the very next message once activated
+(bumpless switching); callbacks do nothing unless the node is active.
 """
 
 from __future__ import annotations
@@ -14,26 +21,45 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy
+from lifecycle_msgs.msg import State, Transition
+from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from slip_control.laws.biped import BipedControlParameters
 from slip_sim.config import ConfigError, ModelConfig, load_config
 from slip_sim.params import ParameterError, from_mapping, specs, to_mapping
 
+STATE_LABELS = {
+    State.PRIMARY_STATE_UNCONFIGURED: "unconfigured", State.PRIMARY_STATE_INACTIVE: "inactive",
+    State.PRIMARY_STATE_ACTIVE: "active", State.PRIMARY_STATE_FINALIZED: "finalized",
+}
+#: (from state, transition) -> to state
+TRANSITIONS = {
+    (State.PRIMARY_STATE_UNCONFIGURED, Transition.TRANSITION_CONFIGURE): State.PRIMARY_STATE_INACTIVE,
+    (State.PRIMARY_STATE_INACTIVE, Transition.TRANSITION_CLEANUP): State.PRIMARY_STATE_UNCONFIGURED,
+    (State.PRIMARY_STATE_INACTIVE, Transition.TRANSITION_ACTIVATE): State.PRIMARY_STATE_ACTIVE,
+    (State.PRIMARY_STATE_ACTIVE, Transition.TRANSITION_DEACTIVATE): State.PRIMARY_STATE_INACTIVE,
+    (State.PRIMARY_STATE_UNCONFIGURED, Transition.TRANSITION_UNCONFIGURED_SHUTDOWN): State.PRIMARY_STATE_FINALIZED,
+    (State.PRIMARY_STATE_INACTIVE, Transition.TRANSITION_INACTIVE_SHUTDOWN): State.PRIMARY_STATE_FINALIZED,
+    (State.PRIMARY_STATE_ACTIVE, Transition.TRANSITION_ACTIVE_SHUTDOWN): State.PRIMARY_STATE_FINALIZED,
+}
 
-class LayerNode(LifecycleNode):
-    """A control layer as a lifecycle node. Subclasses set ``KEYS`` and implement the hooks."""
+
+class LayerNode(Node):
+    """A control layer as a managed node. Subclasses set ``KEYS`` and implement the hooks."""
 
     KEYS: tuple[str, ...] = ()
 
     def __init__(self, name: str) -> None:
         super().__init__(name)
-        self.active = False
+        self.lifecycle_state = State.PRIMARY_STATE_UNCONFIGURED
         self.declare_parameter("config", "", ParameterDescriptor(
             description="optional biped model YAML whose control section gives the default gains"))
+        self.declare_parameter("autostart", False, ParameterDescriptor(
+            description="configure and activate at start (running a node alone)"))
         defaults = to_mapping(BipedControlParameters())
         path = str(self.get_parameter("config").value)
         self.model_config: ModelConfig | None = None
@@ -51,6 +77,16 @@ class LayerNode(LifecycleNode):
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(lambda params: self.rebuild())
         self.rebuild()
+        self.make_interfaces()
+        self.create_service(ChangeState, f"{self.get_name()}/change_state", self._on_change_state)
+        self.create_service(GetState, f"{self.get_name()}/get_state", self._on_get_state)
+        if self.get_parameter("autostart").value:
+            for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+                self.apply_transition(transition)
+
+    @property
+    def active(self) -> bool:
+        return self.lifecycle_state == State.PRIMARY_STATE_ACTIVE
 
     # parameters ------------------------------------------------------------------------------
     def _validate(self, params: Sequence[Parameter]) -> SetParametersResult:
@@ -74,20 +110,26 @@ class LayerNode(LifecycleNode):
 
     # lifecycle -------------------------------------------------------------------------------
     def make_interfaces(self) -> None:
-        """Create subscriptions and lifecycle publishers (called at configure)."""
+        """Create the subscriptions and publishers (called once, at construction)."""
 
-    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self.make_interfaces()
-        return TransitionCallbackReturn.SUCCESS
+    def apply_transition(self, transition: int) -> bool:
+        target = TRANSITIONS.get((self.lifecycle_state, transition))
+        if target is None:
+            return False
+        if target in (State.PRIMARY_STATE_INACTIVE, State.PRIMARY_STATE_ACTIVE):
+            self.rebuild()
+        self.get_logger().info(
+            f"{STATE_LABELS[self.lifecycle_state]} -> {STATE_LABELS[target]}")
+        self.lifecycle_state = target
+        return True
 
-    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self.rebuild()
-        self.active = True
-        return super().on_activate(state)
+    def _on_change_state(self, request: ChangeState.Request, response: ChangeState.Response) -> ChangeState.Response:
+        response.success = self.apply_transition(int(request.transition.id))
+        return response
 
-    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self.active = False
-        return super().on_deactivate(state)
+    def _on_get_state(self, request: GetState.Request, response: GetState.Response) -> GetState.Response:
+        response.current_state = State(id=self.lifecycle_state, label=STATE_LABELS[self.lifecycle_state])
+        return response
 
 
 def run_layer(prog: str, factory: Callable[[], Any], argv: Sequence[str] | None = None) -> int:

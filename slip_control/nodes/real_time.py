@@ -28,7 +28,7 @@ class RealTimeNode(LayerNode):
         self.law = RealTimeLaw(g.trunk_kp, g.trunk_kd, g.leg_kp, g.leg_kd, g.stance_speed_gain, g.flight_speed_gain)
 
     def make_interfaces(self) -> None:
-        self.pub = self.create_lifecycle_publisher(JointState, topics.HIP_TORQUE_CMD.name, topics.RELIABLE)
+        self.pub = self.create_publisher(JointState, topics.HIP_TORQUE_CMD.name, topics.RELIABLE)
         self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_state, topics.RELIABLE)
 
     def _on_state(self, msg: JointState) -> None:

@@ -35,7 +35,7 @@ class StrideLayerNode(LayerNode):
         self.regulator = SpeedRegulator(g.commanded_speed, g.speed_integral_gain, g.speed_reset_window, integral)
 
     def make_interfaces(self) -> None:
-        self.pub = self.create_lifecycle_publisher(
+        self.pub = self.create_publisher(
             JointState, topics.STRIDE_LAYER_REFERENCES.name, topics.RELIABLE
         )
         self.create_subscription(JointState, topics.STRIDE.name, self._on_stride, topics.RELIABLE)

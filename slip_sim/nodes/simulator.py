@@ -21,12 +21,14 @@ import sys
 import time
 from collections.abc import Sequence
 
+import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rcl_interfaces.srv import SetParameters
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -105,7 +107,8 @@ class SimulatorNode(Node):
         self.rejected_commands = 0
         self.watchdog_trips = 0
         self.ticks = 0
-        self.executor_: SingleThreadedExecutor | None = None
+        self.timing = np.zeros(3)
+        self.executor_: Executor | None = None
         self._reset_plant()
         self.publish_active_layers()
 
@@ -208,10 +211,10 @@ class SimulatorNode(Node):
         lengths, rates, forces = self.plant.leg_readings()
         msg = wire.state_message(stamp, self.plant.y, self.plant.stance_leg,
                                  wire.LegReadings(lengths, rates, forces), self.last_torques, self.refs)
+        self.pub_state.publish(msg)  # first: the real-time layer computes while we publish the rest
         clock = Clock()
         clock.clock = msg.header.stamp
         self.pub_clock.publish(clock)
-        self.pub_state.publish(msg)
         odom = Odometry()
         odom.header = msg.header
         odom.child_frame_id = "hip"
@@ -285,21 +288,30 @@ class SimulatorNode(Node):
             start = PlantEvent("touchdown", self.plant.t, self.plant.state, "left", self.plant.stride_index)
             self._handle_event(start)
         stamp = wire.seconds_to_ns(self.plant.tick * self.period)
+        t0 = time.perf_counter()
         self._publish_state(stamp)
+        t1 = time.perf_counter()
         torques = self._command_for(stamp)
+        t2 = time.perf_counter()
         self.last_torques = torques
         for event in self.plant.step(torques):
             self._handle_event(event)
+        t3 = time.perf_counter()
+        self.timing += np.array([t1 - t0, t2 - t1, t3 - t2])
         self.ticks += 1
+        if self.ticks % 2000 == 0:
+            mean = self.timing / 2000 * 1e6
+            self.get_logger().debug(
+                f"per tick (us): publish {mean[0]:.0f}, wait for command {mean[1]:.0f}, step+events {mean[2]:.0f}")
+            self.timing[:] = 0.0
 
-    def run(self, executor: SingleThreadedExecutor) -> None:
+    def run(self, executor: Executor) -> None:
         self.executor_ = executor
         while rclpy.ok():
             if self.paused or self.plant.fallen:
                 executor.spin_once(timeout_sec=0.02)
                 continue
             self.tick()
-            executor.spin_once(timeout_sec=0.0)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -307,7 +319,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     node: SimulatorNode | None = None
     try:
         node = SimulatorNode()
-        executor = SingleThreadedExecutor()
+        executor = EventsExecutor()
         executor.add_node(node)
         node.run(executor)
     except ConfigError as exc:

@@ -1,0 +1,240 @@
+"""``slip-bringup``: start the simulator and the control layers as separate OS processes, run, and
+shut everything down cleanly.
+
+Default: the biped with all three layers (config/biped_speed_regulator.yaml: real-time layer with
+flight speed feedback, transition regulator, speed regulator), starting on its orbit; 30 strides,
+a -0.2 m/s speed perturbation at the section ending stride 10; a per-stride table and a summary.
+Discovery is localhost-only and the run uses its own ROS domain id unless told otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from slip_sim.cli_common import EXIT_FAILED, OneLineParser, fail
+from slip_sim.config import ConfigError, config_dir, load_config
+
+PROG = "slip-bringup"
+LAYER_NODES = {"real_time": "slip_real_time", "event": "slip_event_layer", "stride": "slip_stride_layer"}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(
+        prog=PROG,
+        description="Bring up the slip_biped ROS 2 system: the simulator node and the real-time, event-to-event "
+        "and stride-to-stride layer nodes, each its own process, in lockstep. Prints a per-stride table.",
+        epilog="Example: slip-bringup config/biped_transition.yaml --strides 20 --perturb-speed -0.5",
+    )
+    parser.add_argument("config", nargs="?", default=None,
+                        help="biped model YAML (default: config/biped_speed_regulator.yaml, all three layers)")
+    parser.add_argument("--strides", type=int, default=30, help="strides to run (default 30)")
+    parser.add_argument("--duration", type=float, default=None, help="stop after this many sim seconds")
+    parser.add_argument("--period", type=float, default=1e-3, help="control period, s (default 1e-3)")
+    parser.add_argument("--perturb-at", type=int, default=10,
+                        help="apply the perturbation at the section ending this stride (default 10; <0: none)")
+    parser.add_argument("--perturb-speed", type=float, default=-0.2, help="speed change, m/s (default -0.2)")
+    parser.add_argument("--perturb-trunk-deg", type=float, default=0.0, help="trunk angle change, deg")
+    parser.add_argument("--layers", default=None,
+                        help="comma list of layers to activate: real_time,event,stride (default: those the "
+                        "configuration switches on)")
+    parser.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: a free one per run)")
+    parser.add_argument("--network", action="store_true", help="allow discovery beyond localhost")
+    parser.add_argument("--log-dir", default=None, help="where node logs go (default: a temporary directory)")
+    parser.add_argument("--timeout", type=float, default=30.0, help="wall seconds to wait for the nodes to come up")
+    parser.add_argument("--quiet", action="store_true", help="no per-stride table")
+    return parser
+
+
+@dataclass
+class StrideRow:
+    index: int
+    time: float
+    section: list[float]
+    stride_time: float
+    stride_length: float
+    mean_speed: float
+    cot: float
+    refs: tuple[float, float, float]
+
+
+@dataclass
+class RunSummary:
+    rows: list[StrideRow] = field(default_factory=list)
+    fall: str = ""
+    wall: float = 0.0
+
+
+HEADER = (f"{'stride':>6} {'t[s]':>8} {'v[m/s]':>7} {'delta':>7} {'alpha':>7} {'adot':>8} {'T[s]':>6} "
+          f"{'L[m]':>6} {'vavg':>6} {'CoT':>6} {'alpha_r':>7} {'phi_des':>7} {'v_des':>6}")
+
+
+def format_row(r: StrideRow) -> str:
+    d = math.degrees
+    s = r.section
+    return (f"{r.index:6d} {r.time:8.3f} {s[0]:7.4f} {d(s[1]):7.3f} {d(s[5]):7.3f} {d(s[6]):8.3f} "
+            f"{r.stride_time:6.4f} {r.stride_length:6.4f} {r.mean_speed:6.4f} {r.cot:6.4f} "
+            f"{d(r.refs[0]):7.3f} {d(r.refs[1]):7.3f} {r.refs[2]:6.3f}")
+
+
+def default_layers(config: object) -> list[str]:
+    control = config.control  # type: ignore[attr-defined]
+    layers = ["real_time"]
+    if control.transition_regulator:
+        layers.append("event")
+    if control.speed_regulator:
+        layers.append("stride")
+    return layers
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        path = Path(args.config) if args.config else config_dir() / "biped_speed_regulator.yaml"
+        config = load_config(path, model="biped")
+    except ConfigError as exc:
+        fail(PROG, str(exc))
+    if args.strides < 1:
+        fail(PROG, f"--strides {args.strides}: must be >= 1")
+    if not (math.isfinite(args.period) and 1e-5 <= args.period <= 0.1):
+        fail(PROG, f"--period {args.period}: must be in [1e-5, 0.1] s")
+    layers = default_layers(config) if args.layers is None else [x.strip() for x in args.layers.split(",") if x]
+    bad = [x for x in layers if x not in LAYER_NODES]
+    if bad:
+        fail(PROG, f"--layers: unknown layer(s) {bad}; allowed: {', '.join(LAYER_NODES)}")
+    domain = args.domain_id if args.domain_id is not None else 100 + os.getpid() % 100
+    if not 0 <= domain <= 232:
+        fail(PROG, f"--domain-id {domain}: must be in [0, 232]")
+    try:
+        summary = run(args, path.resolve(), config, layers, domain)
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted; all nodes stopped", file=sys.stderr)
+        return 130
+    except RuntimeError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    print_summary(summary, args)
+    return 1 if summary.fall else 0
+
+
+def run(args: argparse.Namespace, path: Path, config: object, layers: list[str], domain: int) -> RunSummary:
+    from slip_sim.launch import NODE_MODULES, ProcessGroup, child_environment, node_command
+
+    log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="slip_bringup_"))
+    env = child_environment(domain, str(log_dir / "ros"), args.network)
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_LOG_DIR")})
+    if not args.network:
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    sim_params = {"config": str(path), "control_period": float(args.period),
+                  "layers": [f"{role}:{name}" for role, name in LAYER_NODES.items()]}
+    with ProcessGroup(env, log_dir) as group:
+        group.start("simulator", node_command(NODE_MODULES["simulator"], parameters=sim_params))
+        for role in layers:
+            group.start(role, node_command(NODE_MODULES[role], name=LAYER_NODES[role],
+                                           parameters={"config": str(path)}))
+        return _drive(args, group, config, layers, log_dir)
+
+
+def _drive(args: argparse.Namespace, group: object, config: object, layers: list[str], log_dir: Path) -> RunSummary:
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from slip_msgs_py import biped_wire as wire
+    from slip_msgs_py import topics
+    from slip_sim import ros_client
+    from slip_sim.models import registry
+
+    rclpy.init(args=["--ros-args", "--disable-rosout-logs"])
+    node = rclpy.create_node("slip_bringup")
+    summary = RunSummary()
+    weight = registry.build(config).weight  # type: ignore[arg-type]
+    started = time.monotonic()
+    try:
+        deadline = time.monotonic() + args.timeout
+        for name in [topics.SWITCH_CONTROLLER]:
+            client = node.create_client(ros_client.SetParameters, name)
+            while not client.wait_for_service(timeout_sec=0.5):
+                _check_alive(group, deadline)
+        result = ros_client.switch(node, [LAYER_NODES[r] for r in layers])
+        if not result.successful:
+            raise RuntimeError(f"could not activate the layers: {result.reason}")
+        if not args.quiet:
+            print(f"{PROG}: {result.reason}; logs in {log_dir}")
+            print(HEADER)
+
+        def on_stride(msg: JointState) -> None:
+            f = wire.event_fields(msg)
+            state = wire.state_from(msg)
+            _, refs = wire.observation_from(msg)
+            section = [math.hypot(state[5], state[6]), math.atan2(-state[6], state[5]), state[3], state[4],
+                       state[9], state[2], state[7]]
+            row = StrideRow(int(f["stride_index"]), wire.stamp_ns(msg.header.stamp) * 1e-9, section,
+                            f["stride_time"], f["stride_length"], f["mean_speed"],
+                            f["hip_work"] / (weight * f["stride_length"]),
+                            (refs.trunk_reference, refs.landing_angle, refs.desired_speed))
+            summary.rows.append(row)
+            if not args.quiet:
+                print(format_row(row), flush=True)
+
+        def on_fall(msg: JointState) -> None:
+            summary.fall = f"fell at t={wire.stamp_ns(msg.header.stamp) * 1e-9:.3f} s"
+
+        node.create_subscription(JointState, topics.STRIDE.name, on_stride, topics.RELIABLE)
+        node.create_subscription(JointState, topics.FALL.name, on_fall, topics.RELIABLE)
+        ros_client.pause(node, False)
+        started = time.monotonic()
+        perturbed = False
+        while len(summary.rows) < args.strides and not summary.fall:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            _check_alive(group, math.inf)
+            if not perturbed and args.perturb_at >= 0 and len(summary.rows) >= args.perturb_at:
+                ros_client.perturb(node, args.perturb_speed, args.perturb_trunk_deg)
+                perturbed = True
+                if not args.quiet:
+                    print(f"{PROG}: perturbation d_speed={args.perturb_speed:+g} m/s, "
+                          f"d_trunk={args.perturb_trunk_deg:+g} deg at the next section", flush=True)
+            if args.duration is not None and summary.rows and summary.rows[-1].time >= args.duration:
+                break
+        summary.wall = time.monotonic() - started
+        ros_client.pause(node, True)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return summary
+
+
+def _check_alive(group: object, deadline: float) -> None:
+    dead = group.dead()  # type: ignore[attr-defined]
+    if dead:
+        p = dead[0]
+        raise RuntimeError(f"node process {p.name} exited ({p.process.returncode}): "
+                           f"{group.tail(p.name, 3).strip()}")  # type: ignore[attr-defined]
+    if time.monotonic() > deadline:
+        raise RuntimeError("the nodes did not come up in time (see --timeout and the logs)")
+
+
+def print_summary(summary: RunSummary, args: argparse.Namespace) -> None:
+    rows = summary.rows
+    if not rows:
+        print(f"{PROG}: no stride completed ({summary.fall or 'stopped'})")
+        return
+    sim_time = rows[-1].time
+    last = rows[-5:]
+    v_avg = sum(r.mean_speed for r in last) / len(last)
+    print(f"\n{PROG}: {len(rows)} strides, {sim_time:.2f} s simulated in {summary.wall:.2f} s wall "
+          f"(real-time factor {sim_time / summary.wall if summary.wall else float('nan'):.2f})")
+    print(f"  mean speed over the last {len(last)} strides: {v_avg:.4f} m/s; "
+          f"last section v={rows[-1].section[0]:.4f} m/s, alpha={math.degrees(rows[-1].section[5]):.3f} deg")
+    if summary.fall:
+        print(f"  FALL: {summary.fall}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,66 @@
+"""Small synchronous helpers for calling the simulator's services from a client node."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import rclpy
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue, SetParametersResult
+from rcl_interfaces.srv import SetParameters
+from rclpy.node import Node
+from std_srvs.srv import SetBool
+
+from slip_msgs_py import topics
+from slip_sim.nodes.switching import BEST_EFFORT, STRICT
+
+
+class ServiceError(RuntimeError):
+    pass
+
+
+def call(node: Node, srv_type: type, name: str, request: object, timeout: float = 10.0) -> object:
+    client = node.create_client(srv_type, name)
+    try:
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise ServiceError(f"service {name} is not available")
+        future = client.call_async(request)
+        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+        if not future.done() or future.result() is None:
+            raise ServiceError(f"service {name} did not answer within {timeout} s")
+        return future.result()
+    finally:
+        node.destroy_client(client)
+
+
+def string_array(name: str, values: Sequence[str]) -> Parameter:
+    return Parameter(name=name, value=ParameterValue(
+        type=ParameterType.PARAMETER_STRING_ARRAY, string_array_value=list(values)))
+
+
+def double(name: str, value: float) -> Parameter:
+    return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value)))
+
+
+def switch(node: Node, activate: Sequence[str] = (), deactivate: Sequence[str] = (),
+           strict: bool = True) -> SetParametersResult:
+    request = SetParameters.Request()
+    request.parameters = [
+        string_array("activate_controllers", activate),
+        string_array("deactivate_controllers", deactivate),
+        Parameter(name="strictness", value=ParameterValue(
+            type=ParameterType.PARAMETER_INTEGER, integer_value=STRICT if strict else BEST_EFFORT)),
+    ]
+    response = call(node, SetParameters, topics.SWITCH_CONTROLLER, request)
+    return response.results[0]  # type: ignore[attr-defined]
+
+
+def pause(node: Node, paused: bool) -> None:
+    call(node, SetBool, topics.PAUSE, SetBool.Request(data=paused))
+
+
+def perturb(node: Node, d_speed: float = 0.0, d_trunk_angle_deg: float = 0.0,
+            d_trunk_rate_deg_s: float = 0.0) -> SetParametersResult:
+    request = SetParameters.Request()
+    request.parameters = [double("d_speed", d_speed), double("d_trunk_angle_deg", d_trunk_angle_deg),
+                          double("d_trunk_rate_deg_s", d_trunk_rate_deg_s)]
+    return call(node, SetParameters, topics.PERTURB, request).results[0]  # type: ignore[attr-defined]
