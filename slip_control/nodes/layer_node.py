@@ -5,9 +5,10 @@ files (an out-of-range set is rejected with the reason), and a law object rebuil
 Lifecycle: the node serves the standard ``~/change_state`` and ``~/get_state`` services
 (lifecycle_msgs, the same ids as rclpy/rclcpp lifecycle nodes: unconfigured -> configure -> inactive
 -> activate -> active -> deactivate -> inactive -> cleanup / shutdown). It implements the small state
-machine itself (rather than ``rclpy.lifecycle.LifecycleNode``) so the same node class can be spun by
-any executor; in these wheels ``rclpy.experimental.EventsExecutor`` neither served rcl_lifecycle's
-services nor stopped on SIGTERM, so the layer nodes spin a SingleThreadedExecutor.
+machine itself (rather than ``rclpy.lifecycle.LifecycleNode``) because rcl_lifecycle's services are not
+served by ``rclpy.experimental.EventsExecutor`` in these wheels, and the EventsExecutor (driven by
+``spin_once`` in a loop: its ``spin()`` ignored SIGTERM here) raised the lockstep real-time factor from
+~1.0 to ~1.7 (bench/lockstep_rtf.py).
 
 Subscriptions and publishers are created with the node (before it is configured), so an inactive
 node is already matched with the simulator and answers the very next message once activated
@@ -24,7 +25,8 @@ import rclpy
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -138,9 +140,10 @@ def run_layer(prog: str, factory: Callable[[], Any], argv: Sequence[str] | None 
     node = None
     try:
         node = factory()
-        executor = SingleThreadedExecutor()
+        executor = EventsExecutor()
         executor.add_node(node)
-        executor.spin()
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (ConfigError, ParameterError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2

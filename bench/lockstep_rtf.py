@@ -1,0 +1,95 @@
+"""Benchmark: real-time factor of the lockstep ROS system at 1 kHz control.
+
+The simulator and the three layer nodes run as separate processes (localhost DDS, own domain id);
+the biped with all three layers runs STRIDES strides, REPEATS times. Printed: the median real-time
+factor (simulated seconds per wall second) and, as the baseline measured in the same run, the
+offline engine (the same plant and laws in one process, no ROS), with the ratio between them.
+
+    .venv/bin/python bench/lockstep_rtf.py [--strides 10] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from slip_sim.config import config_dir, load_config  # noqa: E402
+from slip_sim.models import registry  # noqa: E402
+from slip_sim.runtime.offline import run_layered  # noqa: E402
+
+LAYERS = {"real_time": "slip_real_time", "event": "slip_event_layer", "stride": "slip_stride_layer"}
+
+
+def offline_rtf(config_path: Path, strides: int) -> float:
+    config = load_config(config_path)
+    sim = registry.build(config)
+    start = time.perf_counter()
+    result = run_layered(sim, config.control.controller(), registry.to_internal(sim, config.guess), 1e-3, strides)
+    return result.strides[-1].time / (time.perf_counter() - start)
+
+
+def ros_rtf(config_path: Path, strides: int, domain: int) -> float:
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from slip_msgs_py import biped_wire as wire
+    from slip_msgs_py import topics
+    from slip_sim import ros_client
+    from slip_sim.launch import NODE_MODULES, ProcessGroup, child_environment, node_command
+
+    log_dir = Path(tempfile.mkdtemp(prefix="slip_bench_"))
+    env = child_environment(domain, str(log_dir / "ros"))
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    with ProcessGroup(env, log_dir) as group:
+        group.start("simulator", node_command(NODE_MODULES["simulator"], parameters={
+            "config": str(config_path), "layers": [f"{r}:{n}" for r, n in LAYERS.items()]}))
+        for role, name in LAYERS.items():
+            group.start(role, node_command(NODE_MODULES[role], name=name, parameters={"config": str(config_path)}))
+        rclpy.init()
+        node = rclpy.create_node("slip_bench")
+        try:
+            done: list[JointState] = []
+            node.create_subscription(JointState, topics.STRIDE.name, done.append, topics.RELIABLE)
+            client = node.create_client(ros_client.SetParameters, topics.SWITCH_CONTROLLER)
+            client.wait_for_service(timeout_sec=30)
+            assert ros_client.switch(node, list(LAYERS.values())).successful
+            ros_client.pause(node, False)
+            start = time.perf_counter()
+            while len(done) < strides:
+                rclpy.spin_once(node, timeout_sec=0.1)
+            wall = time.perf_counter() - start
+            ros_client.pause(node, True)
+            return wire.stamp_ns(done[strides - 1].header.stamp) * 1e-9 / wall
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--strides", type=int, default=10)
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    path = config_dir() / "biped_speed_regulator.yaml"
+    base = 150 + os.getpid() % 50
+    ros = [ros_rtf(path, args.strides, base + i % 3) for i in range(args.repeats)]
+    offline = [offline_rtf(path, args.strides) for _ in range(args.repeats)]
+    ros_median, offline_median = statistics.median(ros), statistics.median(offline)
+    print(f"lockstep ROS (4 processes, 1 kHz): real-time factor median {ros_median:.2f} "
+          f"(runs: {', '.join(f'{r:.2f}' for r in ros)})")
+    print(f"offline engine, same plant and laws: real-time factor median {offline_median:.2f}")
+    print(f"ratio ROS / offline: {ros_median / offline_median:.3f}; target real-time factor >= 2: "
+          f"{'met' if ros_median >= 2 else 'NOT met'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,192 @@
+"""The ROS 2 runtime with real processes talking over DDS on this machine (own domain id).
+
+One system (simulator + real-time, event-to-event and stride-to-stride layer nodes, each its own OS
+process) serves the tests of this module in order: lockstep vs offline exactness, switching the event
+layer off and on, parameter validation, and finally deactivating the real-time layer (safe policy,
+fall) and resetting.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from slip_msgs_py import biped_wire as wire  # noqa: E402
+from slip_msgs_py import topics  # noqa: E402
+from slip_sim import ros_client  # noqa: E402
+from slip_sim.launch import NODE_MODULES, ProcessGroup, child_environment, node_command  # noqa: E402
+from slip_sim.models import registry  # noqa: E402
+from slip_sim.runtime.offline import run_layered  # noqa: E402
+from support import CONFIG, build  # noqa: E402
+
+CONFIG_FILE = CONFIG / "biped_speed_regulator.yaml"
+LAYERS = {"real_time": "slip_real_time", "event": "slip_event_layer", "stride": "slip_stride_layer"}
+
+
+class Harness:
+    """A client node that records every event and state message."""
+
+    def __init__(self) -> None:
+        self.node = rclpy.create_node("slip_test_client")
+        self.messages: dict[str, list[JointState]] = {"touchdown": [], "liftoff": [], "stride": [], "fall": []}
+        self.states: list[JointState] = []
+        for kind, topic in topics.EVENT_TOPICS.items():
+            self.node.create_subscription(JointState, topic.name, self.messages[kind].append, topics.RELIABLE)
+        self.node.create_subscription(JointState, topics.JOINT_STATES.name, self.states.append, topics.RELIABLE)
+
+    def spin_until(self, ready: Callable[[], bool], timeout: float = 60.0) -> None:
+        deadline = time.monotonic() + timeout
+        while not ready():
+            assert time.monotonic() < deadline, "timed out waiting for the ROS system"
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def run_strides(self, n: int) -> None:
+        target = len(self.messages["stride"]) + n
+        ros_client.pause(self.node, False)
+        self.spin_until(lambda: len(self.messages["stride"]) >= target or bool(self.messages["fall"]))
+        ros_client.pause(self.node, True)
+        self.drain()
+
+    def paused_at(self) -> float:
+        """Sim time where the paused simulator stands: the last published state started the tick that
+        ran before the pause took effect, so its events (stamped later than that state) came before."""
+        return wire.stamp_ns(self.states[-1].header.stamp) * 1e-9 + 1e-3
+
+    def drain(self, quiet: float = 0.5) -> None:
+        """Process every message still queued (the simulator is paused)."""
+        end = time.monotonic() + quiet
+        while time.monotonic() < end:
+            rclpy.spin_once(self.node, timeout_sec=0.02)
+
+
+@pytest.fixture(scope="module")
+def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Harness]:
+    domain = int(os.environ["ROS_DOMAIN_ID"])
+    log_dir: Path = tmp_path_factory.mktemp("ros_logs")
+    env = child_environment(domain, str(log_dir / "ros"))
+    with ProcessGroup(env, log_dir) as group:
+        group.start("simulator", node_command(NODE_MODULES["simulator"], parameters={
+            "config": str(CONFIG_FILE), "layers": [f"{r}:{n}" for r, n in LAYERS.items()],
+            "watchdog_timeout": 0.5}))
+        for role, name in LAYERS.items():
+            group.start(role, node_command(NODE_MODULES[role], name=name, parameters={"config": str(CONFIG_FILE)}))
+        rclpy.init()
+        harness = Harness()
+        try:
+            client = harness.node.create_client(SetParameters, topics.SWITCH_CONTROLLER)
+            assert client.wait_for_service(timeout_sec=30), group.tail("simulator")
+            result = ros_client.switch(harness.node, list(LAYERS.values()))
+            assert result.successful, result.reason
+            yield harness
+        finally:
+            harness.node.destroy_node()
+            rclpy.try_shutdown()
+
+
+def test_lockstep_run_equals_offline_sampled_run(system: Harness) -> None:
+    """Same section states as the offline engine in sampled mode (1 ms), to 1e-9."""
+    system.run_strides(4)
+    ros = [(wire.stamp_ns(m.header.stamp) * 1e-9, wire.state_from(m), wire.event_fields(m))
+           for m in system.messages["stride"][:4]]
+    config, sim = build(CONFIG_FILE.name)
+    offline = run_layered(sim, config.control.controller(), registry.to_internal(sim, config.guess), 1e-3, 4)
+    assert len(offline.strides) == 4
+    for (t, state, fields), event in zip(ros, offline.strides, strict=True):
+        assert t == pytest.approx(event.time, abs=1e-9)
+        np.testing.assert_allclose(state, event.state, rtol=0, atol=1e-9)
+        assert fields["mean_speed"] == pytest.approx(event.mean_speed, abs=1e-9)
+    # the speed regulator is at work: the desired speed moved off v_cmd by k_i * integral
+    _, refs = wire.observation_from(system.states[-1])
+    assert refs.desired_speed == pytest.approx(3.70 + 0.15 * -4.017, abs=0.01)
+
+
+def _touchdown_liftoff_pairs(messages: dict[str, list[JointState]], since: float) -> list[tuple[Any, Any]]:
+    tds = [m for m in messages["touchdown"] if wire.stamp_ns(m.header.stamp) * 1e-9 > since]
+    los = [m for m in messages["liftoff"] if wire.stamp_ns(m.header.stamp) * 1e-9 > since]
+    pairs = []
+    for td in tds:
+        t_td = wire.stamp_ns(td.header.stamp)
+        after = [lo for lo in los if wire.stamp_ns(lo.header.stamp) > t_td]
+        if after:
+            pairs.append((td, after[0]))
+    return pairs
+
+
+def test_switching_the_event_layer_off_and_on(system: Harness) -> None:
+    config, _ = build(CONFIG_FILE.name)
+    c = config.control
+    result = ros_client.switch(system.node, deactivate=["slip_event_layer"])
+    assert result.successful, result.reason
+    t_off = system.paused_at()
+    system.run_strides(1)
+    for td, lo in _touchdown_liftoff_pairs(system.messages, t_off):
+        assert wire.observation_from(lo)[1].trunk_reference == wire.observation_from(td)[1].trunk_reference
+    result = ros_client.switch(system.node, activate=["slip_event_layer"])
+    assert result.successful, result.reason
+    t_on = system.paused_at()
+    system.run_strides(1)
+    pairs = _touchdown_liftoff_pairs(system.messages, t_on)
+    assert pairs
+    for td, lo in pairs:  # 5.31 at the touchdown, visible in the references of the following liftoff
+        obs, refs = wire.observation_from(td)
+        expected = c.trunk_base - c.trunk_regulator_gain * (obs.x_dot - refs.desired_speed)
+        assert wire.observation_from(lo)[1].trunk_reference == pytest.approx(expected, abs=1e-12)
+
+
+def test_strict_switch_of_an_unknown_node_is_refused(system: Harness) -> None:
+    result = ros_client.switch(system.node, activate=["slip_no_such_layer"])
+    assert not result.successful
+    assert "slip_no_such_layer" in result.reason
+
+
+def _set(node: Any, target: str, name: str, value: float) -> Any:
+    request = SetParameters.Request()
+    request.parameters = [Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                                   double_value=value))]
+    return ros_client.call(node, SetParameters, f"/{target}/set_parameters", request).results[0]
+
+
+def test_out_of_range_gain_is_rejected_with_a_reason(system: Harness) -> None:
+    rejected = _set(system.node, "slip_real_time", "trunk_kp", 1e9)
+    assert not rejected.successful
+    assert rejected.reason
+    rejected = _set(system.node, "slip_stride_layer", "speed_reset_window", -1.0)
+    assert not rejected.successful
+    accepted = _set(system.node, "slip_real_time", "trunk_kp", -400.0)
+    assert accepted.successful
+
+
+def test_without_real_time_layer_the_safe_policy_holds_and_the_fall_is_reported(system: Harness) -> None:
+    result = ros_client.switch(system.node, deactivate=["slip_real_time"])
+    assert result.successful, result.reason
+    start = len(system.states)
+    ros_client.pause(system.node, False)
+    system.spin_until(lambda: bool(system.messages["fall"]), timeout=60)
+    ros_client.pause(system.node, True)
+    states = system.states[start:]
+    assert len(states) > 10
+    i = wire.INDEX["left_hip"]
+    checked = 0
+    for previous, current in zip(states[1:-1], states[2:], strict=True):  # u = -b * hip rate at the last tick
+        if wire.stamp_ns(current.header.stamp) - wire.stamp_ns(previous.header.stamp) != 1_000_000:
+            continue  # the test client may drop state messages at 1 kHz; compare consecutive ticks only
+        assert current.effort[i] == pytest.approx(-5.0 * previous.velocity[i], rel=1e-9, abs=1e-12)
+        checked += 1
+    assert checked > 10
+    assert math.isfinite(system.messages["fall"][0].position[0])
+    reset = ros_client.call(system.node, Trigger, topics.RESET, Trigger.Request())
+    assert reset.success
