@@ -78,3 +78,21 @@ def test_help_explains() -> None:
     proc = run("fixed-point", "--help")
     assert proc.returncode == 0
     assert "--guess" in proc.stdout and "Newton" in proc.stdout
+
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (("--strides", "0"), "--strides"),
+        (("config/actuated_slip.yaml",), "actuated-slip"),
+        (("--layers", "real_time,warp"), "warp"),
+        (("--period", "5"), "--period"),
+        (("/no/such.yaml",), "no such file"),
+    ],
+)
+def test_bringup_user_mistakes(args: tuple[str, ...], fragment: str) -> None:
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.bringup", *args], capture_output=True, text=True,
+                          cwd=ROOT, timeout=60)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert fragment in proc.stderr.strip().splitlines()[-1]

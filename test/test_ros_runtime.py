@@ -8,6 +8,7 @@ fall) and resetting.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import time
@@ -31,6 +32,7 @@ from slip_sim import ros_client  # noqa: E402
 from slip_sim.launch import NODE_MODULES, ProcessGroup, child_environment, node_command  # noqa: E402
 from slip_sim.models import registry  # noqa: E402
 from slip_sim.runtime.offline import run_layered  # noqa: E402
+
 from support import CONFIG, build  # noqa: E402
 
 CONFIG_FILE = CONFIG / "biped_speed_regulator.yaml"
@@ -181,7 +183,7 @@ def test_without_real_time_layer_the_safe_policy_holds_and_the_fall_is_reported(
     assert len(states) > 10
     i = wire.INDEX["left_hip"]
     checked = 0
-    for previous, current in zip(states[1:-1], states[2:], strict=True):  # u = -b * hip rate at the last tick
+    for previous, current in itertools.pairwise(states[1:]):  # u = -b * hip rate at the last tick
         if wire.stamp_ns(current.header.stamp) - wire.stamp_ns(previous.header.stamp) != 1_000_000:
             continue  # the test client may drop state messages at 1 kHz; compare consecutive ticks only
         assert current.effort[i] == pytest.approx(-5.0 * previous.velocity[i], rel=1e-9, abs=1e-12)
