@@ -57,12 +57,16 @@ ACTIVE_LAYERS = Topic(
     "/slip/active_layers", "diagnostic_msgs/msg/DiagnosticStatus",
     "latched: the active layer of each role (values: real_time, event, stride -> node name or '')",
 )
+COMMAND_AGE = Topic(
+    "/slip/command_age", "std_msgs/msg/Float64",
+    "real-time mode only: age (sim s) of the hip-torque command in use, -1 if none, every tick",
+)
 MARKERS = Topic("/slip/markers", "visualization_msgs/msg/MarkerArray", "stick figure, every marker_period")
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "watchdog, rejected commands, falls")
 
 ALL_TOPICS = (
     CLOCK, JOINT_STATES, ODOM, HIP_TORQUE_CMD, TOUCHDOWN, LIFTOFF, STRIDE, FALL,
-    EVENT_LAYER_REFERENCES, STRIDE_LAYER_REFERENCES, ACTIVE_LAYERS, MARKERS, DIAGNOSTICS,
+    EVENT_LAYER_REFERENCES, STRIDE_LAYER_REFERENCES, ACTIVE_LAYERS, COMMAND_AGE, MARKERS, DIAGNOSTICS,
 )
 EVENT_TOPICS = {"touchdown": TOUCHDOWN, "liftoff": LIFTOFF, "stride": STRIDE, "fall": FALL}
 

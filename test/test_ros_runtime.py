@@ -192,3 +192,4 @@ def test_without_real_time_layer_the_safe_policy_holds_and_the_fall_is_reported(
     assert math.isfinite(system.messages["fall"][0].position[0])
     reset = ros_client.call(system.node, Trigger, topics.RESET, Trigger.Request())
     assert reset.success
+

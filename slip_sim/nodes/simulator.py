@@ -32,6 +32,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -58,6 +59,8 @@ class SimulatorNode(Node):
         self.declare_parameter("safe_hip_damping", 5.0, ParameterDescriptor(description="N m s/rad"))
         self.declare_parameter("marker_period", 0.02, ParameterDescriptor(description="sim s; 0 = off"))
         self.declare_parameter("start_paused", True)
+        self.declare_parameter("mode", "lockstep", ParameterDescriptor(
+            description="lockstep (wait for each command) | real_time (paced to the wall clock, hold the latest)"))
         self.declare_parameter("layers", ["real_time:slip_real_time", "event:slip_event_layer",
                                           "stride:slip_stride_layer"])
         path = str(self.get_parameter("config").value)
@@ -73,6 +76,11 @@ class SimulatorNode(Node):
         self.safe_damping = float(self.get_parameter("safe_hip_damping").value)
         self.marker_every = max(0, round(float(self.get_parameter("marker_period").value) / self.period))
         self.paused = bool(self.get_parameter("start_paused").value)
+        self.mode = str(self.get_parameter("mode").value)
+        if self.mode not in ("lockstep", "real_time"):
+            raise ConfigError(f"mode={self.mode!r}: allowed lockstep, real_time")
+        self.wall_start: float | None = None
+        self.held_command: tuple[int, tuple[float, float]] | None = None
         self.biped = registry.build(self.config)
         self.geometry = BipedGeometry.from_parameters(self.biped.params)
         self.initial_section = registry.to_internal(self.biped, self.config.guess)
@@ -101,10 +109,12 @@ class SimulatorNode(Node):
         self.create_service(SetBool, topics.PAUSE, self._on_pause)
         self.create_service(Trigger, topics.RESET, self._on_reset)
         self.create_service(SetParameters, topics.PERTURB, self._on_perturb)
+        self.pub_age = self.create_publisher(Float64, topics.COMMAND_AGE.name, topics.RELIABLE)
 
         self.commands: dict[int, tuple[float, float]] = {}
         self.reference_updates: dict[str, dict[int, dict[str, float]]] = {"event": {}, "stride": {}}
         self.rejected_commands = 0
+        self.commands_received = 0
         self.watchdog_trips = 0
         self.ticks = 0
         self.timing = np.zeros(3)
@@ -149,6 +159,7 @@ class SimulatorNode(Node):
             self._diagnostic(DiagnosticStatus.WARN, f"rejected command: {exc}", rejected=self.rejected_commands)
             return
         self.commands[stamp] = (u_l, u_r)
+        self.commands_received += 1
 
     def _on_reference(self, msg: JointState, layer: str) -> None:
         try:
@@ -235,6 +246,8 @@ class SimulatorNode(Node):
     def _command_for(self, stamp: int) -> tuple[float, float]:
         if not self.switcher.active["real_time"]:
             return self._safe_torques()
+        if self.mode == "real_time":
+            return self._held_command(stamp)
         if self.spin_until(lambda: stamp in self.commands, self.watchdog):
             command = self.commands.pop(stamp)
             for old in [s for s in self.commands if s < stamp]:
@@ -257,19 +270,38 @@ class SimulatorNode(Node):
         self.pub_events[event.kind].publish(wire.event_message(base, event.leg, event.stride_index, extras))
         return stamp
 
+    def _held_command(self, stamp: int) -> tuple[float, float]:
+        """Real-time mode: zero-order hold of the newest command; its age is published and watched."""
+        if self.commands:
+            newest = max(self.commands)
+            self.held_command = (newest, self.commands[newest])
+            self.commands.clear()
+        age = math.inf if self.held_command is None else (stamp - self.held_command[0]) * 1e-9
+        self.pub_age.publish(Float64(data=age if math.isfinite(age) else -1.0))
+        if self.held_command is None or age > self.watchdog:
+            self.watchdog_trips += 1
+            if self.watchdog_trips % 100 == 1:
+                self._diagnostic(DiagnosticStatus.ERROR, "watchdog: command too old; safe policy",
+                                 age=age, trips=self.watchdog_trips)
+            return self._safe_torques()
+        return self.held_command[1]
+
+    def _apply_updates(self, values: dict[str, float]) -> None:
+        self.refs.trunk_reference = values.get("trunk_reference", self.refs.trunk_reference)
+        self.refs.landing_angle = values.get("landing_angle_reference", self.refs.landing_angle)
+        self.refs.desired_speed = values.get("desired_speed", self.refs.desired_speed)
+
     def _await_layer(self, layer: str, stamp: int) -> None:
-        """Wait for the active ``layer``'s update answering the event ``stamp``; apply it."""
-        if not self.switcher.active[layer]:
+        """Wait for the active ``layer``'s update answering the event ``stamp``; apply it.
+        (Real-time mode does not wait: updates are applied at the tick they arrive.)"""
+        if not self.switcher.active[layer] or self.mode == "real_time":
             return
         updates = self.reference_updates[layer]
         if not self.spin_until(lambda: stamp in updates, self.watchdog * 20):
             self._diagnostic(DiagnosticStatus.ERROR, f"{layer} layer did not answer an event; references kept",
                              stamp_ns=stamp)
             return
-        values = updates.pop(stamp)
-        self.refs.trunk_reference = values.get("trunk_reference", self.refs.trunk_reference)
-        self.refs.landing_angle = values.get("landing_angle_reference", self.refs.landing_angle)
-        self.refs.desired_speed = values.get("desired_speed", self.refs.desired_speed)
+        self._apply_updates(updates.pop(stamp))
 
     def _handle_event(self, event: PlantEvent) -> None:
         stamp = self._publish_event(event)
@@ -305,13 +337,27 @@ class SimulatorNode(Node):
                 f"per tick (us): publish {mean[0]:.0f}, wait for command {mean[1]:.0f}, step+events {mean[2]:.0f}")
             self.timing[:] = 0.0
 
+    def _pace(self) -> None:
+        """Real-time mode: apply arrived reference updates, then wait for the tick's wall-clock time."""
+        for layer in ("stride", "event"):
+            updates = self.reference_updates[layer]
+            for stamp in sorted(updates):
+                self._apply_updates(updates.pop(stamp))
+        if self.wall_start is None:
+            self.wall_start = time.monotonic() - self.plant.tick * self.period
+        target = self.wall_start + self.plant.tick * self.period
+        self.spin_until(lambda: time.monotonic() >= target, max(0.0, target - time.monotonic()) + 0.01)
+
     def run(self, executor: Executor) -> None:
         self.executor_ = executor
         while rclpy.ok():
             if self.paused or self.plant.fallen:
+                self.wall_start = None
                 executor.spin_once(timeout_sec=0.02)
                 continue
             self.tick()
+            if self.mode == "real_time":
+                self._pace()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
