@@ -85,14 +85,19 @@ class LegReadings:
 
 def state_message(
     stamp: int, state: Sequence[float] | Any, stance_leg: str | None, legs: LegReadings,
-    torques: Sequence[float], refs: BipedReferences,
+    torques: Sequence[float], refs: BipedReferences, out: JointState | None = None,
 ) -> JointState:
-    """The per-tick state message (``stamp`` in ns; ``state`` the 10-state of the model)."""
+    """The per-tick state message (``stamp`` in ns; ``state`` the 10-state of the model).
+
+    ``out``: a message made by an earlier call to refill (saves rebuilding the name list every tick)."""
     x, y, a, pl, pr, xd, yd, ad, pld, prd = (float(v) for v in state[:10])
-    msg = JointState()
+    if out is None:
+        msg = JointState()
+        msg.header.frame_id = "world"
+        msg.name = list(STATE_NAMES)
+    else:
+        msg = out
     msg.header.stamp = to_time(stamp)
-    msg.header.frame_id = "world"
-    msg.name = list(STATE_NAMES)
     half = 0.5 * math.pi
     msg.position = [
         x, y, a, half - pl - a, half - pr - a, pl, pr, legs.lengths[0], legs.lengths[1],
@@ -133,10 +138,14 @@ def state_from(msg: JointState) -> list[float]:
             float(v[0]), float(v[1]), float(v[2]), float(v[5]), float(v[6])]
 
 
-def command_message(stamp: Time, torques: Sequence[float]) -> JointState:
-    msg = JointState()
+def command_message(stamp: Time, torques: Sequence[float], out: JointState | None = None) -> JointState:
+    """A hip-torque command answering the state stamped ``stamp`` (``out``: a message to refill)."""
+    if out is None:
+        msg = JointState()
+        msg.name = list(COMMAND_NAMES)
+    else:
+        msg = out
     msg.header.stamp = stamp
-    msg.name = list(COMMAND_NAMES)
     msg.effort = [float(torques[0]), float(torques[1])]
     return msg
 

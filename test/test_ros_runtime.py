@@ -193,3 +193,31 @@ def test_without_real_time_layer_the_safe_policy_holds_and_the_fall_is_reported(
     reset = ros_client.call(system.node, Trigger, topics.RESET, Trigger.Request())
     assert reset.success
 
+
+
+def test_nodes_run_alone_from_a_ros_parameter_file(tmp_path: Path) -> None:
+    """config/ros/biped_layers.params.yaml (``node: ros__parameters:``) configures a node started alone."""
+    from rcl_interfaces.srv import GetParameters
+
+    domain = (int(os.environ["ROS_DOMAIN_ID"]) + 100) % 230
+    env = child_environment(domain, str(tmp_path / "ros"))
+    previous = os.environ["ROS_DOMAIN_ID"]
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    params = str(CONFIG / "ros" / "biped_layers.params.yaml")
+    try:
+        with ProcessGroup(env, tmp_path) as group:
+            group.start("real_time", node_command(NODE_MODULES["real_time"], params_file=params))
+            rclpy.init()
+            node = rclpy.create_node("slip_test_params")
+            try:
+                request = GetParameters.Request(names=["flight_speed_gain", "trunk_kp", "config"])
+                response = ros_client.call(node, GetParameters, "/slip_real_time/get_parameters", request, 30)
+            finally:
+                node.destroy_node()
+                rclpy.try_shutdown()
+    finally:
+        os.environ["ROS_DOMAIN_ID"] = previous
+    values = response.values  # type: ignore[attr-defined]
+    assert values[0].double_value == 3.0
+    assert values[1].double_value == -400.0
+    assert values[2].string_value == "config/biped_speed_regulator.yaml"

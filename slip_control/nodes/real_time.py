@@ -21,6 +21,7 @@ class RealTimeNode(LayerNode):
 
     def __init__(self, name: str = "slip_real_time") -> None:
         self.law = RealTimeLaw()
+        self.command: JointState | None = None
         super().__init__(name)
 
     def rebuild(self) -> None:
@@ -39,7 +40,8 @@ class RealTimeNode(LayerNode):
         except wire.WireError as exc:
             self.get_logger().error(str(exc))
             return
-        self.pub.publish(wire.command_message(msg.header.stamp, self.law.torques(obs, refs)))
+        self.command = wire.command_message(msg.header.stamp, self.law.torques(obs, refs), self.command)
+        self.pub.publish(self.command)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

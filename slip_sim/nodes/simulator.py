@@ -58,6 +58,7 @@ class SimulatorNode(Node):
         self.declare_parameter("watchdog_timeout", 0.05, ParameterDescriptor(description="wall s"))
         self.declare_parameter("safe_hip_damping", 5.0, ParameterDescriptor(description="N m s/rad"))
         self.declare_parameter("marker_period", 0.02, ParameterDescriptor(description="sim s; 0 = off"))
+        self.declare_parameter("odom_period", 0.01, ParameterDescriptor(description="sim s; 0 = off"))
         self.declare_parameter("start_paused", True)
         self.declare_parameter("mode", "lockstep", ParameterDescriptor(
             description="lockstep (wait for each command) | real_time (paced to the wall clock, hold the latest)"))
@@ -75,6 +76,12 @@ class SimulatorNode(Node):
         self.watchdog = float(self.get_parameter("watchdog_timeout").value)
         self.safe_damping = float(self.get_parameter("safe_hip_damping").value)
         self.marker_every = max(0, round(float(self.get_parameter("marker_period").value) / self.period))
+        self.odom_every = max(0, round(float(self.get_parameter("odom_period").value) / self.period))
+        self.clock_msg = Clock()
+        self.state_msg: JointState | None = None
+        self.odom_msg = Odometry()
+        self.odom_msg.header.frame_id = "world"
+        self.odom_msg.child_frame_id = "hip"
         self.paused = bool(self.get_parameter("start_paused").value)
         self.mode = str(self.get_parameter("mode").value)
         if self.mode not in ("lockstep", "real_time"):
@@ -221,19 +228,20 @@ class SimulatorNode(Node):
     def _publish_state(self, stamp: int) -> None:
         lengths, rates, forces = self.plant.leg_readings()
         msg = wire.state_message(stamp, self.plant.y, self.plant.stance_leg,
-                                 wire.LegReadings(lengths, rates, forces), self.last_torques, self.refs)
+                                 wire.LegReadings(lengths, rates, forces), self.last_torques, self.refs,
+                                 self.state_msg)
+        self.state_msg = msg
         self.pub_state.publish(msg)  # first: the real-time layer computes while we publish the rest
-        clock = Clock()
-        clock.clock = msg.header.stamp
-        self.pub_clock.publish(clock)
-        odom = Odometry()
-        odom.header = msg.header
-        odom.child_frame_id = "hip"
-        odom.pose.pose.position.x = float(self.plant.y[0])
-        odom.pose.pose.position.z = float(self.plant.y[1])
-        odom.twist.twist.linear.x = float(self.plant.y[5])
-        odom.twist.twist.linear.z = float(self.plant.y[6])
-        self.pub_odom.publish(odom)
+        self.clock_msg.clock = msg.header.stamp  # messages reused: building nested messages costs more
+        self.pub_clock.publish(self.clock_msg)  # than publishing them
+        if self.odom_every and self.plant.tick % self.odom_every == 0:
+            odom = self.odom_msg
+            odom.header.stamp = msg.header.stamp
+            odom.pose.pose.position.x = float(self.plant.y[0])
+            odom.pose.pose.position.z = float(self.plant.y[1])
+            odom.twist.twist.linear.x = float(self.plant.y[5])
+            odom.twist.twist.linear.z = float(self.plant.y[6])
+            self.pub_odom.publish(odom)
         if self.marker_every and self.plant.tick % self.marker_every == 0:
             contacts = (self.plant.stance_leg == "left", self.plant.stance_leg == "right")
             self.pub_markers.publish(biped_markers(self.plant.y[:10], lengths, contacts, msg.header.stamp,
