@@ -28,6 +28,8 @@ setup(
             "slip-reproduce = slip_sim.reproduce:main",
             "slip-bringup = slip_sim.bringup:main",
             "slip-switch = slip_sim.switch_cli:main",
+            "slip-record = slip_sim.nodes.recorder:main",
+            "slip-bag = slip_sim.bags.cli:main",
             "slip-sim = slip_sim.nodes.simulator:main",
             "slip-real-time = slip_control.nodes.real_time:main",
             "slip-event-layer = slip_control.nodes.event_layer:main",

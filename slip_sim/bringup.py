@@ -45,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--layers", default=None,
                         help="comma list of layers to activate: real_time,event,stride (default: those the "
                         "configuration switches on)")
+    parser.add_argument("--bag", default=None, help="record to this new bag directory (default: runs/<time>)")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
+    parser.add_argument("--no-record", action="store_true", help="do not record a bag")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: a free one per run)")
     parser.add_argument("--network", action="store_true", help="allow discovery beyond localhost")
     parser.add_argument("--log-dir", default=None, help="where node logs go (default: a temporary directory)")
@@ -139,6 +142,14 @@ def run(args: argparse.Namespace, path: Path, config: object, layers: list[str],
         for role in layers:
             group.start(role, node_command(NODE_MODULES[role], name=LAYER_NODES[role],
                                            parameters={"config": str(path)}))
+        if not args.no_record:
+            bag = Path(args.bag) if args.bag else Path("runs") / time.strftime("slip_%Y%m%d_%H%M%S")
+            if bag.exists():
+                raise RuntimeError(f"bag {bag} exists; choose a new --bag path")
+            bag.parent.mkdir(parents=True, exist_ok=True)
+            args.bag = str(bag)
+            group.start("recorder", node_command("slip_sim.nodes.recorder", parameters={
+                "output": str(bag.resolve()), "storage": args.storage, "config": str(path)}))
         return _drive(args, group, config, layers, log_dir)
 
 
@@ -158,10 +169,12 @@ def _drive(args: argparse.Namespace, group: object, config: object, layers: list
     started = time.monotonic()
     try:
         deadline = time.monotonic() + args.timeout
-        for name in [topics.SWITCH_CONTROLLER]:
-            client = node.create_client(ros_client.SetParameters, name)
-            while not client.wait_for_service(timeout_sec=0.5):
-                _check_alive(group, deadline)
+        client = node.create_client(ros_client.SetParameters, topics.SWITCH_CONTROLLER)
+        while not client.wait_for_service(timeout_sec=0.5):
+            _check_alive(group, deadline)
+        while not args.no_record and node.count_subscribers(topics.CLOCK.name) < 1:  # the recorder is listening
+            _check_alive(group, deadline)
+            time.sleep(0.1)
         result = ros_client.switch(node, [LAYER_NODES[r] for r in layers])
         if not result.successful:
             raise RuntimeError(f"could not activate the layers: {result.reason}")
@@ -204,6 +217,7 @@ def _drive(args: argparse.Namespace, group: object, config: object, layers: list
                 break
         summary.wall = time.monotonic() - started
         ros_client.pause(node, True)
+        time.sleep(0.5)  # let the recorder take the last messages before everyone is stopped
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -234,6 +248,8 @@ def print_summary(summary: RunSummary, args: argparse.Namespace) -> None:
           f"last section v={rows[-1].section[0]:.4f} m/s, alpha={math.degrees(rows[-1].section[5]):.3f} deg")
     if summary.fall:
         print(f"  FALL: {summary.fall}")
+    if not args.no_record:
+        print(f"  recorded to {args.bag} ({args.storage}); inspect with: slip-bag info {args.bag}")
 
 
 if __name__ == "__main__":

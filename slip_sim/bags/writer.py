@@ -1,0 +1,99 @@
+"""Writing runs to rosbag2 bags with ``rosbags`` (no ROS import): the recorder node's core.
+
+Bags are rosbag2 version 9, mcap by default (sqlite3 on request), with the full message definitions
+(from rosbags' Jazzy typestore), so they open in off-the-shelf tools without our code. The run's
+configuration is stored in the bag metadata (``custom_data``: ``slip_biped.config`` = the model YAML
+text, ``slip_biped.config_path``); layer switches are recorded as ``/slip/active_layers`` messages and
+parameter changes as ``/parameter_events``.
+
+Message timestamps are sim time: the header stamp of the message itself when its type starts with a
+stamp (JointState, Odometry, Clock, DiagnosticArray), else the latest ``/clock`` (ParameterEvent
+stamps are wall time, so parameter events get the latest /clock too).
+"""
+
+from __future__ import annotations
+
+import struct
+from collections import Counter
+from collections.abc import Mapping
+from pathlib import Path
+from types import TracebackType
+
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.typesys import Stores, get_typestore
+
+STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
+#: types whose CDR payload starts (after the 4-byte encapsulation header) with builtin_interfaces/Time
+STAMPED_TYPES = {
+    "sensor_msgs/msg/JointState", "nav_msgs/msg/Odometry", "rosgraph_msgs/msg/Clock",
+    "diagnostic_msgs/msg/DiagnosticArray",
+}
+
+
+class RecordingError(RuntimeError):
+    """The bag cannot be created or written (the message says why)."""
+
+
+def leading_stamp(data: bytes | memoryview) -> int | None:
+    """The builtin_interfaces/Time at the start of a CDR message, in ns (None if too short)."""
+    if len(data) < 12:
+        return None
+    little = bytes(data[1:2]) == b"\x01"
+    sec, nanosec = struct.unpack_from("<iI" if little else ">iI", data, 4)
+    return int(sec) * 1_000_000_000 + int(nanosec)
+
+
+class BagRecorder:
+    """A context-managed rosbag2 writer that counts what it writes, per topic."""
+
+    def __init__(self, path: str | Path, storage: str = "mcap", custom_data: Mapping[str, str] | None = None) -> None:
+        if storage not in STORAGES:
+            raise RecordingError(f"storage {storage!r} is unknown; allowed: {', '.join(STORAGES)}")
+        self.path = Path(path)
+        if self.path.exists():
+            raise RecordingError(f"{self.path} exists; choose a new bag path")
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        self.writer = Writer(self.path, version=9, storage_plugin=STORAGES[storage])
+        self.custom_data = dict(custom_data or {})
+        self.connections: dict[str, object] = {}
+        self.types: dict[str, str] = {}
+        self.counts: Counter[str] = Counter()
+        self.clock_ns = 0
+        self.open = False
+
+    def __enter__(self) -> BagRecorder:
+        try:
+            self.writer.open()
+        except WriterError as exc:
+            raise RecordingError(f"cannot create the bag {self.path}: {exc}") from None
+        self.open = True
+        for key, value in self.custom_data.items():
+            self.writer.set_custom_data(key, value)
+        return self
+
+    def add_topic(self, topic: str, msgtype: str) -> None:
+        if msgtype not in self.typestore.fielddefs:
+            raise RecordingError(f"{topic}: message type {msgtype} is not in the ROS 2 Jazzy typestore")
+        self.connections[topic] = self.writer.add_connection(topic, msgtype, typestore=self.typestore)
+        self.types[topic] = msgtype
+
+    def write(self, topic: str, data: bytes | memoryview, timestamp: int | None = None) -> int:
+        """Write one serialized message; returns the timestamp used (ns, sim time)."""
+        msgtype = self.types[topic]
+        if timestamp is None:
+            stamp = leading_stamp(data) if msgtype in STAMPED_TYPES else None
+            timestamp = stamp if stamp is not None else self.clock_ns
+        if msgtype == "rosgraph_msgs/msg/Clock":
+            self.clock_ns = max(self.clock_ns, timestamp)
+        self.writer.write(self.connections[topic], timestamp, bytes(data))  # type: ignore[arg-type]
+        self.counts[topic] += 1
+        return timestamp
+
+    def close(self) -> None:
+        if self.open:
+            self.writer.close()
+            self.open = False
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()

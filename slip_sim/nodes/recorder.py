@@ -1,0 +1,89 @@
+"""``slip-record``: the recorder node. Raw (serialized) subscriptions to every slip topic, ``/clock``
+and ``/parameter_events``, written byte for byte to a rosbag2 bag by :class:`slip_sim.bags.writer.BagRecorder`
+(``rclpy.serialization.serialize_message`` would add trailing bytes to JointState that rosbags rejects).
+On shutdown (SIGINT/SIGTERM) the bag is closed and the per-topic counts are logged."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from slip_msgs_py import topics
+from slip_sim.bags.writer import BagRecorder, RecordingError
+
+
+def get_message(type_name: str) -> type:
+    """The Python class of a ROS type name like ``sensor_msgs/msg/JointState``."""
+    package, kind, name = type_name.split("/")
+    message_class: type = getattr(importlib.import_module(f"{package}.{kind}"), name)
+    return message_class
+
+
+RECORD_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=5000)
+PARAMETER_EVENTS = topics.Topic("/parameter_events", "rcl_interfaces/msg/ParameterEvent", "parameter changes")
+
+
+class RecorderNode(Node):
+    def __init__(self) -> None:
+        super().__init__("slip_recorder")
+        self.declare_parameter("output", "", ParameterDescriptor(description="bag directory to create"))
+        self.declare_parameter("storage", "mcap", ParameterDescriptor(description="mcap | sqlite3"))
+        self.declare_parameter("config", "", ParameterDescriptor(description="model YAML stored in the metadata"))
+        output = str(self.get_parameter("output").value)
+        if not output:
+            raise RecordingError("parameter 'output' (the bag directory to create) is required")
+        custom: dict[str, str] = {}
+        config = str(self.get_parameter("config").value)
+        if config:
+            custom = {"slip_biped.config_path": config, "slip_biped.config": Path(config).read_text()}
+        self.recorder = BagRecorder(output, str(self.get_parameter("storage").value), custom).__enter__()
+        for topic in (*topics.ALL_TOPICS, PARAMETER_EVENTS):
+            self.recorder.add_topic(topic.name, topic.type_name)
+            msg_type = get_message(topic.type_name)
+            qos = topics.LATCHED if topic is topics.ACTIVE_LAYERS else RECORD_QOS
+            self.create_subscription(msg_type, topic.name, self._writer_for(topic.name), qos, raw=True)
+
+    def _writer_for(self, topic: str) -> Callable[[bytes], None]:
+        def write(data: bytes) -> None:
+            self.recorder.write(topic, data)
+
+        return write
+
+    def finish(self) -> None:
+        self.recorder.close()
+        counts = ", ".join(f"{t}={n}" for t, n in sorted(self.recorder.counts.items()))
+        self.get_logger().info(f"bag {self.recorder.path} closed: {counts}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    rclpy.init(args=list(argv) if argv is not None else sys.argv)
+    node: RecorderNode | None = None
+    try:
+        node = RecorderNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (RecordingError, OSError) as exc:
+        print(f"slip-record: error: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.finish()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,80 @@
+"""Recording: a real bring-up run recorded to a bag, read back by rosbags and by the mcap reader."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from rosbags.highlevel import AnyReader
+
+from slip_msgs_py import biped_wire as wire
+
+from support import CONFIG, ROOT
+
+
+def record(tmp_path: Path, storage: str) -> Path:
+    bag = tmp_path / f"run_{storage}"
+    env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
+    proc = subprocess.run(
+        [sys.executable, "-m", "slip_sim.bringup", str(CONFIG / "biped_speed_regulator.yaml"), "--strides", "2",
+         "--quiet", "--bag", str(bag), "--storage", storage, "--log-dir", str(tmp_path / "logs"),
+         "--domain-id", str((int(os.environ["ROS_DOMAIN_ID"]) + 50) % 230)],
+        capture_output=True, text=True, cwd=ROOT, timeout=180, env=env,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return bag
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_recorded_run_is_lossless_and_decodes(tmp_path: Path, storage: str) -> None:
+    bag = record(tmp_path, storage)
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        stamps = []
+        decoded = 0
+        for connection, timestamp, raw in reader.messages():
+            msg = reader.deserialize(raw, connection.msgtype)
+            decoded += 1
+            if connection.topic == "/slip/joint_states":
+                stamps.append(wire.stamp_ns(msg.header.stamp))
+                assert timestamp == stamps[-1]
+        assert decoded == reader.message_count
+    # lossless at full rate: one state per tick, every tick, and one command per state
+    assert counts["/slip/joint_states"] > 1000
+    assert stamps == [k * 1_000_000 for k in range(len(stamps))]
+    assert counts["/clock"] == counts["/slip/joint_states"]
+    assert counts["/slip/hip_torque_cmd"] == counts["/slip/joint_states"]
+    assert counts["/slip/events/stride"] == 2
+    assert counts["/slip/active_layers"] >= 1
+    metadata = (bag / "metadata.yaml").read_text()
+    assert "slip_biped.config" in metadata and "biped_speed_regulator.yaml" in metadata
+
+
+def test_bag_opens_in_the_independent_mcap_reader(tmp_path: Path) -> None:
+    from mcap_ros2.reader import read_ros2_messages
+
+    bag = record(tmp_path, "mcap")
+    (mcap_file,) = bag.glob("*.mcap")
+    topics: dict[str, int] = {}
+    for message in read_ros2_messages(str(mcap_file)):
+        topics[message.channel.topic] = topics.get(message.channel.topic, 0) + 1
+        if message.channel.topic == "/slip/joint_states":
+            assert list(message.ros_msg.name) == list(wire.STATE_NAMES)
+    with AnyReader([bag]) as reader:
+        assert topics == {c.topic: c.msgcount for c in reader.connections if c.msgcount}
+
+
+@pytest.mark.parametrize("content", ["", "garbage: [", "rosbag2_bagfile_information: {version: 9}"])
+def test_bad_bags_give_one_line(tmp_path: Path, content: str) -> None:
+    bag = tmp_path / "bad"
+    bag.mkdir()
+    (bag / "metadata.yaml").write_text(content)
+    for target in (bag, tmp_path / "missing"):
+        proc = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "info", str(target)],
+                              capture_output=True, text=True, cwd=ROOT, timeout=60)
+        assert proc.returncode == 2
+        assert "Traceback" not in proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1
