@@ -198,26 +198,26 @@ def test_without_real_time_layer_the_safe_policy_holds_and_the_fall_is_reported(
 def test_nodes_run_alone_from_a_ros_parameter_file(tmp_path: Path) -> None:
     """config/ros/biped_layers.params.yaml (``node: ros__parameters:``) configures a node started alone."""
     from rcl_interfaces.srv import GetParameters
+    from rclpy.executors import SingleThreadedExecutor
 
-    domain = (int(os.environ["ROS_DOMAIN_ID"]) + 100) % 230
+    domain = (int(os.environ["ROS_DOMAIN_ID"]) + 100) % 230  # its own domain: the module's system runs too
     env = child_environment(domain, str(tmp_path / "ros"))
-    previous = os.environ["ROS_DOMAIN_ID"]
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
     params = str(CONFIG / "ros" / "biped_layers.params.yaml")
-    try:
-        with ProcessGroup(env, tmp_path) as group:
-            group.start("real_time", node_command(NODE_MODULES["real_time"], params_file=params))
-            rclpy.init()
-            node = rclpy.create_node("slip_test_params")
-            try:
-                request = GetParameters.Request(names=["flight_speed_gain", "trunk_kp", "config"])
-                response = ros_client.call(node, GetParameters, "/slip_real_time/get_parameters", request, 30)
-            finally:
-                node.destroy_node()
-                rclpy.try_shutdown()
-    finally:
-        os.environ["ROS_DOMAIN_ID"] = previous
-    values = response.values  # type: ignore[attr-defined]
+    with ProcessGroup(env, tmp_path) as group:
+        group.start("real_time", node_command(NODE_MODULES["real_time"], params_file=params))
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=domain)
+        try:
+            node = rclpy.create_node("slip_test_params", context=context)
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            client = node.create_client(GetParameters, "/slip_real_time/get_parameters")
+            assert client.wait_for_service(timeout_sec=30), group.tail("real_time")
+            future = client.call_async(GetParameters.Request(names=["flight_speed_gain", "trunk_kp", "config"]))
+            executor.spin_until_future_complete(future, timeout_sec=30)
+            values = future.result().values
+        finally:
+            context.try_shutdown()
     assert values[0].double_value == 3.0
     assert values[1].double_value == -400.0
     assert values[2].string_value == "config/biped_speed_regulator.yaml"
