@@ -135,7 +135,7 @@ def run(args: argparse.Namespace, path: Path, config: object, layers: list[str],
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_LOG_DIR")})
     if not args.network:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    sim_params = {"config": str(path), "control_period": float(args.period),
+    sim_params = {"config": str(path), "control_period": float(args.period), "wait_for_recorder": not args.no_record,
                   "layers": [f"{role}:{name}" for role, name in LAYER_NODES.items()]}
     with ProcessGroup(env, log_dir) as group:
         group.start("simulator", node_command(NODE_MODULES["simulator"], parameters=sim_params))

@@ -17,21 +17,19 @@ node is already matched with the simulator and answers the very next message onc
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import rclpy
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from slip_control.laws.biped import BipedControlParameters
 from slip_sim.config import ConfigError, ModelConfig, load_config
+from slip_sim.nodes.node_main import run_node, spin_with
 from slip_sim.params import ParameterError, from_mapping, specs, to_mapping
 
 STATE_LABELS = {
@@ -136,21 +134,4 @@ class LayerNode(Node):
 
 def run_layer(prog: str, factory: Callable[[], Any], argv: Sequence[str] | None = None) -> int:
     """``main()`` of a layer node: spin until Ctrl-C / SIGTERM; one-line errors for bad configs."""
-    rclpy.init(args=list(argv) if argv is not None else sys.argv)
-    node = None
-    try:
-        node = factory()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (ConfigError, ParameterError) as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(prog, factory, lambda node: spin_with(EventsExecutor(), node), (ConfigError, ParameterError), argv)

@@ -10,14 +10,14 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from slip_msgs_py import topics
 from slip_sim.bags.writer import BagRecorder, RecordingError
+from slip_sim.nodes.node_main import run_node, spin_with
 
 
 def get_message(type_name: str) -> type:
@@ -64,25 +64,8 @@ class RecorderNode(Node):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    rclpy.init(args=list(argv) if argv is not None else sys.argv)
-    node: RecorderNode | None = None
-    try:
-        node = RecorderNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (RecordingError, OSError) as exc:
-        print(f"slip-record: error: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.finish()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("slip-record", RecorderNode, lambda node: spin_with(SingleThreadedExecutor(), node),
+                    (RecordingError, OSError), argv, RecorderNode.finish)
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rcl_interfaces.srv import SetParameters
-from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -42,6 +42,7 @@ from slip_msgs_py import topics
 from slip_msgs_py.markers import BipedGeometry, biped_markers
 from slip_sim.config import ConfigError, load_config
 from slip_sim.models import registry
+from slip_sim.nodes.node_main import run_node
 from slip_sim.nodes.switching import ROLES, LayerSwitcher, SwitchError, parse_switch_request
 from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
 
@@ -60,6 +61,8 @@ class SimulatorNode(Node):
         self.declare_parameter("marker_period", 0.02, ParameterDescriptor(description="sim s; 0 = off"))
         self.declare_parameter("odom_period", 0.01, ParameterDescriptor(description="sim s; 0 = off"))
         self.declare_parameter("start_paused", True)
+        self.declare_parameter("wait_for_recorder", False, ParameterDescriptor(
+            description="before the first tick, wait until a recorder is matched on /clock, the state and events"))
         self.declare_parameter("mode", "lockstep", ParameterDescriptor(
             description="lockstep (wait for each command) | real_time (paced to the wall clock, hold the latest)"))
         self.declare_parameter("layers", ["real_time:slip_real_time", "event:slip_event_layer",
@@ -83,6 +86,7 @@ class SimulatorNode(Node):
         self.odom_msg.header.frame_id = "world"
         self.odom_msg.child_frame_id = "hip"
         self.paused = bool(self.get_parameter("start_paused").value)
+        self.wait_for_recorder = bool(self.get_parameter("wait_for_recorder").value)
         self.mode = str(self.get_parameter("mode").value)
         if self.mode not in ("lockstep", "real_time"):
             raise ConfigError(f"mode={self.mode!r}: allowed lockstep, real_time")
@@ -356,6 +360,14 @@ class SimulatorNode(Node):
         target = self.wall_start + self.plant.tick * self.period
         self.spin_until(lambda: time.monotonic() >= target, max(0.0, target - time.monotonic()) + 0.01)
 
+    def _recorder_matched(self) -> bool:
+        """Every publisher a recorder listens to has a matched subscription (volatile topics lose
+        what is published before matching, so the first tick waits for it)."""
+        need_rt = 2 if self.switcher.active["real_time"] else 1
+        return (self.pub_clock.get_subscription_count() >= 1
+                and self.pub_state.get_subscription_count() >= need_rt
+                and all(p.get_subscription_count() >= 1 for p in self.pub_events.values()))
+
     def run(self, executor: Executor) -> None:
         self.executor_ = executor
         while rclpy.ok():
@@ -363,31 +375,23 @@ class SimulatorNode(Node):
                 self.wall_start = None
                 executor.spin_once(timeout_sec=0.02)
                 continue
+            if self.wait_for_recorder:
+                if not self.spin_until(self._recorder_matched, 15.0):
+                    self.get_logger().warning("no recorder matched within 15 s; running anyway")
+                self.spin_until(lambda: False, 1.0)  # let the other pairs (layer nodes - recorder) match too
+                self.wait_for_recorder = False
             self.tick()
             if self.mode == "real_time":
                 self._pace()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    rclpy.init(args=list(argv) if argv is not None else sys.argv)
-    node: SimulatorNode | None = None
-    try:
-        node = SimulatorNode()
+    def spin(node: SimulatorNode) -> None:
         executor = EventsExecutor()
         executor.add_node(node)
         node.run(executor)
-    except ConfigError as exc:
-        print(f"slip-sim: error: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.switcher.destroy()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
-    return 0
+
+    return run_node("slip-sim", SimulatorNode, spin, (ConfigError,), argv, lambda node: node.switcher.destroy())
 
 
 if __name__ == "__main__":
