@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -51,6 +52,15 @@ def test_recorded_run_is_lossless_and_decodes(tmp_path: Path, storage: str) -> N
     assert counts["/slip/active_layers"] >= 1
     metadata = (bag / "metadata.yaml").read_text()
     assert "slip_biped.config" in metadata and "biped_speed_regulator.yaml" in metadata
+    # analysis from the bag alone: hip work from the recorded torques and hip angles
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "analyze", str(bag), "--json"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(proc.stdout)["strides"]
+    assert [r["index"] for r in rows] == [0, 1]
+    for r in rows:  # tick-aligned vs exact event times: within a fraction of one tick's work
+        assert r["hip_work"] == pytest.approx(r["hip_work_simulator"], rel=5e-3)
+        assert r["cost_of_transport"] == pytest.approx(r["hip_work"] / (75 * 9.81 * r["stride_length"]), rel=1e-9)
 
 
 def test_bag_opens_in_the_independent_mcap_reader(tmp_path: Path) -> None:

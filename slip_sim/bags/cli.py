@@ -1,5 +1,6 @@
 """``slip-bag``: inspect recorded runs. ``slip-bag info BAG``: topics, counts, duration, the stored
-configuration, and which layers were active when. Bad input (missing, empty, truncated or foreign
+configuration, and which layers were active when. ``slip-bag analyze BAG [--json]``: the per-stride
+table from the bag alone. Bad input (missing, empty, truncated or foreign
 bags) gives one line and exit code 2."""
 
 from __future__ import annotations
@@ -37,18 +38,12 @@ def open_bag(path: str) -> Any:
 
 
 def info(path: str) -> None:
-    import yaml
-
     reader = open_bag(path)
     try:
         print(f"bag: {path}")
         print(f"duration: {reader.duration * 1e-9:.3f} s (sim time {reader.start_time * 1e-9:.3f} .. "
               f"{reader.end_time * 1e-9:.3f} s), {reader.message_count} messages")
-        metadata = Path(path) / "metadata.yaml"
-        custom: dict[str, str] = {}
-        if metadata.exists():
-            custom = (yaml.safe_load(metadata.read_text()) or {}).get("rosbag2_bagfile_information", {}).get(
-                "custom_data", {}) or {}
+        custom = stored_config(path)
         print(f"configuration: {custom.get('slip_biped.config_path', '(not stored)')}")
         print("topics:")
         for c in sorted(reader.connections, key=lambda c: c.topic):
@@ -63,15 +58,80 @@ def info(path: str) -> None:
         reader.close()
 
 
+def stored_config(path: str) -> dict[str, str]:
+    import yaml
+
+    metadata = Path(path) / "metadata.yaml"
+    if not metadata.exists():
+        return {}
+    info_ = (yaml.safe_load(metadata.read_text()) or {}).get("rosbag2_bagfile_information", {})
+    return dict(info_.get("custom_data", {}) or {})
+
+
+def weight_from(custom: dict[str, str]) -> float | None:
+    """(m_b + 2 m_l) g of the configuration stored in the bag, when there is one."""
+    import tempfile
+
+    from slip_sim.config import ConfigError, load_config
+    from slip_sim.models import registry
+
+    text = custom.get("slip_biped.config")
+    if not text:
+        return None
+    with tempfile.NamedTemporaryFile("w", suffix=".yaml") as handle:
+        handle.write(text)
+        handle.flush()
+        try:
+            return float(registry.build(load_config(handle.name)).weight)
+        except ConfigError:
+            return None
+
+
+def analyze(path: str, as_json: bool) -> None:
+    import json
+
+    from slip_sim.bags.analysis import as_dicts, stride_table
+
+    reader = open_bag(path)
+    try:
+        wanted = [c for c in reader.connections if c.topic in ("/slip/events/stride", "/slip/joint_states")]
+        strides: list[Any] = []
+        states: list[Any] = []
+        for connection, _, raw in reader.messages(connections=wanted):
+            msg = reader.deserialize(raw, connection.msgtype)
+            (strides if connection.topic == "/slip/events/stride" else states).append(msg)
+    finally:
+        reader.close()
+    if not strides or len(states) < 2:
+        raise BagError(f"{path}: no complete stride recorded")
+    rows = stride_table(strides, states, weight_from(stored_config(path)))
+    if as_json:
+        print(json.dumps({"bag": path, "strides": as_dicts(rows)}))
+        return
+    print(f"{'stride':>6} {'t[s]':>8} {'v[m/s]':>7} {'delta':>7} {'alpha':>7} {'T[s]':>6} {'L[m]':>6} "
+          f"{'vavg':>6} {'W[J]':>7} {'CoT':>6} {'v_des':>6}")
+    for r in rows:
+        sec = r.section
+        print(f"{r.index:6d} {r.time:8.3f} {sec['speed_mps']:7.4f} {sec['velocity_angle_deg']:7.3f} "
+              f"{sec['trunk_angle_deg']:7.3f} {r.stride_time:6.4f} {r.stride_length:6.4f} {r.mean_speed:6.4f} "
+              f"{r.hip_work:7.2f} {r.cost_of_transport:6.4f} {r.desired_speed:6.3f}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = OneLineParser(prog=PROG, description="Inspect slip_biped bags (rosbag2, mcap or sqlite3).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=OneLineParser)
     p_info = sub.add_parser("info", help="topics, counts, duration, configuration, active layers over time")
     p_info.add_argument("bag", help="bag directory")
+    p_an = sub.add_parser("analyze", help="per-stride table from the bag alone: section state, stride time and "
+                          "length, mean speed, hip work from recorded torques, cost of transport")
+    p_an.add_argument("bag", help="bag directory")
+    p_an.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     try:
         if args.command == "info":
             info(args.bag)
+        elif args.command == "analyze":
+            analyze(args.bag, args.json)
     except BagError as exc:
         fail(PROG, str(exc))
     return 0

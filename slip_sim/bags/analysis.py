@@ -1,0 +1,83 @@
+"""Per-stride analysis from a bag alone (topics only, no model): what a hardware bag with the same
+schema also supports.
+
+Hip work is recomputed from the recorded hip torques and angles: the torque in ``/slip/joint_states``
+at tick k was held over (t_{k-1}, t_k], so the work of each hip over that period is exactly
+``u_k (q_k - q_{k-1})`` (q the hip angle). Cost of transport = hip work / (m g stride length), with
+the weight from the configuration stored in the bag when present.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from slip_msgs_py import biped_wire as wire
+
+SECTION_KEYS = ("speed_mps", "velocity_angle_deg", "left_leg_angle_deg", "right_leg_angle_deg",
+                "right_leg_rate_deg_s", "trunk_angle_deg", "trunk_rate_deg_s")
+
+
+@dataclass
+class StrideRecord:
+    index: int
+    time: float  # s, the section (left touchdown) ending the stride
+    section: dict[str, float]
+    stride_time: float
+    stride_length: float
+    mean_speed: float
+    hip_work: float  # J, from recorded torques and hip angles
+    hip_work_simulator: float  # J, as the simulator reported it
+    cost_of_transport: float
+    trunk_reference_deg: float
+    landing_angle_reference_deg: float
+    desired_speed: float
+
+
+def section_of(state: list[float]) -> dict[str, float]:
+    _, _, a, pl, pr, xd, yd, ad, _, prd = state
+    d = math.degrees
+    return dict(zip(SECTION_KEYS, (math.hypot(xd, yd), d(math.atan2(-yd, xd)), d(pl), d(pr), d(prd), d(a), d(ad)),
+                    strict=True))
+
+
+def hip_work_series(states: list[Any]) -> tuple[np.ndarray, np.ndarray]:
+    """(stamps in ns, cumulative hip work in J) from consecutive joint_states messages."""
+    i_l, i_r = wire.INDEX["left_hip"], wire.INDEX["right_hip"]
+    stamps = np.array([wire.stamp_ns(m.header.stamp) for m in states], dtype=np.int64)
+    q = np.array([[m.position[i_l], m.position[i_r]] for m in states])
+    u = np.array([[m.effort[i_l], m.effort[i_r]] for m in states])
+    dq = np.diff(q, axis=0)
+    dq = (dq + math.pi) % (2 * math.pi) - math.pi  # hip angles are wrapped
+    work = np.concatenate([[0.0], np.cumsum(np.sum(u[1:] * dq, axis=1))])
+    return stamps, work
+
+
+def stride_table(strides: list[Any], states: list[Any], weight: float | None) -> list[StrideRecord]:
+    stamps, work = hip_work_series(states)
+    rows: list[StrideRecord] = []
+    previous_work = 0.0
+    for msg in strides:
+        fields = wire.event_fields(msg)
+        t = wire.stamp_ns(msg.header.stamp)
+        # the stride ends inside the tick (t_{k-1}, t_k]; work up to the section = work at t_k minus
+        # the rest of that tick, which the simulator's own value accounts for exactly
+        k = int(np.searchsorted(stamps, t))
+        w_end = float(work[min(k, len(work) - 1)])
+        _, refs = wire.observation_from(msg)
+        length = fields["stride_length"]
+        rows.append(StrideRecord(
+            int(fields["stride_index"]), t * 1e-9, section_of(wire.state_from(msg)), fields["stride_time"], length,
+            fields["mean_speed"], w_end - previous_work, fields["hip_work"],
+            (w_end - previous_work) / (weight * length) if weight else math.nan,
+            math.degrees(refs.trunk_reference), math.degrees(refs.landing_angle), refs.desired_speed,
+        ))
+        previous_work = w_end
+    return rows
+
+
+def as_dicts(rows: list[StrideRecord]) -> list[dict[str, Any]]:
+    return [asdict(r) for r in rows]
