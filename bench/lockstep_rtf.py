@@ -25,8 +25,6 @@ from slip_sim.config import config_dir, load_config  # noqa: E402
 from slip_sim.models import registry  # noqa: E402
 from slip_sim.runtime.offline import run_layered  # noqa: E402
 
-LAYERS = {"real_time": "slip_real_time", "event": "slip_event_layer", "stride": "slip_stride_layer"}
-
 
 def offline_rtf(config_path: Path, strides: int) -> float:
     config = load_config(config_path)
@@ -43,17 +41,15 @@ def ros_rtf(config_path: Path, strides: int, domain: int) -> float:
     from slip_msgs_py import biped_wire as wire
     from slip_msgs_py import topics
     from slip_sim import ros_client
-    from slip_sim.launch import NODE_MODULES, ProcessGroup, child_environment, node_command
+    from slip_sim.launch import ProcessGroup, child_environment, start_system
+    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
 
     log_dir = Path(tempfile.mkdtemp(prefix="slip_bench_"))
     env = child_environment(domain, str(log_dir / "ros"))
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     with ProcessGroup(env, log_dir) as group:
-        group.start("simulator", node_command(NODE_MODULES["simulator"], parameters={
-            "config": str(config_path), "layers": [f"{r}:{n}" for r, n in LAYERS.items()]}))
-        for role, name in LAYERS.items():
-            group.start(role, node_command(NODE_MODULES[role], name=name, parameters={"config": str(config_path)}))
+        start_system(group, config_path)
         rclpy.init()
         node = rclpy.create_node("slip_bench")
         try:
@@ -61,7 +57,7 @@ def ros_rtf(config_path: Path, strides: int, domain: int) -> float:
             node.create_subscription(JointState, topics.STRIDE.name, done.append, topics.RELIABLE)
             client = node.create_client(ros_client.SetParameters, topics.SWITCH_CONTROLLER)
             client.wait_for_service(timeout_sec=30)
-            assert ros_client.switch(node, list(LAYERS.values())).successful
+            assert ros_client.switch(node, list(DEFAULT_LAYER_NODES.values())).successful
             ros_client.pause(node, False)
             start = time.perf_counter()
             while len(done) < strides:

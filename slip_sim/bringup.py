@@ -23,7 +23,7 @@ from slip_sim.cli_common import EXIT_FAILED, OneLineParser, fail
 from slip_sim.config import ConfigError, config_dir, load_config
 
 PROG = "slip-bringup"
-LAYER_NODES = {"real_time": "slip_real_time", "event": "slip_event_layer", "stride": "slip_stride_layer"}
+ROLES = ("real_time", "event", "stride")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -109,9 +109,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not (math.isfinite(args.period) and 1e-5 <= args.period <= 0.1):
         fail(PROG, f"--period {args.period}: must be in [1e-5, 0.1] s")
     layers = default_layers(config) if args.layers is None else [x.strip() for x in args.layers.split(",") if x]
-    bad = [x for x in layers if x not in LAYER_NODES]
+    bad = [x for x in layers if x not in ROLES]
     if bad:
-        fail(PROG, f"--layers: unknown layer(s) {bad}; allowed: {', '.join(LAYER_NODES)}")
+        fail(PROG, f"--layers: unknown layer(s) {bad}; allowed: {', '.join(ROLES)}")
     domain = args.domain_id if args.domain_id is not None else 100 + os.getpid() % 100
     if not 0 <= domain <= 232:
         fail(PROG, f"--domain-id {domain}: must be in [0, 232]")
@@ -128,20 +128,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def run(args: argparse.Namespace, path: Path, config: object, layers: list[str], domain: int) -> RunSummary:
-    from slip_sim.launch import NODE_MODULES, ProcessGroup, child_environment, node_command
+    from slip_sim.launch import ProcessGroup, child_environment, node_command, start_system
 
     log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="slip_bringup_"))
     env = child_environment(domain, str(log_dir / "ros"), args.network)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_LOG_DIR")})
     if not args.network:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    sim_params = {"config": str(path), "control_period": float(args.period), "wait_for_recorder": not args.no_record,
-                  "layers": [f"{role}:{name}" for role, name in LAYER_NODES.items()]}
+    sim_params = {"control_period": float(args.period), "wait_for_recorder": not args.no_record}
     with ProcessGroup(env, log_dir) as group:
-        group.start("simulator", node_command(NODE_MODULES["simulator"], parameters=sim_params))
-        for role in layers:
-            group.start(role, node_command(NODE_MODULES[role], name=LAYER_NODES[role],
-                                           parameters={"config": str(path)}))
+        start_system(group, path, layers, sim_params)
         if not args.no_record:
             bag = Path(args.bag) if args.bag else Path("runs") / time.strftime("slip_%Y%m%d_%H%M%S")
             if bag.exists():
@@ -154,6 +150,7 @@ def run(args: argparse.Namespace, path: Path, config: object, layers: list[str],
 
 
 def _drive(args: argparse.Namespace, group: object, config: object, layers: list[str], log_dir: Path) -> RunSummary:
+    import numpy as np
     import rclpy
     from sensor_msgs.msg import JointState
 
@@ -161,6 +158,8 @@ def _drive(args: argparse.Namespace, group: object, config: object, layers: list
     from slip_msgs_py import topics
     from slip_sim import ros_client
     from slip_sim.models import registry
+    from slip_sim.models.biped import Biped
+    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
 
     rclpy.init(args=["--ros-args", "--disable-rosout-logs"])
     node = rclpy.create_node("slip_bringup")
@@ -175,7 +174,7 @@ def _drive(args: argparse.Namespace, group: object, config: object, layers: list
         while not args.no_record and node.count_subscribers(topics.CLOCK.name) < 1:  # the recorder is listening
             _check_alive(group, deadline)
             time.sleep(0.1)
-        result = ros_client.switch(node, [LAYER_NODES[r] for r in layers])
+        result = ros_client.switch(node, [DEFAULT_LAYER_NODES[r] for r in layers])
         if not result.successful:
             raise RuntimeError(f"could not activate the layers: {result.reason}")
         if not args.quiet:
@@ -184,10 +183,8 @@ def _drive(args: argparse.Namespace, group: object, config: object, layers: list
 
         def on_stride(msg: JointState) -> None:
             f = wire.event_fields(msg)
-            state = wire.state_from(msg)
             _, refs = wire.observation_from(msg)
-            section = [math.hypot(state[5], state[6]), math.atan2(-state[6], state[5]), state[3], state[4],
-                       state[9], state[2], state[7]]
+            section = [float(v) for v in Biped.section_of(np.array(wire.state_from(msg)))]
             row = StrideRow(int(f["stride_index"]), wire.stamp_ns(msg.header.stamp) * 1e-9, section,
                             f["stride_time"], f["stride_length"], f["mean_speed"],
                             f["hip_work"] / (weight * f["stride_length"]),

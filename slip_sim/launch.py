@@ -49,6 +49,22 @@ def node_command(module: str, name: str | None = None, parameters: Mapping[str, 
     return cmd
 
 
+def start_system(
+    group: ProcessGroup, config: str | Path, roles: Sequence[str] | None = None,
+    simulator_parameters: Mapping[str, object] | None = None,
+) -> None:
+    """Start the simulator and the layer nodes of ``roles`` (default: all), each with its default node
+    name (:data:`slip_sim.nodes.switching.DEFAULT_LAYER_NODES`) and ``config`` for its defaults."""
+    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ROLES, layer_specs
+
+    parameters: dict[str, object] = {"config": str(config), "layers": layer_specs()}
+    parameters.update(simulator_parameters or {})
+    group.start("simulator", node_command(NODE_MODULES["simulator"], parameters=parameters))
+    for role in roles if roles is not None else ROLES:
+        group.start(role, node_command(NODE_MODULES[role], name=DEFAULT_LAYER_NODES[role],
+                                       parameters={"config": str(config)}))
+
+
 def _ros_value(value: object) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"

@@ -29,14 +29,15 @@ from std_srvs.srv import Trigger  # noqa: E402
 from slip_msgs_py import biped_wire as wire  # noqa: E402
 from slip_msgs_py import topics  # noqa: E402
 from slip_sim import ros_client  # noqa: E402
-from slip_sim.launch import NODE_MODULES, ProcessGroup, child_environment, node_command  # noqa: E402
+from slip_sim.launch import NODE_MODULES, ProcessGroup, child_environment, node_command, start_system  # noqa: E402
 from slip_sim.models import registry  # noqa: E402
+from slip_sim.nodes.switching import DEFAULT_LAYER_NODES  # noqa: E402
 from slip_sim.runtime.offline import run_layered  # noqa: E402
 
 from support import CONFIG, build  # noqa: E402
 
 CONFIG_FILE = CONFIG / "biped_speed_regulator.yaml"
-LAYERS = {"real_time": "slip_real_time", "event": "slip_event_layer", "stride": "slip_stride_layer"}
+LAYERS = DEFAULT_LAYER_NODES
 
 
 class Harness:
@@ -81,11 +82,7 @@ def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Harness]:
     log_dir: Path = tmp_path_factory.mktemp("ros_logs")
     env = child_environment(domain, str(log_dir / "ros"))
     with ProcessGroup(env, log_dir) as group:
-        group.start("simulator", node_command(NODE_MODULES["simulator"], parameters={
-            "config": str(CONFIG_FILE), "layers": [f"{r}:{n}" for r, n in LAYERS.items()],
-            "watchdog_timeout": 0.5}))
-        for role, name in LAYERS.items():
-            group.start(role, node_command(NODE_MODULES[role], name=name, parameters={"config": str(CONFIG_FILE)}))
+        start_system(group, CONFIG_FILE, simulator_parameters={"watchdog_timeout": 0.5})
         rclpy.init()
         harness = Harness()
         try:

@@ -21,11 +21,10 @@ import sys
 import time
 from collections.abc import Sequence
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
@@ -43,7 +42,7 @@ from slip_msgs_py.markers import BipedGeometry, biped_markers
 from slip_sim.config import ConfigError, load_config
 from slip_sim.models import registry
 from slip_sim.nodes.node_main import run_node
-from slip_sim.nodes.switching import ROLES, LayerSwitcher, SwitchError, parse_switch_request
+from slip_sim.nodes.switching import ROLES, LayerSwitcher, SwitchError, layer_specs, parse_switch_request
 from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
 
 NODE_NAME = "slip_simulator"
@@ -65,8 +64,7 @@ class SimulatorNode(Node):
             description="before the first tick, wait until a recorder is matched on /clock, the state and events"))
         self.declare_parameter("mode", "lockstep", ParameterDescriptor(
             description="lockstep (wait for each command) | real_time (paced to the wall clock, hold the latest)"))
-        self.declare_parameter("layers", ["real_time:slip_real_time", "event:slip_event_layer",
-                                          "stride:slip_stride_layer"])
+        self.declare_parameter("layers", layer_specs())
         path = str(self.get_parameter("config").value)
         if not path:
             raise ConfigError("parameter 'config' is required (a biped model YAML, e.g. config/biped.yaml)")
@@ -128,7 +126,6 @@ class SimulatorNode(Node):
         self.commands_received = 0
         self.watchdog_trips = 0
         self.ticks = 0
-        self.timing = np.zeros(3)
         self.executor_: Executor | None = None
         self._reset_plant()
         self.publish_active_layers()
@@ -207,8 +204,10 @@ class SimulatorNode(Node):
         allowed = {"d_speed": 1.0, "d_trunk_angle_deg": math.pi / 180, "d_trunk_rate_deg_s": math.pi / 180}
         values = {"d_speed": 0.0, "d_trunk_angle_deg": 0.0, "d_trunk_rate_deg_s": 0.0}
         for p in request.parameters:
-            value = p.value.double_value if p.value.type == 3 else float(p.value.integer_value)
-            if p.name not in allowed or p.value.type not in (2, 3) or not math.isfinite(value):
+            numeric = (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_DOUBLE)
+            is_double = p.value.type == ParameterType.PARAMETER_DOUBLE
+            value = p.value.double_value if is_double else float(p.value.integer_value)
+            if p.name not in allowed or p.value.type not in numeric or not math.isfinite(value):
                 response.results = [SetParametersResult(
                     successful=False, reason=f"perturb takes finite numbers {sorted(allowed)}; got {p.name!r}")]
                 return response
@@ -332,22 +331,12 @@ class SimulatorNode(Node):
             start = PlantEvent("touchdown", self.plant.t, self.plant.state, "left", self.plant.stride_index)
             self._handle_event(start)
         stamp = wire.seconds_to_ns(self.plant.tick * self.period)
-        t0 = time.perf_counter()
         self._publish_state(stamp)
-        t1 = time.perf_counter()
         torques = self._command_for(stamp)
-        t2 = time.perf_counter()
         self.last_torques = torques
         for event in self.plant.step(torques):
             self._handle_event(event)
-        t3 = time.perf_counter()
-        self.timing += np.array([t1 - t0, t2 - t1, t3 - t2])
         self.ticks += 1
-        if self.ticks % 2000 == 0:
-            mean = self.timing / 2000 * 1e6
-            self.get_logger().debug(
-                f"per tick (us): publish {mean[0]:.0f}, wait for command {mean[1]:.0f}, step+events {mean[2]:.0f}")
-            self.timing[:] = 0.0
 
     def _pace(self) -> None:
         """Real-time mode: apply arrived reference updates, then wait for the tick's wall-clock time."""

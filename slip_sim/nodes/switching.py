@@ -30,6 +30,13 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 ROLES = ("real_time", "event", "stride")
+#: the node name of each role in a standard bring-up (tests, bench, slip-bringup, the simulator default)
+DEFAULT_LAYER_NODES = {"real_time": "slip_real_time", "event": "slip_event_layer", "stride": "slip_stride_layer"}
+
+
+def layer_specs(nodes: dict[str, str] | None = None) -> list[str]:
+    """The simulator's ``layers`` parameter (``"role:node_name"``) for ``nodes`` (default: the standard set)."""
+    return [f"{role}:{name}" for role, name in (nodes or DEFAULT_LAYER_NODES).items()]
 BEST_EFFORT, STRICT = 1, 2
 SERVICE_TIMEOUT = 3.0
 
