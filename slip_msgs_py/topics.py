@@ -64,6 +64,12 @@ COMMAND_AGE = Topic(
 MARKERS = Topic("/slip/markers", "visualization_msgs/msg/MarkerArray", "stick figure, every marker_period")
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "watchdog, rejected commands, falls")
 
+#: Not recorded: the recorder's own report of how many publishers each of its subscriptions has matched.
+RECORDER_STATUS = Topic(
+    "/slip/recorder/matched", "diagnostic_msgs/msg/DiagnosticStatus",
+    "latched: values topic -> number of publishers the recorder's subscription has matched",
+)
+
 ALL_TOPICS = (
     CLOCK, JOINT_STATES, ODOM, HIP_TORQUE_CMD, TOUCHDOWN, LIFTOFF, STRIDE, FALL,
     EVENT_LAYER_REFERENCES, STRIDE_LAYER_REFERENCES, ACTIVE_LAYERS, COMMAND_AGE, MARKERS, DIAGNOSTICS,

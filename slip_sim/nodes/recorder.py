@@ -10,10 +10,12 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 
 from slip_msgs_py import topics
 from slip_sim.bags.writer import BagRecorder, RecordingError
@@ -45,11 +47,27 @@ class RecorderNode(Node):
         if config:
             custom = {"slip_biped.config_path": config, "slip_biped.config": Path(config).read_text()}
         self.recorder = BagRecorder(output, str(self.get_parameter("storage").value), custom).__enter__()
+        self.subscriptions_by_topic: dict[str, Subscription] = {}
         for topic in (*topics.ALL_TOPICS, PARAMETER_EVENTS):
             self.recorder.add_topic(topic.name, topic.type_name)
             msg_type = get_message(topic.type_name)
             qos = topics.LATCHED if topic is topics.ACTIVE_LAYERS else RECORD_QOS
-            self.create_subscription(msg_type, topic.name, self._writer_for(topic.name), qos, raw=True)
+            self.subscriptions_by_topic[topic.name] = self.create_subscription(
+                msg_type, topic.name, self._writer_for(topic.name), qos, raw=True)
+        # The simulator holds its first tick until every publisher it can see is matched here (volatile
+        # topics drop what is published before matching; discovery on a loaded machine takes seconds).
+        self.pub_matched = self.create_publisher(DiagnosticStatus, topics.RECORDER_STATUS.name, topics.LATCHED)
+        self.reported: tuple[int, ...] | None = None
+        self.create_timer(0.05, self._report_matched)
+
+    def _report_matched(self) -> None:
+        counts = tuple(s.get_publisher_count() for s in self.subscriptions_by_topic.values())
+        if counts == self.reported:
+            return
+        self.reported = counts
+        status = DiagnosticStatus(name="slip_recorder", message="matched publishers per recorded topic")
+        status.values = [KeyValue(key=t, value=str(n)) for t, n in zip(self.subscriptions_by_topic, counts)]
+        self.pub_matched.publish(status)
 
     def _writer_for(self, topic: str) -> Callable[[bytes], None]:
         def write(data: bytes) -> None:

@@ -119,6 +119,9 @@ class SimulatorNode(Node):
         self.create_service(Trigger, topics.RESET, self._on_reset)
         self.create_service(SetParameters, topics.PERTURB, self._on_perturb)
         self.pub_age = self.create_publisher(Float64, topics.COMMAND_AGE.name, topics.RELIABLE)
+        self.recorder_matched: dict[str, int] | None = None
+        self.create_subscription(DiagnosticStatus, topics.RECORDER_STATUS.name, self._on_recorder_status,
+                                 topics.LATCHED)
 
         self.commands: dict[int, tuple[float, float]] = {}
         self.reference_updates: dict[str, dict[int, dict[str, float]]] = {"event": {}, "stride": {}}
@@ -349,13 +352,22 @@ class SimulatorNode(Node):
         target = self.wall_start + self.plant.tick * self.period
         self.spin_until(lambda: time.monotonic() >= target, max(0.0, target - time.monotonic()) + 0.01)
 
+    def _on_recorder_status(self, msg: DiagnosticStatus) -> None:
+        self.recorder_matched = {kv.key: int(kv.value) for kv in msg.values}
+
     def _recorder_matched(self) -> bool:
         """Every publisher a recorder listens to has a matched subscription (volatile topics lose
-        what is published before matching, so the first tick waits for it)."""
+        what is published before matching, so the first tick waits for it). Our own publishers are
+        checked here; the other nodes' ones (the layers' commands and references) by the recorder's
+        report of its matched publishers against the publishers this node sees in the graph."""
         need_rt = 2 if self.switcher.active["real_time"] else 1
-        return (self.pub_clock.get_subscription_count() >= 1
+        if not (self.pub_clock.get_subscription_count() >= 1
                 and self.pub_state.get_subscription_count() >= need_rt
-                and all(p.get_subscription_count() >= 1 for p in self.pub_events.values()))
+                and all(p.get_subscription_count() >= 1 for p in self.pub_events.values())
+                and self.recorder_matched is not None):
+            return False
+        return all(matched >= self.count_publishers(topic)
+                   for topic, matched in self.recorder_matched.items() if topic != "/parameter_events")
 
     def run(self, executor: Executor) -> None:
         self.executor_ = executor
@@ -365,9 +377,10 @@ class SimulatorNode(Node):
                 executor.spin_once(timeout_sec=0.02)
                 continue
             if self.wait_for_recorder:
-                if not self.spin_until(self._recorder_matched, 15.0):
-                    self.get_logger().warning("no recorder matched within 15 s; running anyway")
-                self.spin_until(lambda: False, 1.0)  # let the other pairs (layer nodes - recorder) match too
+                if not self.spin_until(self._recorder_matched, 30.0):
+                    self.get_logger().warning(f"recorder not matched on every topic within 30 s "
+                                              f"({self.recorder_matched}); running anyway")
+                self.spin_until(lambda: False, 0.5)  # the publisher ends of those pairs match about as fast
                 self.wait_for_recorder = False
             self.tick()
             if self.mode == "real_time":
