@@ -66,7 +66,8 @@ class RecorderNode(Node):
             return
         self.reported = counts
         status = DiagnosticStatus(name="slip_recorder", message="matched publishers per recorded topic")
-        status.values = [KeyValue(key=t, value=str(n)) for t, n in zip(self.subscriptions_by_topic, counts, strict=True)]
+        topics_counts = zip(self.subscriptions_by_topic, counts, strict=True)
+        status.values = [KeyValue(key=t, value=str(n)) for t, n in topics_counts]
         self.pub_matched.publish(status)
 
     def _writer_for(self, topic: str) -> Callable[[bytes], None]:
