@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -13,20 +12,7 @@ from rosbags.highlevel import AnyReader
 
 from slip_msgs_py import biped_wire as wire
 
-from support import CONFIG, ROOT
-
-
-def record(tmp_path: Path, storage: str) -> Path:
-    bag = tmp_path / f"run_{storage}"
-    env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
-    proc = subprocess.run(
-        [sys.executable, "-m", "slip_sim.bringup", str(CONFIG / "biped_speed_regulator.yaml"), "--strides", "2",
-         "--quiet", "--bag", str(bag), "--storage", storage, "--log-dir", str(tmp_path / "logs"),
-         "--domain-id", str((int(os.environ["ROS_DOMAIN_ID"]) + 50) % 230)],
-        capture_output=True, text=True, cwd=ROOT, timeout=180, env=env,
-    )
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    return bag
+from support import ROOT, record
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])

@@ -126,12 +126,41 @@ def main(argv: Sequence[str] | None = None) -> int:
                           "length, mean speed, hip work from recorded torques, cost of transport")
     p_an.add_argument("bag", help="bag directory")
     p_an.add_argument("--json", action="store_true", help="print one JSON object")
+    p_play = sub.add_parser("play", help="republish every message with its original stamp (like ros2 bag play)")
+    p_play.add_argument("bag", help="bag directory")
+    p_play.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    p_play.add_argument("--clock", action="store_true", help="publish /clock from the bag's time line")
+    p_play.add_argument("--topics", default="", help="comma list of topics to play (default all)")
+    p_play.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: ROS_DOMAIN_ID)")
+    p_plot = sub.add_parser("plot", help="time-series figures: speed, trunk angle, leg angles, torques, events")
+    p_plot.add_argument("bag", help="bag directory")
+    p_plot.add_argument("--out", default=None, help="output directory (default BAG/plots)")
+    p_anim = sub.add_parser("animate", help="stick-figure animation of the run (GIF)")
+    p_anim.add_argument("bag", help="bag directory")
+    p_anim.add_argument("--out", default="run.gif", help="GIF file to write (default run.gif)")
+    p_anim.add_argument("--fps", type=float, default=25.0, help="frames per second of sim time (default 25)")
+    p_anim.add_argument("--start", type=float, default=None, help="first sim second to show (default start)")
+    p_anim.add_argument("--duration", type=float, default=None, help="sim seconds to show (default 4)")
     args = parser.parse_args(argv)
     try:
         if args.command == "info":
             info(args.bag)
         elif args.command == "analyze":
             analyze(args.bag, args.json)
+        elif args.command == "play":
+            from slip_sim.bags.player import play
+
+            play(args.bag, rate=args.rate, clock=args.clock,
+                 topics=[t for t in args.topics.split(",") if t], domain_id=args.domain_id)
+        elif args.command == "plot":
+            from slip_sim.bags.plots import plot_bag
+
+            for path in plot_bag(args.bag, args.out):
+                print(path)
+        elif args.command == "animate":
+            from slip_sim.bags.plots import animate_bag
+
+            print(animate_bag(args.bag, args.out, fps=args.fps, start=args.start, duration=args.duration))
     except BagError as exc:
         fail(PROG, str(exc))
     return 0
