@@ -30,7 +30,10 @@ applies the upper layers' updates at tick boundaries.
 ``/slip/hip_torque_cmd``: names ``[left_hip, right_hip]``, ``effort`` = hip torques (N m), ``header.stamp``
 = the stamp of the state it answers. Event topics carry the state layout above at the exact event
 time plus ``event_leg`` (0 left, 1 right), ``stride_index`` and, on ``/slip/events/stride``,
-``stride_time`` (s), ``stride_length`` (m), ``mean_speed`` (m/s), ``hip_work`` (J).
+``stride_time`` (s), ``stride_length`` (m), ``mean_speed`` (m/s), ``hip_work`` (J) and the perturbation
+applied at this section (``perturbation_speed`` m/s, ``perturbation_trunk_angle`` rad,
+``perturbation_trunk_rate`` rad/s; zeros when none): the section state in the message includes it, so
+``state - perturbation`` is where the unperturbed stride map took the robot.
 """
 
 from __future__ import annotations
@@ -53,7 +56,8 @@ STATE_NAMES = (
 INDEX = {name: i for i, name in enumerate(STATE_NAMES)}
 COMMAND_NAMES = ("left_hip", "right_hip")
 REFERENCE_NAMES = ("trunk_reference", "landing_angle_reference", "desired_speed")
-STRIDE_FIELDS = ("stride_time", "stride_length", "mean_speed", "hip_work")
+PERTURBATION_FIELDS = ("perturbation_speed", "perturbation_trunk_angle", "perturbation_trunk_rate")
+STRIDE_FIELDS = ("stride_time", "stride_length", "mean_speed", "hip_work", *PERTURBATION_FIELDS)
 LEG_CODE = {"left": 0.0, "right": 1.0}
 LEG_NAME = {0: "left", 1: "right"}
 

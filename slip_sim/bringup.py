@@ -42,6 +42,13 @@ def build_parser() -> argparse.ArgumentParser:
                         help="apply the perturbation at the section ending this stride (default 10; <0: none)")
     parser.add_argument("--perturb-speed", type=float, default=-0.2, help="speed change, m/s (default -0.2)")
     parser.add_argument("--perturb-trunk-deg", type=float, default=0.0, help="trunk angle change, deg")
+    parser.add_argument("--perturb-trunk-rate-deg", type=float, default=0.0, help="trunk rate change, deg/s")
+    parser.add_argument("--perturb-count", type=int, default=1,
+                        help="a series of this many perturbations (default 1), --perturb-every strides apart; "
+                        "perturbation i multiplies (speed, trunk, trunk rate) by the signs "
+                        "(+,+,+), (-,+,-), (+,-,-), (-,-,+) in turn, so a series excites every direction "
+                        "(what `slip-bag analyze` needs to fit a return map)")
+    parser.add_argument("--perturb-every", type=int, default=8, help="strides between perturbations (default 8)")
     parser.add_argument("--layers", default=None,
                         help="comma list of layers to activate: real_time,event,stride (default: those the "
                         "configuration switches on)")
@@ -108,6 +115,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(PROG, f"--strides {args.strides}: must be >= 1")
     if not (math.isfinite(args.period) and 1e-5 <= args.period <= 0.1):
         fail(PROG, f"--period {args.period}: must be in [1e-5, 0.1] s")
+    if args.perturb_count < 0 or args.perturb_every < 1:
+        fail(PROG, f"--perturb-count {args.perturb_count} / --perturb-every {args.perturb_every}: need >= 0 / >= 1")
+    for flag in ("perturb_speed", "perturb_trunk_deg", "perturb_trunk_rate_deg"):
+        if not math.isfinite(getattr(args, flag)):
+            fail(PROG, f"--{flag.replace('_', '-')} must be a finite number")
     layers = default_layers(config) if args.layers is None else [x.strip() for x in args.layers.split(",") if x]
     bad = [x for x in layers if x not in ROLES]
     if bad:
@@ -200,16 +212,16 @@ def _drive(args: argparse.Namespace, group: object, config: object, layers: list
         node.create_subscription(JointState, topics.FALL.name, on_fall, topics.RELIABLE)
         ros_client.pause(node, False)
         started = time.monotonic()
-        perturbed = False
+        schedule = perturbation_schedule(args)
         while len(summary.rows) < args.strides and not summary.fall:
             rclpy.spin_once(node, timeout_sec=0.1)
             _check_alive(group, math.inf)
-            if not perturbed and args.perturb_at >= 0 and len(summary.rows) >= args.perturb_at:
-                ros_client.perturb(node, args.perturb_speed, args.perturb_trunk_deg)
-                perturbed = True
+            if schedule and len(summary.rows) >= schedule[0][0]:
+                _, (d_speed, d_trunk, d_rate) = schedule.pop(0)
+                ros_client.perturb(node, d_speed, d_trunk, d_rate)
                 if not args.quiet:
-                    print(f"{PROG}: perturbation d_speed={args.perturb_speed:+g} m/s, "
-                          f"d_trunk={args.perturb_trunk_deg:+g} deg at the next section", flush=True)
+                    print(f"{PROG}: perturbation d_speed={d_speed:+g} m/s, d_trunk={d_trunk:+g} deg, "
+                          f"d_trunk_rate={d_rate:+g} deg/s at the next section", flush=True)
             if args.duration is not None and summary.rows and summary.rows[-1].time >= args.duration:
                 break
         summary.wall = time.monotonic() - started
@@ -219,6 +231,20 @@ def _drive(args: argparse.Namespace, group: object, config: object, layers: list
         node.destroy_node()
         rclpy.try_shutdown()
     return summary
+
+
+SERIES_SIGNS = ((1, 1, 1), (-1, 1, -1), (1, -1, -1), (-1, -1, 1))
+
+
+def perturbation_schedule(args: argparse.Namespace) -> list[tuple[int, tuple[float, float, float]]]:
+    """(strides completed when it is requested, (d_speed m/s, d_trunk deg, d_trunk_rate deg/s)) per
+    perturbation; it is applied at the next section."""
+    if args.perturb_at < 0:
+        return []
+    base = (args.perturb_speed, args.perturb_trunk_deg, args.perturb_trunk_rate_deg)
+    return [(args.perturb_at + i * args.perturb_every,
+             tuple(b * s for b, s in zip(base, SERIES_SIGNS[i % 4], strict=True)))
+            for i in range(args.perturb_count)]
 
 
 def _check_alive(group: object, deadline: float) -> None:

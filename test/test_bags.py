@@ -74,3 +74,21 @@ def test_bad_bags_give_one_line(tmp_path: Path, content: str) -> None:
         assert proc.returncode == 2
         assert "Traceback" not in proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_analyze_recovers_the_model_eigenvalue_from_a_perturbation_series(tmp_path: Path) -> None:
+    """A ROS run with a series of small perturbations: the empirical return map's max |eig| is the
+    model's (config/biped.yaml: 0.915) within 0.02, and the report has the steady state and recoveries."""
+    bag = record(tmp_path, "mcap", "biped.yaml", strides=70, extra=(
+        "--perturb-at", "4", "--perturb-every", "8", "--perturb-count", "8", "--perturb-speed", "0.06",
+        "--perturb-trunk-deg", "1", "--perturb-trunk-rate-deg", "6"))
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "analyze", str(bag), "--json",
+                           "--bootstrap", "100"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    bag_eig = report["return_map"]["max_abs_eigenvalue"]
+    assert report["model"]["max_abs_eigenvalue"] == pytest.approx(0.9148, abs=1e-3)
+    assert bag_eig == pytest.approx(report["model"]["max_abs_eigenvalue"], abs=0.02)
+    assert report["return_map"]["max_abs_eigenvalue_std"] < 0.02
+    assert [r["stride"] for r in report["recoveries"]] == [4 + 8 * i for i in range(8)]
+    assert report["recoveries"][0]["perturbation"]["speed"] == pytest.approx(0.06)

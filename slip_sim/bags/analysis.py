@@ -16,6 +16,15 @@ from typing import Any
 import numpy as np
 
 from slip_msgs_py import biped_wire as wire
+from slip_sim.analysis.empirical import (
+    EmpiricalError,
+    EmpiricalReturnMap,
+    Recovery,
+    SteadyState,
+    fit_return_map,
+    recoveries,
+    steady_state,
+)
 
 SECTION_KEYS = ("speed_mps", "velocity_angle_deg", "left_leg_angle_deg", "right_leg_angle_deg",
                 "right_leg_rate_deg_s", "trunk_angle_deg", "trunk_rate_deg_s")
@@ -81,3 +90,71 @@ def stride_table(strides: list[Any], states: list[Any], weight: float | None) ->
 
 def as_dicts(rows: list[StrideRecord]) -> list[dict[str, Any]]:
     return [asdict(r) for r in rows]
+
+
+#: The return-map coordinates a bag gives (SI): the 7 physical section entries, then the controller
+#: state carried across strides (the landing angle set at the last liftoff, the desired speed after the
+#: stride layer's update; constant ones are dropped by the fit).
+MAP_NAMES = ("speed", "velocity_angle", "left_leg_angle", "right_leg_angle", "right_leg_rate", "trunk_angle",
+             "trunk_rate", "landing_angle_reference", "desired_speed")
+PERTURBED = {"perturbation_speed": 0, "perturbation_trunk_angle": 5, "perturbation_trunk_rate": 6}
+
+
+@dataclass
+class SectionSeries:
+    times: np.ndarray  # s, sim time of each section
+    sections: np.ndarray  # (strides, len(MAP_NAMES)), SI
+    perturbations: np.ndarray  # same shape: what was added at each section (0 if none)
+
+
+def section_series(strides: list[Any], desired_speed_updates: dict[int, float]) -> SectionSeries:
+    """The section state of every stride event, in the coordinates of :data:`MAP_NAMES`.
+
+    ``desired_speed_updates`` (stamp ns -> m/s) are the stride layer's answers to each stride event:
+    the desired speed in the next stride, which is the controller state the map carries."""
+    rows, perturbations, times = [], [], []
+    for msg in strides:
+        state = wire.state_from(msg)
+        _, _, a, pl, pr, xd, yd, ad, _, prd = state
+        _, refs = wire.observation_from(msg)
+        stamp = wire.stamp_ns(msg.header.stamp)
+        rows.append([math.hypot(xd, yd), math.atan2(-yd, xd), pl, pr, prd, a, ad, refs.landing_angle,
+                     desired_speed_updates.get(stamp, refs.desired_speed)])
+        fields = wire.event_fields(msg)
+        p = [0.0] * len(MAP_NAMES)
+        for name, index in PERTURBED.items():
+            p[index] = fields.get(name, 0.0)
+        perturbations.append(p)
+        times.append(stamp * 1e-9)
+    return SectionSeries(np.array(times), np.array(rows, dtype=float), np.array(perturbations, dtype=float))
+
+
+@dataclass
+class Stability:
+    steady: SteadyState | None
+    return_map: EmpiricalReturnMap | None
+    recoveries: list[Recovery]
+    problems: list[str]  # why an estimate is missing
+
+
+def stability(series: SectionSeries, bootstrap: int = 400) -> Stability:
+    """Steady state, empirical return map (near the steady state when one was found) and recoveries."""
+    problems: list[str] = []
+    steady: SteadyState | None = None
+    fit: EmpiricalReturnMap | None = None
+    try:
+        steady = steady_state(series.sections, MAP_NAMES, perturbations=series.perturbations)
+    except EmpiricalError as exc:
+        problems.append(f"steady state: {exc}")
+    try:
+        fit = fit_return_map(series.sections, MAP_NAMES, series.perturbations,
+                             center=None if steady is None else steady.mean, bootstrap=bootstrap)
+    except EmpiricalError as exc:
+        problems.append(f"return map: {exc}")
+    center = steady.mean if steady is not None else None
+    if fit is not None:  # the fitted map's fixed point: better than a steady stretch between dense perturbations
+        fitted = dict(zip(fit.names, fit.fixed_point, strict=True))
+        center = np.array([fitted.get(n, m) for n, m in zip(MAP_NAMES, series.sections.mean(axis=0), strict=True)])
+    found = (recoveries(series.sections, MAP_NAMES, list(series.times), series.perturbations, center)
+             if center is not None else [])
+    return Stability(steady, fit, found, problems)

@@ -1,7 +1,9 @@
 """``slip-bag``: inspect recorded runs. ``slip-bag info BAG``: topics, counts, duration, the stored
-configuration, and which layers were active when. ``slip-bag analyze BAG [--json]``: the per-stride
-table from the bag alone. Bad input (missing, empty, truncated or foreign
-bags) gives one line and exit code 2."""
+configuration, and which layers were active when. ``slip-bag analyze BAG [--json] [--plots DIR]``:
+from the bag alone, the per-stride table, the steady state, an empirical return map with its eigenvalues
+(compared with the model when the bag stores a configuration), and the recovery after each perturbation.
+``play``, ``plot`` and ``animate`` are in :mod:`slip_sim.bags.player` and :mod:`slip_sim.bags.plots`.
+Bad input (missing, empty, truncated or foreign bags) gives one line and exit code 2."""
 
 from __future__ import annotations
 
@@ -68,8 +70,8 @@ def stored_config(path: str) -> dict[str, str]:
     return dict(info_.get("custom_data", {}) or {})
 
 
-def weight_from(custom: dict[str, str]) -> float | None:
-    """(m_b + 2 m_l) g of the configuration stored in the bag, when there is one."""
+def stored_model(custom: dict[str, str]) -> Any | None:
+    """The model of the configuration stored in the bag, when there is one that loads."""
     import tempfile
 
     from slip_sim.config import ConfigError, load_config
@@ -82,32 +84,96 @@ def weight_from(custom: dict[str, str]) -> float | None:
         handle.write(text)
         handle.flush()
         try:
-            return float(registry.build(load_config(handle.name)).weight)
+            config = load_config(handle.name)
         except ConfigError:
             return None
+    return config, registry.build(config)
 
 
-def analyze(path: str, as_json: bool) -> None:
-    import json
+def model_stability(model: Any) -> dict[str, Any]:
+    """The model's fixed point and eigenvalues (the thesis's analysis), for comparison with the bag."""
+    from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
+    from slip_sim.models import registry
 
-    from slip_sim.bags.analysis import as_dicts, stride_table
+    config, sim = model
+    try:
+        fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
+    except FixedPointError as exc:
+        return {"error": str(exc)}
+    eig = sorted(fp.eigenvalues, key=lambda e: -abs(e))
+    return {"max_abs_eigenvalue": fp.max_abs_eigenvalue, "eigenvalues": [[e.real, e.imag] for e in eig],
+            "fixed_point": dict(zip(sim.section_names, map(float, fp.section), strict=True))}
+
+
+def read_run(path: str) -> tuple[list[Any], list[Any], dict[int, float]]:
+    """(stride events, joint states, stride-layer desired-speed updates by stamp) of a bag."""
+    from slip_msgs_py import biped_wire as wire
 
     reader = open_bag(path)
+    wanted_topics = ("/slip/events/stride", "/slip/joint_states", "/slip/stride_layer/references")
+    strides: list[Any] = []
+    states: list[Any] = []
+    updates: dict[int, float] = {}
     try:
-        wanted = [c for c in reader.connections if c.topic in ("/slip/events/stride", "/slip/joint_states")]
-        strides: list[Any] = []
-        states: list[Any] = []
+        wanted = [c for c in reader.connections if c.topic in wanted_topics]
         for connection, _, raw in reader.messages(connections=wanted):
             msg = reader.deserialize(raw, connection.msgtype)
-            (strides if connection.topic == "/slip/events/stride" else states).append(msg)
+            if connection.topic == "/slip/events/stride":
+                strides.append(msg)
+            elif connection.topic == "/slip/joint_states":
+                states.append(msg)
+            elif "desired_speed" in msg.name:
+                updates[wire.stamp_ns(msg.header.stamp)] = float(msg.position[list(msg.name).index("desired_speed")])
+    except Exception as exc:  # a truncated file surfaces mid-iteration
+        raise BagError(f"{path}: unreadable past {len(strides)} strides ({type(exc).__name__}: "
+                       f"{str(exc)[:80]}); try slip-bag repair") from None
     finally:
         reader.close()
     if not strides or len(states) < 2:
         raise BagError(f"{path}: no complete stride recorded")
-    rows = stride_table(strides, states, weight_from(stored_config(path)))
+    return strides, states, updates
+
+
+def analyze(path: str, as_json: bool, plots: str | None = None, bootstrap: int = 400) -> None:
+    import json
+
+    from slip_sim.bags.analysis import MAP_NAMES, as_dicts, section_series, stability, stride_table
+
+    strides, states, updates = read_run(path)
+    custom = stored_config(path)
+    model = stored_model(custom)
+    rows = stride_table(strides, states, float(model[1].weight) if model else None)
+    series = section_series(strides, updates)
+    found = stability(series, bootstrap=bootstrap)
+    model_result = model_stability(model) if model and found.return_map is not None else None
+    report: dict[str, Any] = {"bag": path, "strides": as_dicts(rows), "problems": found.problems}
+    if found.steady is not None:
+        st = found.steady
+        report["steady_state"] = {"first_stride": rows[st.first].index, "last_stride": rows[st.last].index,
+                                  "mean": dict(zip(MAP_NAMES, map(float, st.mean), strict=True)),
+                                  "spread": dict(zip(MAP_NAMES, map(float, st.spread), strict=True))}
+    if found.return_map is not None:
+        report["return_map"] = found.return_map.summary()
+    if model_result is not None:
+        report["model"] = model_result
+    report["recoveries"] = [
+        {"stride": rows[r.stride].index, "perturbation": dict(zip(MAP_NAMES, r.perturbation, strict=True)),
+         "recovery_strides": r.recovery_strides, "recovery_time_s": r.recovery_time, "overshoot": r.overshoot}
+        for r in found.recoveries]
+    if plots:
+        from slip_sim.bags.plots import plot_perturbation_responses
+
+        Path(plots).mkdir(parents=True, exist_ok=True)
+        report["plots"] = [str(plot_perturbation_responses(rows, [r.stride for r in found.recoveries], Path(plots)))]
     if as_json:
-        print(json.dumps({"bag": path, "strides": as_dicts(rows)}))
+        print(json.dumps(report))
         return
+    print_report(rows, report)
+
+
+def print_report(rows: list[Any], report: dict[str, Any]) -> None:
+    import math
+
     print(f"{'stride':>6} {'t[s]':>8} {'v[m/s]':>7} {'delta':>7} {'alpha':>7} {'T[s]':>6} {'L[m]':>6} "
           f"{'vavg':>6} {'W[J]':>7} {'CoT':>6} {'v_des':>6}")
     for r in rows:
@@ -115,6 +181,41 @@ def analyze(path: str, as_json: bool) -> None:
         print(f"{r.index:6d} {r.time:8.3f} {sec['speed_mps']:7.4f} {sec['velocity_angle_deg']:7.3f} "
               f"{sec['trunk_angle_deg']:7.3f} {r.stride_time:6.4f} {r.stride_length:6.4f} {r.mean_speed:6.4f} "
               f"{r.hip_work:7.2f} {r.cost_of_transport:6.4f} {r.desired_speed:6.3f}")
+    print("(angles in degrees)")
+    if "steady_state" in report:
+        st = report["steady_state"]
+        m = st["mean"]
+        print(f"steady state: strides {st['first_stride']}..{st['last_stride']}: v = {m['speed']:.4f} m/s, "
+              f"delta = {math.degrees(m['velocity_angle']):.3f} deg, alpha = {math.degrees(m['trunk_angle']):.3f} "
+              f"deg, alpha_dot = {math.degrees(m['trunk_rate']):.3f} deg/s (jitter in v {st['spread']['speed']:.1e})")
+    if "return_map" in report:
+        rm = report["return_map"]
+        moduli = ", ".join(f"{math.hypot(*e):.3f}" for e in rm["eigenvalues"])
+        lo, hi = rm["max_abs_eigenvalue_interval"]
+        print(f"empirical return map ({rm['pairs']} stride pairs, {len(rm['names'])} coordinates, rank {rm['rank']}): "
+              f"max|eig| = {rm['max_abs_eigenvalue']:.4f} +- {rm['max_abs_eigenvalue_std']:.4f} "
+              f"(95 % bootstrap {lo:.3f}..{hi:.3f}); |eig| = {moduli}")
+    if "model" in report:
+        mo = report["model"]
+        if "error" in mo:
+            print(f"model (stored configuration): no fixed point ({mo['error']})")
+        else:
+            diff = report["return_map"]["max_abs_eigenvalue"] - mo["max_abs_eigenvalue"]
+            print(f"model (stored configuration): max|eig| = {mo['max_abs_eigenvalue']:.4f}; bag - model = {diff:+.4f}")
+    for r in report["recoveries"]:
+        pert = r["perturbation"]
+        what = (f"dv={pert['speed']:+.3f} m/s, d_alpha={math.degrees(pert['trunk_angle']):+.2f} deg, "
+                f"d_alpha_dot={math.degrees(pert['trunk_rate']):+.2f} deg/s")
+        over = ", ".join(f"{k} {v:.0%}" for k, v in r["overshoot"].items())
+        if r["recovery_strides"] is None:
+            print(f"perturbation at stride {r['stride']} ({what}): not back in the ch. 4 neighbourhood")
+        else:
+            print(f"perturbation at stride {r['stride']} ({what}): recovered in {r['recovery_strides']} strides "
+                  f"({r['recovery_time_s']:.2f} s); overshoot {over or 'none'}")
+    for problem in report["problems"]:
+        print(f"note: {problem}")
+    for plot in report.get("plots", []):
+        print(f"plot: {plot}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -126,6 +227,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                           "length, mean speed, hip work from recorded torques, cost of transport")
     p_an.add_argument("bag", help="bag directory")
     p_an.add_argument("--json", action="store_true", help="print one JSON object")
+    p_an.add_argument("--plots", default=None, metavar="DIR", help="write perturbation-response figures here")
+    p_an.add_argument("--bootstrap", type=int, default=400,
+                      help="bootstrap resamples for the eigenvalue uncertainty (default 400)")
     p_play = sub.add_parser("play", help="republish every message with its original stamp (like ros2 bag play)")
     p_play.add_argument("bag", help="bag directory")
     p_play.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
@@ -146,7 +250,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "info":
             info(args.bag)
         elif args.command == "analyze":
-            analyze(args.bag, args.json)
+            if args.bootstrap < 0:
+                raise BagError(f"--bootstrap {args.bootstrap}: must be >= 0")
+            analyze(args.bag, args.json, args.plots, args.bootstrap)
         elif args.command == "play":
             from slip_sim.bags.player import play
 
@@ -167,4 +273,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run the imported module's main: under `python -m` this file is __main__, and BagError raised by
+    # modules that import slip_sim.bags.cli (the player) would be another class than __main__.BagError.
+    from slip_sim.bags import cli
+
+    sys.exit(cli.main())

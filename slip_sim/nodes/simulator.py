@@ -280,7 +280,8 @@ class SimulatorNode(Node):
         extras: dict[str, float] = {}
         if event.kind == "stride":
             extras = {"stride_time": event.stride_time, "stride_length": event.stride_length,
-                      "mean_speed": event.mean_speed, "hip_work": event.hip_work}
+                      "mean_speed": event.mean_speed, "hip_work": event.hip_work,
+                      **dict(zip(wire.PERTURBATION_FIELDS, event.perturbation, strict=True))}
         self.pub_events[event.kind].publish(wire.event_message(base, event.leg, event.stride_index, extras))
         return stamp
 

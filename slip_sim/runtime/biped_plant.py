@@ -34,6 +34,8 @@ class PlantEvent:
     stride_time: float = 0.0
     stride_length: float = 0.0
     hip_work: float = 0.0
+    #: "stride": (d_speed, d_trunk_angle, d_trunk_rate) added to ``section`` at this section, zeros if none
+    perturbation: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
     def mean_speed(self) -> float:
@@ -144,10 +146,12 @@ class BipedPlant:
                 self.stance_leg = leg
                 self.phase_start = self.t
                 if leg == "left":
+                    applied = (0.0, 0.0, 0.0)
                     if self.pending_perturbation is not None:
-                        self._apply_perturbation(*self.pending_perturbation)
+                        applied = self.pending_perturbation
+                        self._apply_perturbation(*applied)
                         self.pending_perturbation = None
-                    events.append(self._stride_done())
+                    events.append(self._stride_done(applied))
                 events.append(PlantEvent("touchdown", self.t, self.state, leg, self.stride_index))
             else:
                 events.append(self._fall(res.event))
@@ -156,12 +160,13 @@ class BipedPlant:
         self.t = t_stop if not self.fallen else self.t
         return events
 
-    def _stride_done(self) -> PlantEvent:
+    def _stride_done(self, perturbation: tuple[float, float, float]) -> PlantEvent:
         t0, x0, w0 = self.stride_start
         section = self.biped.section_of(self.y)
         event = PlantEvent(
             "stride", self.t, self.state, "left", self.stride_index, section=section,
             stride_time=self.t - t0, stride_length=float(self.y[0]) - x0, hip_work=float(self.y[10]) - w0,
+            perturbation=perturbation,
         )
         self.stride_index += 1
         self.stride_start = (self.t, float(self.y[0]), float(self.y[10]))

@@ -1,0 +1,225 @@
+"""Stability measured from a sequence of Poincare section states, without the model: what a bag of a
+run (simulated or on hardware) supports.
+
+- :func:`steady_state`: the longest stretch of strides whose section state stays inside a band, and
+  its mean (the measured fixed point).
+- :func:`fit_return_map`: an empirical return map, the least-squares fit of the affine section map
+  ``x_{k+1} = A x_k + b`` to consecutive strides, with ``x_{k+1}`` taken *before* any perturbation
+  applied at that section (the stride event carries it), so every stride pair is a sample of the
+  unperturbed map. Its eigenvalues estimate the Floquet multipliers of the orbit; the uncertainty is
+  a bootstrap over stride pairs (seeded: reproducible).
+- :func:`recoveries`: recovery time and overshoot after each perturbation, with the thesis's
+  ch. 4 neighbourhood (|dv| < 0.05 m/s, |d delta| < 0.035 rad, |d alpha| < 0.018 rad,
+  |d alpha_dot| < 0.018 rad/s).
+
+A lockstep run at 1 kHz is not an autonomous map: the zero-order hold makes the next section depend on
+where the section falls between control ticks, which acts like process noise (about 3e-3 m/s in speed
+for the shipped biped). Process noise leaves least squares unbiased (the recorded states themselves
+are exact), so more strides give a tighter fit; the bootstrap spread reports what the data support.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+#: ch. 4 neighbourhood of the fixed point (SI: m/s and rad): the thesis's "returned" test.
+NEIGHBOURHOOD = {"speed": 0.05, "velocity_angle": 0.035, "trunk_angle": 0.018, "trunk_rate": 0.018}
+
+
+class EmpiricalError(ValueError):
+    """Too few or degenerate strides for the requested estimate (the message says what is missing)."""
+
+
+@dataclass(frozen=True)
+class SteadyState:
+    first: int  # index of the first stride of the stretch
+    last: int  # index of the last stride of the stretch (inclusive)
+    mean: Array  # the measured fixed point: mean section over the stretch
+    spread: Array  # standard deviation over the stretch (the jitter of a sampled-control run)
+
+
+@dataclass(frozen=True)
+class EmpiricalReturnMap:
+    names: tuple[str, ...]  # the coordinates used (constant ones are dropped)
+    jacobian: Array  # A of x_{k+1} = A x_k + b, in those coordinates (SI)
+    fixed_point: Array  # (I - A)^-1 b
+    eigenvalues: NDArray[np.complex128]  # sorted by decreasing modulus
+    max_abs_eigenvalue: float
+    max_abs_eigenvalue_std: float  # bootstrap standard deviation
+    max_abs_eigenvalue_interval: tuple[float, float]  # bootstrap 2.5 % .. 97.5 %
+    pairs: int  # stride pairs used
+    rank: int  # dimension of the fitted subspace
+    residual_rms: Array  # per coordinate, the one-stride prediction error
+    bootstrap: int = 0
+
+    def summary(self) -> dict[str, object]:
+        return {
+            "names": list(self.names), "pairs": self.pairs, "rank": self.rank,
+            "eigenvalues": [[float(e.real), float(e.imag)] for e in self.eigenvalues],
+            "max_abs_eigenvalue": self.max_abs_eigenvalue, "max_abs_eigenvalue_std": self.max_abs_eigenvalue_std,
+            "max_abs_eigenvalue_interval": list(self.max_abs_eigenvalue_interval),
+            "fixed_point": dict(zip(self.names, map(float, self.fixed_point), strict=True)),
+            "residual_rms": dict(zip(self.names, map(float, self.residual_rms), strict=True)),
+        }
+
+
+@dataclass(frozen=True)
+class Recovery:
+    stride: int  # index of the perturbed section
+    perturbation: tuple[float, ...]
+    recovery_strides: int | None  # strides until the state stays in the neighbourhood; None: never
+    recovery_time: float | None  # s, from the perturbed section to the first section that stays in
+    overshoot: dict[str, float] = field(default_factory=dict)  # per perturbed coordinate, the largest
+    # excursion past the steady value on the side opposite to the initial deviation, as a fraction of it
+
+
+def _require(sections: Array, perturbations: Array | None) -> tuple[Array, Array]:
+    x = np.asarray(sections, dtype=float)
+    if x.ndim != 2 or len(x) < 2:
+        raise EmpiricalError(f"need a 2-D array of at least 2 section states, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise EmpiricalError("section states contain NaN or inf")
+    p = np.zeros_like(x) if perturbations is None else np.asarray(perturbations, dtype=float)
+    if p.shape != x.shape:
+        raise EmpiricalError(f"perturbations shape {p.shape} != sections shape {x.shape}")
+    return x, p
+
+
+def neighbourhood_scale(names: Sequence[str]) -> Array:
+    """Per coordinate, the ch. 4 neighbourhood half-width (SI), inf for coordinates it does not bound."""
+    return np.array([NEIGHBOURHOOD.get(n, math.inf) for n in names])
+
+
+def steady_state(sections: Array, names: Sequence[str], band: float = 0.2,
+                 perturbations: Array | None = None, min_strides: int = 3) -> SteadyState:
+    """The longest stretch of unperturbed strides that stays within ``band`` x the ch. 4 neighbourhood
+    of its own mean (coordinates the neighbourhood does not bound are not tested)."""
+    x, p = _require(sections, perturbations)
+    scale = neighbourhood_scale(names) * band
+    bounded = np.isfinite(scale)
+    if not bounded.any():
+        raise EmpiricalError("no coordinate the ch. 4 neighbourhood bounds (speed, velocity_angle, trunk_*)")
+    perturbed = np.any(p != 0.0, axis=1)
+    best = (0, -1)
+    start = 0
+    for end in range(len(x)):
+        if perturbed[end]:
+            start = end + 1
+            continue
+        while start <= end:
+            window = x[start:end + 1, bounded]
+            if np.all(np.ptp(window, axis=0) <= 2 * scale[bounded]):
+                break
+            start += 1
+        if end - start > best[1] - best[0]:
+            best = (start, end)
+    first, last = best
+    if last - first + 1 < min_strides:
+        raise EmpiricalError(f"no steady stretch of {min_strides} strides within {band} x the ch. 4 neighbourhood")
+    window = x[first:last + 1]
+    return SteadyState(first, last, window.mean(axis=0), window.std(axis=0))
+
+
+def fit_return_map(sections: Array, names: Sequence[str], perturbations: Array | None = None, *,
+                   center: Array | None = None, radius: float = 6.0, bootstrap: int = 400,
+                   seed: int = 0, rank_tolerance: float = 1e-6) -> EmpiricalReturnMap:
+    """Least-squares affine map between consecutive sections (see the module docstring).
+
+    ``perturbations[k]`` (same shape as ``sections``) is what was added at section k; pairs are
+    (x_k, x_{k+1} - p_{k+1}). With ``center`` (e.g. the steady state), only pairs whose x_k lies within
+    ``radius`` x the ch. 4 neighbourhood of it are used, keeping the fit in the linear range. Constant
+    coordinates are dropped; the fit is done in standardised principal components, keeping those with
+    singular value above ``rank_tolerance`` x the largest."""
+    x, p = _require(sections, perturbations)
+    before, after = x[:-1], x[1:] - p[1:]
+    if center is not None:
+        scale = neighbourhood_scale(names) * radius
+        inside = np.all(np.abs(before - np.asarray(center)) <= scale, axis=1)
+        before, after = before[inside], after[inside]
+    varying = np.ptp(np.vstack([before, after]), axis=0) > 1e-12 * (1 + np.abs(x).max(axis=0))
+    used = tuple(n for n, v in zip(names, varying, strict=True) if v)
+    before, after = before[:, varying], after[:, varying]
+    n = before.shape[1]
+    if len(before) < n + 2:
+        raise EmpiricalError(f"{len(before)} stride pairs near the fixed point for a {n}-dimensional map; "
+                             f"need at least {n + 2} (record more strides or more perturbations)")
+    jac, offset, rank, residual = _lstsq_map(before, after, rank_tolerance)
+    eig = _sorted_eigenvalues(jac)
+    fixed = np.asarray(np.linalg.lstsq(np.eye(n) - jac, offset, rcond=None)[0], dtype=np.float64)
+    rng = np.random.default_rng(seed)
+    samples = []
+    for _ in range(bootstrap):
+        pick = rng.integers(0, len(before), len(before))
+        jac_b = _lstsq_map(before[pick], after[pick], rank_tolerance)[0]
+        samples.append(float(np.max(np.abs(np.linalg.eigvals(jac_b)))))
+    spread = float(np.std(samples)) if samples else math.nan
+    interval = (float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))) if samples else (
+        math.nan, math.nan)
+    return EmpiricalReturnMap(used, jac, fixed, eig, float(np.abs(eig[0])), spread, interval, len(before), rank,
+                              residual, bootstrap)
+
+
+def _lstsq_map(before: Array, after: Array, rank_tolerance: float) -> tuple[Array, Array, int, Array]:
+    """(A, b, rank, rms residual per coordinate) of after ~ A before + b, fitted in standardised
+    principal components of ``before`` (A is zero on directions the data never explored)."""
+    mean = before.mean(axis=0)
+    scale = before.std(axis=0)
+    scale[scale == 0] = 1.0
+    z_before, z_after = (before - mean) / scale, (after - mean) / scale
+    _, singular, vt = np.linalg.svd(z_before, full_matrices=False)
+    rank = int(np.sum(singular > rank_tolerance * singular[0])) if singular.size and singular[0] > 0 else 0
+    basis = vt[:rank].T
+    design = np.column_stack([z_before @ basis, np.ones(len(z_before))])
+    coef = np.linalg.lstsq(design, z_after, rcond=None)[0]
+    jac_z = basis @ coef[:rank]  # z_after ~ z_before @ (basis coef_r) + c
+    jac = (jac_z.T * scale[:, None]) / scale[None, :]  # back to physical units: A = S M^T S^-1
+    residual = z_after - design @ coef
+    offset_z = coef[rank]
+    offset = mean + scale * offset_z - jac @ mean
+    return jac, offset, rank, np.sqrt(np.mean(residual**2, axis=0)) * scale
+
+
+def _sorted_eigenvalues(jac: Array) -> NDArray[np.complex128]:
+    eig = np.linalg.eigvals(jac).astype(np.complex128)
+    return eig[np.argsort(-np.abs(eig), kind="stable")]
+
+
+def recoveries(sections: Array, names: Sequence[str], times: Sequence[float], perturbations: Array,
+               steady: Array, horizon: int | None = None) -> list[Recovery]:
+    """For each perturbed section: strides (and seconds) until the state enters the ch. 4
+    neighbourhood of ``steady`` and stays there up to the next perturbation (or the end), and the
+    overshoot of each perturbed coordinate past the steady value, as a fraction of its initial deviation."""
+    x, p = _require(sections, perturbations)
+    scale = neighbourhood_scale(names)
+    bounded = np.isfinite(scale)
+    perturbed = [k for k in range(len(x)) if np.any(p[k] != 0.0)]
+    out: list[Recovery] = []
+    for j, k in enumerate(perturbed):
+        stop = perturbed[j + 1] if j + 1 < len(perturbed) else len(x)
+        if horizon is not None:
+            stop = min(stop, k + horizon + 1)
+        dev = x[k:stop] - steady
+        inside = np.all(np.abs(dev[:, bounded]) < scale[bounded], axis=1)
+        settled = None
+        for i in range(len(inside)):
+            if inside[i:].all():
+                settled = i
+                break
+        overshoot: dict[str, float] = {}
+        for c in np.flatnonzero(bounded & (p[k] != 0.0)):  # the perturbed coordinates
+            d0 = dev[0, c]
+            if abs(d0) < 0.1 * scale[c]:
+                continue
+            opposite = -np.sign(d0) * dev[1:, c]
+            overshoot[names[int(c)]] = float(max(0.0, opposite.max(initial=0.0)) / abs(d0))
+        out.append(Recovery(
+            k, tuple(float(v) for v in p[k]), settled,
+            float(times[k + settled] - times[k]) if settled is not None else None, overshoot))
+    return out
