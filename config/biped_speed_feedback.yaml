@@ -43,6 +43,6 @@ guess:                          # fixed point just after the left-touchdown impa
   trunk_angle_deg: 9.547
   trunk_rate_deg_s: 36.72
 integrator:
-  step: 5.0e-4                  # RK4 step, s
+  step: 1.0e-3                  # RK4 step, s (one step per 1 kHz control tick; fixed point as with 5e-4 to 1e-7, max|eig| to 1e-5)
   control_mode: continuous      # continuous | sampled
   control_period: 1.0e-3        # s (sampled mode)

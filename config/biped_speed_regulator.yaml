@@ -45,6 +45,6 @@ guess:                          # fixed point just after the left-touchdown impa
   landing_angle_deg: 110.93502   # controller memory: phi_des set at the last liftoff
   speed_integral_mps: -4.017275  # controller memory: sum of (v_cmd - v_avg) over past strides
 integrator:
-  step: 5.0e-4                  # RK4 step, s
+  step: 1.0e-3                  # RK4 step, s (one step per 1 kHz control tick; fixed point as with 5e-4 to 1e-7, max|eig| to 1e-5)
   control_mode: continuous      # continuous | sampled
   control_period: 1.0e-3        # s (sampled mode)

@@ -142,7 +142,7 @@ def dynamics(
     f_i and l_dot are 0.
     """
     g, mb, ml, ib, il, l0, r0, rl, k, c = p
-    x, yy, a, pl, pr, xd, yd, ad, pld, prd = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9]
+    x, yy, a, pl, pr, xd, yd, ad, pld, prd = y[:10].tolist()  # Python floats: faster scalar maths
     sa, ca = math.sin(a), math.cos(a)
     spl, cpl = math.sin(pl), math.cos(pl)
     spr, cpr = math.sin(pr), math.cos(pr)
@@ -213,11 +213,9 @@ def dynamics(
 def rhs(y: Vector, u_l: float, u_r: float, stance: int, foot_x: float, p: Constants) -> Vector:
     """Right-hand side of the 12-state [q, q_dot, hip work, damper dissipation]."""
     xdd, ydd, add, pldd, prdd, _, _, ld = dynamics(y, u_l, u_r, stance, foot_x, p)
-    ad = y[7]
-    power = -u_l * (ad + y[8]) - u_r * (ad + y[9])
-    return np.array(
-        [y[5], y[6], y[7], y[8], y[9], xdd, ydd, add, pldd, prdd, power, p[9] * ld * ld]
-    )
+    xd, yd, ad, pld, prd = y[5:10].tolist()
+    power = -u_l * (ad + pld) - u_r * (ad + prd)
+    return np.array([xd, yd, ad, pld, prd, xdd, ydd, add, pldd, prdd, power, p[9] * ld * ld])
 
 
 def vertical_ground_force(y: Vector, u_l: float, u_r: float, stance: int, foot_x: float, p: Constants) -> float:
