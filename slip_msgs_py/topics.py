@@ -15,6 +15,13 @@ RELIABLE = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
     durability=DurabilityPolicy.VOLATILE,
 )
+#: The real-time layer's view of the state: only the newest matters. In lockstep there is one state in
+#: flight anyway; in real-time mode a layer that falls behind answers the newest state instead of
+#: working through a backlog (with a deep queue the command age grew to the queue depth).
+NEWEST_ONLY = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+    durability=DurabilityPolicy.VOLATILE,
+)
 #: Latched state (configuration, active layers): late joiners get the last sample.
 LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,

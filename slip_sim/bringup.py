@@ -38,6 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--strides", type=int, default=30, help="strides to run (default 30)")
     parser.add_argument("--duration", type=float, default=None, help="stop after this many sim seconds")
     parser.add_argument("--period", type=float, default=1e-3, help="control period, s (default 1e-3)")
+    parser.add_argument("--mode", choices=("lockstep", "real_time"), default="lockstep",
+                        help="lockstep (default: wait for each tick's command, deterministic) or real_time "
+                        "(paced to the wall clock, newest command held; its age is on /slip/command_age)")
     parser.add_argument("--perturb-at", type=int, default=10,
                         help="apply the perturbation at the section ending this stride (default 10; <0: none)")
     parser.add_argument("--perturb-speed", type=float, default=-0.2, help="speed change, m/s (default -0.2)")
@@ -147,7 +150,7 @@ def run(args: argparse.Namespace, path: Path, config: object, layers: list[str],
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_LOG_DIR")})
     if not args.network:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    sim_params = {"control_period": float(args.period), "wait_for_recorder": not args.no_record}
+    sim_params = {"control_period": float(args.period), "wait_for_recorder": not args.no_record, "mode": args.mode}
     with ProcessGroup(env, log_dir) as group:
         start_system(group, path, layers, sim_params)
         if not args.no_record:

@@ -30,7 +30,7 @@ class RealTimeNode(LayerNode):
 
     def make_interfaces(self) -> None:
         self.pub = self.create_publisher(JointState, topics.HIP_TORQUE_CMD.name, topics.RELIABLE)
-        self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_state, topics.RELIABLE)
+        self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_state, topics.NEWEST_ONLY)
 
     def _on_state(self, msg: JointState) -> None:
         if not self.active:

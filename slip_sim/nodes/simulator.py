@@ -57,6 +57,8 @@ class SimulatorNode(Node):
         self.declare_parameter("control_period", 1e-3, ParameterDescriptor(description="s"))
         self.declare_parameter("watchdog_timeout", 0.05, ParameterDescriptor(description="wall s"))
         self.declare_parameter("safe_hip_damping", 5.0, ParameterDescriptor(description="N m s/rad"))
+        self.declare_parameter("max_hip_torque", 1000.0, ParameterDescriptor(
+            description="N m; larger commands are saturated, counted and reported (normal running peaks ~340)"))
         self.declare_parameter("marker_period", 0.02, ParameterDescriptor(description="sim s; 0 = off"))
         self.declare_parameter("odom_period", 0.01, ParameterDescriptor(description="sim s; 0 = off"))
         self.declare_parameter("start_paused", True)
@@ -76,6 +78,9 @@ class SimulatorNode(Node):
             raise ConfigError(f"control_period={self.period}: must be in [1e-5, 0.1] s")
         self.watchdog = float(self.get_parameter("watchdog_timeout").value)
         self.safe_damping = float(self.get_parameter("safe_hip_damping").value)
+        self.max_torque = float(self.get_parameter("max_hip_torque").value)
+        if not (math.isfinite(self.max_torque) and self.max_torque > 0):
+            raise ConfigError(f"max_hip_torque={self.max_torque}: must be a finite number > 0 (N m)")
         self.marker_every = max(0, round(float(self.get_parameter("marker_period").value) / self.period))
         self.odom_every = max(0, round(float(self.get_parameter("odom_period").value) / self.period))
         self.clock_msg = Clock()
@@ -126,6 +131,7 @@ class SimulatorNode(Node):
         self.commands: dict[int, tuple[float, float]] = {}
         self.reference_updates: dict[str, dict[int, dict[str, float]]] = {"event": {}, "stride": {}}
         self.rejected_commands = 0
+        self.saturated_commands = 0
         self.commands_received = 0
         self.watchdog_trips = 0
         self.ticks = 0
@@ -167,8 +173,16 @@ class SimulatorNode(Node):
             stamp, u_l, u_r = wire.command_from(msg)
         except wire.WireError as exc:
             self.rejected_commands += 1
-            self._diagnostic(DiagnosticStatus.WARN, f"rejected command: {exc}", rejected=self.rejected_commands)
+            if self.rejected_commands == 1 or self.rejected_commands % 1000 == 0:  # at most ~1/s at 1 kHz
+                self._diagnostic(DiagnosticStatus.WARN, f"rejected command: {exc}", rejected=self.rejected_commands)
             return
+        limit = self.max_torque
+        if abs(u_l) > limit or abs(u_r) > limit:
+            self.saturated_commands += 1
+            if self.saturated_commands == 1 or self.saturated_commands % 1000 == 0:
+                self._diagnostic(DiagnosticStatus.WARN, f"saturated command ({u_l:.4g}, {u_r:.4g}) N m to "
+                                 f"max_hip_torque={limit:g}", saturated=self.saturated_commands)
+            u_l, u_r = min(max(u_l, -limit), limit), min(max(u_r, -limit), limit)
         self.commands[stamp] = (u_l, u_r)
         self.commands_received += 1
 
