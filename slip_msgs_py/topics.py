@@ -10,9 +10,12 @@ from dataclasses import dataclass
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-#: Lockstep traffic: every message matters, keep a deep queue.
+#: Lockstep traffic: every message matters, keep a deep queue. The depth is also the publisher's
+#: history: a reliable KEEP_LAST writer drops samples a slow reader has not acknowledged once the
+#: history is full, so 1000 lets a recorder lag ~1 s at 1 kHz without loss (depth 10 on /clock lost
+#: one message in a 30-stride run).
 RELIABLE = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
+    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000,
     durability=DurabilityPolicy.VOLATILE,
 )
 #: The real-time layer's view of the state: only the newest matters. In lockstep there is one state in
@@ -27,8 +30,8 @@ LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
-#: /clock as ROS publishes it (best-effort subscribers, depth 1, are compatible).
-CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+#: /clock (best-effort subscribers, depth 1, are compatible; the deep history is for the recorder).
+CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)
 
 
 @dataclass(frozen=True)

@@ -159,6 +159,7 @@ def run(args: argparse.Namespace, path: Path, config: object, layers: list[str],
                 raise RuntimeError(f"bag {bag} exists; choose a new --bag path")
             bag.parent.mkdir(parents=True, exist_ok=True)
             args.bag = str(bag)
+            group.stop_first = ("recorder",)
             group.start("recorder", node_command("slip_sim.nodes.recorder", parameters={
                 "output": str(bag.resolve()), "storage": args.storage, "config": str(path)}))
         return _drive(args, group, config, layers, log_dir)

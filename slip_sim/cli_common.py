@@ -20,3 +20,11 @@ class OneLineParser(argparse.ArgumentParser):
 def fail(prog: str, message: str, code: int = EXIT_USAGE) -> NoReturn:
     print(f"{prog}: error: {message}", file=sys.stderr)
     raise SystemExit(code)
+
+
+def exit_quietly_on_closed_pipe() -> None:
+    """``slip-bag info BAG | head``: die silently when stdout is closed, like other Unix tools (for
+    commands that only print; not for bring-up, which must stop its children)."""
+    import signal
+
+    signal.signal(signal.SIGPIPE, signal.SIG_DFL)

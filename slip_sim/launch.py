@@ -89,6 +89,10 @@ class ProcessGroup:
     env: dict[str, str]
     log_dir: Path
     processes: list[ManagedProcess] = field(default_factory=list)
+    #: stopped (and waited for, up to ``stop_first_timeout`` s) before the others: the recorder, so it
+    #: drains its queues while the publishers are still up
+    stop_first: tuple[str, ...] = ()
+    stop_first_timeout: float = 60.0
 
     def start(self, name: str, command: Sequence[str]) -> ManagedProcess:
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -107,9 +111,16 @@ class ProcessGroup:
         return [p for p in self.processes if p.process.poll() is not None]
 
     def stop_all(self, timeout: float = 5.0) -> None:
-        """SIGINT every child (the nodes shut down cleanly), then SIGTERM, then SIGKILL."""
+        """SIGINT every child (the nodes shut down cleanly), then SIGTERM, then SIGKILL; the
+        ``stop_first`` children first."""
+        first = [p for p in self.processes if p.name in self.stop_first]
+        if first:
+            self._stop(first, self.stop_first_timeout)
+        self._stop(self.processes, timeout)
+
+    def _stop(self, processes: list[ManagedProcess], timeout: float) -> None:
         for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
-            alive = [p for p in self.processes if p.process.poll() is None]
+            alive = [p for p in processes if p.process.poll() is None]
             if not alive:
                 return
             for p in alive:

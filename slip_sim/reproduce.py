@@ -17,7 +17,7 @@ from typing import Any
 
 from slip_sim.analysis.cli import fixed_point_report
 from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
-from slip_sim.cli_common import OneLineParser, fail
+from slip_sim.cli_common import OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.config import ConfigError, config_dir, load_config
 from slip_sim.models import registry
 
@@ -211,6 +211,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--only", metavar="TEXT", help="run only the cases whose title contains TEXT")
     parser.add_argument("--json", action="store_true", help="print the rows as JSON")
     args = parser.parse_args(argv)
+    exit_quietly_on_closed_pipe()
     cases = [c for c in CASES if args.only is None or args.only.lower() in c.title.lower()]
     if not cases:
         fail(PROG, f"no case title contains {args.only!r}")

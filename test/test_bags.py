@@ -20,20 +20,28 @@ def test_recorded_run_is_lossless_and_decodes(tmp_path: Path, storage: str) -> N
     bag = record(tmp_path, storage)
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        stamps = []
+        stamps: dict[str, list[int]] = {"/slip/joint_states": [], "/clock": [], "/slip/hip_torque_cmd": []}
         decoded = 0
+        last_stride = 0
         for connection, timestamp, raw in reader.messages():
             msg = reader.deserialize(raw, connection.msgtype)
             decoded += 1
+            if connection.topic in stamps:
+                stamps[connection.topic].append(timestamp)
             if connection.topic == "/slip/joint_states":
-                stamps.append(wire.stamp_ns(msg.header.stamp))
-                assert timestamp == stamps[-1]
+                assert timestamp == wire.stamp_ns(msg.header.stamp)
+            if connection.topic == "/slip/events/stride":
+                last_stride = wire.stamp_ns(msg.header.stamp)
         assert decoded == reader.message_count
-    # lossless at full rate: one state per tick, every tick, and one command per state
-    assert counts["/slip/joint_states"] > 1000
-    assert stamps == [k * 1_000_000 for k in range(len(stamps))]
-    assert counts["/clock"] == counts["/slip/joint_states"]
-    assert counts["/slip/hip_torque_cmd"] == counts["/slip/joint_states"]
+    # lossless at full rate: one state, one /clock and one command per tick, every tick (the publisher
+    # history is what a lagging recorder relies on: depth 10 on /clock lost one in 21,000) ...
+    ticks = stamps["/slip/joint_states"]
+    assert len(ticks) > 1000
+    assert ticks == [k * 1_000_000 for k in range(len(ticks))]
+    assert stamps["/clock"] == ticks and stamps["/slip/hip_torque_cmd"] == ticks
+    # ... up to the end: the run is paused after the last stride, and the recorder, stopped first,
+    # drains what it has not written yet (a recorder behind a fast run used to lose ~0.2 s of tail)
+    assert ticks[-1] >= last_stride > 0
     assert counts["/slip/events/stride"] == 2
     assert counts["/slip/active_layers"] >= 1
     metadata = (bag / "metadata.yaml").read_text()

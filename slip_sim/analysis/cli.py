@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
-from slip_sim.cli_common import EXIT_FAILED, OneLineParser, fail
+from slip_sim.cli_common import EXIT_FAILED, OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.config import MODELS, ConfigError, load_config, parse_assignments
 from slip_sim.models import registry
 
@@ -125,6 +125,7 @@ def run_fixed_point(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    exit_quietly_on_closed_pipe()
     try:
         if args.command == "fixed-point":
             return run_fixed_point(args)

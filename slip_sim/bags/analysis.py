@@ -135,6 +135,15 @@ class Stability:
     return_map: EmpiricalReturnMap | None
     recoveries: list[Recovery]
     problems: list[str]  # why an estimate is missing
+    center: np.ndarray | None = None  # the fixed point recoveries are measured from (MAP_NAMES, SI)
+
+    def center_section(self) -> dict[str, float] | None:
+        """``center`` in the units of :data:`SECTION_KEYS` (degrees) for tables and plots."""
+        if self.center is None:
+            return None
+        v, delta, pl, pr, prd, a, ad = self.center[:7]
+        d = math.degrees
+        return dict(zip(SECTION_KEYS, (float(v), d(delta), d(pl), d(pr), d(prd), d(a), d(ad)), strict=True))
 
 
 def stability(series: SectionSeries, bootstrap: int = 400) -> Stability:
@@ -157,4 +166,4 @@ def stability(series: SectionSeries, bootstrap: int = 400) -> Stability:
         center = np.array([fitted.get(n, m) for n, m in zip(MAP_NAMES, series.sections.mean(axis=0), strict=True)])
     found = (recoveries(series.sections, MAP_NAMES, list(series.times), series.perturbations, center)
              if center is not None else [])
-    return Stability(steady, fit, found, problems)
+    return Stability(steady, fit, found, problems, center)

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from slip_sim.cli_common import OneLineParser, fail
+from slip_sim.cli_common import OneLineParser, exit_quietly_on_closed_pipe, fail
 
 PROG = "slip-bag"
 
@@ -164,7 +164,9 @@ def analyze(path: str, as_json: bool, plots: str | None = None, bootstrap: int =
         from slip_sim.bags.plots import plot_perturbation_responses
 
         Path(plots).mkdir(parents=True, exist_ok=True)
-        report["plots"] = [str(plot_perturbation_responses(rows, [r.stride for r in found.recoveries], Path(plots)))]
+        figure = plot_perturbation_responses(rows, [rows[r.stride].index for r in found.recoveries], Path(plots),
+                                             steady=found.center_section())
+        report["plots"] = [str(figure)]
     if as_json:
         print(json.dumps(report))
         return
@@ -246,6 +248,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p_anim.add_argument("--start", type=float, default=None, help="first sim second to show (default start)")
     p_anim.add_argument("--duration", type=float, default=None, help="sim seconds to show (default 4)")
     args = parser.parse_args(argv)
+    if args.command != "play":
+        exit_quietly_on_closed_pipe()
     try:
         if args.command == "info":
             info(args.bag)

@@ -7,8 +7,8 @@ text, ``slip_biped.config_path``); layer switches are recorded as ``/slip/active
 parameter changes as ``/parameter_events``.
 
 Message timestamps are sim time: the header stamp of the message itself when its type starts with a
-stamp (JointState, Odometry, Clock, DiagnosticArray), else the latest ``/clock`` (ParameterEvent
-stamps are wall time, so parameter events get the latest /clock too).
+stamp (JointState, Odometry, Clock, DiagnosticArray), the first marker's stamp for a MarkerArray, else
+the latest ``/clock`` (ParameterEvent stamps are wall time, so parameter events get the latest /clock).
 """
 
 from __future__ import annotations
@@ -34,13 +34,22 @@ class RecordingError(RuntimeError):
     """The bag cannot be created or written (the message says why)."""
 
 
-def leading_stamp(data: bytes | memoryview) -> int | None:
-    """The builtin_interfaces/Time at the start of a CDR message, in ns (None if too short)."""
-    if len(data) < 12:
+def leading_stamp(data: bytes | memoryview, offset: int = 4) -> int | None:
+    """The builtin_interfaces/Time at ``offset`` of a CDR message (4: just after the encapsulation
+    header), in ns (None if too short)."""
+    if len(data) < offset + 8:
         return None
     little = bytes(data[1:2]) == b"\x01"
-    sec, nanosec = struct.unpack_from("<iI" if little else ">iI", data, 4)
+    sec, nanosec = struct.unpack_from("<iI" if little else ">iI", data, offset)
     return int(sec) * 1_000_000_000 + int(nanosec)
+
+
+def first_marker_stamp(data: bytes | memoryview) -> int | None:
+    """The header stamp of the first Marker of a MarkerArray (a uint32 count, then the markers)."""
+    if len(data) < 8:
+        return None
+    count = struct.unpack_from("<I" if bytes(data[1:2]) == b"\x01" else ">I", data, 4)[0]
+    return leading_stamp(data, 8) if count else None
 
 
 class BagRecorder:
@@ -58,6 +67,7 @@ class BagRecorder:
         self.connections: dict[str, object] = {}
         self.types: dict[str, str] = {}
         self.counts: Counter[str] = Counter()
+        self.total = 0
         self.clock_ns = 0
         self.open = False
 
@@ -81,12 +91,14 @@ class BagRecorder:
         """Write one serialized message; returns the timestamp used (ns, sim time)."""
         msgtype = self.types[topic]
         if timestamp is None:
-            stamp = leading_stamp(data) if msgtype in STAMPED_TYPES else None
+            stamp = (leading_stamp(data) if msgtype in STAMPED_TYPES
+                     else first_marker_stamp(data) if msgtype == "visualization_msgs/msg/MarkerArray" else None)
             timestamp = stamp if stamp is not None else self.clock_ns
         if msgtype == "rosgraph_msgs/msg/Clock":
             self.clock_ns = max(self.clock_ns, timestamp)
         self.writer.write(self.connections[topic], timestamp, bytes(data))  # type: ignore[arg-type]
         self.counts[topic] += 1
+        self.total += 1
         return timestamp
 
     def close(self) -> None:

@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import importlib
 import sys
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import SingleThreadedExecutor
@@ -19,7 +21,7 @@ from rclpy.subscription import Subscription
 
 from slip_msgs_py import topics
 from slip_sim.bags.writer import BagRecorder, RecordingError
-from slip_sim.nodes.node_main import run_node, spin_with
+from slip_sim.nodes.node_main import run_node, stop_requested
 
 
 def get_message(type_name: str) -> type:
@@ -82,9 +84,25 @@ class RecorderNode(Node):
         self.get_logger().info(f"bag {self.recorder.path} closed: {counts}")
 
 
+def spin_then_drain(node: RecorderNode, quiet: float = 0.5, limit: float = 60.0) -> None:
+    """Record until SIGINT/SIGTERM, then keep taking messages until none has come for ``quiet`` s
+    (at most ``limit`` s): a recorder that fell behind a fast run still writes everything the
+    publishers sent before it was stopped (bring-up stops the recorder first, publishers still up)."""
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    while rclpy.ok() and not stop_requested():
+        executor.spin_once(timeout_sec=0.1)
+    written = node.recorder.total
+    last_new = start = time.monotonic()
+    while rclpy.ok() and time.monotonic() - last_new < quiet and time.monotonic() - start < limit:
+        executor.spin_once(timeout_sec=0.05)
+        if node.recorder.total != written:
+            written, last_new = node.recorder.total, time.monotonic()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    return run_node("slip-record", RecorderNode, lambda node: spin_with(SingleThreadedExecutor(), node),
-                    (RecordingError, OSError), argv, RecorderNode.finish)
+    return run_node("slip-record", RecorderNode, spin_then_drain, (RecordingError, OSError), argv,
+                    RecorderNode.finish, own_signals=True)
 
 
 if __name__ == "__main__":
