@@ -124,16 +124,46 @@ class ActuatedSlip:
         """Body weight used to make the cost of transport dimensionless."""
         return 1.0
 
-    def initial_state(self, section: Vector) -> Vector:
-        """Body state at touchdown (foot at the origin) from ``[v, delta]``."""
+    def initial_state(self, section: Vector, landing_angle: float | None = None) -> Vector:
+        """Body state at touchdown (foot at the origin) from ``[v, delta]``, the leg at ``landing_angle``
+        (default: the parameters' beta)."""
         v, delta = float(section[0]), float(section[1])
-        beta = self.params.landing_angle
+        beta = self.params.landing_angle if landing_angle is None else landing_angle
         return np.array([-math.cos(beta), math.sin(beta), v * math.cos(delta), -v * math.sin(delta)])
+
+    @staticmethod
+    def section_of(y: Vector) -> Vector:
+        """The section state ``[v, delta]`` of a touchdown state."""
+        return np.array([math.hypot(y[2], y[3]), math.atan2(-y[3], y[2])])
+
+    def stance_phase(self, foot_x: float) -> Phase:
+        """Stance on the foot at ``(foot_x, 0)``; the command ``u[0]`` is the hip torque."""
+        k, c = self.params.relative_stiffness, self.params.damping
+        return Phase(
+            "stance",
+            lambda t, y, u: stance_rhs(y, u[0], foot_x, k, c),
+            (
+                EventFunction("liftoff", lambda t, y, u: vertical_ground_force(y, u[0], foot_x, k, c)),
+                EventFunction("fall", lambda t, y, u: y[1] - 1e-3),
+                EventFunction("fall", lambda t, y, u: math.pi - 1e-3 - leg_angle(y, foot_x)),
+            ),
+        )
+
+    def flight_phase(self, landing_angle: float | None = None) -> Phase:
+        """Ballistic flight; touchdown when ``y = sin(landing_angle)`` (default: the parameters' beta)."""
+        beta = self.params.landing_angle if landing_angle is None else landing_angle
+        return Phase(
+            "flight",
+            lambda t, y, u: flight_rhs(y),
+            (
+                EventFunction("touchdown", lambda t, y, u: y[1] - math.sin(beta)),
+                EventFunction("fall", lambda t, y, u: y[1]),
+            ),
+        )
 
     def stride(self, section: Vector, trajectory: Trajectory | None = None) -> StrideResult:
         """Touchdown to next touchdown."""
-        p = self.params
-        k, c, beta = p.relative_stiffness, p.damping, p.landing_angle
+        beta = self.params.landing_angle
         y0 = self.initial_state(section)
         foot_x = 0.0
         law = self.law
@@ -143,15 +173,7 @@ class ActuatedSlip:
         def stance_command(t: float, y: Vector) -> Vector:
             return np.array([law.stance_torque()])  # type: ignore[attr-defined]
 
-        stance = Phase(
-            "stance",
-            lambda t, y, u: stance_rhs(y, u[0], foot_x, k, c),
-            (
-                EventFunction("liftoff", lambda t, y, u: vertical_ground_force(y, u[0], foot_x, k, c)),
-                EventFunction("fall", lambda t, y, u: y[1] - 1e-3),
-                EventFunction("fall", lambda t, y, u: math.pi - 1e-3 - leg_angle(y, foot_x)),
-            ),
-        )
+        stance = self.stance_phase(foot_x)
         control = ControlSignal(stance_command, self.settings.control_mode, self.settings.control_period)
         if trajectory is not None:
             trajectory.set_phase("stance")
@@ -162,14 +184,7 @@ class ActuatedSlip:
         swept = leg_angle(result.y, foot_x) - beta
         work = float(result.command[0]) * swept
         events.append(GaitEvent("liftoff", result.t, result.y.copy()))
-        flight = Phase(
-            "flight",
-            lambda t, y, u: flight_rhs(y),
-            (
-                EventFunction("touchdown", lambda t, y, u: y[1] - math.sin(beta)),
-                EventFunction("fall", lambda t, y, u: y[1]),
-            ),
-        )
+        flight = self.flight_phase()
         zero = ControlSignal(lambda t, y: np.zeros(1), self.settings.control_mode, self.settings.control_period)
         if trajectory is not None:
             trajectory.set_phase("flight")
@@ -179,7 +194,5 @@ class ActuatedSlip:
             return StrideResult(nan, True, f"flight ended by {landing.event}", landing.t, math.nan, work, events)
         y1 = landing.y
         events.append(GaitEvent("touchdown", landing.t, y1.copy()))
-        v = math.hypot(y1[2], y1[3])
-        delta = math.atan2(-y1[3], y1[2])
         length = float(y1[0] - y0[0])
-        return StrideResult(np.array([v, delta]), False, "", landing.t, length, work, events)
+        return StrideResult(self.section_of(y1), False, "", landing.t, length, work, events)

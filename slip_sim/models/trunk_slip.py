@@ -123,15 +123,56 @@ class TrunkSlip:
         """Body weight used to make the cost of transport dimensionless."""
         return self.params.mass * self.params.gravity
 
-    def initial_state(self, section: Vector) -> tuple[Vector, float]:
-        """State at touchdown (foot at the origin) and the landing angle, from [v, delta, alpha, alpha_dot]."""
+    def initial_state(self, section: Vector, landing_angle: float | None = None) -> tuple[Vector, float]:
+        """State at touchdown (foot at the origin) and the landing angle, from [v, delta, alpha, alpha_dot];
+        the leg at ``landing_angle`` (default: the controller's leg reset at this trunk angle)."""
         v, delta, alpha, alpha_dot = (float(s) for s in section)
         p = self.params
-        beta = self.controller.landing_angle(alpha)
+        beta = self.controller.landing_angle(alpha) if landing_angle is None else landing_angle
         xh, yh = -p.leg_length * math.cos(beta), p.leg_length * math.sin(beta)
         x = xh + p.hip_to_com * math.sin(alpha)
         y = yh + p.hip_to_com * math.cos(alpha)
         return np.array([x, y, alpha, v * math.cos(delta), -v * math.sin(delta), alpha_dot, 0.0]), beta
+
+    @staticmethod
+    def section_of(y: Vector) -> Vector:
+        """The section state ``[v, delta, alpha, alpha_dot]`` of a touchdown state."""
+        return np.array([math.hypot(y[3], y[4]), math.atan2(-y[4], y[3]), y[2], y[5]])
+
+    def hip_height(self, y: Vector) -> float:
+        return float(y[1] - self.params.hip_to_com * math.cos(y[2]))
+
+    def stance_phase(self, foot_x: float) -> Phase:
+        """Stance on the foot at ``(foot_x, 0)``; the command ``u[0]`` is the hip torque."""
+        p, hip_height = self.params, self.hip_height
+        return Phase(
+            "stance",
+            lambda t, y, u: stance_rhs(y, u[0], foot_x, p),
+            (
+                EventFunction("liftoff", lambda t, y, u: vertical_ground_force(y, u[0], foot_x, p)),
+                EventFunction("hip_on_ground", lambda t, y, u: hip_height(y) - 0.05 * p.leg_length),
+                EventFunction("trunk_limit", lambda t, y, u: 0.5 * math.pi - abs(y[2])),
+            ),
+        )
+
+    def flight_phase(self, landing_angle: float | None = None) -> Phase:
+        """Ballistic flight with the leg at ``landing_angle`` (default: the controller's leg reset, a
+        function of the trunk angle); touchdown when the hip height is ``l0 sin(landing angle)``."""
+        p, ctrl, hip_height = self.params, self.controller, self.hip_height
+
+        def touchdown_value(t: float, y: Vector, u: Vector) -> float:
+            beta = ctrl.landing_angle(float(y[2])) if landing_angle is None else landing_angle
+            return hip_height(y) - p.leg_length * math.sin(beta)
+
+        return Phase(
+            "flight",
+            lambda t, y, u: flight_rhs(y, p.gravity),
+            (
+                EventFunction("touchdown", touchdown_value),
+                EventFunction("hip_on_ground", lambda t, y, u: hip_height(y)),
+                EventFunction("trunk_limit", lambda t, y, u: 0.5 * math.pi - abs(y[2])),
+            ),
+        )
 
     def stride(self, section: Vector, trajectory: Trajectory | None = None) -> StrideResult:
         p, ctrl, settings = self.params, self.controller, self.settings
@@ -143,49 +184,21 @@ class TrunkSlip:
         def stance_command(t: float, y: Vector) -> Vector:
             return np.array([ctrl.stance_torque(stance_observation(y, foot_x, p.hip_to_com))])
 
-        def hip_height(y: Vector) -> float:
-            return float(y[1] - p.hip_to_com * math.cos(y[2]))
-
-        stance = Phase(
-            "stance",
-            lambda t, y, u: stance_rhs(y, u[0], foot_x, p),
-            (
-                EventFunction("liftoff", lambda t, y, u: vertical_ground_force(y, u[0], foot_x, p)),
-                EventFunction("hip_on_ground", lambda t, y, u: hip_height(y) - 0.05 * p.leg_length),
-                EventFunction("trunk_limit", lambda t, y, u: 0.5 * math.pi - abs(y[2])),
-            ),
-        )
         control = ControlSignal(stance_command, settings.control_mode, settings.control_period)
         if trajectory is not None:
             trajectory.set_phase("stance")
-        lo = integrate_phase(stance, 0.0, y0, control, settings, trajectory)
+        lo = integrate_phase(self.stance_phase(foot_x), 0.0, y0, control, settings, trajectory)
         if lo.event != "liftoff":
             events.append(GaitEvent("fall", lo.t, lo.y[:6], reason=lo.event))
             return StrideResult(nan, True, f"stance ended by {lo.event}", lo.t, math.nan, math.nan, events)
         events.append(GaitEvent("liftoff", lo.t, lo.y[:6].copy()))
-
-        def touchdown_value(t: float, y: Vector, u: Vector) -> float:
-            return hip_height(y) - p.leg_length * math.sin(ctrl.landing_angle(float(y[2])))
-
-        flight = Phase(
-            "flight",
-            lambda t, y, u: flight_rhs(y, p.gravity),
-            (
-                EventFunction("touchdown", touchdown_value),
-                EventFunction("hip_on_ground", lambda t, y, u: hip_height(y)),
-                EventFunction("trunk_limit", lambda t, y, u: 0.5 * math.pi - abs(y[2])),
-            ),
-        )
         zero = ControlSignal(lambda t, y: np.zeros(1), settings.control_mode, settings.control_period)
         if trajectory is not None:
             trajectory.set_phase("flight")
-        td = integrate_phase(flight, lo.t, lo.y, zero, settings, trajectory)
+        td = integrate_phase(self.flight_phase(), lo.t, lo.y, zero, settings, trajectory)
         if td.event != "touchdown":
             events.append(GaitEvent("fall", td.t, td.y[:6], reason=td.event))
             return StrideResult(nan, True, f"flight ended by {td.event}", td.t, math.nan, float(td.y[6]), events)
         y1 = td.y
         events.append(GaitEvent("touchdown", td.t, y1[:6].copy()))
-        v = math.hypot(y1[3], y1[4])
-        delta = math.atan2(-y1[4], y1[3])
-        section_next = np.array([v, delta, y1[2], y1[5]])
-        return StrideResult(section_next, False, "", td.t, float(y1[0] - y0[0]), float(y1[6]), events)
+        return StrideResult(self.section_of(y1), False, "", td.t, float(y1[0] - y0[0]), float(y1[6]), events)
