@@ -1,9 +1,10 @@
 """Benchmark: real-time factor of the lockstep ROS system at 1 kHz control.
 
 The simulator and the three layer nodes run as separate processes (localhost DDS, own domain id);
-the biped with all three layers runs STRIDES strides, REPEATS times. Printed: the median real-time
-factor (simulated seconds per wall second) and, as the baseline measured in the same run, the
-offline engine (the same plant and laws in one process, no ROS), with the ratio between them.
+the biped with all three layers runs STRIDES strides, REPEATS times, without and with the recorder
+(slip-record writing an mcap bag). Printed: the median real-time factor (simulated seconds per wall
+second) and, as the baseline measured in the same run, the offline engine (the same plant and laws in
+one process, no ROS), with the ratios.
 
     .venv/bin/python bench/lockstep_rtf.py [--strides 10] [--repeats 3]
 """
@@ -34,14 +35,14 @@ def offline_rtf(config_path: Path, strides: int) -> float:
     return result.strides[-1].time / (time.perf_counter() - start)
 
 
-def ros_rtf(config_path: Path, strides: int, domain: int) -> float:
+def ros_rtf(config_path: Path, strides: int, domain: int, record: bool = False) -> float:
     import rclpy
     from sensor_msgs.msg import JointState
 
     from slip_msgs_py import biped_wire as wire
     from slip_msgs_py import topics
     from slip_sim import ros_client
-    from slip_sim.launch import ProcessGroup, child_environment, start_system
+    from slip_sim.launch import ProcessGroup, child_environment, node_command, start_system
     from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
 
     log_dir = Path(tempfile.mkdtemp(prefix="slip_bench_"))
@@ -49,7 +50,11 @@ def ros_rtf(config_path: Path, strides: int, domain: int) -> float:
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     with ProcessGroup(env, log_dir) as group:
-        start_system(group, config_path)
+        start_system(group, config_path, simulator_parameters={"wait_for_recorder": record})
+        if record:
+            group.stop_first = ("recorder",)
+            group.start("recorder", node_command("slip_sim.nodes.recorder", parameters={
+                "output": str(log_dir / "bag"), "config": str(config_path)}))
         rclpy.init()
         node = rclpy.create_node("slip_bench")
         try:
@@ -77,14 +82,17 @@ def main() -> None:
     args = parser.parse_args()
     path = config_dir() / "biped_speed_regulator.yaml"
     base = 150 + os.getpid() % 50
-    ros = [ros_rtf(path, args.strides, base + i % 3) for i in range(args.repeats)]
-    offline = [offline_rtf(path, args.strides) for _ in range(args.repeats)]
-    ros_median, offline_median = statistics.median(ros), statistics.median(offline)
-    print(f"lockstep ROS (4 processes, 1 kHz): real-time factor median {ros_median:.2f} "
-          f"(runs: {', '.join(f'{r:.2f}' for r in ros)})")
-    print(f"offline engine, same plant and laws: real-time factor median {offline_median:.2f}")
-    print(f"ratio ROS / offline: {ros_median / offline_median:.3f}; target real-time factor >= 2: "
-          f"{'met' if ros_median >= 2 else 'NOT met'}")
+    ros, recorded, offline = [], [], []
+    for i in range(args.repeats):  # interleaved, so a slow spell of the machine hits every variant
+        ros.append(ros_rtf(path, args.strides, base + i % 3))
+        recorded.append(ros_rtf(path, args.strides, base + i % 3, record=True))
+        offline.append(offline_rtf(path, args.strides))
+    offline_median = statistics.median(offline)
+    print(f"offline engine, same plant and laws (baseline): real-time factor median {offline_median:.2f}")
+    for label, runs in (("lockstep ROS, 4 processes, 1 kHz", ros), ("  + recorder (5 processes)", recorded)):
+        median = statistics.median(runs)
+        print(f"{label}: real-time factor median {median:.2f} (runs: {', '.join(f'{r:.2f}' for r in runs)}); "
+              f"ratio to offline {median / offline_median:.3f}; target >= 2: {'met' if median >= 2 else 'NOT met'}")
 
 
 if __name__ == "__main__":

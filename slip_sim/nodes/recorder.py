@@ -75,13 +75,32 @@ class RecorderNode(Node):
     def _writer_for(self, topic: str) -> Callable[[bytes], None]:
         def write(data: bytes) -> None:
             self.recorder.write(topic, data)
+            self._take_all()
 
         return write
+
+    def _take_all(self) -> None:
+        """Write every message already waiting on any subscription. The executor's cost is per wakeup
+        (it rebuilds its wait set over 16 subscriptions each time), so emptying every queue at each
+        wakeup is what lets the recorder keep up with ~3 messages per 1 kHz tick on 2 cores."""
+        progress = True
+        while progress:
+            progress = False
+            for topic, subscription in self.subscriptions_by_topic.items():
+                with subscription.handle:
+                    taken = subscription.handle.take_message(subscription.msg_type, True)
+                if taken is not None:
+                    self.recorder.write(topic, taken[0])
+                    progress = True
 
     def finish(self) -> None:
         self.recorder.close()
         counts = ", ".join(f"{t}={n}" for t, n in sorted(self.recorder.counts.items()))
         self.get_logger().info(f"bag {self.recorder.path} closed: {counts}")
+
+
+#: s between executor wakeups while recording (queues hold 5000 per topic, ~5 s at 1 kHz)
+BATCH_WAIT = 0.005
 
 
 def spin_then_drain(node: RecorderNode, quiet: float = 0.5, limit: float = 60.0) -> None:
@@ -91,7 +110,8 @@ def spin_then_drain(node: RecorderNode, quiet: float = 0.5, limit: float = 60.0)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     while rclpy.ok() and not stop_requested():
-        executor.spin_once(timeout_sec=0.1)
+        executor.spin_once(timeout_sec=0.1)  # a callback writes its message and takes all waiting ones
+        time.sleep(BATCH_WAIT)  # let messages gather: one executor wakeup per batch, not per message
     written = node.recorder.total
     last_new = start = time.monotonic()
     while rclpy.ok() and time.monotonic() - last_new < quiet and time.monotonic() - start < limit:
