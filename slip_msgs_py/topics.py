@@ -30,6 +30,12 @@ LATCHED = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+#: Latched with history, for readers and re-publishers of every latched sample (the recorder, the
+#: player): switches that go out back to back (a replayed bag) all land.
+LATCHED_HISTORY = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 #: /clock (best-effort subscribers, depth 1, are compatible; the deep history is for the recorder).
 CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)
 

@@ -1,0 +1,318 @@
+"""``slip-bag play``: republish a recorded run, like ``ros2 bag play``.
+
+One rclpy node, ``slip_player``, with one publisher per bag connection (same topic, same type); it
+publishes the recorded *serialized* bytes as they are, so payloads and header stamps are exactly the
+originals. QoS: ``/slip/active_layers`` latched with history (:data:`slip_msgs_py.topics.LATCHED_HISTORY`),
+every other topic reliable keep-last with a deep queue (:data:`PLAY_QOS`).
+
+Timing: message i goes out at wall time ``t0 + (t_i - bag_start) / rate`` (monotonic clock); a late
+burst goes out at once, and messages are never reordered (the reader's timestamp order).
+
+``/clock``: without ``clock=True`` the recorded ``/clock`` is not played unless ``topics`` names it
+(``ros2 bag play`` publishes ``/clock`` only with ``--clock``). With ``clock=True`` the recorded
+``/clock`` messages are played (our bags hold one per tick) even when ``topics`` leaves ``/clock`` out;
+a bag without ``/clock`` messages gets a synthesized ``rosgraph_msgs/Clock`` = the bag time of each
+played message (one per distinct time, just before the first message of that time).
+
+Before the first message the player waits, up to ``wait_for_subscribers`` seconds in all, until every
+subscription the graph shows on a played topic is matched by its publisher (and has been for a
+moment): a recorder started first misses nothing of a volatile topic. Discovering the nodes already
+running takes ~0.15 s here, but ~2.5 s when the first exchange is missed (measured, 2-core machine), so
+it waits at least ``settle`` seconds and, while it sees no other node at all, up to
+:data:`DISCOVERY_WAIT` seconds (an empty domain costs those 3 s). A subscriber that never matches
+(incompatible QoS) costs the whole wait and a warning. At the end the player waits (up to
+:data:`ACK_TIMEOUT`) until the reliable subscribers have acknowledged every message, so a recorder
+stopped right after the player exits has them all.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from types import FrameType
+from typing import Any
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from slip_msgs_py import topics
+from slip_sim.bags.cli import BagError, open_bag
+from slip_sim.nodes.recorder import get_message
+
+PROG = "slip-bag play"
+NODE_NAME = "slip_player"
+#: every played topic but the latched ones: reliable, a deep queue so a burst is not overwritten
+PLAY_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000,
+    durability=DurabilityPolicy.VOLATILE,
+)
+CLOCK_TOPIC = topics.CLOCK.name
+CLOCK_TYPE = topics.CLOCK.type_name
+MAX_DOMAIN_ID = 232
+PROGRESS_PERIOD = 1.0  # wall s between progress lines
+DISCOVERY_WAIT = 3.0  # wall s to wait for any other node (one missed discovery exchange: ~2.5 s, measured)
+MATCH_STABLE = 0.25  # wall s the matched state must hold (the subscriber ends match our publishers too)
+ACK_TIMEOUT = 10.0  # wall s to wait, at the end, for the subscribers to acknowledge everything
+
+
+@dataclass
+class Selection:
+    """What to play: the bag connections, and whether /clock is synthesized."""
+
+    connections: list[Any]
+    synthesize_clock: bool
+    total: int  # messages in the selected connections
+
+
+@dataclass
+class Progress:
+    """Counts and the throttled progress line on stderr."""
+
+    total: int
+    bag_start: int
+    bag_end: int
+    published: int = 0
+    synthesized: int = 0
+    last_time: int | None = None
+    last_print: float = field(default_factory=time.monotonic)
+    open_line: bool = False  # a progress line without its newline is on the terminal
+    started: float | None = None  # monotonic time of the first message's slot
+    finished: float | None = None  # monotonic time after the last publish
+    interrupted: bool = False
+
+    def update(self, timestamp: int) -> None:
+        """Count one published bag message; show the progress at most every :data:`PROGRESS_PERIOD`
+        (one line updated in place on a terminal, a new line each time otherwise)."""
+        self.published += 1
+        self.last_time = timestamp
+        now = time.monotonic()
+        if now - self.last_print < PROGRESS_PERIOD:
+            return
+        self.last_print = now
+        line = (f"{PROG}: {self.published}/{self.total} messages, bag time "
+                f"{(timestamp - self.bag_start) * 1e-9:.3f}/{(self.bag_end - self.bag_start) * 1e-9:.3f} s")
+        if sys.stderr.isatty():
+            sys.stderr.write(f"\r{line}\x1b[K")
+            self.open_line = True
+        else:
+            sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+
+    def end_line(self) -> None:
+        """End the in-place progress line, if one is showing."""
+        if self.open_line:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+            self.open_line = False
+
+    def summary(self, rate: float) -> str:
+        """The one-line summary printed at the end."""
+        played = 0.0 if self.last_time is None else (self.last_time - self.bag_start) * 1e-9
+        end = self.finished if self.finished is not None else time.monotonic()
+        wall = 0.0 if self.started is None else end - self.started
+        clock = f" (+{self.synthesized} synthesized /clock)" if self.synthesized else ""
+        stop = ", interrupted" if self.interrupted else ""
+        return (f"{PROG}: published {self.published} of {self.total} messages{clock}, "
+                f"{played:.3f} s of bag time in {wall:.3f} s wall (rate {rate:g}{stop})")
+
+
+def validate(rate: float, domain_id: int | None) -> None:
+    """Raise :class:`BagError` for a rate that is not a finite positive number or a bad domain id."""
+    if not (math.isfinite(rate) and rate > 0):
+        raise BagError(f"--rate {rate}: must be a finite number > 0")
+    if domain_id is not None and not 0 <= domain_id <= MAX_DOMAIN_ID:
+        raise BagError(f"--domain-id {domain_id}: must be in [0, {MAX_DOMAIN_ID}]")
+
+
+def select(reader: Any, clock: bool, wanted: list[str] | None) -> Selection:
+    """The connections to play (``wanted``: topic names, None or empty = all); see the module doc."""
+    by_topic = {c.topic for c in reader.connections}
+    unknown = sorted(set(wanted or ()) - by_topic)
+    if unknown:
+        raise BagError(f"--topics: {', '.join(unknown)} not in the bag; it has {', '.join(sorted(by_topic))}")
+    named = set(wanted or ())
+    chosen = [c for c in reader.connections if c.topic in named or (
+        not named and c.topic != CLOCK_TOPIC) or (clock and c.topic == CLOCK_TOPIC)]
+    has_clock = any(c.topic == CLOCK_TOPIC and c.msgcount > 0 for c in chosen)
+    return Selection(chosen, clock and not has_clock, sum(c.msgcount for c in chosen))
+
+
+def qos_for(topic: str) -> QoSProfile:
+    """Latched for /slip/active_layers (as the simulator publishes it), :data:`PLAY_QOS` otherwise."""
+    return topics.LATCHED_HISTORY if topic == topics.ACTIVE_LAYERS.name else PLAY_QOS
+
+
+def create_publishers(node: Node, selection: Selection) -> dict[int, Publisher]:
+    """One publisher per selected connection (keyed by connection id), plus /clock when synthesized."""
+    publishers: dict[int, Publisher] = {}
+    for connection in selection.connections:
+        try:
+            msg_type = get_message(connection.msgtype)
+        except (ImportError, AttributeError, ValueError):
+            raise BagError(f"{connection.topic}: message type {connection.msgtype} is not installed") from None
+        publishers[connection.id] = node.create_publisher(msg_type, connection.topic, qos_for(connection.topic))
+    if selection.synthesize_clock:
+        publishers[-1] = node.create_publisher(get_message(CLOCK_TYPE), CLOCK_TOPIC, PLAY_QOS)
+    return publishers
+
+
+@dataclass(frozen=True)
+class GraphState:
+    """What the player sees: the nodes, and per publisher (topic, matched, subscriptions in the graph)."""
+
+    nodes: tuple[tuple[str, str], ...]
+    counts: tuple[tuple[str, int, int], ...]
+
+    @staticmethod
+    def of(node: Node, publishers: dict[int, Publisher]) -> GraphState:
+        counts = tuple((p.topic_name, p.get_subscription_count(), node.count_subscribers(p.topic_name))
+                       for p in publishers.values())
+        return GraphState(tuple(sorted(node.get_node_names_and_namespaces())), counts)
+
+    def unmatched(self) -> list[str]:
+        """'topic (matched of in-graph)' for each topic with a subscription its publisher has not matched."""
+        return [f"{t} ({m} of {n})" for t, m, n in sorted(self.counts) if m < n]
+
+
+def await_subscribers(node: Node, publishers: dict[int, Publisher], timeout: float, settle: float) -> None:
+    """Wait before the first message (see the module doc): at least ``settle`` s, up to
+    :data:`DISCOVERY_WAIT` s for any other node to be discovered, then until every subscription the graph
+    shows on a played topic is matched and the graph (nodes, counts) has not changed for
+    :data:`MATCH_STABLE` s; at most ``timeout`` s in all (0: do not wait). Warn on stderr about what is
+    still unmatched then."""
+    if timeout <= 0:
+        return
+    start = stable_since = time.monotonic()
+    state: GraphState | None = None
+    while True:
+        now = time.monotonic()
+        graph = GraphState.of(node, publishers)
+        missing = graph.unmatched()
+        if missing or graph != state:  # a node that just appeared may not have shown its endpoints yet
+            state, stable_since = graph, now
+        discovered = len(graph.nodes) > 1 or now - start >= DISCOVERY_WAIT
+        if discovered and not missing and now - start >= settle and now - stable_since >= MATCH_STABLE:
+            return
+        if now - start >= timeout:
+            if missing:
+                print(f"{PROG}: warning: after {timeout:g} s not every subscriber is matched: {', '.join(missing)}",
+                      file=sys.stderr, flush=True)
+            return
+        time.sleep(0.02)
+
+
+def clock_message_factory() -> Callable[[int], Any]:
+    """A function from a bag time (ns) to a rosgraph_msgs/Clock message with that stamp."""
+    clock_type = get_message(CLOCK_TYPE)
+
+    def make(timestamp: int) -> Any:
+        msg = clock_type()
+        msg.clock.sec, msg.clock.nanosec = divmod(timestamp, 1_000_000_000)
+        return msg
+
+    return make
+
+
+def sleep_until(due: float) -> None:
+    """Sleep until the monotonic time ``due`` (at once if it has passed)."""
+    delay = due - time.monotonic()
+    if delay > 0:
+        time.sleep(delay)
+
+
+def publish_all(reader: Any, selection: Selection, publishers: dict[int, Publisher], rate: float,
+                progress: Progress) -> None:
+    """Publish every selected message at its due wall time (see the module doc), in bag order."""
+    make_clock = clock_message_factory() if selection.synthesize_clock else None
+    t0 = progress.last_print = time.monotonic()
+    last_clock: int | None = None
+    if not selection.connections:  # AnyReader.messages(connections=[]) would read every connection
+        return
+    for connection, timestamp, raw in reader.messages(connections=selection.connections):
+        sleep_until(t0 + (timestamp - progress.bag_start) * 1e-9 / rate)
+        if make_clock is not None and timestamp != last_clock:
+            publishers[-1].publish(make_clock(timestamp))
+            last_clock = timestamp
+            progress.synthesized += 1
+        publishers[connection.id].publish(bytes(raw))
+        progress.update(timestamp)
+
+
+def wait_for_acks(publishers: dict[int, Publisher], timeout: float) -> None:
+    """Give the reliable subscribers up to ``timeout`` s (in all) to acknowledge what was published,
+    so that a subscriber stopped right after the player exits has everything; warn if they do not."""
+    deadline = time.monotonic() + timeout
+    for publisher in publishers.values():
+        left = deadline - time.monotonic()
+        if left <= 0 or not publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+            print(f"{PROG}: warning: subscribers did not acknowledge every message within {timeout:g} s",
+                  file=sys.stderr, flush=True)
+            return
+
+
+@contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Turn SIGTERM into KeyboardInterrupt while playing (main thread only), so it stops cleanly too."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum: int, frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def play(bag: str, rate: float = 1.0, clock: bool = False, topics: list[str] | None = None,
+         domain_id: int | None = None, wait_for_subscribers: float = 5.0, settle: float = 0.5) -> None:
+    """Republish the messages of ``bag`` (see the module doc). ``topics``: the topics to play (None or
+    empty: all); ``domain_id``: the ROS domain (None: ROS_DOMAIN_ID); ``wait_for_subscribers``,
+    ``settle``: the wait for subscribers before the first message (s). A user mistake raises
+    :class:`BagError`; Ctrl-C (or SIGTERM) stops the playback cleanly. Prints a summary line."""
+    validate(rate, domain_id)
+    reader = open_bag(bag)
+    try:
+        selection = select(reader, clock, topics)
+        progress = Progress(selection.total, reader.start_time, reader.end_time)
+        try:
+            with sigterm_as_interrupt():
+                _play_on_ros(reader, selection, rate, domain_id, progress, (wait_for_subscribers, settle))
+        except KeyboardInterrupt:
+            progress.interrupted = True
+        progress.end_line()
+        print(progress.summary(rate), flush=True)
+    finally:
+        reader.close()
+
+
+def _play_on_ros(reader: Any, selection: Selection, rate: float, domain_id: int | None, progress: Progress,
+                 waits: tuple[float, float]) -> None:
+    """Bring up the node on its own context, wait for subscribers, play, and always tear it down."""
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id, args=["--ros-args", "--disable-rosout-logs"])
+    node: Node | None = None
+    try:
+        node = rclpy.create_node(NODE_NAME, context=context, enable_rosout=False, start_parameter_services=False)
+        publishers = create_publishers(node, selection)
+        await_subscribers(node, publishers, *waits)
+        progress.started = time.monotonic()
+        publish_all(reader, selection, publishers, rate, progress)
+        progress.finished = time.monotonic()
+        wait_for_acks(publishers, ACK_TIMEOUT)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
