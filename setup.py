@@ -32,6 +32,7 @@ setup(
             "slip-bag = slip_sim.bags.cli:main",
             "slip-sim = slip_sim.nodes.simulator:main",
             "slip-real-time = slip_control.nodes.real_time:main",
+            "slip-monopod-real-time = slip_control.nodes.slip_real_time:main",
             "slip-event-layer = slip_control.nodes.event_layer:main",
             "slip-stride-layer = slip_control.nodes.stride_layer:main",
         ],

@@ -111,7 +111,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         path = Path(args.config) if args.config else config_dir() / "biped_speed_regulator.yaml"
-        config = load_config(path, model="biped")
+        config = load_config(path)
     except ConfigError as exc:
         fail(PROG, str(exc))
     if args.strides < 1:
@@ -123,6 +123,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     for flag in ("perturb_speed", "perturb_trunk_deg", "perturb_trunk_rate_deg"):
         if not math.isfinite(getattr(args, flag)):
             fail(PROG, f"--{flag.replace('_', '-')} must be a finite number")
+    if config.model != "biped":  # Trunk-SLIP / actuated-SLIP: simulator + the one-leg real-time layer
+        from slip_sim.slip_bringup import main_slip
+
+        return main_slip(args, path, config)
     layers = default_layers(config) if args.layers is None else [x.strip() for x in args.layers.split(",") if x]
     bad = [x for x in layers if x not in ROLES]
     if bad:

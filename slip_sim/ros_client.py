@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import rclpy
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue, SetParametersResult
 from rcl_interfaces.srv import SetParameters
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import SetBool
 
@@ -24,7 +25,8 @@ def call(node: Node, srv_type: type, name: str, request: object, timeout: float 
         if not client.wait_for_service(timeout_sec=timeout):
             raise ServiceError(f"service {name} is not available")
         future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+        executor = SingleThreadedExecutor(context=node.context)  # works for a node of any context
+        rclpy.spin_until_future_complete(node, future, executor=executor, timeout_sec=timeout)
         if not future.done() or future.result() is None:
             raise ServiceError(f"service {name} did not answer within {timeout} s")
         return future.result()

@@ -37,7 +37,7 @@ from support import ROOT, record
 rclpy = pytest.importorskip("rclpy")
 
 #: recorded by the re-recording recorder from the nodes themselves (not the bag), so not compared
-NOT_COMPARED = {"/parameter_events", "/slip/recorder/matched"}
+NOT_COMPARED = {"/parameter_events", "/slip/recorder/matched", "/slip/run_config"}
 RATE = "5"
 
 Messages = dict[str, list[tuple[int, bytes]]]

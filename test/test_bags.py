@@ -100,3 +100,68 @@ def test_analyze_recovers_the_model_eigenvalue_from_a_perturbation_series(tmp_pa
     assert report["return_map"]["max_abs_eigenvalue_std"] < 0.02
     assert [r["stride"] for r in report["recoveries"]] == [4 + 8 * i for i in range(8)]
     assert report["recoveries"][0]["perturbation"]["speed"] == pytest.approx(0.06)
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_a_killed_recorder_bag_is_repaired(tmp_path: Path, storage: str) -> None:
+    """SIGKILL the recorder mid-run (by PID): the bag has no metadata.yaml, `info` says to repair it, and
+    `slip-bag repair` recovers every complete chunk (mcap) / committed row (sqlite3) into a new bag,
+    with the configuration (from /slip/run_config) and an unbroken state sequence from tick 0."""
+    import os
+    import signal
+    import time
+
+    import rclpy
+
+    from slip_sim import ros_client
+    from slip_sim.bags.writer import COMMIT_EVERY
+    from slip_sim.launch import ProcessGroup, child_environment, node_command, start_system
+    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
+
+    from support import CONFIG
+
+    domain = (int(os.environ["ROS_DOMAIN_ID"]) + 90) % 230
+    bag = tmp_path / "killed"
+    config = CONFIG / "biped.yaml"
+    env = child_environment(domain, str(tmp_path / "ros"))
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    node = rclpy.create_node("slip_test_kill", context=context)
+    try:
+        with ProcessGroup(env, tmp_path / "logs") as group:
+            start_system(group, config, ["real_time"], {"wait_for_recorder": True})
+            recorder = group.start("recorder", node_command("slip_sim.nodes.recorder", parameters={
+                "output": str(bag), "storage": storage, "config": str(config)}))
+            client = node.create_client(ros_client.SetParameters, "/slip/switch_controller")
+            assert client.wait_for_service(timeout_sec=60), group.tail("simulator")
+            assert ros_client.switch(node, [DEFAULT_LAYER_NODES["real_time"]]).successful
+            ros_client.pause(node, False)
+            deadline = time.monotonic() + 120
+            while not list(bag.glob("*.mcap" if storage == "mcap" else "*.db3")) or (
+                    (bag / f"{bag.name}.{'mcap' if storage == 'mcap' else 'db3'}").stat().st_size < 3_000_000):
+                assert time.monotonic() < deadline, group.tail("recorder")
+                time.sleep(0.2)
+            os.kill(recorder.process.pid, signal.SIGKILL)
+            recorder.process.wait(timeout=10)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert not (bag / "metadata.yaml").exists()
+    info = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "info", str(bag)],
+                          capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert info.returncode == 2 and "slip-bag repair" in info.stderr and "Traceback" not in info.stderr
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "repair", str(bag)],
+                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    repaired = tmp_path / "killed.repaired"
+    with AnyReader([repaired]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        ticks = [t for _, t, _ in reader.messages(
+            connections=[c for c in reader.connections if c.topic == "/slip/joint_states"])]
+    assert ticks == [k * 1_000_000 for k in range(len(ticks))]
+    written = (bag / f"{bag.name}.{'mcap' if storage == 'mcap' else 'db3'}").stat().st_size
+    assert written >= 3_000_000 and len(ticks) > 2000  # > 3 MB recorded: several 1 MiB chunks / commits
+    if storage == "sqlite3":
+        assert sum(counts.values()) % COMMIT_EVERY in (0, 1)  # whole commits (+ the config message)
+    metadata = (repaired / "metadata.yaml").read_text()
+    assert "slip_biped.config" in metadata and "biped.yaml" in metadata

@@ -84,7 +84,7 @@ def test_help_explains() -> None:
     "args, fragment",
     [
         (("--strides", "0"), "--strides"),
-        (("config/actuated_slip.yaml",), "actuated-slip"),
+        (("--perturb-every", "0"), "--perturb-every"),
         (("--layers", "real_time,warp"), "warp"),
         (("--period", "5"), "--period"),
         (("/no/such.yaml",), "no such file"),

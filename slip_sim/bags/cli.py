@@ -28,6 +28,9 @@ def open_bag(path: str) -> Any:
     bag = Path(path)
     if not bag.exists():
         raise BagError(f"{bag}: no such bag")
+    if bag.is_dir() and not (bag / "metadata.yaml").exists() and (any(bag.glob("*.mcap")) or any(bag.glob("*.db3"))):
+        raise BagError(f"{bag}: no metadata.yaml (the recorder did not close it); recover it with "
+                       f"`slip-bag repair {bag}`")
     try:
         reader = AnyReader([bag])
         reader.open()
@@ -67,7 +70,7 @@ def stored_config(path: str) -> dict[str, str]:
     if not metadata.exists():
         return {}
     info_ = (yaml.safe_load(metadata.read_text()) or {}).get("rosbag2_bagfile_information", {})
-    return dict(info_.get("custom_data", {}) or {})
+    return dict(info_.get("custom_data", {}) or {})  # also in /slip/run_config (see writer.RUN_CONFIG_TOPIC)
 
 
 def stored_model(custom: dict[str, str]) -> Any | None:
@@ -238,6 +241,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p_play.add_argument("--clock", action="store_true", help="publish /clock from the bag's time line")
     p_play.add_argument("--topics", default="", help="comma list of topics to play (default all)")
     p_play.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: ROS_DOMAIN_ID)")
+    p_rep = sub.add_parser("repair", help="recover a bag whose recorder was killed into a new bag")
+    p_rep.add_argument("bag", help="bag directory (or its .mcap / .db3 file)")
+    p_rep.add_argument("--out", default=None, help="new bag directory (default BAG.repaired)")
     p_plot = sub.add_parser("plot", help="time-series figures: speed, trunk angle, leg angles, torques, events")
     p_plot.add_argument("bag", help="bag directory")
     p_plot.add_argument("--out", default=None, help="output directory (default BAG/plots)")
@@ -262,6 +268,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             play(args.bag, rate=args.rate, clock=args.clock,
                  topics=[t for t in args.topics.split(",") if t], domain_id=args.domain_id)
+        elif args.command == "repair":
+            from slip_sim.bags.repair import RepairError, repair
+
+            try:
+                print(repair(args.bag, args.out).summary())
+            except RepairError as exc:
+                raise BagError(str(exc)) from None
         elif args.command == "plot":
             from slip_sim.bags.plots import plot_bag
 

@@ -18,6 +18,7 @@ from collections import Counter
 from collections.abc import Mapping
 from pathlib import Path
 from types import TracebackType
+from typing import Any
 
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
@@ -28,6 +29,28 @@ STAMPED_TYPES = {
     "sensor_msgs/msg/JointState", "nav_msgs/msg/Odometry", "rosgraph_msgs/msg/Clock",
     "diagnostic_msgs/msg/DiagnosticArray",
 }
+
+
+#: the run's configuration as a message too (std_msgs/String: a path comment line, then the YAML), written
+#: when the bag is opened, so a bag repaired after a crash (no metadata.yaml) still has it
+RUN_CONFIG_TOPIC = "/slip/run_config"
+#: sqlite3: commit every this many messages (a killed recorder loses at most these; mcap: the last chunk)
+COMMIT_EVERY = 1000
+_PATH_PREFIX = "# slip_biped.config_path: "
+
+
+def decode_run_config(data: bytes) -> dict[str, str]:
+    """The ``custom_data`` entries of a ``/slip/run_config`` message ({} if it is not one)."""
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    try:
+        message: Any = typestore.deserialize_cdr(data, "std_msgs/msg/String")
+        text = str(message.data)
+    except Exception:  # not a String: nothing to recover
+        return {}
+    first, _, rest = text.partition("\n")
+    if not first.startswith(_PATH_PREFIX):
+        return {"slip_biped.config": text}
+    return {"slip_biped.config_path": first[len(_PATH_PREFIX):], "slip_biped.config": rest}
 
 
 class RecordingError(RuntimeError):
@@ -55,7 +78,8 @@ def first_marker_stamp(data: bytes | memoryview) -> int | None:
 class BagRecorder:
     """A context-managed rosbag2 writer that counts what it writes, per topic."""
 
-    def __init__(self, path: str | Path, storage: str = "mcap", custom_data: Mapping[str, str] | None = None) -> None:
+    def __init__(self, path: str | Path, storage: str = "mcap", custom_data: Mapping[str, str] | None = None,
+                 config_message: bool = True) -> None:
         if storage not in STORAGES:
             raise RecordingError(f"storage {storage!r} is unknown; allowed: {', '.join(STORAGES)}")
         self.path = Path(path)
@@ -70,6 +94,8 @@ class BagRecorder:
         self.total = 0
         self.clock_ns = 0
         self.open = False
+        self.storage = storage
+        self.config_message = config_message
 
     def __enter__(self) -> BagRecorder:
         try:
@@ -79,6 +105,12 @@ class BagRecorder:
         self.open = True
         for key, value in self.custom_data.items():
             self.writer.set_custom_data(key, value)
+        config = self.custom_data.get("slip_biped.config")
+        if config is not None and self.config_message:
+            text = f"{_PATH_PREFIX}{self.custom_data.get('slip_biped.config_path', '')}\n{config}"
+            string = self.typestore.types["std_msgs/msg/String"]
+            self.add_topic(RUN_CONFIG_TOPIC, "std_msgs/msg/String")
+            self.write(RUN_CONFIG_TOPIC, self.typestore.serialize_cdr(string(data=text), "std_msgs/msg/String"), 0)
         return self
 
     def add_topic(self, topic: str, msgtype: str) -> None:
@@ -99,7 +131,15 @@ class BagRecorder:
         self.writer.write(self.connections[topic], timestamp, bytes(data))  # type: ignore[arg-type]
         self.counts[topic] += 1
         self.total += 1
+        if self.storage == "sqlite3" and self.total % COMMIT_EVERY == 0:
+            self._commit()
         return timestamp
+
+    def _commit(self) -> None:
+        """sqlite3: make what is written so far survive a killed recorder (rosbags commits at close)."""
+        connection = getattr(self.writer.storage, "conn", None)
+        if connection is not None:
+            connection.commit()
 
     def close(self) -> None:
         if self.open:

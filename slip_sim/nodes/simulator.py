@@ -403,6 +403,11 @@ class SimulatorNode(Node):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from slip_sim.nodes import slip_simulator  # Trunk-SLIP / actuated-SLIP configs: the one-leg simulator node
+
+    if slip_simulator.configured_model(sys.argv if argv is None else argv) in slip_simulator.MODELS:
+        return slip_simulator.main(argv)
+
     def spin(node: SimulatorNode) -> None:
         executor = EventsExecutor()
         executor.add_node(node)

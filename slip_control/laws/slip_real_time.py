@@ -1,0 +1,120 @@
+"""The real-time command of the one-leg models (Trunk-SLIP, actuated-SLIP): a pure function of one
+observation, shared by the offline tick-by-tick run and the ROS real-time layer node.
+
+The command is ``(tau, beta)``: the stance hip torque and the landing angle for the coming touchdown
+(rad, from the ground ahead of the hip). The plant (:mod:`slip_sim.runtime.slip_plant`) applies
+``tau`` whenever the leg is in stance during the control period and ignores it in flight (the leg is
+massless: a hip torque in flight only places the leg, which ``beta`` describes); ``beta`` sets the
+touchdown condition in flight. So the law commands its stance torque in every phase: in flight it is
+the stance law evaluated on the current trunk state with the leg held at the landing angle it
+commands, which is what takes effect if the foot lands within the period.
+
+* Trunk-SLIP (SI): :class:`TrunkSlipRealTimeLaw` wraps a
+  :class:`~slip_control.laws.trunk_slip.TrunkSlipController` (stance PD law + leg reset).
+* actuated-SLIP (dimensionless): :class:`ActuatedSlipRealTimeLaw` wraps
+  :class:`~slip_control.laws.actuated_slip.ConstantStanceTorque`; the landing angle is the model's
+  parameter beta.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from slip_control.laws.actuated_slip import ConstantStanceTorque
+from slip_control.laws.trunk_slip import (
+    ExproprioceptiveLegReset,
+    LegReset,
+    ProprioceptiveLegReset,
+    StanceObservation,
+    TrunkSlipController,
+)
+
+
+@dataclass(frozen=True)
+class SlipObservation:
+    """What the real-time layer of a one-leg model sees (one state message), radians and rad/s.
+
+    ``leg_angle`` is theta, the leg's angle from the ground ahead of the hip (beta at touchdown,
+    90 deg with the leg vertical): in stance the actual one, in flight the landing angle in effect.
+    ``trunk_angle``/``trunk_rate`` are 0 for actuated-SLIP (no trunk)."""
+
+    in_stance: bool
+    trunk_angle: float
+    trunk_rate: float
+    leg_angle: float
+    leg_rate: float
+
+
+class SlipRealTimeLaw(Protocol):
+    def command(self, obs: SlipObservation) -> tuple[float, float]:
+        """(stance hip torque, landing angle for the coming touchdown)."""
+        ...
+
+
+def landing_angle_rate(reset: LegReset, trunk_angle: float, trunk_rate: float) -> float:
+    """d(beta)/dt of a leg reset while the trunk turns at ``trunk_rate``."""
+    if isinstance(reset, ExproprioceptiveLegReset):
+        return 0.0
+    if isinstance(reset, ProprioceptiveLegReset):
+        return trunk_rate
+    h = 1e-6
+    return (reset.landing_angle(trunk_angle + h) - reset.landing_angle(trunk_angle - h)) / (2 * h) * trunk_rate
+
+
+@dataclass(frozen=True)
+class TrunkSlipRealTimeLaw:
+    """Trunk-SLIP: ``tau`` from the controller's stance law, ``beta`` from its leg reset."""
+
+    controller: TrunkSlipController
+
+    def command(self, obs: SlipObservation) -> tuple[float, float]:
+        alpha, alpha_dot = obs.trunk_angle, obs.trunk_rate
+        beta = self.controller.landing_angle(alpha)
+        if obs.in_stance:
+            theta, theta_dot = obs.leg_angle, obs.leg_rate
+        else:  # the leg held at the commanded landing angle
+            theta, theta_dot = beta, landing_angle_rate(self.controller.flight, alpha, alpha_dot)
+        stance = StanceObservation(alpha, alpha_dot, alpha - theta + 0.5 * math.pi, alpha_dot - theta_dot)
+        return float(self.controller.stance_torque(stance)), float(beta)
+
+
+@dataclass(frozen=True)
+class ActuatedSlipRealTimeLaw:
+    """actuated-SLIP: the constant stance torque tau~ and the landing angle beta (both dimensionless/rad)."""
+
+    law: ConstantStanceTorque
+    landing_angle: float
+
+    def command(self, obs: SlipObservation) -> tuple[float, float]:
+        return float(self.law.stance_torque()), float(self.landing_angle)
+
+
+@dataclass(frozen=True)
+class SafeLaw:
+    """The simulator's safe policy: zero hip torque, the leg placed by ``landing_angle(trunk_angle)``
+    (the configured leg reset of Trunk-SLIP, the parameter beta of actuated-SLIP)."""
+
+    reset: LegReset
+
+    def command(self, obs: SlipObservation) -> tuple[float, float]:
+        return 0.0, float(self.reset.landing_angle(obs.trunk_angle))
+
+
+def real_time_law(model: str, physical: Any, control: Any) -> SlipRealTimeLaw:
+    """The configured law of a ``trunk-slip`` / ``actuated-slip`` configuration (physical, control sections)."""
+    if model == "trunk-slip":
+        return TrunkSlipRealTimeLaw(control.controller())
+    if model == "actuated-slip":
+        return ActuatedSlipRealTimeLaw(ConstantStanceTorque(physical.hip_torque), physical.landing_angle)
+    raise ValueError(f"no one-leg real-time law for model {model!r} (trunk-slip, actuated-slip)")
+
+
+def safe_law(model: str, physical: Any, control: Any) -> SafeLaw:
+    """The safe policy of a ``trunk-slip`` / ``actuated-slip`` configuration."""
+    if model == "trunk-slip":
+        return SafeLaw(control.controller().flight)
+    if model == "actuated-slip":
+        return SafeLaw(ExproprioceptiveLegReset(physical.landing_angle))
+    raise ValueError(f"no one-leg safe policy for model {model!r} (trunk-slip, actuated-slip)")
