@@ -132,6 +132,7 @@ class SimulatorNode(Node):
         self.reference_updates: dict[str, dict[int, dict[str, float]]] = {"event": {}, "stride": {}}
         self.rejected_commands = 0
         self.saturated_commands = 0
+        self.overruns = 0  # real-time mode: times the simulator fell > 10 ticks behind the wall clock
         self.commands_received = 0
         self.watchdog_trips = 0
         self.ticks = 0
@@ -362,10 +363,21 @@ class SimulatorNode(Node):
             updates = self.reference_updates[layer]
             for stamp in sorted(updates):
                 self._apply_updates(updates.pop(stamp))
-        if self.wall_start is None:
-            self.wall_start = time.monotonic() - self.plant.tick * self.period
+        now = time.monotonic()
+        if self.wall_start is None or now - (self.wall_start + self.plant.tick * self.period) > 10 * self.period:
+            if self.wall_start is not None:  # more than 10 ticks late: re-anchor instead of a catch-up burst
+                self.overruns += 1
+            self.wall_start = now - self.plant.tick * self.period
         target = self.wall_start + self.plant.tick * self.period
-        self.spin_until(lambda: time.monotonic() >= target, max(0.0, target - time.monotonic()) + 0.01)
+        assert self.executor_ is not None
+        # EventsExecutor.spin_once costs ~0.1 ms and overshoots its timeout by ~0.1 ms: take what has
+        # arrived even when late (else a late simulator never reads the commands), wait on the executor
+        # until just before the tick, then sleep the rest
+        self.executor_.spin_once(timeout_sec=0)
+        while (remaining := target - time.monotonic()) > SPIN_MARGIN:
+            self.executor_.spin_once(timeout_sec=remaining - SPIN_MARGIN)
+        if remaining > 0:
+            time.sleep(remaining)
 
     def _on_recorder_status(self, msg: DiagnosticStatus) -> None:
         self.recorder_matched = {kv.key: int(kv.value) for kv in msg.values}
@@ -400,6 +412,10 @@ class SimulatorNode(Node):
             self.tick()
             if self.mode == "real_time":
                 self._pace()
+
+
+#: real-time mode: stop waiting on the executor this long before a tick (its timeouts overshoot ~0.1 ms)
+SPIN_MARGIN = 2e-4
 
 
 def main(argv: Sequence[str] | None = None) -> int:
