@@ -34,7 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Example: slip-bringup config/biped_transition.yaml --strides 20 --perturb-speed -0.5",
     )
     parser.add_argument("config", nargs="?", default=None,
-                        help="biped model YAML (default: config/biped_speed_regulator.yaml, all three layers)")
+                        help="model YAML: a biped (default: config/biped_speed_regulator.yaml, all three "
+                        "layers), Trunk-SLIP or actuated-SLIP config")
     parser.add_argument("--strides", type=int, default=30, help="strides to run (default 30)")
     parser.add_argument("--duration", type=float, default=None, help="stop after this many sim seconds")
     parser.add_argument("--period", type=float, default=1e-3, help="control period, s (default 1e-3)")
