@@ -58,6 +58,9 @@ COMMAND_NAMES = ("left_hip", "right_hip")
 REFERENCE_NAMES = ("trunk_reference", "landing_angle_reference", "desired_speed")
 PERTURBATION_FIELDS = ("perturbation_speed", "perturbation_trunk_angle", "perturbation_trunk_rate")
 STRIDE_FIELDS = ("stride_time", "stride_length", "mean_speed", "hip_work", *PERTURBATION_FIELDS)
+#: ``fall_reason`` of a fall event (the plant's reason text is also in the /diagnostics message)
+FALL_REASONS = {"hip too low": 1.0, "trunk beyond 90 deg": 2.0, "left leg angle out of range": 3.0,
+                "right leg angle out of range": 4.0, "phase timeout": 5.0}
 LEG_CODE = {"left": 0.0, "right": 1.0}
 LEG_NAME = {0: "left", 1: "right"}
 

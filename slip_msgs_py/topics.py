@@ -61,6 +61,10 @@ TOUCHDOWN = Topic("/slip/events/touchdown", "sensor_msgs/msg/JointState", "a tou
 LIFTOFF = Topic("/slip/events/liftoff", "sensor_msgs/msg/JointState", "a liftoff: state at liftoff")
 STRIDE = Topic("/slip/events/stride", "sensor_msgs/msg/JointState", "a completed stride at the Poincare section")
 FALL = Topic("/slip/events/fall", "sensor_msgs/msg/JointState", "a fall: state when it was detected")
+SAFETY = Topic(
+    "/slip/events/safety", "sensor_msgs/msg/JointState",
+    "the safe policy took over (safe_policy 1) or ended (0): state layout + safe_policy, watchdog_trips, cause",
+)
 EVENT_LAYER_REFERENCES = Topic(
     "/slip/event_layer/references", "sensor_msgs/msg/JointState",
     "trunk_reference / landing_angle_reference updates from the event-to-event layer, stamped with the event",
@@ -87,7 +91,7 @@ RECORDER_STATUS = Topic(
 )
 
 ALL_TOPICS = (
-    CLOCK, JOINT_STATES, ODOM, HIP_TORQUE_CMD, TOUCHDOWN, LIFTOFF, STRIDE, FALL,
+    CLOCK, JOINT_STATES, ODOM, HIP_TORQUE_CMD, TOUCHDOWN, LIFTOFF, STRIDE, FALL, SAFETY,
     EVENT_LAYER_REFERENCES, STRIDE_LAYER_REFERENCES, ACTIVE_LAYERS, COMMAND_AGE, MARKERS, DIAGNOSTICS,
 )
 EVENT_TOPICS = {"touchdown": TOUCHDOWN, "liftoff": LIFTOFF, "stride": STRIDE, "fall": FALL}

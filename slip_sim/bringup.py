@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -53,6 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(+,+,+), (-,+,-), (+,-,-), (-,-,+) in turn, so a series excites every direction "
                         "(what `slip-bag analyze` needs to fit a return map)")
     parser.add_argument("--perturb-every", type=int, default=8, help="strides between perturbations (default 8)")
+    parser.add_argument("--on-fall", choices=("stop", "reset"), default="stop",
+                        help="after a fall: stop the run (default; exit code 1) or reset to the initial state "
+                        "and go on (falls are counted in the summary)")
     parser.add_argument("--layers", default=None,
                         help="comma list of layers to activate: real_time,event,stride (default: those the "
                         "configuration switches on)")
@@ -83,6 +87,7 @@ class StrideRow:
 class RunSummary:
     rows: list[StrideRow] = field(default_factory=list)
     fall: str = ""
+    falls: int = 0
     wall: float = 0.0
 
 
@@ -108,7 +113,12 @@ def default_layers(config: object) -> list[str]:
     return layers
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt  # SIGTERM like Ctrl-C: the children are stopped and the bag is closed
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    signal.signal(signal.SIGTERM, _interrupt)
     args = build_parser().parse_args(argv)
     try:
         path = Path(args.config) if args.config else config_dir() / "biped_speed_regulator.yaml"
@@ -182,7 +192,11 @@ def _drive(args: argparse.Namespace, group: object, config: object, layers: list
     from slip_sim.models.biped import Biped
     from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
 
-    rclpy.init(args=["--ros-args", "--disable-rosout-logs"])
+    from rclpy.signals import SignalHandlerOptions
+
+    # no rclpy signal handlers: SIGINT/SIGTERM raise KeyboardInterrupt here, and the context stays usable
+    # to pause the simulator before the recorder drains (rclpy's handler would shut the context down)
+    rclpy.init(args=["--ros-args", "--disable-rosout-logs"], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("slip_bringup")
     summary = RunSummary()
     weight = registry.build(config).weight  # type: ignore[arg-type]
@@ -216,6 +230,7 @@ def _drive(args: argparse.Namespace, group: object, config: object, layers: list
 
         def on_fall(msg: JointState) -> None:
             summary.fall = f"fell at t={wire.stamp_ns(msg.header.stamp) * 1e-9:.3f} s"
+            summary.falls += 1
 
         node.create_subscription(JointState, topics.STRIDE.name, on_stride, topics.RELIABLE)
         node.create_subscription(JointState, topics.FALL.name, on_fall, topics.RELIABLE)
@@ -225,6 +240,11 @@ def _drive(args: argparse.Namespace, group: object, config: object, layers: list
         while len(summary.rows) < args.strides and not summary.fall:
             rclpy.spin_once(node, timeout_sec=0.1)
             _check_alive(group, math.inf)
+            if summary.fall and args.on_fall == "reset":
+                if not args.quiet:
+                    print(f"{PROG}: {summary.fall}; reset to the initial state", flush=True)
+                ros_client.reset(node)
+                summary.fall = ""
             if schedule and len(summary.rows) >= schedule[0][0]:
                 _, (d_speed, d_trunk, d_rate) = schedule.pop(0)
                 ros_client.perturb(node, d_speed, d_trunk, d_rate)
@@ -236,6 +256,9 @@ def _drive(args: argparse.Namespace, group: object, config: object, layers: list
         summary.wall = time.monotonic() - started
         ros_client.pause(node, True)
         time.sleep(0.5)  # let the recorder take the last messages before everyone is stopped
+    except KeyboardInterrupt:  # Ctrl-C / SIGTERM: stop the robot first, so the recorder drains a quiet system
+        ros_client.pause_quietly(node)
+        raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -271,7 +294,7 @@ def print_summary(summary: RunSummary, args: argparse.Namespace) -> None:
     if not rows:
         print(f"{PROG}: no stride completed ({summary.fall or 'stopped'})")
         return
-    sim_time = rows[-1].time
+    sim_time = sum(r.stride_time for r in rows)  # = rows[-1].time without resets
     last = rows[-5:]
     v_avg = sum(r.mean_speed for r in last) / len(last)
     print(f"\n{PROG}: {len(rows)} strides, {sim_time:.2f} s simulated in {summary.wall:.2f} s wall "
@@ -280,6 +303,8 @@ def print_summary(summary: RunSummary, args: argparse.Namespace) -> None:
           f"last section v={rows[-1].section[0]:.4f} m/s, alpha={math.degrees(rows[-1].section[5]):.3f} deg")
     if summary.fall:
         print(f"  FALL: {summary.fall}")
+    if summary.falls and args.on_fall == "reset":
+        print(f"  falls: {summary.falls}, each followed by a reset to the initial state")
     if not args.no_record:
         print(f"  recorded to {args.bag} ({args.storage}); inspect with: slip-bag info {args.bag}")
 

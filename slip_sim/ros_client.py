@@ -9,7 +9,7 @@ from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue, SetPara
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from std_srvs.srv import SetBool
+from std_srvs.srv import SetBool, Trigger
 
 from slip_msgs_py import topics
 from slip_sim.nodes.switching import BEST_EFFORT, STRICT
@@ -25,7 +25,9 @@ def call(node: Node, srv_type: type, name: str, request: object, timeout: float 
         if not client.wait_for_service(timeout_sec=timeout):
             raise ServiceError(f"service {name} is not available")
         future = client.call_async(request)
-        executor = SingleThreadedExecutor(context=node.context)  # works for a node of any context
+        # the node's own executor if it has one (adding it to another would take it away from that one),
+        # else one of the node's context (works for a node of any context)
+        executor = node.executor or SingleThreadedExecutor(context=node.context)
         rclpy.spin_until_future_complete(node, future, executor=executor, timeout_sec=timeout)
         if not future.done() or future.result() is None:
             raise ServiceError(f"service {name} did not answer within {timeout} s")
@@ -56,8 +58,20 @@ def switch(node: Node, activate: Sequence[str] = (), deactivate: Sequence[str] =
     return response.results[0]  # type: ignore[attr-defined]
 
 
+def reset(node: Node) -> None:
+    call(node, Trigger, topics.RESET, Trigger.Request())
+
+
 def pause(node: Node, paused: bool) -> None:
     call(node, SetBool, topics.PAUSE, SetBool.Request(data=paused))
+
+
+def pause_quietly(node: Node) -> None:
+    """Pause the simulator if it still answers (on the way out after Ctrl-C; never raises)."""
+    try:
+        call(node, SetBool, topics.PAUSE, SetBool.Request(data=True), timeout=2.0)
+    except Exception:  # the simulator may be gone already; the children are stopped either way
+        pass
 
 
 def perturb(node: Node, d_speed: float = 0.0, d_trunk_angle_deg: float = 0.0,

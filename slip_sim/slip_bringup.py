@@ -121,7 +121,11 @@ def _drive(args: argparse.Namespace, group: Any, config: ModelConfig, layers: li
     from slip_sim import ros_client
     from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
 
-    rclpy.init(args=["--ros-args", "--disable-rosout-logs"])
+    from rclpy.signals import SignalHandlerOptions
+
+    # no rclpy signal handlers: SIGINT/SIGTERM raise KeyboardInterrupt here, and the context stays usable
+    # to pause the simulator before the recorder drains (rclpy's handler would shut the context down)
+    rclpy.init(args=["--ros-args", "--disable-rosout-logs"], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("slip_bringup")
     summary = SlipRunSummary()
     sim = registry.build(config)
@@ -175,6 +179,9 @@ def _drive(args: argparse.Namespace, group: Any, config: ModelConfig, layers: li
         summary.wall = time.monotonic() - started
         ros_client.pause(node, True)
         time.sleep(0.5)  # let the recorder take the last messages before everyone is stopped
+    except KeyboardInterrupt:  # Ctrl-C / SIGTERM: stop the robot first, so the recorder drains a quiet system
+        ros_client.pause_quietly(node)
+        raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

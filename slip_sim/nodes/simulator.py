@@ -109,6 +109,8 @@ class SimulatorNode(Node):
             for kind, topic in topics.EVENT_TOPICS.items()
         }
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.RELIABLE)
+        self.pub_safety = self.create_publisher(JointState, topics.SAFETY.name, topics.RELIABLE)
+        self.safe_mode = False
         self.pub_active = self.create_publisher(DiagnosticStatus, topics.ACTIVE_LAYERS.name, topics.LATCHED)
         self.create_subscription(JointState, topics.HIP_TORQUE_CMD.name, self._on_command, topics.RELIABLE)
         self.create_subscription(
@@ -274,18 +276,41 @@ class SimulatorNode(Node):
 
     def _command_for(self, stamp: int) -> tuple[float, float]:
         if not self.switcher.active["real_time"]:
-            return self._safe_torques()
+            return self._safe(stamp, CAUSE_NO_LAYER)
         if self.mode == "real_time":
             return self._held_command(stamp)
         if self.spin_until(lambda: stamp in self.commands, self.watchdog):
             command = self.commands.pop(stamp)
             for old in [s for s in self.commands if s < stamp]:
                 del self.commands[old]
-            return command
+            return self._commanded(stamp, command)
         self.watchdog_trips += 1
-        self._diagnostic(DiagnosticStatus.ERROR, "watchdog: no command from the real-time layer; safe policy",
-                         trips=self.watchdog_trips, tick=self.plant.tick)
+        if self.watchdog_trips % 100 == 1 or not self.safe_mode:
+            self._diagnostic(DiagnosticStatus.ERROR, "watchdog: no command from the real-time layer; safe policy",
+                             trips=self.watchdog_trips, tick=self.plant.tick)
+        return self._safe(stamp, CAUSE_WATCHDOG)
+
+    def _safe(self, stamp: int, cause: float) -> tuple[float, float]:
+        """The safe policy's torques; on entering it, a safety event."""
+        if not self.safe_mode:
+            self.safe_mode = True
+            self._publish_safety(stamp, 1.0, cause)
         return self._safe_torques()
+
+    def _commanded(self, stamp: int, command: tuple[float, float]) -> tuple[float, float]:
+        """A real-time layer's command; if the safe policy was on, a safety event (it ends)."""
+        if self.safe_mode:
+            self.safe_mode = False
+            self._publish_safety(stamp, 0.0, 0.0)
+        return command
+
+    def _publish_safety(self, stamp: int, entered: float, cause: float) -> None:
+        lengths, rates, forces = self.plant.leg_readings()
+        base = wire.state_message(stamp, self.plant.y, self.plant.stance_leg, wire.LegReadings(lengths, rates, forces),
+                                  self.last_torques, self.refs)
+        extras = {"safe_policy": entered, "watchdog_trips": float(self.watchdog_trips), "cause": cause}
+        self.pub_safety.publish(wire.event_message(base, self.plant.stance_leg or "", self.plant.stride_index, extras))
+        self.get_logger().warning(f"t={stamp * 1e-9:.3f} s: safe policy {'on' if entered else 'off'}")
 
     def _publish_event(self, event: PlantEvent) -> int:
         stamp = wire.seconds_to_ns(event.time)
@@ -293,6 +318,8 @@ class SimulatorNode(Node):
         base = wire.state_message(stamp, event.state, self.plant.stance_leg if event.kind != "liftoff" else None,
                                   wire.LegReadings(lengths, rates, forces), self.last_torques, self.refs)
         extras: dict[str, float] = {}
+        if event.kind == "fall":  # reason "left stance: hip too low" -> fall_reason 1 (wire.FALL_REASONS)
+            extras = {"fall_reason": wire.FALL_REASONS.get(event.reason.split(": ")[-1], 0.0)}
         if event.kind == "stride":
             extras = {"stride_time": event.stride_time, "stride_length": event.stride_length,
                       "mean_speed": event.mean_speed, "hip_work": event.hip_work,
@@ -313,8 +340,8 @@ class SimulatorNode(Node):
             if self.watchdog_trips % 100 == 1:
                 self._diagnostic(DiagnosticStatus.ERROR, "watchdog: command too old; safe policy",
                                  age=age, trips=self.watchdog_trips)
-            return self._safe_torques()
-        return self.held_command[1]
+            return self._safe(stamp, CAUSE_WATCHDOG)
+        return self._commanded(stamp, self.held_command[1])
 
     def _apply_updates(self, values: dict[str, float]) -> None:
         self.refs.trunk_reference = values.get("trunk_reference", self.refs.trunk_reference)
@@ -414,6 +441,8 @@ class SimulatorNode(Node):
                 self._pace()
 
 
+#: ``cause`` of a safety event: no active real-time layer, or the watchdog (no / too old a command)
+CAUSE_NO_LAYER, CAUSE_WATCHDOG = 1.0, 2.0
 #: real-time mode: stop waiting on the executor this long before a tick (its timeouts overshoot ~0.1 ms)
 SPIN_MARGIN = 2e-4
 
