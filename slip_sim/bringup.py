@@ -183,6 +183,7 @@ def run(args: argparse.Namespace, path: Path, config: object, layers: list[str],
 def _drive(args: argparse.Namespace, group: object, config: object, layers: list[str], log_dir: Path) -> RunSummary:
     import numpy as np
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
 
     from slip_msgs_py import biped_wire as wire
@@ -191,8 +192,6 @@ def _drive(args: argparse.Namespace, group: object, config: object, layers: list
     from slip_sim.models import registry
     from slip_sim.models.biped import Biped
     from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
-
-    from rclpy.signals import SignalHandlerOptions
 
     # no rclpy signal handlers: SIGINT/SIGTERM raise KeyboardInterrupt here, and the context stays usable
     # to pause the simulator before the recorder drains (rclpy's handler would shut the context down)

@@ -114,14 +114,13 @@ def _drive(args: argparse.Namespace, group: Any, config: ModelConfig, layers: li
            log_dir: Path) -> SlipRunSummary:
     import numpy as np
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
 
     from slip_msgs_py import slip_wire as wire
     from slip_msgs_py import topics
     from slip_sim import ros_client
     from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
-
-    from rclpy.signals import SignalHandlerOptions
 
     # no rclpy signal handlers: SIGINT/SIGTERM raise KeyboardInterrupt here, and the context stays usable
     # to pause the simulator before the recorder drains (rclpy's handler would shut the context down)
