@@ -119,9 +119,12 @@ def state_message(
 
 def _check_layout(msg: JointState, names: Sequence[str], what: str) -> None:
     if tuple(msg.name[: len(names)]) != tuple(names):
-        raise WireError(f"{what}: expected joint names {list(names)}, got {list(msg.name)}")
-    if len(msg.position) < len(names) or len(msg.velocity) < len(names):
-        raise WireError(f"{what}: position/velocity shorter than the {len(names)} names")
+        raise WireError(f"{what}: expected joint names {list(names)}, got {list(msg.name)[:20]}")
+    n = len(names)
+    if len(msg.position) < n or len(msg.velocity) < n:
+        raise WireError(f"{what}: position/velocity shorter than the {n} names")
+    if not all(map(math.isfinite, msg.position[:n])) or not all(map(math.isfinite, msg.velocity[:n])):
+        raise WireError(f"{what}: a position or velocity is NaN or infinite")
 
 
 def observation_from(msg: JointState) -> tuple[BipedObservation, BipedReferences]:
@@ -182,10 +185,15 @@ def event_message(
     return base
 
 
-def event_fields(msg: JointState) -> dict[str, float]:
-    """The extra entries of an event message by name."""
+def event_fields(msg: JointState, required: Sequence[str] = ()) -> dict[str, float]:
+    """The extra entries of an event message by name; :class:`WireError` if one of ``required`` is
+    missing or not finite."""
     n = len(STATE_NAMES)
-    return {name: float(value) for name, value in zip(msg.name[n:], msg.position[n:], strict=False)}
+    fields = {name: float(value) for name, value in zip(msg.name[n:], msg.position[n:], strict=False)}
+    for name in required:
+        if name not in fields or not math.isfinite(fields[name]):
+            raise WireError(f"event: {name!r} is missing or not finite")
+    return fields
 
 
 def reference_update(stamp: Time, values: Mapping[str, float]) -> JointState:

@@ -39,7 +39,11 @@ class EventLayerNode(LayerNode):
     def _on_event(self, msg: JointState, touchdown: bool) -> None:
         if not self.active:
             return
-        obs, refs = wire.observation_from(msg)
+        try:
+            obs, refs = wire.observation_from(msg)
+        except wire.WireError as exc:  # a malformed event: no update (the simulator keeps its references)
+            self.get_logger().error(str(exc))
+            return
         if touchdown:
             self.regulator.on_touchdown(obs.x_dot, refs)
             update = {"trunk_reference": refs.trunk_reference}

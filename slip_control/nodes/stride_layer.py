@@ -43,7 +43,11 @@ class StrideLayerNode(LayerNode):
     def _on_stride(self, msg: JointState) -> None:
         if not self.active:
             return
-        fields = wire.event_fields(msg)
+        try:
+            fields = wire.event_fields(msg, required=("mean_speed",))
+        except wire.WireError as exc:  # a malformed stride event must not poison the integrator
+            self.get_logger().error(str(exc))
+            return
         desired = self.regulator.on_stride(fields["mean_speed"])
         self.pub.publish(wire.reference_update(msg.header.stamp, {"desired_speed": desired}))
 

@@ -222,6 +222,7 @@ class SimulatorNode(Node):
 
     def _on_perturb(self, request: SetParameters.Request, response: SetParameters.Response) -> SetParameters.Response:
         allowed = {"d_speed": 1.0, "d_trunk_angle_deg": math.pi / 180, "d_trunk_rate_deg_s": math.pi / 180}
+        limits = {"d_speed": 10.0, "d_trunk_angle_deg": 90.0, "d_trunk_rate_deg_s": 1000.0}  # m/s, deg, deg/s
         values = {"d_speed": 0.0, "d_trunk_angle_deg": 0.0, "d_trunk_rate_deg_s": 0.0}
         for p in request.parameters:
             numeric = (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_DOUBLE)
@@ -230,6 +231,10 @@ class SimulatorNode(Node):
             if p.name not in allowed or p.value.type not in numeric or not math.isfinite(value):
                 response.results = [SetParametersResult(
                     successful=False, reason=f"perturb takes finite numbers {sorted(allowed)}; got {p.name!r}")]
+                return response
+            if abs(value) > limits[p.name]:
+                response.results = [SetParametersResult(
+                    successful=False, reason=f"{p.name}={value:g}: |value| must be <= {limits[p.name]:g}")]
                 return response
             values[p.name] = value * allowed[p.name]
         self.plant.perturb(values["d_speed"], values["d_trunk_angle_deg"], values["d_trunk_rate_deg_s"])
