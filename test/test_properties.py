@@ -117,8 +117,8 @@ def nodes() -> Iterator[dict[str, Any]]:
     os.environ["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + 200) % 230)
     config = str(CONFIG / "biped_speed_regulator.yaml")
     rclpy.init(args=["--ros-args", "-p", f"config:={config}"])
-    made = {"sim": SimulatorNode(), "rt": RealTimeNode("slip_real_time"), "event": EventLayerNode("slip_event_layer"),
-            "stride": StrideLayerNode("slip_stride_layer")}
+    made: dict[str, Any] = {"sim": SimulatorNode(), "rt": RealTimeNode("slip_real_time"),
+                            "event": EventLayerNode("slip_event_layer"), "stride": StrideLayerNode("slip_stride_layer")}
     from lifecycle_msgs.msg import State
 
     for name in ("rt", "event", "stride"):
