@@ -25,6 +25,7 @@ setup(
     entry_points={
         "console_scripts": [
             "slip-analyze = slip_sim.analysis.cli:main",
+            "slip-tune = slip_sim.analysis.tune_cli:main",
             "slip-reproduce = slip_sim.reproduce:main",
             "slip-bringup = slip_sim.bringup:main",
             "slip-switch = slip_sim.switch_cli:main",

@@ -12,10 +12,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 #: Lockstep traffic: every message matters, keep a deep queue. The depth is also the publisher's
 #: history: a reliable KEEP_LAST writer drops samples a slow reader has not acknowledged once the
-#: history is full, so 1000 lets a recorder lag ~1 s at 1 kHz without loss (depth 10 on /clock lost
-#: one message in a 30-stride run).
+#: history is full (depth 10 on /clock lost one message in a 30-stride run; 1000 lost 58 of 278,000
+#: in a 400-stride soak on a heavily loaded machine), so 10,000 = 10 s of slack at 1 kHz (~3 MB).
 RELIABLE = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10_000,
     durability=DurabilityPolicy.VOLATILE,
 )
 #: The real-time layer's view of the state: only the newest matters. In lockstep there is one state in
@@ -37,7 +37,7 @@ LATCHED_HISTORY = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 #: /clock (best-effort subscribers, depth 1, are compatible; the deep history is for the recorder).
-CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000)
+CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10_000)
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,8 @@ def get_message(type_name: str) -> type:
     return message_class
 
 
-RECORD_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=5000)
+#: 20,000 untaken messages per topic (20 s at 1 kHz) before the reader itself would drop the oldest
+RECORD_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=20_000)
 PARAMETER_EVENTS = topics.Topic("/parameter_events", "rcl_interfaces/msg/ParameterEvent", "parameter changes")
 
 
@@ -99,7 +100,7 @@ class RecorderNode(Node):
         self.get_logger().info(f"bag {self.recorder.path} closed: {counts}")
 
 
-#: s between executor wakeups while recording (queues hold 5000 per topic, ~5 s at 1 kHz)
+#: s between executor wakeups while recording (queues hold 20,000 per topic, 20 s at 1 kHz)
 BATCH_WAIT = 0.005
 
 

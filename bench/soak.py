@@ -1,0 +1,122 @@
+"""Soak benchmark: a long lockstep run with the recorder on (simulator, three layer nodes, recorder:
+five processes, 1 kHz, all three layers). Printed, for STRIDES strides:
+
+- memory: resident set size of every process, after warm-up (stride WARMUP) and at the end, growth in %
+  (target < 10 %);
+- real-time factor over windows of WINDOW strides (median, min, max: it should stay flat);
+- message loss, from the bag read back: every tick's state, /clock and command present, no gap.
+
+    .venv/bin/python bench/soak.py [--strides 10000] [--window 100] [--warmup 50]
+
+10,000 strides are ~2 h of simulated running and take about 80 min on a 2-core machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+
+def rss_mib(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def main() -> None:
+    import rclpy
+    from rosbags.highlevel import AnyReader
+    from sensor_msgs.msg import JointState
+
+    from slip_msgs_py import biped_wire as wire
+    from slip_msgs_py import topics
+    from slip_sim import ros_client
+    from slip_sim.config import config_dir
+    from slip_sim.launch import ProcessGroup, child_environment, node_command, start_system
+    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--strides", type=int, default=10_000)
+    parser.add_argument("--window", type=int, default=100, help="strides per real-time-factor window")
+    parser.add_argument("--warmup", type=int, default=50, help="stride of the first memory sample")
+    args = parser.parse_args()
+    config = config_dir() / "biped_speed_regulator.yaml"
+    domain = 150 + os.getpid() % 50
+    work = Path(tempfile.mkdtemp(prefix="slip_soak_"))
+    bag = work / "bag"
+    env = child_environment(domain, str(work / "ros"))
+    os.environ.update({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                       "ROS_LOG_DIR": str(work / "ros")})
+    with ProcessGroup(env, work / "logs", stop_first=("recorder",)) as group:
+        start_system(group, config, simulator_parameters={"wait_for_recorder": True})
+        group.start("recorder", node_command("slip_sim.nodes.recorder", parameters={
+            "output": str(bag), "config": str(config)}))
+        rclpy.init()
+        node = rclpy.create_node("slip_soak")
+        strides: list[tuple[float, float]] = []  # (sim time, wall time) per stride
+        def on_stride(msg: JointState) -> None:
+            strides.append((wire.stamp_ns(msg.header.stamp) * 1e-9, time.monotonic()))
+
+        node.create_subscription(JointState, topics.STRIDE.name, on_stride, topics.RELIABLE)
+        client = node.create_client(ros_client.SetParameters, topics.SWITCH_CONTROLLER)
+        client.wait_for_service(timeout_sec=60)
+        while node.count_subscribers(topics.CLOCK.name) < 1:
+            time.sleep(0.1)
+        assert ros_client.switch(node, list(DEFAULT_LAYER_NODES.values())).successful
+        ros_client.pause(node, False)
+        memory: dict[str, list[float]] = {p.name: [] for p in group.processes}
+        last_report = time.monotonic()
+        try:
+            while len(strides) < args.strides:
+                rclpy.spin_once(node, timeout_sec=0.1)
+                if group.dead():
+                    raise SystemExit(f"a node died: {[p.name for p in group.dead()]}")
+                if len(strides) >= args.warmup and not memory["simulator"]:
+                    for p in group.processes:
+                        memory[p.name].append(rss_mib(p.process.pid))
+                if time.monotonic() - last_report > 30:
+                    last_report = time.monotonic()
+                    print(f"  {len(strides)}/{args.strides} strides", file=sys.stderr, flush=True)
+            for p in group.processes:
+                memory[p.name].append(rss_mib(p.process.pid))
+            ros_client.pause(node, True)
+            time.sleep(0.5)
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+    windows = []
+    for k in range(args.window, len(strides), args.window):
+        (s0, w0), (s1, w1) = strides[k - args.window], strides[k]
+        windows.append((s1 - s0) / (w1 - w0))
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        ticks = [t for _, t, _ in reader.messages(
+            connections=[c for c in reader.connections if c.topic == "/slip/joint_states"])]
+    gaps = sum(1 for a, b in itertools.pairwise(ticks) if b - a != 1_000_000)
+    print(f"soak: {len(strides)} strides, {strides[-1][0]:.0f} s simulated in {strides[-1][1] - strides[0][1]:.0f} s "
+          f"wall")
+    print("memory (RSS MiB, after warm-up -> end, growth):")
+    for name, samples in memory.items():
+        if len(samples) == 2:
+            print(f"  {name:10s} {samples[0]:7.1f} -> {samples[1]:7.1f}  {100 * (samples[1] / samples[0] - 1):+5.1f} %")
+    if windows:
+        print(f"real-time factor per {args.window}-stride window: median {statistics.median(windows):.2f}, "
+              f"min {min(windows):.2f}, max {max(windows):.2f} ({len(windows)} windows)")
+    states = counts["/slip/joint_states"]
+    lost = states - counts["/slip/hip_torque_cmd"], states - counts["/clock"]
+    print(f"bag: {counts['/slip/joint_states']} states, gaps {gaps}, states - commands {lost[0]}, "
+          f"states - clock {lost[1]} (loss-free: {'yes' if gaps == 0 and lost == (0, 0) else 'NO'})")
+
+
+if __name__ == "__main__":
+    main()

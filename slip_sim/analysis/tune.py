@@ -1,0 +1,263 @@
+"""Layer-by-layer tuning (thesis ch. 5): tune only the parameters of the layer being added, the layers
+below kept as they are, for one objective, bounded and seeded (scipy's differential evolution).
+
+Objectives (smaller is better; the reported value is in the objective's own sign):
+
+- ``max-eig``: max |eigenvalue| of the stride map at the fixed point (local stability);
+- ``recovery``: strides until the section state is back in the ch. 4 neighbourhood after a given
+  perturbation of the fixed point (a fall or no return within ``horizon`` strides: ``horizon + 10``);
+- ``speed-drop``: minus the largest speed drop at the section (m/s) the robot survives and returns
+  from within ``horizon`` strides (bisection to 0.01 m/s, up to ``max_drop``).
+
+Transition-regulator gains are *re-based*: when ``trunk_regulator_gain_deg`` or
+``leg_regulator_gain_deg`` changes, ``trunk_base_deg`` / ``leg_base_deg`` are recomputed from the
+current orbit's touchdown and liftoff speeds so that the regulator outputs the same references on the
+orbit, which then stays put (the thesis tunes the gains, not the orbit); Newton re-converges the
+small remainder (the two steps of a stride are not exactly symmetric).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
+from slip_sim.config import ConfigError, load_config
+from slip_sim.models import registry
+
+OBJECTIVES = ("max-eig", "recovery", "speed-drop")
+#: ch. 4 neighbourhood half-widths on (speed, velocity angle, ..., trunk angle, trunk rate) of the biped
+NEIGHBOURHOOD = {"speed_mps": 0.05, "velocity_angle_deg": math.degrees(0.035), "trunk_angle_deg": math.degrees(0.018),
+                 "trunk_rate_deg_s": math.degrees(0.018)}
+REBASED = {"trunk_regulator_gain_deg": "trunk_base_deg", "leg_regulator_gain_deg": "leg_base_deg"}
+PENALTY = 10.0
+
+
+class TuneError(ValueError):
+    """A bad tuning request (the message says what)."""
+
+
+@dataclass(frozen=True)
+class Bound:
+    key: str  # a control key of the configuration (user units, as in the YAML)
+    low: float
+    high: float
+
+
+@dataclass
+class Evaluation:
+    values: dict[str, float]  # the tuned keys (and re-based ones), user units
+    objective: float
+    fixed_point: FixedPoint | None
+    note: str = ""
+
+
+@dataclass
+class TuneResult:
+    objective: str
+    before: Evaluation
+    after: Evaluation
+    evaluations: int
+    history: list[tuple[dict[str, float], float]] = field(default_factory=list)
+
+
+def parse_bound(text: str) -> Bound:
+    """``key=low:high``."""
+    match = re.fullmatch(r"\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*([^:]+):([^:]+)\s*", text)
+    if not match:
+        raise TuneError(f"--param {text!r}: expected KEY=LOW:HIGH, e.g. flight_speed_gain=0:10")
+    try:
+        low, high = float(match[2]), float(match[3])
+    except ValueError:
+        raise TuneError(f"--param {text!r}: LOW and HIGH must be numbers") from None
+    if not (math.isfinite(low) and math.isfinite(high) and low < high):
+        raise TuneError(f"--param {text!r}: need finite LOW < HIGH")
+    return Bound(match[1], low, high)
+
+
+class Tuner:
+    """Evaluates one objective for parameter values of one configuration (the layers below fixed)."""
+
+    def __init__(self, path: str | Path, bounds: Sequence[Bound], objective: str,
+                 perturbation: Mapping[str, float] | None = None, horizon: int = 40, max_drop: float = 2.0,
+                 progress: Callable[[str], None] | None = None) -> None:
+        if objective not in OBJECTIVES:
+            raise TuneError(f"objective {objective!r}: choose one of {', '.join(OBJECTIVES)}")
+        self.path = Path(path)
+        self.base = load_config(self.path)
+        if self.base.model != "biped":
+            raise TuneError(f"{path}: the layer-by-layer tuner is for the biped (got {self.base.model})")
+        control_keys = set(self.base.raw.get("control", {}))
+        unknown = [b.key for b in bounds if b.key not in control_keys]
+        if unknown:
+            raise TuneError(f"unknown control key(s) {unknown}; the configuration has {sorted(control_keys)}")
+        if not bounds:
+            raise TuneError("give at least one --param KEY=LOW:HIGH")
+        self.bounds = list(bounds)
+        self.objective = objective
+        self.perturbation = dict(perturbation or {"speed_mps": -0.2})
+        self.horizon = horizon
+        self.max_drop = max_drop
+        self.progress = progress
+        self.evaluations = 0
+        self.history: list[tuple[dict[str, float], float]] = []
+        self._guess: np.ndarray | None = None
+        base_sim = registry.build(self.base)
+        base_fp = self._fixed_point(base_sim, registry.to_internal(base_sim, self.base.guess))
+        if base_fp is None:
+            raise TuneError(f"{path}: no periodic orbit from the configuration's guess")
+        self.base_fp: FixedPoint = base_fp
+
+    # ---------------------------------------------------------------------------------- pieces
+    def _fixed_point(self, sim: Any, guess: np.ndarray) -> FixedPoint | None:
+        try:
+            return find_fixed_point(sim.stride, guess)
+        except FixedPointError:
+            return None
+
+    def overrides(self, values: Mapping[str, float]) -> dict[str, float]:
+        """The tuned values plus the re-based transition-regulator bases."""
+        out = dict(values)
+        if any(key in REBASED for key in values):
+            td_speed, lo_speed = orbit_event_speeds(self.base_fp)
+            raw = self.base.raw["control"]
+            v_des = float(raw.get("desired_speed", 0.0))
+            k_alpha = math.radians(out.get("trunk_regulator_gain_deg", float(raw["trunk_regulator_gain_deg"])))
+            k_phi = math.radians(out.get("leg_regulator_gain_deg", float(raw["leg_regulator_gain_deg"])))
+            alpha_r = float(self.base.control.trunk_base) - math.radians(
+                float(raw["trunk_regulator_gain_deg"])) * (td_speed - v_des)
+            phi_des = float(self.base.control.leg_base) - math.radians(float(raw["leg_regulator_gain_deg"])) * lo_speed
+            out["trunk_base_deg"] = math.degrees(alpha_r + k_alpha * (td_speed - v_des))
+            out["leg_base_deg"] = math.degrees(phi_des + k_phi * lo_speed)
+        return out
+
+    def evaluate(self, values: Mapping[str, float]) -> Evaluation:
+        self.evaluations += 1
+        keys = self.overrides(values)
+        try:
+            config = load_config(self.path, overrides=keys)
+        except ConfigError as exc:
+            return self._record(Evaluation(keys, PENALTY, None, f"invalid: {exc}"))
+        sim = registry.build(config)
+        guess = self._guess if self._guess is not None else self.base_fp.section
+        fp = self._fixed_point(sim, guess)
+        if fp is None:
+            return self._record(Evaluation(keys, PENALTY, None, "no fixed point"))
+        if self.objective == "max-eig":
+            value = fp.max_abs_eigenvalue
+        elif self.objective == "recovery":
+            value = float(self._recovery(sim, fp, self.perturbation))
+        else:
+            value = -self._largest_drop(sim, fp)
+        if value < PENALTY:
+            self._guess = fp.section
+        return self._record(Evaluation(keys, value, fp))
+
+    def _record(self, evaluation: Evaluation) -> Evaluation:
+        self.history.append((evaluation.values, evaluation.objective))
+        if self.progress is not None:
+            best = min(v for _, v in self.history)
+            shown = ", ".join(f"{k}={v:.4g}" for k, v in evaluation.values.items())
+            self.progress(f"[{self.evaluations}] {shown} -> {self.objective} {evaluation.objective:.4f} "
+                          f"(best {best:.4f}){' ' + evaluation.note if evaluation.note else ''}")
+        return evaluation
+
+    def _recovery(self, sim: Any, fp: FixedPoint, perturbation: Mapping[str, float]) -> int:
+        user = registry.to_user(sim, fp.section)
+        for key, delta in perturbation.items():
+            if key not in user:
+                raise TuneError(f"perturbation {key!r}: not a section component ({', '.join(user)})")
+            user[key] += delta
+        x = registry.to_internal(sim, user)
+        for k in range(1, self.horizon + 1):
+            result = sim.stride(x)
+            if result.fell:
+                return self.horizon + 10
+            x = result.section
+            if inside(registry.to_user(sim, x), registry.to_user(sim, fp.section)):
+                return k
+        return self.horizon + 10
+
+    def _largest_drop(self, sim: Any, fp: FixedPoint) -> float:
+        def survives(drop: float) -> bool:
+            return self._recovery(sim, fp, {"speed_mps": -drop}) <= self.horizon
+
+        low, high = 0.0, self.max_drop
+        if survives(high):
+            return high
+        while high - low > 0.01:
+            mid = 0.5 * (low + high)
+            low, high = (mid, high) if survives(mid) else (low, mid)
+        return low
+
+    # ---------------------------------------------------------------------------------- search
+    def run(self, seed: int = 0, maxiter: int = 6, popsize: int = 4) -> TuneResult:
+        from scipy.optimize import differential_evolution
+
+        before = self.evaluate({b.key: float(self.base.raw["control"][b.key]) for b in self.bounds})
+
+        def cost(x: np.ndarray) -> float:
+            return self.evaluate({b.key: float(v) for b, v in zip(self.bounds, x, strict=True)}).objective
+
+        found = differential_evolution(cost, [(b.low, b.high) for b in self.bounds], seed=seed, maxiter=maxiter,
+                                       popsize=popsize, polish=False, tol=1e-3, updating="immediate")
+        best = {b.key: float(v) for b, v in zip(self.bounds, found.x, strict=True)}
+        after = self.evaluate(best)
+        if after.objective > before.objective:  # never hand back something worse than what came in
+            after = before
+        return TuneResult(self.objective, before, after, self.evaluations, self.history)
+
+
+def inside(section: Mapping[str, float], center: Mapping[str, float]) -> bool:
+    return all(abs(section[k] - center[k]) < w for k, w in NEIGHBOURHOOD.items() if k in section)
+
+
+def orbit_event_speeds(fp: FixedPoint) -> tuple[float, float]:
+    """(mean post-impact x_dot at the touchdowns, mean x_dot at the liftoffs) along the orbit."""
+    events = fp.stride.events
+    td = [float(e.state[5]) for e in events if e.kind == "touchdown"]
+    lo = [float(e.state[5]) for e in events if e.kind == "liftoff"]
+    if not td or not lo:
+        raise TuneError("the orbit's stride has no touchdown/liftoff events to re-base on")
+    return sum(td) / len(td), sum(lo) / len(lo)
+
+
+def write_config(path: str | Path, source: str | Path, result: TuneResult, guess: Mapping[str, float]) -> Path:
+    """The source YAML with the tuned control keys and the new fixed point as its guess (comments kept)."""
+    text = Path(source).read_text()
+    for section, updates in (("control", result.after.values), ("guess", guess)):
+        for key, value in updates.items():
+            text = _replace_in_section(text, section, key, value, source)
+    header = (f"# tuned by slip-analyze tune ({result.objective}: {result.before.objective:.4f} -> "
+              f"{result.after.objective:.4f}, {result.evaluations} evaluations) from {source}\n")
+    out = Path(path)
+    out.write_text(header + text)
+    return out
+
+
+def _replace_in_section(text: str, section: str, key: str, value: float, source: str | Path) -> str:
+    lines = text.splitlines(keepends=True)
+    try:
+        start = next(i for i, line in enumerate(lines) if re.match(rf"{section}:\s*(#.*)?$", line))
+    except StopIteration:
+        raise TuneError(f"{source}: no {section}: section") from None
+    pattern = re.compile(rf"^(\s+{re.escape(key)}:\s*)([^#\n]*?)(\s*(#.*)?)$")
+    for i in range(start + 1, len(lines)):
+        if lines[i].strip() and not lines[i][0].isspace():
+            break  # the next top-level section
+        match = pattern.match(lines[i].rstrip("\n"))
+        if match:
+            lines[i] = f"{match[1]}{value:.10g}{match[3]}\n"
+            return "".join(lines)
+    raise TuneError(f"{source}: {section}.{key} not found to update")
+
+
+def stderr_progress(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)

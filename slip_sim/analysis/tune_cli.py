@@ -1,0 +1,99 @@
+"""``slip-tune``: tune the parameters of the control layer being added, the layers below fixed.
+
+Examples::
+
+    slip-tune config/biped_speed_feedback.yaml --param flight_speed_gain=0:10 --out tuned.yaml
+    slip-tune config/biped_transition.yaml --param trunk_regulator_gain_deg=0:3 \\
+        --param leg_regulator_gain_deg=0:3 --objective recovery --perturb speed_mps=-0.2
+    slip-tune config/biped_speed_regulator.yaml --param speed_integral_gain=0:0.5
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+
+from slip_sim.analysis.tune import OBJECTIVES, TuneError, Tuner, parse_bound, stderr_progress, write_config
+from slip_sim.cli_common import OneLineParser, exit_quietly_on_closed_pipe, fail
+from slip_sim.config import ConfigError, parse_assignments
+from slip_sim.models import registry
+
+PROG = "slip-tune"
+
+
+def build_parser() -> OneLineParser:
+    parser = OneLineParser(
+        prog=PROG,
+        description="Layer-by-layer tuning (thesis ch. 5): optimise only the given control keys of one biped "
+        "configuration for one objective with seeded differential evolution (bounded, reproducible). "
+        "Transition-regulator gains are re-based (trunk_base_deg, leg_base_deg) so the orbit stays put.",
+        epilog="Example: slip-tune config/biped_speed_feedback.yaml --param flight_speed_gain=0:10 --out tuned.yaml",
+    )
+    parser.add_argument("config", help="biped configuration YAML (the layers below are kept as they are)")
+    parser.add_argument("--param", action="append", default=[], metavar="KEY=LOW:HIGH",
+                        help="a control key of the YAML (its units) and its bounds; repeat for several")
+    parser.add_argument("--objective", choices=OBJECTIVES, default="max-eig",
+                        help="max-eig (default): max |eigenvalue|; recovery: strides back into the ch. 4 "
+                        "neighbourhood after --perturb; speed-drop: largest survivable speed drop (maximised)")
+    parser.add_argument("--perturb", action="append", default=[], metavar="NAME=DELTA",
+                        help="for --objective recovery: section change, e.g. speed_mps=-0.2 or trunk_angle_deg=-10")
+    parser.add_argument("--horizon", type=int, default=40, help="strides allowed for a recovery (default 40)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--maxiter", type=int, default=6, help="differential-evolution generations (default 6)")
+    parser.add_argument("--popsize", type=int, default=4, help="population per parameter (default 4)")
+    parser.add_argument("--out", default=None, help="write the tuned configuration here (YAML, ready for bring-up)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    exit_quietly_on_closed_pipe()
+    if args.horizon < 1 or args.maxiter < 1 or args.popsize < 2:
+        fail(PROG, "--horizon and --maxiter must be >= 1, --popsize >= 2")
+    try:
+        bounds = [parse_bound(text) for text in args.param]
+        perturbation = {k: float(v) for k, v in parse_assignments(args.perturb, "--perturb").items()}  # type: ignore[arg-type]
+        tuner = Tuner(args.config, bounds, args.objective, perturbation or None, args.horizon,
+                      progress=None if args.quiet else stderr_progress)
+        result = tuner.run(seed=args.seed, maxiter=args.maxiter, popsize=args.popsize)
+    except (TuneError, ConfigError, ValueError) as exc:
+        fail(PROG, str(exc))
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    fp = result.after.fixed_point
+    config = tuner.base
+    guess = registry.to_user(registry.build(config), fp.section) if fp is not None else {}
+    written = None
+    if args.out and fp is not None:
+        try:
+            written = str(write_config(args.out, args.config, result, guess))
+        except (TuneError, OSError) as exc:
+            fail(PROG, str(exc))
+    report = {
+        "config": args.config, "objective": result.objective, "evaluations": result.evaluations,
+        "before": {"values": result.before.values, "objective": result.before.objective},
+        "after": {"values": result.after.values, "objective": result.after.objective,
+                  "max_abs_eigenvalue": fp.max_abs_eigenvalue if fp is not None else None, "fixed_point": guess},
+        "written": written,
+    }
+    if args.json:
+        print(json.dumps(report))
+        return 0
+    print(f"{PROG}: {result.objective} {result.before.objective:.4f} -> {result.after.objective:.4f} "
+          f"in {result.evaluations} evaluations (seed {args.seed})")
+    for key, value in result.after.values.items():
+        print(f"  {key:28s} {result.before.values.get(key, float('nan')):10.5g} -> {value:10.5g}")
+    if fp is not None:
+        print("  fixed point: " + ", ".join(f"{k}={v:.4f}" for k, v in guess.items()))
+        print(f"  max |eig| {fp.max_abs_eigenvalue:.4f}")
+    if written:
+        print(f"  written to {written} (run it: slip-bringup {written})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

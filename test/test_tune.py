@@ -1,0 +1,77 @@
+"""The layer-by-layer tuner: it improves its objective, touches only the layer it tunes, re-bases the
+transition regulator so the orbit stays put, and writes a configuration that runs."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
+from slip_sim.analysis.tune import Bound, TuneError, Tuner, parse_bound
+from slip_sim.config import load_config
+from slip_sim.models import registry
+
+from support import CONFIG, ROOT
+
+
+def test_tuning_the_flight_speed_gain_improves_max_eig_and_leaves_the_rest(tmp_path: Path) -> None:
+    out = tmp_path / "tuned.yaml"
+    proc = subprocess.run(
+        [sys.executable, "-m", "slip_sim.analysis.tune_cli", str(CONFIG / "biped_speed_feedback.yaml"),
+         "--param", "flight_speed_gain=0:8", "--maxiter", "1", "--popsize", "2", "--seed", "3", "--out", str(out),
+         "--json", "--quiet"], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    import json
+
+    report = json.loads(proc.stdout)
+    assert report["before"]["objective"] == pytest.approx(0.7579, abs=1e-3)  # README: +kvf (k_vf = 3) 0.758
+    assert report["after"]["objective"] < report["before"]["objective"] - 0.05
+    source = yaml.safe_load((CONFIG / "biped_speed_feedback.yaml").read_text())
+    tuned = yaml.safe_load(out.read_text())
+    changed = {k for k in source["control"] if source["control"][k] != tuned["control"][k]}
+    assert changed == {"flight_speed_gain"}  # the layers below are untouched
+    assert tuned["physical"] == source["physical"]
+    # the written guess is the new orbit: Newton starts on it
+    config = load_config(out)
+    sim = registry.build(config)
+    fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
+    assert fp.history[0] < 1e-6  # residual of the written guess (10 significant digits)
+    assert fp.max_abs_eigenvalue == pytest.approx(report["after"]["objective"], abs=1e-4)
+
+
+def test_rebasing_keeps_the_orbit_when_the_transition_gains_change() -> None:
+    tuner = Tuner(CONFIG / "biped_transition.yaml", [Bound("trunk_regulator_gain_deg", 0.0, 3.0)], "max-eig")
+    base = tuner.base_fp.section
+    for gain in (0.5, 2.5):
+        rebased = tuner.evaluate({"trunk_regulator_gain_deg": gain, "leg_regulator_gain_deg": 2.0})
+        assert rebased.fixed_point is not None, rebased.note
+        assert np.max(np.abs(rebased.fixed_point.section - base)) < 0.02  # the orbit stays (close to) put
+    plain = load_config(CONFIG / "biped_transition.yaml", overrides={"trunk_regulator_gain_deg": 2.5,
+                                                                     "leg_regulator_gain_deg": 2.0})
+    sim = registry.build(plain)
+    try:  # without re-basing the orbit moves away: measured, the model falls from the old orbit
+        moved = find_fixed_point(sim.stride, base)
+        assert np.max(np.abs(moved.section - base)) > 0.05
+    except FixedPointError:
+        pass
+
+
+@pytest.mark.parametrize("text, message", [
+    ("flight_speed_gain", "KEY=LOW:HIGH"), ("flight_speed_gain=3:1", "LOW < HIGH"), ("k=a:b", "numbers")])
+def test_bad_bounds_are_clear_errors(text: str, message: str) -> None:
+    with pytest.raises(TuneError, match=message):
+        parse_bound(text)
+
+
+def test_cli_user_mistakes_are_one_line() -> None:
+    for extra in (["--param", "no_such_key=0:1"], ["--param", "flight_speed_gain=0:1", "--objective", "x"], []):
+        proc = subprocess.run([sys.executable, "-m", "slip_sim.analysis.tune_cli",
+                               str(CONFIG / "biped_speed_feedback.yaml"), *extra],
+                              capture_output=True, text=True, cwd=ROOT, timeout=120)
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1
