@@ -1,0 +1,151 @@
+"""Does each control layer help? (thesis ch. 5, measured.) For each layered biped configuration: the
+fixed point, max |eig|, recovery (strides) and overshoot after -0.2 m/s, -0.5 m/s and -10 deg trunk
+perturbations, the largest survivable speed drop and trunk perturbation (bisection), and the
+steady-state speed error against the commanded speed.
+
+    python -m slip_sim.analysis.story [--config FILE ...] [--json OUT] [--horizon 60]
+
+"Survives" = returns to the ch. 4 neighbourhood within ``horizon`` strides without a fall.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
+from slip_sim.analysis.tune import inside
+from slip_sim.config import config_dir, load_config
+from slip_sim.models import registry
+
+CONFIGS = ("biped.yaml", "biped_speed_feedback.yaml", "biped_transition.yaml", "biped_speed_regulator.yaml")
+PERTURBATIONS = {"dv=-0.2 m/s": {"speed_mps": -0.2}, "dv=-0.5 m/s": {"speed_mps": -0.5},
+                 "d_alpha=-10 deg": {"trunk_angle_deg": -10.0}}
+
+
+@dataclass
+class Response:
+    recovered_in: int | None  # strides back into the neighbourhood; None: fell or never within the horizon
+    fell_at: int | None
+    overshoot_speed: float  # largest speed excursion past the fixed point, opposite to the initial one (m/s)
+
+
+@dataclass
+class LayerStory:
+    config: str
+    layers: str
+    fixed_point: dict[str, float]
+    max_abs_eigenvalue: float
+    mean_speed: float
+    speed_error: float | None  # mean speed - commanded speed (speed regulator on), m/s
+    responses: dict[str, Response]
+    largest_speed_drop: float  # m/s
+    largest_trunk_drop: float  # deg (negative perturbation of the trunk angle)
+    seconds: float
+
+
+def respond(sim: Any, fp: FixedPoint, delta: dict[str, float], horizon: int) -> Response:
+    center = registry.to_user(sim, fp.section)
+    user = dict(center)
+    for key, value in delta.items():
+        user[key] += value
+    x = registry.to_internal(sim, user)
+    d0 = user["speed_mps"] - center["speed_mps"]
+    overshoot = 0.0
+    recovered: int | None = None
+    for k in range(1, horizon + 1):
+        result = sim.stride(x)
+        if result.fell:
+            return Response(None, k, overshoot)
+        x = result.section
+        now = registry.to_user(sim, x)
+        dv = now["speed_mps"] - center["speed_mps"]
+        if d0 and dv * d0 < 0:
+            overshoot = max(overshoot, abs(dv))
+        if recovered is None and inside(now, center):
+            recovered = k
+        elif recovered is not None and not inside(now, center):
+            recovered = None  # left again: not recovered yet
+    return Response(recovered, None, overshoot)
+
+
+def largest(sim: Any, fp: FixedPoint, key: str, high: float, step: float, horizon: int) -> float:
+    """Largest drop in ``key`` (>= 0) the robot survives (bisection to ``step``)."""
+    def survives(size: float) -> bool:
+        return respond(sim, fp, {key: -size}, horizon).recovered_in is not None
+
+    if not survives(step):
+        return 0.0
+    low, hi = step, high
+    if survives(hi):
+        return hi
+    while hi - low > step:
+        mid = 0.5 * (low + hi)
+        low, hi = (mid, hi) if survives(mid) else (low, mid)
+    return low
+
+
+def story(path: Path, horizon: int) -> LayerStory:
+    start = time.perf_counter()
+    config = load_config(path)
+    sim = registry.build(config)
+    fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
+    control = config.control
+    layers = "real-time" + (" + speed feedback" if control.flight_speed_gain else "") + (
+        " + transition regulator" if control.transition_regulator else "") + (
+        " + speed regulator" if control.speed_regulator else "")
+    error = (fp.stride.mean_speed - control.commanded_speed) if control.speed_regulator else None
+    responses = {name: respond(sim, fp, delta, horizon) for name, delta in PERTURBATIONS.items()}
+    return LayerStory(
+        path.name, layers, registry.to_user(sim, fp.section), fp.max_abs_eigenvalue, fp.stride.mean_speed, error,
+        responses, largest(sim, fp, "speed_mps", 2.0, 0.01, horizon),
+        largest(sim, fp, "trunk_angle_deg", 60.0, 0.25, horizon), time.perf_counter() - start)
+
+
+def markdown(rows: Sequence[LayerStory]) -> str:
+    def rec(r: Response) -> str:
+        if r.recovered_in is not None:
+            return f"{r.recovered_in} ({r.overshoot_speed:.3f})"
+        return f"falls at {r.fell_at}" if r.fell_at else "no return"
+
+    head = ("| configuration | layers | max abs eig | mean speed (m/s) | " + " | ".join(PERTURBATIONS)
+            + " | largest speed drop (m/s) | largest trunk drop (deg) |")
+    lines = [head, "|" + " --- |" * (6 + len(PERTURBATIONS))]
+    for s in rows:
+        speed = f"{s.mean_speed:.4f}" + (f" (error {s.speed_error:+.1e})" if s.speed_error is not None else "")
+        lines.append(f"| `{s.config}` | {s.layers} | {s.max_abs_eigenvalue:.3f} | {speed} | "
+                     + " | ".join(rec(s.responses[n]) for n in PERTURBATIONS)
+                     + f" | {s.largest_speed_drop:.2f} | {s.largest_trunk_drop:.2f} |")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m slip_sim.analysis.story", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", action="append", default=[], help="configurations (default: the four layered)")
+    parser.add_argument("--horizon", type=int, default=60, help="strides allowed to return (default 60)")
+    parser.add_argument("--json", default=None, help="also write the rows as JSON here")
+    args = parser.parse_args(argv)
+    paths = [Path(p) for p in args.config] or [config_dir() / name for name in CONFIGS]
+    rows = []
+    for path in paths:
+        print(f"{path.name} ...", file=sys.stderr, flush=True)
+        try:
+            rows.append(story(path, args.horizon))
+        except FixedPointError as exc:
+            print(f"{path.name}: no fixed point ({exc})", file=sys.stderr)
+    print("(recovery: strides back into the ch. 4 neighbourhood; in brackets the speed overshoot, m/s)")
+    print(markdown(rows))
+    if args.json:
+        Path(args.json).write_text(json.dumps([asdict(r) for r in rows], indent=1, default=float))
+    return 0 if rows else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
