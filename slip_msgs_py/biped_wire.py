@@ -81,6 +81,24 @@ def stamp_ns(stamp: Time) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+def new_message(names: Sequence[str], frame_id: str = "") -> JointState:
+    """A message with ``names`` in ``frame_id``; the builders take an ``out`` made by an earlier call
+    to refill instead (saves rebuilding the name list every tick)."""
+    msg = JointState()
+    msg.header.frame_id = frame_id
+    msg.name = list(names)
+    return msg
+
+
+def append_fields(base: JointState, names: Sequence[str], values: Sequence[float]) -> JointState:
+    """``base`` with the entries ``names`` added (position = ``values``, velocity and effort 0): an event's fields."""
+    base.name = [*base.name, *names]
+    base.position = [*base.position, *values]
+    base.velocity = [*base.velocity, *([0.0] * len(names))]
+    base.effort = [*base.effort, *([0.0] * len(names))]
+    return base
+
+
 @dataclass(frozen=True)
 class LegReadings:
     """Shank length, rate and spring force of both legs (rest length, 0, 0 in flight)."""
@@ -98,12 +116,7 @@ def state_message(
 
     ``out``: a message made by an earlier call to refill (saves rebuilding the name list every tick)."""
     x, y, a, pl, pr, xd, yd, ad, pld, prd = (float(v) for v in state[:10])
-    if out is None:
-        msg = JointState()
-        msg.header.frame_id = "world"
-        msg.name = list(STATE_NAMES)
-    else:
-        msg = out
+    msg = out if out is not None else new_message(STATE_NAMES, "world")
     msg.header.stamp = to_time(stamp)
     half = 0.5 * math.pi
     msg.position = [
@@ -150,11 +163,7 @@ def state_from(msg: JointState) -> list[float]:
 
 def command_message(stamp: Time, torques: Sequence[float], out: JointState | None = None) -> JointState:
     """A hip-torque command answering the state stamped ``stamp`` (``out``: a message to refill)."""
-    if out is None:
-        msg = JointState()
-        msg.name = list(COMMAND_NAMES)
-    else:
-        msg = out
+    msg = out if out is not None else new_message(COMMAND_NAMES)
     msg.header.stamp = stamp
     msg.effort = [float(torques[0]), float(torques[1])]
     return msg
@@ -178,11 +187,7 @@ def event_message(
     """An event: the state layout of ``base`` plus event_leg, stride_index and ``extras``."""
     names = ["event_leg", "stride_index", *(extras or {})]
     values = [LEG_CODE.get(leg, -1.0), float(stride_index), *(float(v) for v in (extras or {}).values())]
-    base.name = [*base.name, *names]
-    base.position = [*base.position, *values]
-    base.velocity = [*base.velocity, *([0.0] * len(names))]
-    base.effort = [*base.effort, *([0.0] * len(names))]
-    return base
+    return append_fields(base, names, values)
 
 
 def event_fields(msg: JointState, required: Sequence[str] = ()) -> dict[str, float]:

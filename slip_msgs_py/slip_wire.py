@@ -43,7 +43,15 @@ from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 
 from slip_control.laws.slip_real_time import SlipObservation
-from slip_msgs_py.biped_wire import PERTURBATION_FIELDS, WireError, seconds_to_ns, stamp_ns, to_time
+from slip_msgs_py.biped_wire import (
+    PERTURBATION_FIELDS,
+    WireError,
+    append_fields,
+    new_message,
+    seconds_to_ns,
+    stamp_ns,
+    to_time,
+)
 
 __all__ = [
     "ACTUATED_STATE_NAMES", "COMMAND_NAMES", "PERTURBATION_FIELDS", "STATE_NAMES", "STRIDE_FIELDS",
@@ -67,13 +75,7 @@ def state_message(
     observation, ``leg`` (length, rate, spring force), ``torque`` the stance torque of the last period.
 
     ``out``: a message made by an earlier call to refill (saves rebuilding the name list every tick)."""
-    names = STATE_NAMES[model]
-    if out is None:
-        msg = JointState()
-        msg.header.frame_id = "world"
-        msg.name = list(names)
-    else:
-        msg = out
+    msg = out if out is not None else new_message(STATE_NAMES[model], "world")
     msg.header.stamp = to_time(stamp)
     trunk = model == "trunk-slip"
     x, z = float(state[0]), float(state[1])
@@ -136,11 +138,7 @@ def state_from(msg: JointState) -> list[float]:
 
 def command_message(stamp: Time, torque: float, landing_angle: float, out: JointState | None = None) -> JointState:
     """A command answering the state stamped ``stamp`` (``out``: a message to refill)."""
-    if out is None:
-        msg = JointState()
-        msg.name = list(COMMAND_NAMES)
-    else:
-        msg = out
+    msg = out if out is not None else new_message(COMMAND_NAMES)
     msg.header.stamp = stamp
     msg.position = [0.0, float(landing_angle)]
     msg.effort = [float(torque), 0.0]
@@ -167,11 +165,7 @@ def event_message(base: JointState, stride_index: int, extras: Mapping[str, floa
     """An event: the state layout of ``base`` plus stride_index and ``extras``."""
     names = ["stride_index", *(extras or {})]
     values = [float(stride_index), *(float(v) for v in (extras or {}).values())]
-    base.name = [*base.name, *names]
-    base.position = [*base.position, *values]
-    base.velocity = [*base.velocity, *([0.0] * len(names))]
-    base.effort = [*base.effort, *([0.0] * len(names))]
-    return base
+    return append_fields(base, names, values)
 
 
 def event_fields(msg: JointState) -> dict[str, float]:

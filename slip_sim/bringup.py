@@ -19,6 +19,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Generic, TypeVar
 
 from slip_sim.cli_common import EXIT_FAILED, OneLineParser, fail
 from slip_sim.config import ConfigError, config_dir, load_config
@@ -83,9 +84,12 @@ class StrideRow:
     refs: tuple[float, float, float]
 
 
+Row = TypeVar("Row")
+
+
 @dataclass
-class RunSummary:
-    rows: list[StrideRow] = field(default_factory=list)
+class RunSummary(Generic[Row]):
+    rows: list[Row] = field(default_factory=list)
     fall: str = ""
     falls: int = 0
     wall: float = 0.0
@@ -142,126 +146,220 @@ def main(argv: Sequence[str] | None = None) -> int:
     bad = [x for x in layers if x not in ROLES]
     if bad:
         fail(PROG, f"--layers: unknown layer(s) {bad}; allowed: {', '.join(ROLES)}")
-    domain = args.domain_id if args.domain_id is not None else 100 + os.getpid() % 100
-    if not 0 <= domain <= 232:
-        fail(PROG, f"--domain-id {domain}: must be in [0, 232]")
-    try:
-        summary = run(args, path.resolve(), config, layers, domain)
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted; all nodes stopped", file=sys.stderr)
-        return 130
-    except RuntimeError as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return EXIT_FAILED
-    print_summary(summary, args)
-    return 1 if summary.fall else 0
+    return Bringup(args, path, config, layers).main()
 
 
-def run(args: argparse.Namespace, path: Path, config: object, layers: list[str], domain: int) -> RunSummary:
-    from slip_sim.launch import ProcessGroup, child_environment, node_command, start_system
+class Bringup:
+    """One slip-bringup run: start the nodes (and the recorder), drive the run, print the summary.
 
-    log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="slip_bringup_"))
-    env = child_environment(domain, str(log_dir / "ros"), args.network)
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_LOG_DIR")})
-    if not args.network:
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    sim_params = {"control_period": float(args.period), "wait_for_recorder": not args.no_record, "mode": args.mode}
-    with ProcessGroup(env, log_dir) as group:
-        start_system(group, path, layers, sim_params)
-        if not args.no_record:
-            bag = Path(args.bag) if args.bag else Path("runs") / time.strftime("slip_%Y%m%d_%H%M%S")
-            if bag.exists():
-                raise RuntimeError(f"bag {bag} exists; choose a new --bag path")
-            bag.parent.mkdir(parents=True, exist_ok=True)
-            args.bag = str(bag)
-            group.stop_first = ("recorder",)
-            group.start("recorder", node_command("slip_sim.nodes.recorder", parameters={
-                "output": str(bag.resolve()), "storage": args.storage, "config": str(path)}))
-        return _drive(args, group, config, layers, log_dir)
+    This is the biped's; :class:`slip_sim.slip_bringup.SlipBringup` overrides the parts that differ for
+    the one-leg models (which nodes, the stride rows and table, the texts' units)."""
 
+    #: after sim times and speeds in the printed texts (the one-leg models print their own units once)
+    TIME_UNIT = " s"
+    SPEED_UNIT = " m/s"
 
-def _drive(args: argparse.Namespace, group: object, config: object, layers: list[str], log_dir: Path) -> RunSummary:
-    import numpy as np
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-    from sensor_msgs.msg import JointState
+    def __init__(self, args: argparse.Namespace, path: Path, config: Any, layers: list[str]) -> None:
+        self.args = args
+        self.path = path.resolve()
+        self.config = config
+        self.layers = layers
 
-    from slip_msgs_py import biped_wire as wire
-    from slip_msgs_py import topics
-    from slip_sim import ros_client
-    from slip_sim.models import registry
-    from slip_sim.models.biped import Biped
-    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
+    def main(self) -> int:
+        args = self.args
+        domain = args.domain_id if args.domain_id is not None else 100 + os.getpid() % 100
+        if not 0 <= domain <= 232:
+            fail(PROG, f"--domain-id {domain}: must be in [0, 232]")
+        try:
+            summary = self.run(domain)
+        except KeyboardInterrupt:
+            print(f"{PROG}: interrupted; all nodes stopped", file=sys.stderr)
+            return 130
+        except RuntimeError as exc:
+            print(f"{PROG}: error: {exc}", file=sys.stderr)
+            return EXIT_FAILED
+        self.print_summary(summary)
+        return 1 if summary.fall else 0
 
-    # no rclpy signal handlers: SIGINT/SIGTERM raise KeyboardInterrupt here, and the context stays usable
-    # to pause the simulator before the recorder drains (rclpy's handler would shut the context down)
-    rclpy.init(args=["--ros-args", "--disable-rosout-logs"], signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("slip_bringup")
-    summary = RunSummary()
-    weight = registry.build(config).weight  # type: ignore[arg-type]
-    started = time.monotonic()
-    try:
-        deadline = time.monotonic() + args.timeout
-        client = node.create_client(ros_client.SetParameters, topics.SWITCH_CONTROLLER)
-        while not client.wait_for_service(timeout_sec=0.5):
-            _check_alive(group, deadline)
-        while not args.no_record and node.count_subscribers(topics.CLOCK.name) < 1:  # the recorder is listening
-            _check_alive(group, deadline)
-            time.sleep(0.1)
-        result = ros_client.switch(node, [DEFAULT_LAYER_NODES[r] for r in layers])
-        if not result.successful:
-            raise RuntimeError(f"could not activate the layers: {result.reason}")
-        if not args.quiet:
-            print(f"{PROG}: {result.reason}; logs in {log_dir}")
-            print(HEADER)
+    # the parts a model changes ---------------------------------------------------------------
+    def start_nodes(self, group: Any) -> None:
+        """Start the simulator and the layer nodes."""
+        from slip_sim.launch import start_system
 
-        def on_stride(msg: JointState) -> None:
-            f = wire.event_fields(msg)
-            _, refs = wire.observation_from(msg)
-            section = [float(v) for v in Biped.section_of(np.array(wire.state_from(msg)))]
-            row = StrideRow(int(f["stride_index"]), wire.stamp_ns(msg.header.stamp) * 1e-9, section,
-                            f["stride_time"], f["stride_length"], f["mean_speed"],
-                            f["hip_work"] / (weight * f["stride_length"]),
-                            (refs.trunk_reference, refs.landing_angle, refs.desired_speed))
-            summary.rows.append(row)
-            if not args.quiet:
-                print(format_row(row), flush=True)
+        args = self.args
+        sim_params = {"control_period": float(args.period), "wait_for_recorder": not args.no_record,
+                      "mode": args.mode}
+        start_system(group, self.path, self.layers, sim_params)
+        group.stop_first = ("recorder",)
 
-        def on_fall(msg: JointState) -> None:
-            summary.fall = f"fell at t={wire.stamp_ns(msg.header.stamp) * 1e-9:.3f} s"
-            summary.falls += 1
+    def banner(self, reason: str, log_dir: Path) -> None:
+        """What is printed once the layers are active (not with --quiet)."""
+        print(f"{PROG}: {reason}; logs in {log_dir}")
+        print(HEADER)
 
-        node.create_subscription(JointState, topics.STRIDE.name, on_stride, topics.RELIABLE)
-        node.create_subscription(JointState, topics.FALL.name, on_fall, topics.RELIABLE)
-        ros_client.pause(node, False)
+    def stride_row(self, msg: Any) -> Any:
+        """The table row of a stride event message."""
+        import numpy as np
+
+        from slip_msgs_py import biped_wire as wire
+        from slip_sim.models.biped import Biped
+
+        f = wire.event_fields(msg)
+        _, refs = wire.observation_from(msg)
+        section = [float(v) for v in Biped.section_of(np.array(wire.state_from(msg)))]
+        return StrideRow(int(f["stride_index"]), wire.stamp_ns(msg.header.stamp) * 1e-9, section,
+                         f["stride_time"], f["stride_length"], f["mean_speed"],
+                         f["hip_work"] / (self.model.weight * f["stride_length"]),
+                         (refs.trunk_reference, refs.landing_angle, refs.desired_speed))
+
+    def format_row(self, row: Any) -> str:
+        return format_row(row)
+
+    def resets_after_fall(self) -> bool:
+        """--on-fall reset: reset the simulator after a fall and go on."""
+        return bool(self.args.on_fall == "reset")
+
+    def perturbation_due(self, strides: int, at: int) -> bool:
+        """Request the next perturbation now (``strides`` completed, it is scheduled ``at``; none that
+        would land after the last stride)?"""
+        return bool(self.args.strides > strides >= at)
+
+    def perturbation_outcome(self, answer: Any) -> str:
+        """The end of the line printed for a requested perturbation (``answer``: the service's result)."""
+        return "at the next section" if answer.successful else f"refused: {answer.reason}"
+
+    def sim_time(self, rows: list[Any]) -> float:
+        return float(sum(r.stride_time for r in rows))  # = rows[-1].time without resets
+
+    def summary_label(self) -> str:
+        """Before the stride count in the summary's headline."""
+        return ""
+
+    def rtf_note(self) -> str:
+        """After the real-time factor in the summary's headline."""
+        return ""
+
+    def section_text(self, row: Any) -> str:
+        """The last section state in the summary."""
+        return f"v={row.section[0]:.4f} m/s, alpha={math.degrees(row.section[5]):.3f} deg"
+
+    # the shared run ---------------------------------------------------------------------------
+    def run(self, domain: int) -> RunSummary[Any]:
+        from slip_sim.launch import ProcessGroup, child_environment, node_command
+
+        args = self.args
+        log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="slip_bringup_"))
+        env = child_environment(domain, str(log_dir / "ros"), args.network)
+        os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_LOG_DIR")})
+        if not args.network:
+            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        with ProcessGroup(env, log_dir) as group:
+            self.start_nodes(group)
+            if not args.no_record:
+                bag = Path(args.bag) if args.bag else Path("runs") / time.strftime("slip_%Y%m%d_%H%M%S")
+                if bag.exists():
+                    raise RuntimeError(f"bag {bag} exists; choose a new --bag path")
+                bag.parent.mkdir(parents=True, exist_ok=True)
+                args.bag = str(bag)
+                group.start("recorder", node_command("slip_sim.nodes.recorder", parameters={
+                    "output": str(bag.resolve()), "storage": args.storage, "config": str(self.path)}))
+            return self.drive(group, log_dir)
+
+    def drive(self, group: Any, log_dir: Path) -> RunSummary[Any]:
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+        from sensor_msgs.msg import JointState
+
+        from slip_msgs_py import biped_wire as wire
+        from slip_msgs_py import topics
+        from slip_sim import ros_client
+        from slip_sim.models import registry
+        from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
+
+        args = self.args
+        # no rclpy signal handlers: SIGINT/SIGTERM raise KeyboardInterrupt here, and the context stays usable
+        # to pause the simulator before the recorder drains (rclpy's handler would shut the context down)
+        rclpy.init(args=["--ros-args", "--disable-rosout-logs"], signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node("slip_bringup")
+        summary: RunSummary[Any] = RunSummary()
+        self.model = registry.build(self.config)
         started = time.monotonic()
-        schedule = perturbation_schedule(args)
-        while len(summary.rows) < args.strides and not summary.fall:
-            rclpy.spin_once(node, timeout_sec=0.1)
-            _check_alive(group, math.inf)
-            if summary.fall and args.on_fall == "reset":
+        try:
+            deadline = time.monotonic() + args.timeout
+            client = node.create_client(ros_client.SetParameters, topics.SWITCH_CONTROLLER)
+            while not client.wait_for_service(timeout_sec=0.5):
+                _check_alive(group, deadline)
+            while not args.no_record and node.count_subscribers(topics.CLOCK.name) < 1:  # the recorder is listening
+                _check_alive(group, deadline)
+                time.sleep(0.1)
+            result = ros_client.switch(node, [DEFAULT_LAYER_NODES[r] for r in self.layers])
+            if not result.successful:
+                raise RuntimeError(f"could not activate the layers: {result.reason}")
+            if not args.quiet:
+                self.banner(result.reason, log_dir)
+
+            def on_stride(msg: JointState) -> None:
+                row = self.stride_row(msg)
+                summary.rows.append(row)
                 if not args.quiet:
-                    print(f"{PROG}: {summary.fall}; reset to the initial state", flush=True)
-                ros_client.reset(node)
-                summary.fall = ""
-            if schedule and len(summary.rows) >= schedule[0][0]:
-                _, (d_speed, d_trunk, d_rate) = schedule.pop(0)
-                ros_client.perturb(node, d_speed, d_trunk, d_rate)
-                if not args.quiet:
-                    print(f"{PROG}: perturbation d_speed={d_speed:+g} m/s, d_trunk={d_trunk:+g} deg, "
-                          f"d_trunk_rate={d_rate:+g} deg/s at the next section", flush=True)
-            if args.duration is not None and summary.rows and summary.rows[-1].time >= args.duration:
-                break
-        summary.wall = time.monotonic() - started
-        ros_client.pause(node, True)
-        time.sleep(0.5)  # let the recorder take the last messages before everyone is stopped
-    except KeyboardInterrupt:  # Ctrl-C / SIGTERM: stop the robot first, so the recorder drains a quiet system
-        ros_client.pause_quietly(node)
-        raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return summary
+                    print(self.format_row(row), flush=True)
+
+            def on_fall(msg: JointState) -> None:
+                summary.fall = f"fell at t={wire.stamp_ns(msg.header.stamp) * 1e-9:.3f}{self.TIME_UNIT}"
+                summary.falls += 1
+
+            node.create_subscription(JointState, topics.STRIDE.name, on_stride, topics.RELIABLE)
+            node.create_subscription(JointState, topics.FALL.name, on_fall, topics.RELIABLE)
+            ros_client.pause(node, False)
+            started = time.monotonic()
+            schedule = perturbation_schedule(args)
+            while len(summary.rows) < args.strides and not summary.fall:
+                rclpy.spin_once(node, timeout_sec=0.1)
+                _check_alive(group, math.inf)
+                if summary.fall and self.resets_after_fall():
+                    if not args.quiet:
+                        print(f"{PROG}: {summary.fall}; reset to the initial state", flush=True)
+                    ros_client.reset(node)
+                    summary.fall = ""
+                if schedule and self.perturbation_due(len(summary.rows), schedule[0][0]):
+                    _, (d_speed, d_trunk, d_rate) = schedule.pop(0)
+                    answer = ros_client.perturb(node, d_speed, d_trunk, d_rate)
+                    if not args.quiet:
+                        print(f"{PROG}: perturbation d_speed={d_speed:+g}{self.SPEED_UNIT}, d_trunk={d_trunk:+g} deg, "
+                              f"d_trunk_rate={d_rate:+g} deg/s {self.perturbation_outcome(answer)}", flush=True)
+                if args.duration is not None and summary.rows and summary.rows[-1].time >= args.duration:
+                    break
+            summary.wall = time.monotonic() - started
+            ros_client.pause(node, True)
+            time.sleep(0.5)  # let the recorder take the last messages before everyone is stopped
+        except KeyboardInterrupt:  # Ctrl-C / SIGTERM: stop the robot first, so the recorder drains a quiet system
+            ros_client.pause_quietly(node)
+            raise
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+        return summary
+
+    def print_summary(self, summary: RunSummary[Any]) -> None:
+        args = self.args
+        rows = summary.rows
+        if not rows:
+            print(f"{PROG}: no stride completed ({summary.fall or 'stopped'})")
+            return
+        sim_time = self.sim_time(rows)
+        last = rows[-5:]
+        v_avg = sum(r.mean_speed for r in last) / len(last)
+        print(f"\n{PROG}: {self.summary_label()}{len(rows)} strides, {sim_time:.2f}{self.TIME_UNIT} simulated in "
+              f"{summary.wall:.2f} s wall (real-time factor "
+              f"{sim_time / summary.wall if summary.wall else float('nan'):.2f}{self.rtf_note()})")
+        print(f"  mean speed over the last {len(last)} strides: {v_avg:.4f}{self.SPEED_UNIT}; "
+              f"last section {self.section_text(rows[-1])}")
+        if summary.fall:
+            print(f"  FALL: {summary.fall}")
+        if summary.falls and self.resets_after_fall():
+            print(f"  falls: {summary.falls}, each followed by a reset to the initial state")
+        if not args.no_record:
+            print(f"  recorded to {args.bag} ({args.storage}); inspect with: slip-bag info {args.bag}")
 
 
 SERIES_SIGNS = ((1, 1, 1), (-1, 1, -1), (1, -1, -1), (-1, -1, 1))
@@ -286,26 +384,6 @@ def _check_alive(group: object, deadline: float) -> None:
                            f"{group.tail(p.name, 3).strip()}")  # type: ignore[attr-defined]
     if time.monotonic() > deadline:
         raise RuntimeError("the nodes did not come up in time (see --timeout and the logs)")
-
-
-def print_summary(summary: RunSummary, args: argparse.Namespace) -> None:
-    rows = summary.rows
-    if not rows:
-        print(f"{PROG}: no stride completed ({summary.fall or 'stopped'})")
-        return
-    sim_time = sum(r.stride_time for r in rows)  # = rows[-1].time without resets
-    last = rows[-5:]
-    v_avg = sum(r.mean_speed for r in last) / len(last)
-    print(f"\n{PROG}: {len(rows)} strides, {sim_time:.2f} s simulated in {summary.wall:.2f} s wall "
-          f"(real-time factor {sim_time / summary.wall if summary.wall else float('nan'):.2f})")
-    print(f"  mean speed over the last {len(last)} strides: {v_avg:.4f} m/s; "
-          f"last section v={rows[-1].section[0]:.4f} m/s, alpha={math.degrees(rows[-1].section[5]):.3f} deg")
-    if summary.fall:
-        print(f"  FALL: {summary.fall}")
-    if summary.falls and args.on_fall == "reset":
-        print(f"  falls: {summary.falls}, each followed by a reset to the initial state")
-    if not args.no_record:
-        print(f"  recorded to {args.bag} ({args.storage}); inspect with: slip-bag info {args.bag}")
 
 
 if __name__ == "__main__":

@@ -17,12 +17,13 @@ node is already matched with the simulator and answers the very next message onc
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import InvalidParameterValueException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -49,24 +50,26 @@ TRANSITIONS = {
 
 
 class LayerNode(Node):
-    """A control layer as a managed node. Subclasses set ``KEYS`` and implement the hooks."""
+    """A control layer as a managed node. Subclasses set ``KEYS`` and implement the hooks.
+
+    The gains are the biped's (:class:`BipedControlParameters`) unless a subclass says otherwise:
+    :meth:`load_defaults` reads the ``config`` parameter and gives the gains' defaults (it may set
+    ``KEYS``, ``gains_class`` and declare more parameters, checked by :meth:`check_parameter`)."""
 
     KEYS: tuple[str, ...] = ()
+    #: the dataclass whose parameter specs declare and validate ``KEYS``
+    gains_class: type[Any] = BipedControlParameters
+    #: the ``config`` parameter's description
+    CONFIG_DESCRIPTION = "optional biped model YAML whose control section gives the default gains"
 
     def __init__(self, name: str) -> None:
         super().__init__(name)
         self.lifecycle_state = State.PRIMARY_STATE_UNCONFIGURED
-        self.declare_parameter("config", "", ParameterDescriptor(
-            description="optional biped model YAML whose control section gives the default gains"))
+        self.declare_parameter("config", "", ParameterDescriptor(description=self.CONFIG_DESCRIPTION))
         self.declare_parameter("autostart", False, ParameterDescriptor(
             description="configure and activate at start (running a node alone)"))
-        defaults = to_mapping(BipedControlParameters())
-        path = str(self.get_parameter("config").value)
-        self.model_config: ModelConfig | None = None
-        if path:
-            self.model_config = load_config(path, model="biped")
-            defaults = to_mapping(self.model_config.control)
-        table = specs(BipedControlParameters)
+        defaults = self.load_defaults(str(self.get_parameter("config").value))
+        table = specs(self.gains_class)
         for key in self.KEYS:
             _, spec = table[key]
             descriptor = ParameterDescriptor(
@@ -84,21 +87,34 @@ class LayerNode(Node):
             for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
                 self.apply_transition(transition)
 
+    def load_defaults(self, path: str) -> Mapping[str, float]:
+        """Load ``path`` (the ``config`` parameter; optional here: a biped YAML) into ``model_config``
+        and return the default of each of ``KEYS``."""
+        self.model_config: ModelConfig | None = None
+        if not path:
+            return to_mapping(BipedControlParameters())
+        self.model_config = load_config(path, model="biped")
+        return to_mapping(self.model_config.control)
+
     @property
     def active(self) -> bool:
         return self.lifecycle_state == State.PRIMARY_STATE_ACTIVE
 
     # parameters ------------------------------------------------------------------------------
     def _validate(self, params: Sequence[Parameter]) -> SetParametersResult:
-        table = specs(BipedControlParameters)
+        table = specs(self.gains_class)
         for p in params:
-            if p.name not in self.KEYS:
-                continue
             try:
-                table[p.name][1].check(p.value)
+                if p.name in self.KEYS:
+                    table[p.name][1].check(p.value)
+                else:
+                    self.check_parameter(p)
             except ParameterError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
+
+    def check_parameter(self, p: Parameter) -> None:
+        """Validate a parameter other than the gains (raise :class:`ParameterError`); any value is fine here."""
 
     def gains(self) -> BipedControlParameters:
         """The layer's parameters as the validated dataclass (other keys at their defaults)."""
@@ -132,6 +148,10 @@ class LayerNode(Node):
         return response
 
 
+#: launch mistakes (bad config, an out-of-range gain in -p / --params-file): one line, exit 2
+USER_ERRORS = (ConfigError, ParameterError, InvalidParameterValueException)
+
+
 def run_layer(prog: str, factory: Callable[[], Any], argv: Sequence[str] | None = None) -> int:
     """``main()`` of a layer node: spin until Ctrl-C / SIGTERM; one-line errors for bad configs."""
-    return run_node(prog, factory, lambda node: spin_with(EventsExecutor(), node), (ConfigError, ParameterError), argv)
+    return run_node(prog, factory, lambda node: spin_with(EventsExecutor(), node), USER_ERRORS, argv)

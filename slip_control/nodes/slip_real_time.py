@@ -9,23 +9,19 @@ is required. Its gains are ROS parameters with the YAML keys, units and ranges (
 ``feedback_case``; actuated-SLIP: ``hip_torque``, ``landing_angle_deg``); a set outside the range is
 rejected with the reason.
 
-A managed node with the lifecycle of :class:`slip_control.nodes.layer_node.LayerNode` (reused: the
-state machine and the ``~/change_state`` / ``~/get_state`` services); only the parameter set-up is
-its own, since ``LayerNode`` declares the biped's gains. Its default name is the real-time role's
-(``slip_real_time``), so ``/slip/switch_controller`` and ``slip-bringup`` activate it as they do the
-biped's.
+A managed node, a :class:`slip_control.nodes.layer_node.LayerNode` (the state machine, the
+``~/change_state`` / ``~/get_state`` services, the gains as validated parameters); only where its
+gains and their defaults come from is its own (:meth:`SlipRealTimeNode.load_defaults`). Its default
+name is the real-time role's (``slip_real_time``), so ``/slip/switch_controller`` and ``slip-bringup``
+activate it as they do the biped's.
 """
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Mapping, Sequence
 
-from lifecycle_msgs.msg import State, Transition
-from lifecycle_msgs.srv import ChangeState, GetState
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.node import Node
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
@@ -36,7 +32,7 @@ from slip_msgs_py import slip_wire as wire
 from slip_msgs_py import topics
 from slip_sim.config import ConfigError, load_config
 from slip_sim.models.actuated_slip import ActuatedSlipParameters
-from slip_sim.params import ParameterError, from_mapping, specs, to_mapping
+from slip_sim.params import ParameterError, from_mapping, to_mapping
 
 MODELS = ("trunk-slip", "actuated-slip")
 #: the actuated-SLIP parameters its law uses (the rest of ``physical`` is the plant's)
@@ -46,18 +42,15 @@ ACTUATED_KEYS = ("hip_torque", "landing_angle_deg")
 class SlipRealTimeNode(LayerNode):
     """The one-leg real-time layer as a managed node."""
 
+    CONFIG_DESCRIPTION = "trunk-slip or actuated-slip model YAML: the law and its default gains"
+
     def __init__(self, name: str = "slip_real_time") -> None:
         self.law: SlipRealTimeLaw | None = None
         self.command: JointState | None = None
-        # LayerNode.__init__ declares the biped's gains; this node declares its model's, then creates
-        # the same lifecycle services (LayerNode's state machine and service callbacks are inherited).
-        Node.__init__(self, name)
-        self.lifecycle_state = State.PRIMARY_STATE_UNCONFIGURED
-        self.declare_parameter("config", "", ParameterDescriptor(
-            description="trunk-slip or actuated-slip model YAML: the law and its default gains"))
-        self.declare_parameter("autostart", False, ParameterDescriptor(
-            description="configure and activate at start (running a node alone)"))
-        path = str(self.get_parameter("config").value)
+        super().__init__(name)
+
+    def load_defaults(self, path: str) -> Mapping[str, float]:
+        """The model's gains: ``config`` is required; Trunk-SLIP adds the ``feedback_case`` parameter."""
         if not path:
             raise ConfigError("parameter 'config' is required (config/trunk_slip_*.yaml or config/actuated_slip.yaml)")
         self.model_config = self.slip_config = load_config(path)
@@ -65,7 +58,6 @@ class SlipRealTimeNode(LayerNode):
         if self.model not in MODELS:
             raise ConfigError(f"{path}: slip-monopod-real-time runs {', '.join(MODELS)}; got {self.model} "
                               "(the biped's real-time layer is slip-real-time)")
-        self.gains_class: type[Any]
         if self.model == "trunk-slip":
             self.gains_class = TrunkSlipControlParameters
             defaults = to_mapping(self.slip_config.control)
@@ -75,35 +67,11 @@ class SlipRealTimeNode(LayerNode):
             self.gains_class = ActuatedSlipParameters
             defaults = {k: v for k, v in to_mapping(self.slip_config.physical).items() if k in ACTUATED_KEYS}
         self.KEYS = tuple(defaults)
-        table = specs(self.gains_class)
-        for key in self.KEYS:
-            spec = table[key][1]
-            descriptor = ParameterDescriptor(
-                description=f"{spec.doc} [{spec.unit}] allowed {spec.describe_range()}",
-                floating_point_range=[FloatingPointRange(from_value=spec.low, to_value=spec.high)],
-            )
-            self.declare_parameter(key, float(defaults[key]), descriptor)
-        self.add_on_set_parameters_callback(self._validate)
-        self.add_post_set_parameters_callback(lambda params: self.rebuild())
-        self.rebuild()
-        self.make_interfaces()
-        self.create_service(ChangeState, f"{self.get_name()}/change_state", self._on_change_state)
-        self.create_service(GetState, f"{self.get_name()}/get_state", self._on_get_state)
-        if self.get_parameter("autostart").value:
-            for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
-                self.apply_transition(transition)
+        return defaults
 
-    def _validate(self, params: Sequence[Parameter]) -> SetParametersResult:
-        table = specs(self.gains_class)
-        for p in params:
-            try:
-                if p.name in self.KEYS:
-                    table[p.name][1].check(p.value)
-                elif p.name == "feedback_case" and p.value not in FEEDBACK_CASES:
-                    raise ParameterError(f"feedback_case={p.value!r} is unknown; allowed: {', '.join(FEEDBACK_CASES)}")
-            except ParameterError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+    def check_parameter(self, p: Parameter) -> None:
+        if p.name == "feedback_case" and p.value not in FEEDBACK_CASES:
+            raise ParameterError(f"feedback_case={p.value!r} is unknown; allowed: {', '.join(FEEDBACK_CASES)}")
 
     def rebuild(self) -> None:
         values = {key: float(self.get_parameter(key).value) for key in self.KEYS}

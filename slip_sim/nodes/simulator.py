@@ -19,40 +19,39 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import ClassVar
 
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
-from rcl_interfaces.srv import SetParameters
-from rclpy.executors import Executor
-from rclpy.experimental import EventsExecutor
-from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
+from rcl_interfaces.msg import ParameterDescriptor
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
-from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
 from slip_control.laws.biped import BipedReferences, LayeredController
 from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import topics
 from slip_msgs_py.markers import BipedGeometry, biped_markers
-from slip_sim.config import ConfigError, load_config
+from slip_sim.config import ConfigError
 from slip_sim.models import registry
 from slip_sim.nodes.node_main import run_node
-from slip_sim.nodes.switching import ROLES, LayerSwitcher, SwitchError, layer_specs, parse_switch_request
+from slip_sim.nodes.sim_common import NODE_NAME as NODE_NAME  # the same node name for every model
+from slip_sim.nodes.sim_common import SimulatorBase, destroy_switcher, spin_simulator, stride_extras
+from slip_sim.nodes.switching import LayerSwitcher, SwitchError, layer_specs
 from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
 
-NODE_NAME = "slip_simulator"
 
-
-class SimulatorNode(Node):
+class SimulatorNode(SimulatorBase):
     """The biped plant behind ROS topics and services (lockstep with the control layers)."""
 
+    INITIAL_LEG = "left"
+    #: /slip/perturb limits: m/s, deg, deg/s
+    PERTURB_LIMITS: ClassVar[Mapping[str, float] | None] = {
+        "d_speed": 10.0, "d_trunk_angle_deg": 90.0, "d_trunk_rate_deg_s": 1000.0}
+
     def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+        super().__init__()
         self.declare_parameter("config", "", ParameterDescriptor(description="model YAML (config/biped*.yaml)"))
         self.declare_parameter("control_period", 1e-3, ParameterDescriptor(description="s"))
         self.declare_parameter("watchdog_timeout", 0.05, ParameterDescriptor(description="wall s"))
@@ -67,52 +66,33 @@ class SimulatorNode(Node):
         self.declare_parameter("mode", "lockstep", ParameterDescriptor(
             description="lockstep (wait for each command) | real_time (paced to the wall clock, hold the latest)"))
         self.declare_parameter("layers", layer_specs())
-        path = str(self.get_parameter("config").value)
-        if not path:
-            raise ConfigError("parameter 'config' is required (a biped model YAML, e.g. config/biped.yaml)")
-        self.config = load_config(path)
-        if self.config.model != "biped":
-            raise ConfigError(f"{path}: the simulator node runs the biped; got {self.config.model}")
-        self.period = float(self.get_parameter("control_period").value)
-        if not (math.isfinite(self.period) and 1e-5 <= self.period <= 0.1):
-            raise ConfigError(f"control_period={self.period}: must be in [1e-5, 0.1] s")
-        self.watchdog = float(self.get_parameter("watchdog_timeout").value)
+        self.config = self._load_config("a biped model YAML, e.g. config/biped.yaml", ("biped",),
+                                        "the simulator node runs the biped")
+        self._read_common_parameters()
         self.safe_damping = float(self.get_parameter("safe_hip_damping").value)
         self.max_torque = float(self.get_parameter("max_hip_torque").value)
         if not (math.isfinite(self.max_torque) and self.max_torque > 0):
             raise ConfigError(f"max_hip_torque={self.max_torque}: must be a finite number > 0 (N m)")
         self.marker_every = max(0, round(float(self.get_parameter("marker_period").value) / self.period))
         self.odom_every = max(0, round(float(self.get_parameter("odom_period").value) / self.period))
-        self.clock_msg = Clock()
-        self.state_msg: JointState | None = None
         self.odom_msg = Odometry()
         self.odom_msg.header.frame_id = "world"
         self.odom_msg.child_frame_id = "hip"
-        self.paused = bool(self.get_parameter("start_paused").value)
-        self.wait_for_recorder = bool(self.get_parameter("wait_for_recorder").value)
         self.mode = str(self.get_parameter("mode").value)
         if self.mode not in ("lockstep", "real_time"):
             raise ConfigError(f"mode={self.mode!r}: allowed lockstep, real_time")
-        self.wall_start: float | None = None
+        self.wall_start = None
         self.held_command: tuple[int, tuple[float, float]] | None = None
         self.biped = registry.build(self.config)
         self.geometry = BipedGeometry.from_parameters(self.biped.params)
         self.initial_section = registry.to_internal(self.biped, self.config.guess)
         self.switcher = LayerSwitcher(self, [str(v) for v in self.get_parameter("layers").value])
 
-        self.pub_clock = self.create_publisher(Clock, topics.CLOCK.name, topics.CLOCK_QOS)
-        self.pub_state = self.create_publisher(JointState, topics.JOINT_STATES.name, topics.RELIABLE)
+        self._create_common_interfaces()
         self.pub_odom = self.create_publisher(Odometry, topics.ODOM.name, topics.RELIABLE)
         self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS.name, topics.RELIABLE)
-        self.pub_events = {
-            kind: self.create_publisher(JointState, topic.name, topics.RELIABLE)
-            for kind, topic in topics.EVENT_TOPICS.items()
-        }
-        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.RELIABLE)
         self.pub_safety = self.create_publisher(JointState, topics.SAFETY.name, topics.RELIABLE)
         self.safe_mode = False
-        self.pub_active = self.create_publisher(DiagnosticStatus, topics.ACTIVE_LAYERS.name, topics.LATCHED)
-        self.create_subscription(JointState, topics.HIP_TORQUE_CMD.name, self._on_command, topics.RELIABLE)
         self.create_subscription(
             JointState, topics.EVENT_LAYER_REFERENCES.name,
             lambda m: self._on_reference(m, "event"), topics.RELIABLE,
@@ -121,29 +101,16 @@ class SimulatorNode(Node):
             JointState, topics.STRIDE_LAYER_REFERENCES.name,
             lambda m: self._on_reference(m, "stride"), topics.RELIABLE,
         )
-        self.create_service(SetParameters, topics.SWITCH_CONTROLLER, self._on_switch)
-        self.create_service(SetBool, topics.PAUSE, self._on_pause)
-        self.create_service(Trigger, topics.RESET, self._on_reset)
-        self.create_service(SetParameters, topics.PERTURB, self._on_perturb)
         self.pub_age = self.create_publisher(Float64, topics.COMMAND_AGE.name, topics.RELIABLE)
-        self.recorder_matched: dict[str, int] | None = None
-        self.create_subscription(DiagnosticStatus, topics.RECORDER_STATUS.name, self._on_recorder_status,
-                                 topics.LATCHED)
 
-        self.commands: dict[int, tuple[float, float]] = {}
         self.reference_updates: dict[str, dict[int, dict[str, float]]] = {"event": {}, "stride": {}}
-        self.rejected_commands = 0
         self.saturated_commands = 0
         self.overruns = 0  # real-time mode: times the simulator fell > 10 ticks behind the wall clock
-        self.commands_received = 0
-        self.watchdog_trips = 0
-        self.ticks = 0
-        self.executor_: Executor | None = None
         self._reset_plant()
         self.publish_active_layers()
 
     # ---------------------------------------------------------------------------------- state
-    def _reset_plant(self) -> None:
+    def _start_plant(self) -> None:
         self.plant = BipedPlant(self.biped, self.initial_section, self.period)
         controller: LayeredController = self.config.control.controller()
         controller.set_memory([float(v) for v in self.initial_section[7:]])
@@ -152,23 +119,6 @@ class SimulatorNode(Node):
             controller.references.desired_speed,
         )
         self.last_torques = (0.0, 0.0)
-        self.initial_event_pending = True
-        self.commands.clear()
-
-    def publish_active_layers(self) -> None:
-        status = DiagnosticStatus(name="slip_biped/active_layers", hardware_id="slip_simulator")
-        status.values = [KeyValue(key=role, value=self.switcher.active[role]) for role in ROLES]
-        status.message = ", ".join(f"{r}={self.switcher.active[r] or '-'}" for r in ROLES)
-        self.pub_active.publish(status)
-
-    def _diagnostic(self, level: bytes, message: str, **values: object) -> None:
-        array = DiagnosticArray()
-        array.header.stamp = wire.to_time(wire.seconds_to_ns(self.plant.t))
-        status = DiagnosticStatus(level=level, name="slip_biped/simulator", message=message,
-                                  hardware_id="slip_simulator")
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        array.status = [status]
-        self.pub_diag.publish(array)
 
     # ------------------------------------------------------------------------------ callbacks
     def _on_command(self, msg: JointState) -> None:
@@ -197,62 +147,7 @@ class SimulatorNode(Node):
             return
         self.reference_updates[layer][wire.stamp_ns(msg.header.stamp)] = values
 
-    def _on_switch(self, request: SetParameters.Request, response: SetParameters.Response) -> SetParameters.Response:
-        try:
-            activate, deactivate, strict = parse_switch_request(request.parameters)
-            report = self.switcher.switch(activate, deactivate, strict)
-            self.publish_active_layers()
-            response.results = [SetParametersResult(successful=True, reason=report)]
-            self.get_logger().info(f"switch at t={self.plant.t:.4f} s (tick {self.plant.tick}): {report}")
-        except SwitchError as exc:
-            response.results = [SetParametersResult(successful=False, reason=str(exc))]
-        return response
-
-    def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        self.paused = bool(request.data)
-        response.success = True
-        response.message = f"{'paused' if self.paused else 'running'} at t={self.plant.t:.4f} s"
-        return response
-
-    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self._reset_plant()
-        response.success = True
-        response.message = "reset to the configured initial section state"
-        return response
-
-    def _on_perturb(self, request: SetParameters.Request, response: SetParameters.Response) -> SetParameters.Response:
-        allowed = {"d_speed": 1.0, "d_trunk_angle_deg": math.pi / 180, "d_trunk_rate_deg_s": math.pi / 180}
-        limits = {"d_speed": 10.0, "d_trunk_angle_deg": 90.0, "d_trunk_rate_deg_s": 1000.0}  # m/s, deg, deg/s
-        values = {"d_speed": 0.0, "d_trunk_angle_deg": 0.0, "d_trunk_rate_deg_s": 0.0}
-        for p in request.parameters:
-            numeric = (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_DOUBLE)
-            is_double = p.value.type == ParameterType.PARAMETER_DOUBLE
-            value = p.value.double_value if is_double else float(p.value.integer_value)
-            if p.name not in allowed or p.value.type not in numeric or not math.isfinite(value):
-                response.results = [SetParametersResult(
-                    successful=False, reason=f"perturb takes finite numbers {sorted(allowed)}; got {p.name!r}")]
-                return response
-            if abs(value) > limits[p.name]:
-                response.results = [SetParametersResult(
-                    successful=False, reason=f"{p.name}={value:g}: |value| must be <= {limits[p.name]:g}")]
-                return response
-            values[p.name] = value * allowed[p.name]
-        self.plant.perturb(values["d_speed"], values["d_trunk_angle_deg"], values["d_trunk_rate_deg_s"])
-        response.results = [SetParametersResult(successful=True, reason="applied at the next Poincare section")]
-        return response
-
     # ------------------------------------------------------------------------------- the loop
-    def spin_until(self, ready: object, timeout: float) -> bool:
-        """Spin the executor until ``ready()`` is true or ``timeout`` wall seconds pass."""
-        assert self.executor_ is not None
-        deadline = time.monotonic() + timeout
-        while not ready():  # type: ignore[operator]
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                return False
-            self.executor_.spin_once(timeout_sec=min(remaining, 0.01))
-        return True
-
     def _publish_state(self, stamp: int) -> None:
         lengths, rates, forces = self.plant.leg_readings()
         msg = wire.state_message(stamp, self.plant.y, self.plant.stance_leg,
@@ -284,12 +179,9 @@ class SimulatorNode(Node):
             return self._safe(stamp, CAUSE_NO_LAYER)
         if self.mode == "real_time":
             return self._held_command(stamp)
-        if self.spin_until(lambda: stamp in self.commands, self.watchdog):
-            command = self.commands.pop(stamp)
-            for old in [s for s in self.commands if s < stamp]:
-                del self.commands[old]
+        command = self._await_command(stamp)
+        if command is not None:
             return self._commanded(stamp, command)
-        self.watchdog_trips += 1
         if self.watchdog_trips % 100 == 1 or not self.safe_mode:
             self._diagnostic(DiagnosticStatus.ERROR, "watchdog: no command from the real-time layer; safe policy",
                              trips=self.watchdog_trips, tick=self.plant.tick)
@@ -326,9 +218,7 @@ class SimulatorNode(Node):
         if event.kind == "fall":  # reason "left stance: hip too low" -> fall_reason 1 (wire.FALL_REASONS)
             extras = {"fall_reason": wire.FALL_REASONS.get(event.reason.split(": ")[-1], 0.0)}
         if event.kind == "stride":
-            extras = {"stride_time": event.stride_time, "stride_length": event.stride_length,
-                      "mean_speed": event.mean_speed, "hip_work": event.hip_work,
-                      **dict(zip(wire.PERTURBATION_FIELDS, event.perturbation, strict=True))}
+            extras = stride_extras(event)
         self.pub_events[event.kind].publish(wire.event_message(base, event.leg, event.stride_index, extras))
         return stamp
 
@@ -372,22 +262,7 @@ class SimulatorNode(Node):
         elif event.kind in ("touchdown", "liftoff"):
             self._await_layer("event", stamp)
         elif event.kind == "fall":
-            self.get_logger().warning(f"fall at t={event.time:.4f} s: {event.reason}")
-            self._diagnostic(DiagnosticStatus.ERROR, f"fall: {event.reason}", time=event.time)
-
-    def tick(self) -> None:
-        """One lockstep control tick."""
-        if self.initial_event_pending:
-            self.initial_event_pending = False
-            start = PlantEvent("touchdown", self.plant.t, self.plant.state, "left", self.plant.stride_index)
-            self._handle_event(start)
-        stamp = wire.seconds_to_ns(self.plant.tick * self.period)
-        self._publish_state(stamp)
-        torques = self._command_for(stamp)
-        self.last_torques = torques
-        for event in self.plant.step(torques):
-            self._handle_event(event)
-        self.ticks += 1
+            self._report_fall(event)
 
     def _pace(self) -> None:
         """Real-time mode: apply arrived reference updates, then wait for the tick's wall-clock time."""
@@ -411,40 +286,6 @@ class SimulatorNode(Node):
         if remaining > 0:
             time.sleep(remaining)
 
-    def _on_recorder_status(self, msg: DiagnosticStatus) -> None:
-        self.recorder_matched = {kv.key: int(kv.value) for kv in msg.values}
-
-    def _recorder_matched(self) -> bool:
-        """Every publisher a recorder listens to has a matched subscription (volatile topics lose
-        what is published before matching, so the first tick waits for it). Our own publishers are
-        checked here; the other nodes' ones (the layers' commands and references) by the recorder's
-        report of its matched publishers against the publishers this node sees in the graph."""
-        need_rt = 2 if self.switcher.active["real_time"] else 1
-        if not (self.pub_clock.get_subscription_count() >= 1
-                and self.pub_state.get_subscription_count() >= need_rt
-                and all(p.get_subscription_count() >= 1 for p in self.pub_events.values())
-                and self.recorder_matched is not None):
-            return False
-        return all(matched >= self.count_publishers(topic)
-                   for topic, matched in self.recorder_matched.items() if topic != "/parameter_events")
-
-    def run(self, executor: Executor) -> None:
-        self.executor_ = executor
-        while rclpy.ok():
-            if self.paused or self.plant.fallen:
-                self.wall_start = None
-                executor.spin_once(timeout_sec=0.02)
-                continue
-            if self.wait_for_recorder:
-                if not self.spin_until(self._recorder_matched, 30.0):
-                    self.get_logger().warning(f"recorder not matched on every topic within 30 s "
-                                              f"({self.recorder_matched}); running anyway")
-                self.spin_until(lambda: False, 0.5)  # the publisher ends of those pairs match about as fast
-                self.wait_for_recorder = False
-            self.tick()
-            if self.mode == "real_time":
-                self._pace()
-
 
 #: ``cause`` of a safety event: no active real-time layer, or the watchdog (no / too old a command)
 CAUSE_NO_LAYER, CAUSE_WATCHDOG = 1.0, 2.0
@@ -457,13 +298,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     if slip_simulator.configured_model(sys.argv if argv is None else argv) in slip_simulator.MODELS:
         return slip_simulator.main(argv)
-
-    def spin(node: SimulatorNode) -> None:
-        executor = EventsExecutor()
-        executor.add_node(node)
-        node.run(executor)
-
-    return run_node("slip-sim", SimulatorNode, spin, (ConfigError,), argv, lambda node: node.switcher.destroy())
+    return run_node("slip-sim", SimulatorNode, spin_simulator, (ConfigError, SwitchError), argv,
+                    destroy_switcher)
 
 
 if __name__ == "__main__":

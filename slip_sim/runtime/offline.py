@@ -3,8 +3,9 @@ without ROS (the reference for the ROS-vs-offline exactness test)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -61,16 +62,45 @@ def run_layered(
     ends stride ``n`` (0-based)."""
     plant = BipedPlant(biped, section, period)
     start_layers(controller, plant, np.asarray(section, dtype=float)[7:])
+    return run_ticks(plant, controller.torques, strides, perturbations, lambda event: dispatch(controller, event))
+
+
+class TickPlant(Protocol):
+    """What :func:`run_ticks` needs of a tick plant (:class:`BipedPlant`, ``slip_plant.SlipPlant``)."""
+
+    stride_index: int
+    fallen: str
+
+    def observation(self) -> Any: ...
+
+    def step(self, command: Any) -> list[PlantEvent]: ...
+
+    def perturb(self, d_speed: float = 0.0, d_trunk_angle: float = 0.0, d_trunk_rate: float = 0.0) -> None: ...
+
+
+def run_ticks(
+    plant: TickPlant,
+    command: Callable[[Any], Any],
+    strides: int,
+    perturbations: Mapping[int, tuple[float, float, float]] | None = None,
+    on_event: Callable[[PlantEvent], None] | None = None,
+) -> RunResult:
+    """Step ``plant`` one period at a time with ``command(plant.observation())`` held until ``strides``
+    strides are done or it falls; ``on_event`` sees every event (before a perturbation it triggers).
+
+    ``perturbations[n] = (d_speed, d_trunk_angle, d_trunk_rate)`` is applied at the section that
+    ends stride ``n`` (0-based)."""
     result = RunResult()
     pending = dict(perturbations or {})
     if 0 in pending:
         plant.perturb(*pending.pop(0))
     while plant.stride_index < strides and not plant.fallen:
-        events = plant.step(controller.torques(plant.observation()))
+        events = plant.step(command(plant.observation()))
         result.ticks += 1
         for event in events:
             result.events.append(event)
-            dispatch(controller, event)
+            if on_event is not None:
+                on_event(event)
             if event.kind == "stride" and event.stride_index + 1 in pending:
                 plant.perturb(*pending.pop(event.stride_index + 1))
     result.fallen = plant.fallen

@@ -34,7 +34,7 @@ from slip_sim.models.common import Vector
 from slip_sim.models.hybrid import ControlMode, ControlSignal, Phase, PhaseResult, integrate_phase
 from slip_sim.models.trunk_slip import TrunkSlip
 from slip_sim.runtime.biped_plant import PlantEvent
-from slip_sim.runtime.offline import RunResult
+from slip_sim.runtime.offline import RunResult, run_ticks
 
 SlipModel = TrunkSlip | ActuatedSlip
 
@@ -266,17 +266,4 @@ def run_slip(
 
     ``perturbations[n] = (d_speed, d_trunk_angle, d_trunk_rate)`` is applied at the section that
     ends stride ``n`` (0-based)."""
-    plant = SlipPlant(model, section, period)
-    result = RunResult()
-    pending = dict(perturbations or {})
-    if 0 in pending:
-        plant.perturb(*pending.pop(0))
-    while plant.stride_index < strides and not plant.fallen:
-        events = plant.step(law.command(plant.observation()))
-        result.ticks += 1
-        for event in events:
-            result.events.append(event)
-            if event.kind == "stride" and event.stride_index + 1 in pending:
-                plant.perturb(*pending.pop(event.stride_index + 1))
-    result.fallen = plant.fallen
-    return result
+    return run_ticks(SlipPlant(model, section, period), law.command, strides, perturbations)

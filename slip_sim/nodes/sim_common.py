@@ -1,0 +1,290 @@
+"""What the two simulator nodes share: the biped's (:mod:`slip_sim.nodes.simulator`) and the one-leg
+models' (:mod:`slip_sim.nodes.slip_simulator`). Same node name, topics and services; the subclass
+supplies the plant and the model's parts of the loop (``_start_plant``, ``_publish_state``,
+``_command_for``, ``_on_command``, ``_handle_event``; the biped also ``_pace`` for its real-time mode).
+
+:class:`SimulatorBase` holds the common publishers, subscriptions and services
+(``/slip/switch_controller``, ``/slip/pause``, ``/slip/reset``, ``/slip/perturb``), the diagnostics,
+the lockstep wait for a command, the recorder wait and the run loop (:meth:`SimulatorBase.run`,
+:meth:`SimulatorBase.tick`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from typing import Any, ClassVar
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterType, SetParametersResult
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import Executor
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from slip_msgs_py import biped_wire as wire
+from slip_msgs_py import topics
+from slip_sim.config import ConfigError, ModelConfig, load_config
+from slip_sim.nodes.switching import ROLES, LayerSwitcher, SwitchError, parse_switch_request
+from slip_sim.runtime.biped_plant import PlantEvent
+
+NODE_NAME = "slip_simulator"
+#: ``/slip/perturb`` fields and their scale to the plant's units (m/s or the model's speed unit, rad, rad/s)
+PERTURB_SCALE = {"d_speed": 1.0, "d_trunk_angle_deg": math.pi / 180, "d_trunk_rate_deg_s": math.pi / 180}
+
+
+def stride_extras(event: PlantEvent) -> dict[str, float]:
+    """The extra fields of a stride event message."""
+    return {"stride_time": event.stride_time, "stride_length": event.stride_length,
+            "mean_speed": event.mean_speed, "hip_work": event.hip_work,
+            **dict(zip(wire.PERTURBATION_FIELDS, event.perturbation, strict=True))}
+
+
+def spin_simulator(node: SimulatorBase) -> None:
+    """``run_node``'s spin for a simulator node: its loop on an EventsExecutor."""
+    executor = EventsExecutor()
+    executor.add_node(node)
+    node.run(executor)
+
+
+def destroy_switcher(node: SimulatorBase) -> None:
+    node.switcher.destroy()
+
+
+class SimulatorBase(Node):
+    """A plant behind the simulator's ROS topics and services (lockstep with the control layers)."""
+
+    #: after sim times in log and service texts: " s" (the biped, SI) or "" (the one-leg models' own unit)
+    TIME_UNIT = " s"
+    #: the leg of the touchdown event published before the first tick
+    INITIAL_LEG = ""
+    #: ``/slip/perturb``: the largest ``|value|`` per field (None: no limit here; the plant checks)
+    PERTURB_LIMITS: ClassVar[Mapping[str, float] | None] = None
+
+    plant: Any  # BipedPlant or SlipPlant: t, tick, state, stride_index, fallen, step(), perturb()
+    switcher: LayerSwitcher
+    initial_event_pending: bool  # set by _reset_plant: publish the touchdown the run starts at
+    last_torques: tuple[float, float]
+    mode = "lockstep"
+    wall_start: float | None = None
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+
+    # ------------------------------------------------------------------------------ set-up
+    def _load_config(self, required: str, models: tuple[str, ...], runs: str) -> ModelConfig:
+        """The ``config`` parameter's configuration; a :class:`ConfigError` unless its model is one of ``models``."""
+        path = str(self.get_parameter("config").value)
+        if not path:
+            raise ConfigError(f"parameter 'config' is required ({required})")
+        config = load_config(path)
+        if config.model not in models:
+            raise ConfigError(f"{path}: {runs}; got {config.model}")
+        return config
+
+    def _read_common_parameters(self) -> None:
+        """``control_period`` (checked), ``watchdog_timeout``, ``start_paused``, ``wait_for_recorder``."""
+        self.period = float(self.get_parameter("control_period").value)
+        if not (math.isfinite(self.period) and 1e-5 <= self.period <= 0.1):
+            raise ConfigError(f"control_period={self.period}: must be in [1e-5, 0.1]{self.TIME_UNIT}")
+        self.watchdog = float(self.get_parameter("watchdog_timeout").value)
+        if not (math.isfinite(self.watchdog) and 1e-4 <= self.watchdog <= 60.0):
+            raise ConfigError(f"watchdog_timeout={self.watchdog}: must be in [1e-4, 60] wall s")
+        self.paused = bool(self.get_parameter("start_paused").value)
+        self.wait_for_recorder = bool(self.get_parameter("wait_for_recorder").value)
+
+    def _create_common_interfaces(self) -> None:
+        """The publishers, subscriptions and services both simulators have, and the command bookkeeping."""
+        self.clock_msg = Clock()
+        self.state_msg: JointState | None = None
+        self.pub_clock = self.create_publisher(Clock, topics.CLOCK.name, topics.CLOCK_QOS)
+        self.pub_state = self.create_publisher(JointState, topics.JOINT_STATES.name, topics.RELIABLE)
+        self.pub_events = {
+            kind: self.create_publisher(JointState, topic.name, topics.RELIABLE)
+            for kind, topic in topics.EVENT_TOPICS.items()
+        }
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.RELIABLE)
+        self.pub_active = self.create_publisher(DiagnosticStatus, topics.ACTIVE_LAYERS.name, topics.LATCHED)
+        self.create_subscription(JointState, topics.HIP_TORQUE_CMD.name, self._on_command, topics.RELIABLE)
+        self.create_service(SetParameters, topics.SWITCH_CONTROLLER, self._on_switch)
+        self.create_service(SetBool, topics.PAUSE, self._on_pause)
+        self.create_service(Trigger, topics.RESET, self._on_reset)
+        self.create_service(SetParameters, topics.PERTURB, self._on_perturb)
+        self.recorder_matched: dict[str, int] | None = None
+        self.create_subscription(DiagnosticStatus, topics.RECORDER_STATUS.name, self._on_recorder_status,
+                                 topics.LATCHED)
+        self.commands: dict[int, tuple[float, float]] = {}
+        self.rejected_commands = 0
+        self.commands_received = 0
+        self.watchdog_trips = 0
+        self.ticks = 0
+        self.executor_: Executor | None = None
+
+    def _reset_plant(self) -> None:
+        """Back to the configured initial section state (at start and on ``/slip/reset``)."""
+        self._start_plant()
+        self.initial_event_pending = True
+        self.commands.clear()
+
+    # ------------------------------------------------------------------- the model's parts
+    def _start_plant(self) -> None:
+        """A new plant at the configured initial section state (and what goes with it)."""
+        raise NotImplementedError
+
+    def _on_command(self, msg: JointState) -> None:
+        raise NotImplementedError
+
+    def _publish_state(self, stamp: int) -> None:
+        raise NotImplementedError
+
+    def _command_for(self, stamp: int) -> tuple[float, float]:
+        raise NotImplementedError
+
+    def _handle_event(self, event: PlantEvent) -> None:
+        raise NotImplementedError
+
+    def _pace(self) -> None:
+        """Real-time mode: wait for the tick's wall-clock time (only the biped has the mode)."""
+
+    # --------------------------------------------------------------------------- reporting
+    def publish_active_layers(self) -> None:
+        status = DiagnosticStatus(name="slip_biped/active_layers", hardware_id=NODE_NAME)
+        status.values = [KeyValue(key=role, value=self.switcher.active[role]) for role in ROLES]
+        status.message = ", ".join(f"{r}={self.switcher.active[r] or '-'}" for r in ROLES)
+        self.pub_active.publish(status)
+
+    def _diagnostic(self, level: bytes, message: str, **values: object) -> None:
+        array = DiagnosticArray()
+        array.header.stamp = wire.to_time(wire.seconds_to_ns(self.plant.t))
+        status = DiagnosticStatus(level=level, name="slip_biped/simulator", message=message, hardware_id=NODE_NAME)
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        array.status = [status]
+        self.pub_diag.publish(array)
+
+    def _report_fall(self, event: PlantEvent) -> None:
+        self.get_logger().warning(f"fall at t={event.time:.4f}{self.TIME_UNIT}: {event.reason}")
+        self._diagnostic(DiagnosticStatus.ERROR, f"fall: {event.reason}", time=event.time)
+
+    # --------------------------------------------------------------------------- services
+    def _on_switch(self, request: SetParameters.Request, response: SetParameters.Response) -> SetParameters.Response:
+        try:
+            activate, deactivate, strict = parse_switch_request(request.parameters)
+            report = self.switcher.switch(activate, deactivate, strict)
+            self.publish_active_layers()
+            response.results = [SetParametersResult(successful=True, reason=report)]
+            self.get_logger().info(f"switch at t={self.plant.t:.4f}{self.TIME_UNIT} (tick {self.plant.tick}): {report}")
+        except SwitchError as exc:
+            response.results = [SetParametersResult(successful=False, reason=str(exc))]
+        return response
+
+    def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        self.paused = bool(request.data)
+        response.success = True
+        response.message = f"{'paused' if self.paused else 'running'} at t={self.plant.t:.4f}{self.TIME_UNIT}"
+        return response
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self._reset_plant()
+        response.success = True
+        response.message = "reset to the configured initial section state"
+        return response
+
+    def _on_perturb(self, request: SetParameters.Request, response: SetParameters.Response) -> SetParameters.Response:
+        values = dict.fromkeys(PERTURB_SCALE, 0.0)
+        numeric = (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_DOUBLE)
+        limits = self.PERTURB_LIMITS
+        for p in request.parameters:
+            is_double = p.value.type == ParameterType.PARAMETER_DOUBLE
+            value = p.value.double_value if is_double else float(p.value.integer_value)
+            if p.name not in PERTURB_SCALE or p.value.type not in numeric or not math.isfinite(value):
+                response.results = [SetParametersResult(
+                    successful=False, reason=f"perturb takes finite numbers {sorted(PERTURB_SCALE)}; got {p.name!r}")]
+                return response
+            if limits is not None and abs(value) > limits[p.name]:
+                response.results = [SetParametersResult(
+                    successful=False, reason=f"{p.name}={value:g}: |value| must be <= {limits[p.name]:g}")]
+                return response
+            values[p.name] = value * PERTURB_SCALE[p.name]
+        try:
+            self.plant.perturb(values["d_speed"], values["d_trunk_angle_deg"], values["d_trunk_rate_deg_s"])
+        except ValueError as exc:  # the plant refuses it (actuated-SLIP: no trunk)
+            response.results = [SetParametersResult(successful=False, reason=str(exc))]
+            return response
+        response.results = [SetParametersResult(successful=True, reason="applied at the next Poincare section")]
+        return response
+
+    def _on_recorder_status(self, msg: DiagnosticStatus) -> None:
+        self.recorder_matched = {kv.key: int(kv.value) for kv in msg.values}
+
+    # ----------------------------------------------------------------------------- the loop
+    def spin_until(self, ready: Callable[[], bool], timeout: float) -> bool:
+        """Spin the executor until ``ready()`` is true or ``timeout`` wall seconds pass."""
+        assert self.executor_ is not None
+        deadline = time.monotonic() + timeout
+        while not ready():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            self.executor_.spin_once(timeout_sec=min(remaining, 0.01))
+        return True
+
+    def _await_command(self, stamp: int) -> tuple[float, float] | None:
+        """Lockstep: the command stamped ``stamp`` (older ones are dropped), or None when it does not
+        come within ``watchdog_timeout`` (a watchdog trip, counted here)."""
+        if self.spin_until(lambda: stamp in self.commands, self.watchdog):
+            command = self.commands.pop(stamp)
+            for old in [s for s in self.commands if s < stamp]:
+                del self.commands[old]
+            return command
+        self.watchdog_trips += 1
+        return None
+
+    def tick(self) -> None:
+        """One lockstep control tick."""
+        if self.initial_event_pending:
+            self.initial_event_pending = False
+            start = PlantEvent("touchdown", self.plant.t, self.plant.state, self.INITIAL_LEG, self.plant.stride_index)
+            self._handle_event(start)
+        stamp = wire.seconds_to_ns(self.plant.tick * self.period)
+        self._publish_state(stamp)
+        torques = self._command_for(stamp)
+        self.last_torques = torques
+        for event in self.plant.step(torques):
+            self._handle_event(event)
+        self.ticks += 1
+
+    def _recorder_matched(self) -> bool:
+        """Every publisher a recorder listens to has a matched subscription (volatile topics lose
+        what is published before matching, so the first tick waits for it). Our own publishers are
+        checked here; the other nodes' ones (the layers' commands and references) by the recorder's
+        report of its matched publishers against the publishers this node sees in the graph."""
+        need_rt = 2 if self.switcher.active["real_time"] else 1
+        if not (self.pub_clock.get_subscription_count() >= 1
+                and self.pub_state.get_subscription_count() >= need_rt
+                and all(p.get_subscription_count() >= 1 for p in self.pub_events.values())
+                and self.recorder_matched is not None):
+            return False
+        return all(matched >= self.count_publishers(topic)
+                   for topic, matched in self.recorder_matched.items() if topic != "/parameter_events")
+
+    def run(self, executor: Executor) -> None:
+        self.executor_ = executor
+        while rclpy.ok():
+            if self.paused or self.plant.fallen:
+                self.wall_start = None
+                executor.spin_once(timeout_sec=0.02)
+                continue
+            if self.wait_for_recorder:
+                if not self.spin_until(self._recorder_matched, 30.0):
+                    self.get_logger().warning(f"recorder not matched on every topic within 30 s "
+                                              f"({self.recorder_matched}); running anyway")
+                self.spin_until(lambda: False, 0.5)  # the publisher ends of those pairs match about as fast
+                self.wait_for_recorder = False
+            self.tick()
+            if self.mode == "real_time":
+                self._pace()
