@@ -1,0 +1,178 @@
+"""Stride engines for the studies: the models' own stride maps, or the numba fast engine when it exists.
+
+An engine offers ``stride(section) -> StrideResult`` (plugs into :func:`find_fixed_point`) and
+``iterate(sections, max_strides, center=None, radius=None) -> IterateResult`` (many initial conditions,
+many strides; the basin's work):
+
+- ``returned_at[i]``: the first stride k >= 1 after which the section is inside the neighbourhood
+  ``|x - center| < radius`` (component-wise), -1 if it fell first, 0 if neither within ``max_strides``
+  (with no ``center`` every run goes the full ``max_strides`` unless it falls);
+- ``fell_at[i]``: the stride in which it fell (1-based), -1 if it did not;
+- ``final[i]``: the last section reached (the one inside the neighbourhood for a return), a NaN row if
+  it fell (as ``slip_sim.fast``).
+
+``accurate`` is the models' own ``sim.stride`` in a Python loop. ``fast`` is
+``slip_sim.fast.fast_engine_for(sim)`` (a separate package; its import is guarded), called through
+:class:`FastAdapter`, which checks the shapes it returns. ``auto`` is fast when ``slip_sim.fast``
+imports and supports the model, else accurate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from slip_sim.models.common import StrideResult, Vector
+
+ENGINES = ("accurate", "fast", "auto")
+
+
+class EngineError(RuntimeError):
+    """The requested engine cannot run this model (one line)."""
+
+
+@dataclass
+class IterateResult:
+    returned_at: NDArray[np.int64]
+    fell_at: NDArray[np.int64]
+    final: NDArray[np.float64]
+
+
+class Engine(Protocol):
+    name: str
+
+    def stride(self, section: Vector) -> StrideResult: ...
+
+    def iterate(
+        self, sections: NDArray[np.float64], max_strides: int, center: Vector | None = None,
+        radius: Vector | None = None,
+    ) -> IterateResult: ...
+
+
+def inside(section: Vector, center: Vector, radius: Vector) -> bool:
+    return bool(np.all(np.abs(section - center) < radius))
+
+
+class AccurateEngine:
+    """The model's own stride map (``sim.stride``), one initial condition at a time."""
+
+    name = "accurate"
+
+    def __init__(self, sim: Any) -> None:
+        self.sim = sim
+
+    def stride(self, section: Vector) -> StrideResult:
+        result: StrideResult = self.sim.stride(np.asarray(section, dtype=float))
+        return result
+
+    def iterate(
+        self, sections: NDArray[np.float64], max_strides: int, center: Vector | None = None,
+        radius: Vector | None = None,
+    ) -> IterateResult:
+        sections = np.atleast_2d(np.asarray(sections, dtype=float))
+        count = sections.shape[0]
+        returned = np.zeros(count, dtype=np.int64)
+        fell = np.full(count, -1, dtype=np.int64)
+        final = sections.copy()
+        check = center is not None and radius is not None
+        for i in range(count):
+            x = sections[i].copy()
+            for k in range(1, max_strides + 1):
+                result = self.stride(x)
+                if result.fell or not np.all(np.isfinite(result.section)):
+                    returned[i], fell[i] = -1, k
+                    x = np.full_like(x, math.nan)
+                    break
+                x = result.section
+                if check and inside(x, center, radius):  # type: ignore[arg-type]
+                    returned[i] = k
+                    break
+            final[i] = x
+        return IterateResult(returned, fell, final)
+
+
+class FastAdapter:
+    """``slip_sim.fast``'s engine behind the :class:`Engine` interface, with its outputs checked."""
+
+    name = "fast"
+
+    def __init__(self, fast: Any) -> None:
+        self.fast = fast
+
+    def stride(self, section: Vector) -> StrideResult:
+        result = self.fast.stride(np.asarray(section, dtype=float))
+        section_out = np.asarray(result.section, dtype=float)
+        if section_out.shape != np.shape(section):
+            raise EngineError(f"the fast engine returned a section of shape {section_out.shape}")
+        return StrideResult(
+            section_out, bool(result.fell), str(result.fall_reason), float(result.stride_time),
+            float(result.stride_length), float(result.hip_work), list(getattr(result, "events", [])),
+        )
+
+    def iterate(
+        self, sections: NDArray[np.float64], max_strides: int, center: Vector | None = None,
+        radius: Vector | None = None,
+    ) -> IterateResult:
+        sections = np.atleast_2d(np.asarray(sections, dtype=float))
+        count = sections.shape[0]
+        c = None if center is None else np.asarray(center, dtype=float)
+        r = None if radius is None else np.asarray(radius, dtype=float)
+        out = self.fast.iterate(sections, int(max_strides), center=c, radius=r)
+        returned = np.asarray(out.returned_at, dtype=np.int64).reshape(-1)
+        fell = np.asarray(out.fell_at, dtype=np.int64).reshape(-1)
+        final = np.asarray(out.final, dtype=float)
+        if returned.shape != (count,) or fell.shape != (count,) or final.shape != sections.shape:
+            raise EngineError(
+                f"the fast engine's iterate returned shapes {returned.shape}, {fell.shape}, {final.shape} "
+                f"for {sections.shape} initial conditions"
+            )
+        return IterateResult(returned, fell, final)
+
+
+def _fast_engine(sim: Any) -> tuple[Any, str]:
+    """(``slip_sim.fast``'s engine for ``sim`` or None, why not)."""
+    try:
+        from slip_sim.fast import fast_engine_for  # type: ignore[import-not-found, unused-ignore]
+    except ImportError as exc:
+        return None, f"slip_sim.fast is not importable ({exc})"
+    except Exception as exc:  # a broken fast package must not take the accurate path down with it
+        return None, f"slip_sim.fast failed to import ({type(exc).__name__}: {exc})"
+    try:
+        fast = fast_engine_for(sim)
+    except Exception as exc:
+        return None, f"slip_sim.fast failed for this model ({type(exc).__name__}: {exc})"
+    if fast is None:
+        return None, "slip_sim.fast does not support this model or configuration"
+    return fast, ""
+
+
+def resolve_engine(sim: Any, choice: str) -> str:
+    """The engine ``choice`` resolves to for this model: 'accurate' or 'fast' (EngineError if impossible)."""
+    if choice not in ENGINES:
+        raise EngineError(f"unknown engine {choice!r}; choose one of: {', '.join(ENGINES)}")
+    if choice == "accurate":
+        return "accurate"
+    fast, why = _fast_engine(sim)
+    if fast is not None:
+        return "fast"
+    if choice == "fast":
+        raise EngineError(f"--engine fast: {why}")
+    return "accurate"
+
+
+def make_engine(sim: Any, name: str) -> Engine:
+    """The engine ``name`` ('accurate' or 'fast', as resolved) for ``sim``."""
+    if name == "accurate":
+        return AccurateEngine(sim)
+    fast, why = _fast_engine(sim)
+    if fast is None:
+        raise EngineError(f"fast engine: {why}")
+    return FastAdapter(fast)
+
+
+def nan_section(n: int) -> Vector:
+    return np.full(n, math.nan)

@@ -1,0 +1,231 @@
+"""Grids, names and units shared by the sweep, basin and perturbation studies.
+
+- :class:`Axis`: one swept quantity, ``NAME=START:STOP:N`` (N points, both ends included, STOP < START
+  runs backwards) or ``NAME=V1,V2,...``.
+- Configuration keys (what ``--set`` takes) in user units: :func:`numeric_keys`, :func:`current_values`.
+- Section components by name: :func:`resolve_section_name` accepts the exact name or an unambiguous
+  prefix (``speed`` for ``speed_mps``), so ``--x speed=...`` works for every model.
+- Axis labels with units: :func:`section_label`, :func:`key_label`, :func:`quantity_label`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from slip_sim.config import INTEGRATOR_KEYS, ConfigError, ModelConfig
+from slip_sim.params import specs, to_mapping
+
+#: quantities of a stride (and of its fixed point) that a study can target, minimise or report
+STRIDE_QUANTITIES = ("mean_speed", "cost_of_transport", "stride_time", "stride_length", "hip_work")
+#: quantities that need the Jacobian of the fixed point
+STABILITY_QUANTITIES = ("max_abs_eigenvalue", "contraction", "area_ratio")
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One grid axis: a name and its values (in the user's units, as given)."""
+
+    name: str
+    values: tuple[float, ...]
+
+    @property
+    def size(self) -> int:
+        return len(self.values)
+
+    def describe(self) -> str:
+        return f"{self.name}={','.join(repr(v) for v in self.values)}"
+
+    def as_json(self) -> dict[str, Any]:
+        return {"name": self.name, "values": list(self.values)}
+
+    @property
+    def spacing(self) -> float:
+        """Distance between neighbouring values (0 for a single value; the mean for a list)."""
+        if len(self.values) < 2:
+            return 0.0
+        return abs(self.values[-1] - self.values[0]) / (len(self.values) - 1)
+
+
+def _number(text: str, flag: str, item: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ConfigError(f"{flag} {item!r}: {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ConfigError(f"{flag} {item!r}: {text!r} must be finite")
+    return value
+
+
+def parse_axis(item: str, flag: str) -> Axis:
+    """``NAME=START:STOP:N`` or ``NAME=V1,V2,...`` -> :class:`Axis` (one-line :class:`ConfigError`)."""
+    usage = "expected NAME=START:STOP:N (N an integer >= 1) or NAME=V1,V2,..."
+    if "=" not in item:
+        raise ConfigError(f"{flag} {item!r}: {usage}")
+    name, _, spec = item.partition("=")
+    name, spec = name.strip(), spec.strip()
+    if not name or not spec:
+        raise ConfigError(f"{flag} {item!r}: {usage}")
+    if ":" in spec:
+        parts = spec.split(":")
+        if len(parts) != 3:
+            raise ConfigError(f"{flag} {item!r}: {usage}")
+        start, stop = _number(parts[0], flag, item), _number(parts[1], flag, item)
+        try:
+            count = int(parts[2])
+        except ValueError:
+            raise ConfigError(f"{flag} {item!r}: N={parts[2]!r} must be an integer >= 1") from None
+        if count < 1 or count > 1_000_000:
+            raise ConfigError(f"{flag} {item!r}: N={count} must be between 1 and 1000000")
+        if count == 1:
+            return Axis(name, (start,))
+        step = (stop - start) / (count - 1)
+        values = tuple(stop if i == count - 1 else start + i * step for i in range(count))
+        return Axis(name, values)
+    values = tuple(_number(part.strip(), flag, item) for part in spec.split(","))
+    return Axis(name, values)
+
+
+def parse_value_or_axis(item: str, flag: str) -> tuple[str, float | None, Axis | None]:
+    """``NAME=VALUE`` -> (name, value, None); ``NAME=START:STOP:N`` or a list -> (name, None, axis)."""
+    if "=" not in item:
+        raise ConfigError(f"{flag} {item!r}: expected NAME=VALUE or NAME=START:STOP:N")
+    name, _, spec = item.partition("=")
+    name, spec = name.strip(), spec.strip()
+    if not name or not spec:
+        raise ConfigError(f"{flag} {item!r}: expected NAME=VALUE or NAME=START:STOP:N")
+    if ":" in spec or "," in spec:
+        return name, None, parse_axis(item, flag)
+    return name, _number(spec, flag, item), None
+
+
+# configuration keys ------------------------------------------------------------------------------
+
+
+def current_values(config: ModelConfig) -> dict[str, float]:
+    """Every numeric configuration key of a loaded configuration, in user (file) units."""
+    out: dict[str, float] = dict(to_mapping(config.physical))
+    if config.control is not None:
+        out.update(to_mapping(config.control))
+    integ = config.integrator
+    out.update({"step": integ.step, "control_period": integ.control_period, "max_phase_time": integ.max_phase_time})
+    return out
+
+
+def numeric_keys(config: ModelConfig) -> tuple[str, ...]:
+    return tuple(current_values(config))
+
+
+def check_key(config: ModelConfig, key: str, flag: str) -> str:
+    """A numeric configuration key (``section.key`` accepted), or a one-line error naming the allowed ones."""
+    bare = key.split(".", 1)[1] if "." in key else key
+    allowed = numeric_keys(config)
+    if bare not in allowed:
+        raise ConfigError(
+            f"{flag} {key}: unknown numeric key for {config.model}; allowed: {', '.join(sorted(allowed))}"
+        )
+    return key
+
+
+def key_unit(config: ModelConfig, key: str) -> str:
+    """The unit of a configuration key as the files give it ('' if dimensionless)."""
+    bare = key.split(".", 1)[1] if "." in key else key
+    for obj in (config.physical, config.control):
+        if obj is None:
+            continue
+        table = specs(type(obj))
+        if bare in table:
+            return table[bare][1].unit
+    if bare in INTEGRATOR_KEYS:
+        return "" if config.model == "actuated-slip" else "s"
+    return ""
+
+
+def key_label(config: ModelConfig, key: str) -> str:
+    unit = key_unit(config, key)
+    if not unit:
+        unit = "dimensionless" if config.model == "actuated-slip" else "-"
+    return f"{key} ({unit})"
+
+
+# section components --------------------------------------------------------------------------------
+
+
+def resolve_section_name(names: Sequence[str], name: str, flag: str) -> str:
+    """The section component ``name`` (exact, or an unambiguous prefix such as ``speed``)."""
+    if name in names:
+        return name
+    matches = [n for n in names if n.startswith(name + "_")]
+    if len(matches) == 1:
+        return matches[0]
+    raise ConfigError(f"{flag} {name}: unknown section component; allowed: {', '.join(names)}")
+
+
+_SUFFIX_UNITS = (("_deg_s", "deg/s"), ("_mps", "m/s"), ("_deg", "deg"), ("_rad", "rad"))
+
+
+def base_name(name: str) -> str:
+    """``trunk_rate_deg_s`` -> ``trunk_rate``: the section component without its unit suffix."""
+    for suffix, _ in _SUFFIX_UNITS:
+        if name.endswith(suffix):
+            return name[: -len(suffix)]
+    return name
+
+
+def section_unit(model: str, name: str) -> str:
+    for suffix, unit in _SUFFIX_UNITS:
+        if name.endswith(suffix):
+            return unit
+    return "dimensionless" if model == "actuated-slip" else "-"
+
+
+def section_label(model: str, name: str) -> str:
+    return f"{base_name(name).replace('_', ' ')} ({section_unit(model, name)})"
+
+
+def quantity_label(model: str, name: str) -> str:
+    si = model != "actuated-slip"
+    units = {
+        "mean_speed": "m/s" if si else "dimensionless",
+        "cost_of_transport": "dimensionless",
+        "stride_time": "s" if si else "dimensionless",
+        "stride_length": "m" if si else "dimensionless",
+        "hip_work": "J" if si else "dimensionless",
+        "max_abs_eigenvalue": "-",
+        "contraction": "eq 3.4, -",
+        "area_ratio": "-",
+    }
+    pretty = {"max_abs_eigenvalue": "max |eigenvalue|", "cost_of_transport": "mechanical CoT",
+              "contraction": "contraction r"}
+    return f"{pretty.get(name, name.replace('_', ' '))} ({units.get(name, '-')})"
+
+
+def user_to_internal(degrees: bool, value: float) -> float:
+    return math.radians(value) if degrees else value
+
+
+def internal_to_user(degrees: bool, value: float) -> float:
+    return math.degrees(value) if degrees else value
+
+
+def parse_named(items: Sequence[str], flag: str) -> dict[str, float]:
+    """``["a=1.5", ...]`` -> ``{"a": 1.5}``: finite numbers only."""
+    out: dict[str, float] = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"{flag} {item!r}: expected NAME=VALUE")
+        name, _, text = item.partition("=")
+        name = name.strip()
+        if not name:
+            raise ConfigError(f"{flag} {item!r}: empty NAME")
+        out[name] = _number(text.strip(), flag, item)
+    return out
+
+
+def merged(*maps: Mapping[str, object]) -> dict[str, object]:
+    out: dict[str, object] = {}
+    for m in maps:
+        out.update(m)
+    return out
