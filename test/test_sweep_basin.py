@@ -293,7 +293,7 @@ def test_figures_have_labelled_axes(serial_sweep: Path, serial_basin: Path) -> N
     fig = sweep_figure(spec, config, rows)
     eig_axes = [ax for ax in fig.axes if ax.get_ylabel().startswith("max |eigenvalue|")]
     unit = [line for line in eig_axes[0].get_lines() if str(line.get_label()).startswith("unit stability")]
-    assert len(unit) == 1 and list(unit[0].get_ydata()) == [1.0, 1.0]
+    assert len(unit) == 1 and np.asarray(unit[0].get_ydata()).tolist() == [1.0, 1.0]
     for ax in fig.axes:
         assert ax.get_xlabel() == "relative_stiffness (dimensionless)"
         assert "(" in ax.get_ylabel() and ax.get_ylabel().endswith(")")
