@@ -75,3 +75,15 @@ def test_cli_user_mistakes_are_one_line() -> None:
                               capture_output=True, text=True, cwd=ROOT, timeout=120)
         assert proc.returncode == 2 and "Traceback" not in proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("name, max_eig", [
+    ("biped_transition_tuned.yaml", 0.5095),  # slip-tune --objective speed-drop on the transition gains
+    ("biped_speed_regulator_tuned.yaml", 0.6141),  # slip-tune --objective max-eig on k_i
+])
+def test_shipped_tuned_configurations_are_periodic_at_their_numbers(name: str, max_eig: float) -> None:
+    config = load_config(CONFIG / name)
+    sim = registry.build(config)
+    fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
+    assert fp.history[0] < 1e-6  # the shipped guess is the orbit
+    assert fp.max_abs_eigenvalue == pytest.approx(max_eig, abs=2e-4)

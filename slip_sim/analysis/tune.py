@@ -235,7 +235,7 @@ def write_config(path: str | Path, source: str | Path, result: TuneResult, guess
     for section, updates in (("control", result.after.values), ("guess", guess)):
         for key, value in updates.items():
             text = _replace_in_section(text, section, key, value, source)
-    header = (f"# tuned by slip-analyze tune ({result.objective}: {result.before.objective:.4f} -> "
+    header = (f"# tuned by slip-tune ({result.objective}: {result.before.objective:.4f} -> "
               f"{result.after.objective:.4f}, {result.evaluations} evaluations) from {source}\n")
     out = Path(path)
     out.write_text(header + text)
