@@ -1,0 +1,384 @@
+"""The fast engines: a simulator's parameters packed into one float64 array, the jitted kernels of
+:mod:`slip_sim.fast.kernels` behind the accurate engines' ``stride`` interface.
+
+Two schemes:
+
+* ``"replica"``: the accurate engine's own discretisation (RK4 at the simulator's step, Brent to its
+  event tolerance, CPython's hypot, numpy's LAPACK solve at the biped's impacts), compiled. Same
+  results to the last bit (tested). The biped's only scheme: its accurate fixed point moves by 6e-9 and
+  its eigenvalues by ~4e-5 between steps 1e-3 and 5e-4 s (measured), so nothing but a replica can
+  agree with it to 1e-8 / 1e-6.
+* ``"rk8"`` (actuated-SLIP and Trunk-SLIP default): the same models, phases, events and sections with
+  stance on a fixed-step 8th-order Runge-Kutta scheme (the DOP853 tableau, step ``RK8_STEP / omega``,
+  omega the fastest rate of the stance dynamics) and flight exact (ballistic), its events checked on
+  the accurate engine's own grid (so grazing touchdowns, a common basin boundary, come out the same);
+  events located by the same Brent scheme to 1e-15. ~10-20x faster than the replica, and closer to
+  the exact solution than the accurate engine: fixed points within ~1e-11 of it (2e-9 for the unstable
+  case a); eigenvalues see :mod:`slip_sim.fast`.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from slip_control.laws.actuated_slip import ConstantStanceTorque
+from slip_control.laws.biped import LayeredController, RealTimeLaw, SpeedRegulator, TransitionRegulator
+from slip_control.laws.trunk_slip import (
+    CombinedStancePD,
+    ExproprioceptiveLegReset,
+    ExproprioceptiveStancePD,
+    ProprioceptiveLegReset,
+    ProprioceptiveStancePD,
+    TrunkSlipController,
+)
+from slip_sim.fast import kernels as kn
+from slip_sim.models.actuated_slip import ActuatedSlip
+from slip_sim.models.biped import Biped
+from slip_sim.models.common import StrideResult
+from slip_sim.models.hybrid import ControlMode, IntegratorSettings
+from slip_sim.models.trunk_slip import TrunkSlip
+
+Vector = NDArray[np.float64]
+StrideKernel = Callable[[Vector, Vector, Vector], int]
+IterateKernel = Callable[..., None]
+
+SCHEMES = ("replica", "rk8")
+#: RK8 stance step = RK8_STEP / omega, omega the fastest rate of the stance dynamics (the leg spring
+#: sqrt(k/m) at every shipped configuration; see _trunk_rate): ~30 steps per period of the spring. Fixed
+#: points within 2e-11 (4e-10 for the unstable case a) of a reference 1e-15-accurate in event time and
+#: with an 8x finer RK4 step, at the shipped configurations.
+RK8_STEP = 0.2
+RK8_EVENT_TOLERANCE = 1e-15
+
+
+@dataclass
+class IterateResult:
+    """Outcome of ``FastEngine.iterate`` for N initial sections.
+
+    returned_at: (N,) first stride k >= 1 with |section_k - center| < radius componentwise, -1 if the
+      run fell, 0 if it neither fell nor returned within max_strides (always 0 without a center).
+    fell_at: (N,) stride index (from 1) of the fall, -1 if none.
+    final: (N, n) last section reached (a NaN row if it fell).
+    """
+
+    returned_at: NDArray[np.int64]
+    fell_at: NDArray[np.int64]
+    final: Vector
+
+
+def threads() -> int:
+    """Threads ``iterate`` uses: NUMBA_NUM_THREADS when set, else the cores this process may run on."""
+    env = os.environ.get("NUMBA_NUM_THREADS", "")
+    if env.isdigit() and int(env) > 0:
+        return int(env)
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def _event_name(code: int, names: tuple[str, ...]) -> str:
+    if code == kn.TIMEOUT:
+        return "timeout"
+    if code == kn.DIVERGED:
+        return "diverged"
+    return names[code]
+
+
+class _Engine:
+    """Shared wrapper: a jitted stride kernel, its iterate kernel, the parameter array ``params`` (the
+    kernels' only model input: a new engine per parameter value reuses the compiled code), and the
+    reasons of falls."""
+
+    section_names: tuple[str, ...]
+    scheme: str
+    params: Vector
+    extra: int  # kernel outputs after the section: stride time, stride length, hip work (, damper work)
+    _stride_kernel: StrideKernel
+    _iterate_kernel: IterateKernel
+
+    def _reason(self, phase: int, event: int) -> str:
+        raise NotImplementedError
+
+    @property
+    def _n(self) -> int:
+        return len(self.section_names)
+
+    def stride(self, section: Vector) -> StrideResult:
+        """One application of the section map, as the accurate engine's ``stride`` (``events`` empty)."""
+        x = np.ascontiguousarray(section, dtype=np.float64)
+        n = self._n
+        if x.shape != (n,):
+            raise ValueError(f"section must have shape ({n},), got {x.shape}")
+        out = np.empty(n + self.extra)
+        status = self._stride_kernel(x, self.params, out)
+        if status == 0:
+            return StrideResult(out[:n], False, "", float(out[n]), float(out[n + 1]), float(out[n + 2]))
+        phase, code = divmod(status, kn.STATUS_PHASE)
+        reason = self._reason(phase, code - kn.STATUS_OFFSET)
+        return StrideResult(np.full(n, np.nan), True, reason, float(out[n]), float(out[n + 1]), float(out[n + 2]))
+
+    def iterate(
+        self,
+        sections: Vector,
+        max_strides: int,
+        center: Vector | None = None,
+        radius: Vector | None = None,
+    ) -> IterateResult:
+        """Run each row of ``sections`` (N, n) up to ``max_strides`` strides, the stride loop inside
+        numba, rows in parallel (one thread per core, :func:`threads`); a row stops when it falls or,
+        with ``center``, when it first returns to within ``radius`` of ``center`` (componentwise,
+        strict). ``radius`` may be a scalar or an (n,) array (``inf`` for components that do not count)."""
+        n = len(self.section_names)
+        x = np.ascontiguousarray(np.asarray(sections, dtype=np.float64))
+        if x.ndim == 1:
+            x = x.reshape(1, -1)
+        if x.ndim != 2 or x.shape[1] != n:
+            raise ValueError(f"sections must have shape (N, {n}), got {np.shape(sections)}")
+        if int(max_strides) < 0:
+            raise ValueError(f"max_strides={max_strides} must be >= 0")
+        use_center = center is not None
+        if center is not None:
+            if radius is None:
+                raise ValueError("iterate: a center needs a radius")
+            c = np.ascontiguousarray(np.asarray(center, dtype=np.float64).reshape(n))
+            r = np.ascontiguousarray(np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,)))
+        else:
+            c = np.zeros(n)
+            r = np.zeros(n)
+        count = x.shape[0]
+        returned_at = np.zeros(count, dtype=np.int64)
+        fell_at = np.full(count, -1, dtype=np.int64)
+        final = np.empty_like(x)
+        kernel, params, strides = self._iterate_kernel, self.params, int(max_strides)
+
+        def run(lo: int, hi: int) -> None:  # the kernel releases the GIL
+            kernel(x[lo:hi], params, strides, c, r, use_center, returned_at[lo:hi], fell_at[lo:hi], final[lo:hi])
+
+        workers = min(threads(), count)
+        if workers <= 1:
+            run(0, count)
+        else:
+            # small chunks, handed out as threads free up: the work per row varies (falls are quick)
+            size = max(1, math.ceil(count / (8 * workers)))
+            with ThreadPoolExecutor(max_workers=workers) as pool:
+                for future in [pool.submit(run, lo, min(lo + size, count)) for lo in range(0, count, size)]:
+                    future.result()
+        return IterateResult(returned_at, fell_at, final)
+
+
+def _common(settings: IntegratorSettings, size: int, scheme: str, omega: float) -> Vector:
+    """The shared slots: the replica takes the simulator's settings, RK8 its own steps."""
+    p = np.zeros(size)
+    p[kn.P_MAX_PHASE_TIME] = settings.max_phase_time
+    if scheme == "replica":
+        p[kn.P_STEP] = settings.step
+        p[kn.P_FLIGHT_STEP] = settings.step
+        p[kn.P_EVENT_TOL] = settings.event_time_tolerance
+        p[kn.P_EXACT] = 1.0
+    else:
+        p[kn.P_STEP] = RK8_STEP / omega
+        p[kn.P_FLIGHT_STEP] = settings.step  # the accurate engine's event grid (flight is exact)
+        p[kn.P_EVENT_TOL] = RK8_EVENT_TOLERANCE
+        p[kn.P_EXACT] = 0.0
+    return p
+
+
+class ActuatedSlipEngine(_Engine):
+    """actuated-SLIP with a constant stance torque (:class:`ConstantStanceTorque`)."""
+
+    extra = 3
+
+    def __init__(self, sim: ActuatedSlip, scheme: str = "rk8") -> None:
+        self.section_names = tuple(sim.section_names)
+        self.scheme = scheme
+        q = sim.params
+        p = _common(sim.settings, kn.A_SIZE, scheme, _spring_rate(q.relative_stiffness, q.damping, 1.0))
+        p[kn.A_K] = q.relative_stiffness
+        p[kn.A_C] = q.damping
+        p[kn.A_BETA] = q.landing_angle
+        p[kn.A_TAU] = float(sim.law.hip_torque)  # type: ignore[attr-defined]
+        self.params = p
+        rk8 = scheme == "rk8"
+        self._stride_kernel = kn.actuated_stride_rk8 if rk8 else kn.actuated_stride
+        self._iterate_kernel = kn.actuated_iterate_rk8 if rk8 else kn.actuated_iterate
+
+    def _reason(self, phase: int, event: int) -> str:
+        names = ("liftoff", "fall", "fall") if phase == 1 else ("touchdown", "fall")
+        return f"{'stance' if phase == 1 else 'flight'} ended by {_event_name(event, names)}"
+
+
+_TRUNK_STANCE = (ProprioceptiveStancePD, ExproprioceptiveStancePD, CombinedStancePD)
+
+
+def _spring_rate(k: float, c: float, m: float) -> float:
+    """|lambda|max of m s^2 + c s + k = 0: sqrt(k/m) underdamped, the fast real root overdamped."""
+    k, c = abs(k) / m, abs(c) / m
+    if c * c <= 4.0 * k:
+        return math.sqrt(k)
+    return 0.5 * c + math.sqrt(0.25 * c * c - k)
+
+
+def _trunk_rate(sim: TrunkSlip) -> float:
+    """The fastest rate (1/s) of Trunk-SLIP's stance dynamics: the leg's spring-damper on the mass, and
+    the PD pitch loop the stance law closes on the inertia (sum of |K_p|, sum of |K_d|)."""
+    q = sim.params
+    stance = sim.controller.stance
+    if isinstance(stance, CombinedStancePD):
+        kp = abs(stance.kp_ext) + abs(stance.kp_pro)
+        kd = abs(stance.kd_ext) + abs(stance.kd_pro)
+    else:
+        kp = abs(getattr(stance, "kp", 0.0))
+        kd = abs(getattr(stance, "kd", 0.0))
+    return max(_spring_rate(q.stiffness, q.damping, q.mass), _spring_rate(kp, kd, q.inertia))
+_TRUNK_RESET = (ProprioceptiveLegReset, ExproprioceptiveLegReset)
+
+
+class TrunkSlipEngine(_Engine):
+    """Trunk-SLIP under a :class:`TrunkSlipController` built from the chapter-4 laws: any stance law
+    (4.14, 4.15, 4.17) with any leg reset, i.e. cases a, b, c, d and combined."""
+
+    extra = 3
+
+    def __init__(self, sim: TrunkSlip, scheme: str = "rk8") -> None:
+        self.section_names = tuple(sim.section_names)
+        self.scheme = scheme
+        q = sim.params
+        p = _common(sim.settings, kn.T_SIZE, scheme, _trunk_rate(sim))
+        p[kn.T_G], p[kn.T_M], p[kn.T_I], p[kn.T_L0] = q.gravity, q.mass, q.inertia, q.leg_length
+        p[kn.T_R0], p[kn.T_K], p[kn.T_C] = q.hip_to_com, q.stiffness, q.damping
+        stance, flight = sim.controller.stance, sim.controller.flight
+        if isinstance(stance, ProprioceptiveStancePD):
+            p[kn.T_LAW], p[kn.T_KP], p[kn.T_KD] = kn.LAW_PROPRIOCEPTIVE, stance.kp, stance.kd
+            p[kn.T_PHI_R] = stance.stance_reference
+        elif isinstance(stance, ExproprioceptiveStancePD):
+            p[kn.T_LAW], p[kn.T_KP], p[kn.T_KD] = kn.LAW_EXPROPRIOCEPTIVE, stance.kp, stance.kd
+            p[kn.T_ALPHA_R] = stance.trunk_reference
+        elif isinstance(stance, CombinedStancePD):
+            p[kn.T_LAW], p[kn.T_ALPHA_R] = kn.LAW_COMBINED, stance.trunk_reference
+            p[kn.T_KP_EXT], p[kn.T_KD_EXT] = stance.kp_ext, stance.kd_ext
+            p[kn.T_KP_PRO], p[kn.T_KD_PRO] = stance.kp_pro, stance.kd_pro
+        else:
+            raise TypeError(f"no fast form of the stance law {type(stance).__name__}")
+        if isinstance(flight, ProprioceptiveLegReset):
+            p[kn.T_RESET], p[kn.T_THETA_R] = kn.RESET_PROPRIOCEPTIVE, flight.leg_reference
+        elif isinstance(flight, ExproprioceptiveLegReset):
+            p[kn.T_RESET], p[kn.T_BETA_R] = kn.RESET_EXPROPRIOCEPTIVE, flight.landing_angle_reference
+        else:
+            raise TypeError(f"no fast form of the leg reset {type(flight).__name__}")
+        self.params = p
+        rk8 = scheme == "rk8"
+        self._stride_kernel = kn.trunk_stride_rk8 if rk8 else kn.trunk_stride
+        self._iterate_kernel = kn.trunk_iterate_rk8 if rk8 else kn.trunk_iterate
+
+    @staticmethod
+    def supported(sim: TrunkSlip) -> bool:
+        ctrl = sim.controller
+        return (
+            type(ctrl) is TrunkSlipController
+            and type(ctrl.stance) in _TRUNK_STANCE
+            and type(ctrl.flight) in _TRUNK_RESET
+        )
+
+    def _reason(self, phase: int, event: int) -> str:
+        if phase == 1:
+            return f"stance ended by {_event_name(event, ('liftoff', 'hip_on_ground', 'trunk_limit'))}"
+        return f"flight ended by {_event_name(event, ('touchdown', 'hip_on_ground', 'trunk_limit'))}"
+
+
+_BIPED_FALLS = (
+    "hip too low",
+    "trunk beyond 90 deg",
+    "trunk beyond 90 deg",
+    "left leg angle out of range",
+    "left leg angle out of range",
+    "right leg angle out of range",
+    "right leg angle out of range",
+)
+
+
+class BipedEngine(_Engine):
+    """The biped under a :class:`LayeredController` (real-time law, optional transition and speed
+    regulators; the section carries their memory as ``Biped.section_names``), continuous control,
+    replica scheme only."""
+
+    extra = 4  # + damper dissipation of the stride (J)
+
+    def __init__(self, sim: Biped, scheme: str = "replica") -> None:
+        if scheme != "replica":
+            raise ValueError("the biped's fast engine is the replica scheme only")
+        self.section_names = tuple(sim.section_names)
+        self.scheme = scheme
+        p = _common(sim.settings, kn.B_SIZE, scheme, 1.0)
+        (p[kn.B_G], p[kn.B_MB], p[kn.B_ML], p[kn.B_IB], p[kn.B_IL], p[kn.B_L0], p[kn.B_R0], p[kn.B_RL], p[kn.B_K],
+         p[kn.B_C]) = sim.params.constants()
+        p[kn.B_HIP_FLOOR] = sim.hip_floor
+        ctrl = sim.controller
+        law = ctrl.real_time
+        p[kn.B_TRUNK_KP], p[kn.B_TRUNK_KD] = law.trunk_kp, law.trunk_kd
+        p[kn.B_LEG_KP], p[kn.B_LEG_KD] = law.leg_kp, law.leg_kd
+        p[kn.B_KVS], p[kn.B_KVF] = law.stance_speed_gain, law.flight_speed_gain
+        p[kn.B_FSIS] = 1.0 if law.flight_speed_in_stance else 0.0
+        # the base references, which set_memory restores at every section (read from a copy: the
+        # simulator's controller is not touched)
+        probe = copy.deepcopy(ctrl)
+        probe.set_memory([0.0] * len(probe.memory_names()))
+        p[kn.B_ALPHA_R0] = probe.references.trunk_reference
+        p[kn.B_PHI_DES0] = probe.references.landing_angle
+        p[kn.B_V_DES0] = probe.references.desired_speed
+        if ctrl.transition is not None:
+            tr = ctrl.transition
+            p[kn.B_TRANSITION] = 1.0
+            p[kn.B_K_ALPHA], p[kn.B_ALPHA_B] = tr.trunk_gain, tr.trunk_base
+            p[kn.B_K_PHI], p[kn.B_PHI_B] = tr.leg_gain, tr.leg_base
+        if ctrl.speed is not None:
+            sp = ctrl.speed
+            p[kn.B_SPEED] = 1.0
+            p[kn.B_V_CMD], p[kn.B_K_I], p[kn.B_WINDOW] = sp.commanded_speed, sp.gain, sp.reset_window
+        self.params = p
+        self._stride_kernel = kn.biped_stride
+        self._iterate_kernel = kn.biped_iterate
+
+    @staticmethod
+    def supported(sim: Biped) -> bool:
+        ctrl = sim.controller
+        return (
+            type(ctrl) is LayeredController
+            and type(ctrl.real_time) is RealTimeLaw
+            and (ctrl.transition is None or type(ctrl.transition) is TransitionRegulator)
+            and (ctrl.speed is None or type(ctrl.speed) is SpeedRegulator)
+        )
+
+    def _reason(self, phase: int, event: int) -> str:
+        first = "liftoff" if phase in (1, 3) else "touchdown"
+        name = "phase timeout" if event == kn.TIMEOUT else _event_name(event, (first, *_BIPED_FALLS))
+        if phase in (1, 3):
+            return f"{'left' if phase == 1 else 'right'} stance: {name}"
+        return f"flight: {name}"
+
+
+Engine = ActuatedSlipEngine | TrunkSlipEngine | BipedEngine
+
+
+def make_engine(sim: object, exact: bool = False) -> Engine | None:
+    """The fast engine of a simulator from ``registry.build``, None when it has none (sampled control,
+    a law or controller the kernels do not implement, another model). ``exact``: the replica scheme
+    for actuated-SLIP and Trunk-SLIP too (the biped always has it)."""
+    settings = getattr(sim, "settings", None)
+    if not isinstance(settings, IntegratorSettings) or settings.control_mode is not ControlMode.CONTINUOUS:
+        return None
+    scheme = "replica" if exact else "rk8"
+    if type(sim) is ActuatedSlip:
+        if type(sim.law) is not ConstantStanceTorque or not math.isfinite(sim.law.hip_torque):
+            return None
+        return ActuatedSlipEngine(sim, scheme)
+    if type(sim) is TrunkSlip:
+        return TrunkSlipEngine(sim, scheme) if TrunkSlipEngine.supported(sim) else None
+    if type(sim) is Biped:
+        return BipedEngine(sim) if BipedEngine.supported(sim) else None
+    return None
