@@ -179,3 +179,16 @@ def test_real_time_mode_holds_fresh_commands(tmp_path: Path) -> None:
         falls = sum(c.msgcount for c in reader.connections if c.topic == "/slip/events/fall")
     assert falls == 0 and len(ages) > 1500
     assert np.median(ages[ages >= 0]) <= 0.005
+
+
+def test_a_one_leg_bag_gives_one_line_for_the_biped_tools(tmp_path: Path) -> None:
+    """A Trunk-SLIP run records fine (info works); the biped-only tools say so in one line."""
+    bag = record(tmp_path, "mcap", "trunk_slip_case_d.yaml", strides=2)
+    info = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "info", str(bag)],
+                          capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert info.returncode == 0 and "/slip/events/stride" in info.stdout
+    for command in ("analyze", "plot"):
+        proc = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", command, str(bag)],
+                              capture_output=True, text=True, cwd=ROOT, timeout=60)
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1

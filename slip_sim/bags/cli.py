@@ -286,6 +286,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(animate_bag(args.bag, args.out, fps=args.fps, start=args.start, duration=args.duration))
     except BagError as exc:
         fail(PROG, str(exc))
+    except ValueError as exc:  # biped_wire.WireError: a message layout other than the biped's
+        fail(PROG, f"{args.bag}: {exc} ({args.command} reads biped runs; a Trunk-SLIP / actuated-SLIP bag "
+                   f"supports info, play and repair)")
     return 0
 
 
