@@ -102,6 +102,11 @@ def main() -> None:
         counts = {c.topic: c.msgcount for c in reader.connections}
         ticks = [t for _, t, _ in reader.messages(
             connections=[c for c in reader.connections if c.topic == "/slip/joint_states"])]
+        # ticks under the safe policy (a watchdog trip) have no command by design: count them
+        safety = [(t, wire.event_fields(reader.deserialize(raw, c.msgtype))["safe_policy"])
+                  for c, t, raw in reader.messages(
+                      connections=[c for c in reader.connections if c.topic == "/slip/events/safety"])]
+    safe_ticks = sum(round((off - on) / 1e6) for (on, a), (off, b) in itertools.pairwise(safety) if a == 1 and b == 0)
     gaps = sum(1 for a, b in itertools.pairwise(ticks) if b - a != 1_000_000)
     print(f"soak: {len(strides)} strides, {strides[-1][0]:.0f} s simulated in {strides[-1][1] - strides[0][1]:.0f} s "
           f"wall")
@@ -113,8 +118,9 @@ def main() -> None:
         print(f"real-time factor per {args.window}-stride window: median {statistics.median(windows):.2f}, "
               f"min {min(windows):.2f}, max {max(windows):.2f} ({len(windows)} windows)")
     states = counts["/slip/joint_states"]
-    lost = states - counts["/slip/hip_torque_cmd"], states - counts["/clock"]
-    print(f"bag: {counts['/slip/joint_states']} states, gaps {gaps}, states - commands {lost[0]}, "
+    lost = states - safe_ticks - counts["/slip/hip_torque_cmd"], states - counts["/clock"]
+    print(f"watchdog: {len(safety) // 2} trip(s), {safe_ticks} tick(s) under the safe policy (no command by design)")
+    print(f"bag: {counts['/slip/joint_states']} states, gaps {gaps}, states - safe ticks - commands {lost[0]}, "
           f"states - clock {lost[1]} (loss-free: {'yes' if gaps == 0 and lost == (0, 0) else 'NO'})")
 
 

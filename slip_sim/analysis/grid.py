@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from slip_sim.config import INTEGRATOR_KEYS, ConfigError, ModelConfig
+from slip_sim.config import INTEGRATOR_KEYS, ConfigError, ModelConfig, parse_assignments
 from slip_sim.params import specs, to_mapping
 
 #: quantities of a stride (and of its fixed point) that a study can target, minimise or report
@@ -212,16 +212,8 @@ def internal_to_user(degrees: bool, value: float) -> float:
 
 def parse_named(items: Sequence[str], flag: str) -> dict[str, float]:
     """``["a=1.5", ...]`` -> ``{"a": 1.5}``: finite numbers only."""
-    out: dict[str, float] = {}
-    for item in items:
-        if "=" not in item:
-            raise ConfigError(f"{flag} {item!r}: expected NAME=VALUE")
-        name, _, text = item.partition("=")
-        name = name.strip()
-        if not name:
-            raise ConfigError(f"{flag} {item!r}: empty NAME")
-        out[name] = _number(text.strip(), flag, item)
-    return out
+    return {name: _number(str(value), flag, f"{name}={value}") for name, value in
+            parse_assignments(items, flag).items()}
 
 
 def merged(*maps: Mapping[str, object]) -> dict[str, object]:
