@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import os
+import shutil
 import statistics
 import sys
 import tempfile
@@ -69,8 +70,12 @@ def main() -> None:
 
         node.create_subscription(JointState, topics.STRIDE.name, on_stride, topics.RELIABLE)
         client = node.create_client(ros_client.SetParameters, topics.SWITCH_CONTROLLER)
-        client.wait_for_service(timeout_sec=60)
-        while node.count_subscribers(topics.CLOCK.name) < 1:
+        if not client.wait_for_service(timeout_sec=60):
+            raise SystemExit(f"the simulator did not come up; logs in {work / 'logs'}")
+        deadline = time.monotonic() + 60
+        while node.count_subscribers(topics.CLOCK.name) < 1:  # the recorder is listening
+            if group.dead() or time.monotonic() > deadline:
+                raise SystemExit(f"the recorder did not come up; logs in {work / 'logs'}")
             time.sleep(0.1)
         assert ros_client.switch(node, list(DEFAULT_LAYER_NODES.values())).successful
         ros_client.pause(node, False)
@@ -108,6 +113,7 @@ def main() -> None:
                       connections=[c for c in reader.connections if c.topic == "/slip/events/safety"])]
     safe_ticks = sum(round((off - on) / 1e6) for (on, a), (off, b) in itertools.pairwise(safety) if a == 1 and b == 0)
     gaps = sum(1 for a, b in itertools.pairwise(ticks) if b - a != 1_000_000)
+    shutil.rmtree(work, ignore_errors=True)  # a 10,000-stride bag is several GB
     print(f"soak: {len(strides)} strides, {strides[-1][0]:.0f} s simulated in {strides[-1][1] - strides[0][1]:.0f} s "
           f"wall")
     print("memory (RSS MiB, after warm-up -> end, growth):")

@@ -99,8 +99,8 @@ def neighbourhood_scale(names: Sequence[str]) -> Array:
 
 def steady_state(sections: Array, names: Sequence[str], band: float = 0.2,
                  perturbations: Array | None = None, min_strides: int = 3) -> SteadyState:
-    """The longest stretch of unperturbed strides that stays within ``band`` x the ch. 4 neighbourhood
-    of its own mean (coordinates the neighbourhood does not bound are not tested)."""
+    """The longest stretch of unperturbed strides whose peak-to-peak spread is within 2 x ``band`` x the
+    ch. 4 neighbourhood (coordinates the neighbourhood does not bound are not tested)."""
     x, p = _require(sections, perturbations)
     scale = neighbourhood_scale(names) * band
     bounded = np.isfinite(scale)
@@ -147,6 +147,8 @@ def fit_return_map(sections: Array, names: Sequence[str], perturbations: Array |
     used = tuple(n for n, v in zip(names, varying, strict=True) if v)
     before, after = before[:, varying], after[:, varying]
     n = before.shape[1]
+    if n == 0:
+        raise EmpiricalError("no coordinate varies between strides (nothing to fit)")
     if len(before) < n + 2:
         raise EmpiricalError(f"{len(before)} stride pairs near the fixed point for a {n}-dimensional map; "
                              f"need at least {n + 2} (record more strides or more perturbations)")

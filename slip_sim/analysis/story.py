@@ -21,7 +21,7 @@ from typing import Any
 
 from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
 from slip_sim.analysis.tune import inside
-from slip_sim.config import config_dir, load_config
+from slip_sim.config import ConfigError, config_dir, load_config
 from slip_sim.models import registry
 
 CONFIGS = ("biped.yaml", "biped_speed_feedback.yaml", "biped_transition.yaml", "biped_speed_regulator.yaml")
@@ -94,6 +94,8 @@ def largest(sim: Any, fp: FixedPoint, key: str, high: float, step: float, horizo
 def story(path: Path, horizon: int) -> LayerStory:
     start = time.perf_counter()
     config = load_config(path)
+    if config.model != "biped":
+        raise ConfigError(f"{path}: the layer story is for biped configurations (got {config.model})")
     sim = registry.build(config)
     fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
     control = config.control
@@ -140,6 +142,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             rows.append(story(path, args.horizon))
         except FixedPointError as exc:
             print(f"{path.name}: no fixed point ({exc})", file=sys.stderr)
+        except (ConfigError, OSError) as exc:
+            print(f"story: error: {exc}", file=sys.stderr)
+            return 2
     print("(recovery: strides back into the ch. 4 neighbourhood; in brackets the speed overshoot, m/s)")
     print(markdown(rows))
     if args.json:

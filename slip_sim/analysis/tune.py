@@ -100,6 +100,10 @@ class Tuner:
             raise TuneError(f"unknown control key(s) {unknown}; the configuration has {sorted(control_keys)}")
         if not bounds:
             raise TuneError("give at least one --param KEY=LOW:HIGH")
+        needed = ("trunk_regulator_gain_deg", "leg_regulator_gain_deg", "trunk_base_deg", "leg_base_deg",
+                  "desired_speed")
+        if any(b.key in REBASED for b in bounds) and not control_keys.issuperset(needed):
+            raise TuneError(f"re-basing the transition regulator needs the control keys {list(needed)} in {path}")
         self.bounds = list(bounds)
         self.objective = objective
         self.perturbation = dict(perturbation or {"speed_mps": -0.2})

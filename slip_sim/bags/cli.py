@@ -7,6 +7,7 @@ Bad input (missing, empty, truncated or foreign bags) gives one line and exit co
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -88,9 +89,9 @@ def stored_model(custom: dict[str, str]) -> Any | None:
         handle.flush()
         try:
             config = load_config(handle.name)
+            return config, registry.build(config)
         except ConfigError:
             return None
-    return config, registry.build(config)
 
 
 def model_stability(model: Any) -> dict[str, Any]:
@@ -166,14 +167,28 @@ def analyze(path: str, as_json: bool, plots: str | None = None, bootstrap: int =
     if plots:
         from slip_sim.bags.plots import plot_perturbation_responses
 
-        Path(plots).mkdir(parents=True, exist_ok=True)
+        try:
+            Path(plots).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BagError(f"--plots {plots}: {exc}") from None
         figure = plot_perturbation_responses(rows, [rows[r.stride].index for r in found.recoveries], Path(plots),
                                              steady=found.center_section())
         report["plots"] = [str(figure)]
     if as_json:
-        print(json.dumps(report))
+        print(json.dumps(finite_or_null(report), allow_nan=False))
         return
     print_report(rows, report)
+
+
+def finite_or_null(value: Any) -> Any:
+    """NaN / inf -> None, recursively: strict JSON (jq and friends reject NaN)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite_or_null(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_or_null(v) for v in value]
+    return value
 
 
 def print_report(rows: list[Any], report: dict[str, Any]) -> None:
@@ -224,6 +239,8 @@ def print_report(rows: list[Any], report: dict[str, Any]) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from slip_msgs_py.biped_wire import WireError
+
     parser = OneLineParser(prog=PROG, description="Inspect slip_biped bags (rosbag2, mcap or sqlite3).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=OneLineParser)
     p_info = sub.add_parser("info", help="topics, counts, duration, configuration, active layers over time")
@@ -286,7 +303,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(animate_bag(args.bag, args.out, fps=args.fps, start=args.start, duration=args.duration))
     except BagError as exc:
         fail(PROG, str(exc))
-    except ValueError as exc:  # biped_wire.WireError: a message layout other than the biped's
+    except WireError as exc:  # a message layout other than the biped's
         fail(PROG, f"{args.bag}: {exc} ({args.command} reads biped runs; a Trunk-SLIP / actuated-SLIP bag "
                    f"supports info, play and repair)")
     return 0

@@ -17,6 +17,7 @@ message written when the bag is opened, so a repaired bag still carries it.
 
 from __future__ import annotations
 
+import contextlib
 import sqlite3
 from collections import Counter
 from collections.abc import Iterator
@@ -90,13 +91,13 @@ def _mcap_records(path: Path, report: RepairReport) -> Iterator[Record]:
 
 def _sqlite_records(path: Path, report: RepairReport) -> Iterator[Record]:
     try:
-        conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
-        topics = {tid: (name, msgtype) for tid, name, msgtype in conn.execute("SELECT id, name, type FROM topics")}
-        rows = conn.execute("SELECT topic_id, timestamp, data FROM messages ORDER BY id")
-        for topic_id, timestamp, data in rows:
-            if topic_id in topics:
-                name, msgtype = topics[topic_id]
-                yield name, msgtype, int(timestamp), bytes(data)
+        with contextlib.closing(sqlite3.connect(f"file:{path}?mode=ro", uri=True)) as conn:
+            topics = {tid: (name, msgtype) for tid, name, msgtype in conn.execute("SELECT id, name, type FROM topics")}
+            rows = conn.execute("SELECT topic_id, timestamp, data FROM messages ORDER BY id")
+            for topic_id, timestamp, data in rows:
+                if topic_id in topics:
+                    name, msgtype = topics[topic_id]
+                    yield name, msgtype, int(timestamp), bytes(data)
     except sqlite3.DatabaseError as exc:
         report.stopped_at = f"sqlite: {exc}"
 

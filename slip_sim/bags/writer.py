@@ -100,7 +100,7 @@ class BagRecorder:
     def __enter__(self) -> BagRecorder:
         try:
             self.writer.open()
-        except WriterError as exc:
+        except (WriterError, OSError) as exc:
             raise RecordingError(f"cannot create the bag {self.path}: {exc}") from None
         self.open = True
         for key, value in self.custom_data.items():
