@@ -192,3 +192,19 @@ def test_a_one_leg_bag_gives_one_line_for_the_biped_tools(tmp_path: Path) -> Non
                               capture_output=True, text=True, cwd=ROOT, timeout=60)
         assert proc.returncode == 2 and "Traceback" not in proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_the_recorder_reports_missing_ticks(tmp_path: Path) -> None:
+    """Drop detection on /clock (one per tick): 0, 1, 2, 5, 6 ms -> one gap of two missing ticks."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from slip_sim.bags.writer import BagRecorder
+
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    clock, time_ = typestore.types["rosgraph_msgs/msg/Clock"], typestore.types["builtin_interfaces/msg/Time"]
+    with BagRecorder(tmp_path / "bag", "mcap") as recorder:
+        recorder.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+        for ms in (0, 1, 2, 5, 6):
+            msg = clock(clock=time_(sec=0, nanosec=ms * 1_000_000))
+            recorder.write("/clock", typestore.serialize_cdr(msg, "rosgraph_msgs/msg/Clock"))
+        assert (recorder.clock_step, recorder.clock_gaps, recorder.clock_missing) == (1_000_000, 1, 2)

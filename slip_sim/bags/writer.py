@@ -92,6 +92,10 @@ class BagRecorder:
         self.types: dict[str, str] = {}
         self.counts: Counter[str] = Counter()
         self.total = 0
+        self.last_clock: int | None = None
+        self.clock_step = 0  # ns between /clock messages (the control period), from the first two
+        self.clock_gaps = 0
+        self.clock_missing = 0
         self.clock_ns = 0
         self.open = False
         self.storage = storage
@@ -127,6 +131,7 @@ class BagRecorder:
                      else first_marker_stamp(data) if msgtype == "visualization_msgs/msg/MarkerArray" else None)
             timestamp = stamp if stamp is not None else self.clock_ns
         if msgtype == "rosgraph_msgs/msg/Clock":
+            self._check_clock(timestamp)
             self.clock_ns = max(self.clock_ns, timestamp)
         self.writer.write(self.connections[topic], timestamp, bytes(data))  # type: ignore[arg-type]
         self.counts[topic] += 1
@@ -134,6 +139,18 @@ class BagRecorder:
         if self.storage == "sqlite3" and self.total % COMMIT_EVERY == 0:
             self._commit()
         return timestamp
+
+    def _check_clock(self, stamp: int) -> None:
+        """Drop detection: /clock comes once per control tick, so a step larger than the first one
+        means missing ticks (``clock_gaps`` counts the events, ``clock_missing`` the ticks)."""
+        if self.last_clock is not None and stamp > self.last_clock:
+            step = stamp - self.last_clock
+            if self.clock_step == 0:
+                self.clock_step = step
+            elif step > 1.5 * self.clock_step:
+                self.clock_gaps += 1
+                self.clock_missing += round(step / self.clock_step) - 1
+        self.last_clock = stamp if self.last_clock is None else max(self.last_clock, stamp)
 
     def _commit(self) -> None:
         """sqlite3: make what is written so far survive a killed recorder (rosbags commits at close)."""

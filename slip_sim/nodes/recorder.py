@@ -98,6 +98,12 @@ class RecorderNode(Node):
         self.recorder.close()
         counts = ", ".join(f"{t}={n}" for t, n in sorted(self.recorder.counts.items()))
         self.get_logger().info(f"bag {self.recorder.path} closed: {counts}")
+        rec = self.recorder
+        if rec.clock_gaps:
+            self.get_logger().error(f"DROPS: {rec.clock_missing} control ticks missing from /clock in "
+                                    f"{rec.clock_gaps} gap(s)")
+        else:
+            self.get_logger().info("no drops: /clock has every control tick")
 
 
 #: s between executor wakeups while recording (queues hold 20,000 per topic, 20 s at 1 kHz)
