@@ -41,7 +41,7 @@ def test_recorded_run_is_lossless_and_decodes(tmp_path: Path, storage: str) -> N
     assert stamps["/clock"] == ticks and stamps["/slip/hip_torque_cmd"] == ticks
     # ... up to the end: the run is paused after the last stride, and the recorder, stopped first,
     # drains what it has not written yet (a recorder behind a fast run used to lose ~0.2 s of tail)
-    assert ticks[-1] >= last_stride > 0
+    assert ticks[-1] + 1_000_000 >= last_stride > 0  # the last event lies inside the last tick (k, k+1]
     assert counts["/slip/events/stride"] == 2
     assert counts["/slip/active_layers"] >= 1
     metadata = (bag / "metadata.yaml").read_text()

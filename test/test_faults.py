@@ -147,7 +147,7 @@ def test_sigterm_to_bringup_stops_everything_and_closes_the_bag(tmp_path: Path) 
     assert children_of(tmp_path) == []  # no orphans
     assert (bag / "metadata.yaml").exists()  # the recorder closed the bag
     ticks, last_stride = ticks_and_last_stride(bag)
-    assert ticks == [k * 1_000_000 for k in range(len(ticks))] and ticks[-1] >= last_stride > 0
+    assert ticks == [k * 1_000_000 for k in range(len(ticks))] and ticks[-1] + 1_000_000 >= last_stride > 0
 
 
 @pytest.mark.parametrize("on_fall", ["stop", "reset"])
