@@ -22,7 +22,7 @@ import json
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -479,23 +479,34 @@ def print_sweep(spec: Any, rows: Sequence[dict[str, Any]], summary: dict[str, An
             print(f"{prefix}smallest {spec.minimize} {value:.5g} at {along}={x:g} ({extra})")
 
 
+def _run_resumable(args: argparse.Namespace, store: Any, total: int, unit: str, out: Any,
+                   work: Callable[[Any], Any]) -> tuple[Any, float] | None:
+    """Open the study's store, run ``work(progress)``; on Ctrl-C close the store (the finished points
+    are kept), say how to resume and return None; else (its result, wall seconds)."""
+    store.open()
+    progress = _progress(args, total, len(store.rows), unit)
+    start = time.perf_counter()
+    try:
+        result = work(progress)
+    except KeyboardInterrupt:
+        store.close()
+        print(f"{PROG}: interrupted: {len(store.rows)} of {total} {unit} saved in {out}; "
+              "rerun the same command to resume", file=sys.stderr)
+        return None
+    return result, time.perf_counter() - start
+
+
 def run_sweep_command(args: argparse.Namespace, spec: Any, prep: Prepared) -> int:
     from slip_sim.analysis.sweep import run_sweep, summarise
 
     check_arguments(args.workers, args.scheduler)
     out = _out_dir(args, args.command, prep.model)
     store = ResultStore(out, spec.study(), spec.columns(), fresh=args.fresh)
-    store.open()
-    progress = _progress(args, spec.size, len(store.rows), "points")
-    start = time.perf_counter()
-    try:
-        run = run_sweep(spec, store, workers=args.workers, scheduler=args.scheduler, progress=progress)
-    except KeyboardInterrupt:
-        store.close()
-        print(f"{PROG}: interrupted: {len(store.rows)} of {spec.size} points saved in {out}; "
-              "rerun the same command to resume", file=sys.stderr)
+    outcome = _run_resumable(args, store, spec.size, "points", out, lambda progress: run_sweep(
+        spec, store, workers=args.workers, scheduler=args.scheduler, progress=progress))
+    if outcome is None:
         return EXIT_INTERRUPTED
-    elapsed = time.perf_counter() - start
+    run, elapsed = outcome
     summary = summarise(spec, run.rows)
     summary.update({"computed": run.computed, "reused": run.reused, "seconds": elapsed, "ran_on": run.runner,
                     "engine": spec.engine})
@@ -617,17 +628,11 @@ def run_basin(args: argparse.Namespace) -> int:
     )
     out = _out_dir(args, "basin", prep.model)
     store = ResultStore(out, spec.study(), spec.columns(), fresh=args.fresh)
-    store.open()
-    progress = _progress(args, spec.size, len(store.rows), "initial conditions")
-    start = time.perf_counter()
-    try:
-        result = basin_run(spec, store, workers=args.workers, scheduler=args.scheduler, progress=progress)
-    except KeyboardInterrupt:
-        store.close()
-        print(f"{PROG}: interrupted: {len(store.rows)} of {spec.size} initial conditions saved in {out}; "
-              "rerun the same command to resume", file=sys.stderr)
+    outcome = _run_resumable(args, store, spec.size, "initial conditions", out, lambda progress: basin_run(
+        spec, store, workers=args.workers, scheduler=args.scheduler, progress=progress))
+    if outcome is None:
         return EXIT_INTERRUPTED
-    elapsed = time.perf_counter() - start
+    result, elapsed = outcome
     rows = store.sorted_rows()
     fell = np.zeros_like(result.mask)
     for row in rows:
