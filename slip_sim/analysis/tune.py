@@ -28,14 +28,17 @@ from typing import Any
 
 import numpy as np
 
+from slip_sim.analysis.empirical import NEIGHBOURHOOD as CH4
 from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
 from slip_sim.config import ConfigError, load_config
 from slip_sim.models import registry
 
 OBJECTIVES = ("max-eig", "recovery", "speed-drop")
-#: ch. 4 neighbourhood half-widths on (speed, velocity angle, ..., trunk angle, trunk rate) of the biped
-NEIGHBOURHOOD = {"speed_mps": 0.05, "velocity_angle_deg": math.degrees(0.035), "trunk_angle_deg": math.degrees(0.018),
-                 "trunk_rate_deg_s": math.degrees(0.018)}
+#: the ch. 4 neighbourhood (empirical.NEIGHBOURHOOD, SI) keyed by the biped's user-unit section names
+NEIGHBOURHOOD = {
+    "speed_mps": CH4["speed"], "velocity_angle_deg": math.degrees(CH4["velocity_angle"]),
+    "trunk_angle_deg": math.degrees(CH4["trunk_angle"]), "trunk_rate_deg_s": math.degrees(CH4["trunk_rate"]),
+}
 REBASED = {"trunk_regulator_gain_deg": "trunk_base_deg", "leg_regulator_gain_deg": "leg_base_deg"}
 PENALTY = 10.0
 
