@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
-from slip_sim.analysis.tune import inside
+from slip_sim.analysis.tune import inside, perturbed_section
 from slip_sim.config import ConfigError, config_dir, load_config
 from slip_sim.models import registry
 
@@ -52,11 +52,8 @@ class LayerStory:
 
 def respond(sim: Any, fp: FixedPoint, delta: dict[str, float], horizon: int) -> Response:
     center = registry.to_user(sim, fp.section)
-    user = dict(center)
-    for key, value in delta.items():
-        user[key] += value
-    x = registry.to_internal(sim, user)
-    d0 = user["speed_mps"] - center["speed_mps"]
+    x = perturbed_section(sim, fp, delta)
+    d0 = delta.get("speed_mps", 0.0)
     overshoot = 0.0
     recovered: int | None = None
     for k in range(1, horizon + 1):

@@ -177,12 +177,7 @@ class Tuner:
         return evaluation
 
     def _recovery(self, sim: Any, fp: FixedPoint, perturbation: Mapping[str, float]) -> int:
-        user = registry.to_user(sim, fp.section)
-        for key, delta in perturbation.items():
-            if key not in user:
-                raise TuneError(f"perturbation {key!r}: not a section component ({', '.join(user)})")
-            user[key] += delta
-        x = registry.to_internal(sim, user)
+        x = perturbed_section(sim, fp, perturbation)
         for k in range(1, self.horizon + 1):
             result = sim.stride(x)
             if result.fell:
@@ -220,6 +215,16 @@ class Tuner:
         if after.objective > before.objective:  # never hand back something worse than what came in
             after = before
         return TuneResult(self.objective, before, after, self.evaluations, self.history)
+
+
+def perturbed_section(sim: Any, fp: FixedPoint, perturbation: Mapping[str, float]) -> np.ndarray:
+    """The fixed point's section with ``perturbation`` (user units, by section name) added; internal units."""
+    user = registry.to_user(sim, fp.section)
+    for key, delta in perturbation.items():
+        if key not in user:
+            raise TuneError(f"perturbation {key!r}: not a section component ({', '.join(user)})")
+        user[key] += delta
+    return np.asarray(registry.to_internal(sim, user), dtype=float)
 
 
 def inside(section: Mapping[str, float], center: Mapping[str, float]) -> bool:
