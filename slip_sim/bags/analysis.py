@@ -25,6 +25,7 @@ from slip_sim.analysis.empirical import (
     recoveries,
     steady_state,
 )
+from slip_sim.models.biped import Biped  # section_of: the 7 physical section entries of a state
 
 SECTION_KEYS = ("speed_mps", "velocity_angle_deg", "left_leg_angle_deg", "right_leg_angle_deg",
                 "right_leg_rate_deg_s", "trunk_angle_deg", "trunk_rate_deg_s")
@@ -114,11 +115,9 @@ def section_series(strides: list[Any], desired_speed_updates: dict[int, float]) 
     the desired speed in the next stride, which is the controller state the map carries."""
     rows, perturbations, times = [], [], []
     for msg in strides:
-        state = wire.state_from(msg)
-        _, _, a, pl, pr, xd, yd, ad, _, prd = state
         _, refs = wire.observation_from(msg)
         stamp = wire.stamp_ns(msg.header.stamp)
-        rows.append([math.hypot(xd, yd), math.atan2(-yd, xd), pl, pr, prd, a, ad, refs.landing_angle,
+        rows.append([*Biped.section_of(np.array(wire.state_from(msg))), refs.landing_angle,
                      desired_speed_updates.get(stamp, refs.desired_speed)])
         fields = wire.event_fields(msg)
         p = [0.0] * len(MAP_NAMES)
