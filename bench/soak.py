@@ -6,7 +6,10 @@ five processes, 1 kHz, all three layers). Printed, for STRIDES strides:
 - real-time factor over windows of WINDOW strides (median, min, max: it should stay flat);
 - message loss, from the bag read back: every tick's state, /clock and command present, no gap.
 
-    .venv/bin/python bench/soak.py [--strides 10000] [--window 100] [--warmup 50]
+With --out DIR it also writes DIR/soak.csv (one row per window: stride, simulated and wall time,
+real-time factor, RSS of every process) and DIR/soak.png (real-time factor and memory against the stride).
+
+    .venv/bin/python bench/soak.py [--strides 10000] [--window 100] [--warmup 50] [--out DIR]
 
 10,000 strides are ~2 h of simulated running and take about 80 min on a 2-core machine.
 """
@@ -50,7 +53,12 @@ def main() -> None:
     parser.add_argument("--strides", type=int, default=10_000)
     parser.add_argument("--window", type=int, default=100, help="strides per real-time-factor window")
     parser.add_argument("--warmup", type=int, default=50, help="stride of the first memory sample")
+    parser.add_argument("--out", type=Path, help="write soak.csv and soak.png here")
     args = parser.parse_args()
+    if args.strides < 2 * args.window or args.window < 1 or args.warmup < 0:
+        parser.error("need --window >= 1, --warmup >= 0 and --strides >= 2 * --window")
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
     config = config_dir() / "biped_speed_regulator.yaml"
     domain = 150 + os.getpid() % 50
     work = Path(tempfile.mkdtemp(prefix="slip_soak_"))
@@ -80,6 +88,7 @@ def main() -> None:
         assert ros_client.switch(node, list(DEFAULT_LAYER_NODES.values())).successful
         ros_client.pause(node, False)
         memory: dict[str, list[float]] = {p.name: [] for p in group.processes}
+        timeline: list[dict[str, float]] = []  # one row per window: stride, times, RSS per process
         last_report = time.monotonic()
         try:
             while len(strides) < args.strides:
@@ -89,6 +98,10 @@ def main() -> None:
                 if len(strides) >= args.warmup and not memory["simulator"]:
                     for p in group.processes:
                         memory[p.name].append(rss_mib(p.process.pid))
+                if len(strides) >= (len(timeline) + 1) * args.window:
+                    count = (len(timeline) + 1) * args.window
+                    timeline.append({"stride": count, "sim_s": strides[count - 1][0], "wall_s": strides[count - 1][1]}
+                                    | {f"rss_{p.name}_mib": rss_mib(p.process.pid) for p in group.processes})
                 if time.monotonic() - last_report > 30:
                     last_report = time.monotonic()
                     print(f"  {len(strides)}/{args.strides} strides", file=sys.stderr, flush=True)
@@ -114,6 +127,8 @@ def main() -> None:
     safe_ticks = sum(round((off - on) / 1e6) for (on, a), (off, b) in itertools.pairwise(safety) if a == 1 and b == 0)
     gaps = sum(1 for a, b in itertools.pairwise(ticks) if b - a != 1_000_000)
     shutil.rmtree(work, ignore_errors=True)  # a 10,000-stride bag is several GB
+    if args.out is not None:
+        write_outputs(args.out, timeline, args.window)
     print(f"soak: {len(strides)} strides, {strides[-1][0]:.0f} s simulated in {strides[-1][1] - strides[0][1]:.0f} s "
           f"wall")
     print("memory (RSS MiB, after warm-up -> end, growth):")
@@ -128,6 +143,40 @@ def main() -> None:
     print(f"watchdog: {len(safety) // 2} trip(s), {safe_ticks} tick(s) under the safe policy (no command by design)")
     print(f"bag: {counts['/slip/joint_states']} states, gaps {gaps}, states - safe ticks - commands {lost[0]}, "
           f"states - clock {lost[1]} (loss-free: {'yes' if gaps == 0 and lost == (0, 0) else 'NO'})")
+
+
+def write_outputs(out: Path, timeline: list[dict[str, float]], window: int) -> None:
+    """soak.csv (a row per window) and soak.png: real-time factor per window and RSS per process."""
+    import csv
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    for previous, row in itertools.pairwise(timeline):
+        row["rtf"] = (row["sim_s"] - previous["sim_s"]) / (row["wall_s"] - previous["wall_s"])
+    rows = timeline[1:]
+    with open(out / "soak.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    fig = Figure(figsize=(9, 6))
+    FigureCanvasAgg(fig)
+    top, bottom = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2, sharex=None)
+    stride = [r["stride"] for r in rows]
+    top.plot(stride, [r["rtf"] for r in rows], ".-", ms=3)
+    top.axhline(statistics.median(r["rtf"] for r in rows), color="0.5", ls="--", label="median")
+    top.set_ylabel(f"real-time factor per {window} strides")
+    top.set_ylim(bottom=0)
+    top.legend()
+    for key in [k for k in rows[0] if k.startswith("rss_")]:
+        values = [r[key] for r in rows]
+        bottom.plot(stride, [100 * (v / values[0] - 1) for v in values], label=key[4:-4])
+    bottom.axhline(10, color="r", ls=":", label="10 % target")
+    bottom.set_ylabel("RSS growth since first window (%)")
+    bottom.set_xlabel("stride")
+    bottom.legend(ncol=3, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "soak.png", dpi=110)
 
 
 if __name__ == "__main__":
