@@ -33,7 +33,7 @@ from slip_sim.analysis.engines import ENGINES, EngineError, make_engine, resolve
 from slip_sim.analysis.parallel import ParallelError, SchedulerError, check_arguments
 from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
 from slip_sim.analysis.store import ResultStore, to_float
-from slip_sim.cli_common import EXIT_FAILED, OneLineParser, exit_quietly_on_closed_pipe, fail
+from slip_sim.cli_common import EXIT_FAILED, EXIT_USAGE, OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.config import MODELS, ConfigError, ModelConfig, load_config, parse_assignments
 from slip_sim.models import registry
 
@@ -222,6 +222,25 @@ def build_parser() -> argparse.ArgumentParser:
     pe.add_argument("--json", action="store_true", help="also write results.json and print it")
     pe.add_argument("--no-plot", action="store_true", help="no figure.png")
     pe.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    re = sub.add_parser(
+        "reproduce",
+        help="regenerate the thesis figures the models support: PNG + CSV each (Figs 2.3-2.6, 3.2-3.8, 4.6-4.9, "
+        "5.6-5.14)",
+        description="Run the studies behind each named thesis figure (resumable, shared between figures, in "
+        "OUT/studies/) and draw it with the thesis's axes, reference lines and biological shaded regions: "
+        "OUT/fig_N_M.png, OUT/fig_N_M.csv (every row of its studies) and OUT/index.md (each figure with what "
+        "the thesis claims and what the data say). A failed figure is reported and the others go on. "
+        "`reproduce all` takes about half an hour on 2 cores; --quick runs coarse grids in a few minutes.",
+        epilog="Examples: slip-analyze reproduce 2.3 ; slip-analyze reproduce all --out figures ; "
+        "slip-analyze reproduce --list",
+    )
+    re.add_argument("figures", nargs="*", metavar="FIGURE", help="figure numbers such as 2.3 or 5.14, or all")
+    re.add_argument("--list", action="store_true", help="list the supported figures and exit")
+    re.add_argument("--out", default="slip-reproduce", metavar="DIR", help="output directory (default ./slip-reproduce)")
+    re.add_argument("--quick", action="store_true", help="coarse grids (minutes for all; for tests and a first look)")
+    re.add_argument("--workers", type=int, metavar="N", help="local worker processes per study (default: every core)")
+    re.add_argument("--fresh", action="store_true", help="recompute the studies instead of resuming them")
     return parser
 
 
@@ -749,9 +768,30 @@ def run_perturb(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_reproduce(args: argparse.Namespace) -> int:
+    from slip_sim.analysis.reproduce import RECIPES, reproduce, resolve
+
+    if args.list or not args.figures:
+        for recipe in RECIPES.values():
+            print(f"{recipe.figure:>5s}  {recipe.title}")
+        if not args.list:
+            print("name figures (e.g. 2.3 5.7) or all", file=sys.stderr)
+        return 0 if args.list else EXIT_USAGE
+    recipes = resolve(args.figures)
+    check_arguments(args.workers, None)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: not a directory")
+    outcomes = reproduce(recipes, out, quick=args.quick, workers=args.workers, fresh=args.fresh)
+    for o in outcomes:
+        print(f"Fig {o.recipe.figure:5s} {'FAILED: ' + o.error if o.error else o.finding}")
+    print(f"figures, data and index.md in {out}/")
+    return EXIT_FAILED if any(o.error for o in outcomes) else 0
+
+
 COMMANDS = {
     "sweep": run_sweep_args, "min-cot": run_min_cot, "stability": run_stability, "basin": run_basin,
-    "perturb": run_perturb,
+    "perturb": run_perturb, "reproduce": run_reproduce,
 }
 
 
