@@ -116,7 +116,7 @@ def _physical(config: str) -> dict[str, float]:
     return {k: float(v) for k, v in yaml.safe_load((config_dir() / config).read_text())["physical"].items()}
 
 
-def _cfg(config: str) -> tuple[str, str]:
+def _cfg(config: str) -> tuple[str, str]:  # a name in config/ or a path
     return ("--config", str(config_dir() / config))
 
 
@@ -616,10 +616,12 @@ _BIPED_LABEL = {"biped.yaml": "(a) real-time layer", "biped_speed_feedback.yaml"
                 "biped_speed_regulator.yaml": "all three layers"}
 
 
-def _biped_slices(config: str, quick: bool) -> list[Study]:
+def biped_slices(config: str, quick: bool = False, n: int | None = None) -> list[Study]:
+    """The (v, delta) and (alpha, alpha_dot) basin slices of a biped configuration (a name in config/ or a
+    path), centred on its guess: v +- 1.5 m/s, delta +- 12 deg, alpha +- 40 deg, alpha_dot +- 400 deg/s."""
     g = _guess(config)
-    n = 8 if quick else 60
-    prefix = "basin-" + config.removesuffix(".yaml")
+    n = n if n is not None else (8 if quick else 60)
+    prefix = "basin-" + Path(config).stem
     return [_basin_study(f"{prefix}-v-delta", "biped", config, ("speed_mps", g["speed_mps"], 1.5),
                          ("velocity_angle_deg", g["velocity_angle_deg"], 12.0), n),
             _basin_study(f"{prefix}-alpha", "biped", config, ("trunk_angle_deg", g["trunk_angle_deg"], 40.0),
@@ -629,7 +631,7 @@ def _biped_slices(config: str, quick: bool) -> list[Study]:
 def _biped_basin(configs: Sequence[str]) -> tuple[Callable[[bool], list[Study]], Callable[[Data, Figure], None],
                                                  Callable[[Data], str]]:
     return _basin_recipe([(_BIPED_LABEL[c], "basin-" + c.removesuffix(".yaml"),
-                           lambda quick, c=c: _biped_slices(c, quick)) for c in configs])
+                           lambda quick, c=c: biped_slices(c, quick)) for c in configs])
 
 
 _PERTURB_ROWS = (("speed_mps", "v (m/s)"), ("velocity_angle_deg", "delta (deg)"), ("trunk_angle_deg", "alpha (deg)"),

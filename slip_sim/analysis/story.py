@@ -1,11 +1,13 @@
 """Does each control layer help? (thesis ch. 5, measured.) For each layered biped configuration: the
 fixed point, max |eig|, recovery (strides) and overshoot after -0.2 m/s, -0.5 m/s and -10 deg trunk
-perturbations, the largest survivable speed drop and trunk perturbation (bisection), and the
-steady-state speed error against the commanded speed.
+perturbations, the largest survivable speed drop and trunk perturbation (bisection), the
+steady-state speed error against the commanded speed, and the areas of two basin slices, (v, delta)
+and (alpha, alpha_dot) (``slip-analyze basin``: back in the ch. 4 neighbourhood within 300 strides, on
+a --basin-grid square grid, see :func:`slip_sim.analysis.reproduce.biped_slices` for the extents).
 
-    python -m slip_sim.analysis.story [--config FILE ...] [--json OUT] [--horizon 60]
+    python -m slip_sim.analysis.story [--config FILE ...] [--json OUT] [--horizon 60] [--basin-grid 60]
 
-"Survives" = returns to the ch. 4 neighbourhood within ``horizon`` strides without a fall.
+"Survives" = returns to the ch. 4 neighbourhood within ``horizon`` strides without a fall, and stays.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from slip_sim.analysis.reproduce import ReproduceError
 from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
 from slip_sim.analysis.tune import inside, perturbed_section
 from slip_sim.config import ConfigError, config_dir, load_config
@@ -48,6 +51,28 @@ class LayerStory:
     largest_speed_drop: float  # m/s
     largest_trunk_drop: float  # deg (negative perturbation of the trunk angle)
     seconds: float
+    basin_areas: dict[str, tuple[float, float]] | None = None  # slice -> (area in its units, fraction of grid)
+
+
+BASIN_SLICES = {"v-delta": "(v, delta) m/s x deg", "alpha": "(alpha, alpha_dot) deg x deg/s"}
+
+
+def basin_areas(path: Path, grid_size: int) -> dict[str, tuple[float, float]]:
+    """Area and grid fraction of the (v, delta) and (alpha, alpha_dot) basin slices of a configuration."""
+    import tempfile
+
+    from slip_sim.analysis.reproduce import biped_slices, load, run_study
+
+    studies = biped_slices(str(path.resolve()), n=grid_size)
+    with tempfile.TemporaryDirectory(prefix="slip_story_") as tmp:
+        for study in studies:
+            run_study(study, Path(tmp) / study.key, None, False)
+        data = load(studies, Path(tmp))
+    out = {}
+    for study, name in zip(studies, BASIN_SLICES, strict=True):
+        summary = data.reports[study.key]["summary"]
+        out[name] = (float(summary["area"]), float(summary["fraction"]))
+    return out
 
 
 def respond(sim: Any, fp: FixedPoint, delta: dict[str, float], horizon: int) -> Response:
@@ -88,7 +113,7 @@ def largest(sim: Any, fp: FixedPoint, key: str, high: float, step: float, horizo
     return low
 
 
-def story(path: Path, horizon: int) -> LayerStory:
+def story(path: Path, horizon: int, basin_grid: int = 0) -> LayerStory:
     start = time.perf_counter()
     config = load_config(path)
     if config.model != "biped":
@@ -104,7 +129,8 @@ def story(path: Path, horizon: int) -> LayerStory:
     return LayerStory(
         path.name, layers, registry.to_user(sim, fp.section), fp.max_abs_eigenvalue, fp.stride.mean_speed, error,
         responses, largest(sim, fp, "speed_mps", 2.0, 0.01, horizon),
-        largest(sim, fp, "trunk_angle_deg", 60.0, 0.25, horizon), time.perf_counter() - start)
+        largest(sim, fp, "trunk_angle_deg", 60.0, 0.25, horizon), time.perf_counter() - start,
+        basin_areas(path, basin_grid) if basin_grid else None)
 
 
 def markdown(rows: Sequence[LayerStory]) -> str:
@@ -115,12 +141,17 @@ def markdown(rows: Sequence[LayerStory]) -> str:
 
     head = ("| configuration | layers | max abs eig | mean speed (m/s) | " + " | ".join(PERTURBATIONS)
             + " | largest speed drop (m/s) | largest trunk drop (deg) |")
-    lines = [head, "|" + " --- |" * (6 + len(PERTURBATIONS))]
+    basins = any(s.basin_areas for s in rows)
+    if basins:
+        head += "".join(f" basin {label} |" for label in BASIN_SLICES.values())
+    lines = [head, "|" + " --- |" * (6 + len(PERTURBATIONS) + (len(BASIN_SLICES) if basins else 0))]
     for s in rows:
         speed = f"{s.mean_speed:.4f}" + (f" (error {s.speed_error:+.1e})" if s.speed_error is not None else "")
         lines.append(f"| `{s.config}` | {s.layers} | {s.max_abs_eigenvalue:.3f} | {speed} | "
                      + " | ".join(rec(s.responses[n]) for n in PERTURBATIONS)
-                     + f" | {s.largest_speed_drop:.2f} | {s.largest_trunk_drop:.2f} |")
+                     + f" | {s.largest_speed_drop:.2f} | {s.largest_trunk_drop:.2f} |"
+                     + ("".join(f" {a:.3g} ({100 * f:.0f} %) |" for a, f in (s.basin_areas or {}).values())
+                        if basins else ""))
     return "\n".join(lines)
 
 
@@ -130,18 +161,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--config", action="append", default=[], help="configurations (default: the four layered)")
     parser.add_argument("--horizon", type=int, default=60, help="strides allowed to return (default 60)")
     parser.add_argument("--json", default=None, help="also write the rows as JSON here")
+    parser.add_argument("--basin-grid", type=int, default=60, metavar="N",
+                        help="N x N initial conditions per basin slice (default 60; 0: no basins)")
     args = parser.parse_args(argv)
+    if args.basin_grid < 0 or args.horizon < 1:
+        parser.error("--basin-grid must be >= 0 and --horizon >= 1")
     paths = [Path(p) for p in args.config] or [config_dir() / name for name in CONFIGS]
     rows = []
     for path in paths:
         print(f"{path.name} ...", file=sys.stderr, flush=True)
         try:
-            rows.append(story(path, args.horizon))
+            rows.append(story(path, args.horizon, args.basin_grid))
         except FixedPointError as exc:
             print(f"{path.name}: no fixed point ({exc})", file=sys.stderr)
         except (ConfigError, OSError) as exc:
             print(f"story: error: {exc}", file=sys.stderr)
             return 2
+        except ReproduceError as exc:  # a basin slice failed
+            print(f"story: {path.name}: {exc}", file=sys.stderr)
+            return 1
     print("(recovery: strides back into the ch. 4 neighbourhood; in brackets the speed overshoot, m/s)")
     print(markdown(rows))
     if args.json:

@@ -166,3 +166,39 @@ def stability(series: SectionSeries, bootstrap: int = 400) -> Stability:
     found = (recoveries(series.sections, MAP_NAMES, list(series.times), series.perturbations, center)
              if center is not None else [])
     return Stability(steady, fit, found, problems, center)
+
+
+def model_series(sim: Any, fixed_section: np.ndarray, series: SectionSeries) -> tuple[SectionSeries, str]:
+    """The model's own sections under the bag's perturbations, in :data:`MAP_NAMES` coordinates.
+
+    From the model's fixed point, the perturbation the bag recorded at section k is added at section k
+    and the model's stride map (continuous control) gives section k+1, for as many sections as the bag
+    has. Fed to :func:`stability`, it shows what the bag's *estimator* makes of the model itself with
+    the same excitation, which separates a difference of plant (the 1 kHz hold, ROS) from a bias of the
+    estimate. Returns the series (shorter if the model falls) and the fall reason ("" if none)."""
+    names = tuple(sim.section_names)
+    controller = sim.controller
+    phi_index = names.index("landing_angle_deg") if "landing_angle_deg" in names else None
+    integral_index = names.index("speed_integral_mps") if "speed_integral_mps" in names else None
+    base = controller.references
+    x = np.array(fixed_section, dtype=float)
+    rows, times, t = [], [], 0.0
+    reason = ""
+    for k in range(len(series.sections)):
+        for index in PERTURBED.values():
+            x[index] += series.perturbations[k, index]
+        landing = x[phi_index] if phi_index is not None else base.landing_angle
+        desired = (controller.speed.commanded_speed + controller.speed.gain * x[integral_index]
+                   if integral_index is not None else base.desired_speed)
+        rows.append([*x[:7], landing, desired])
+        times.append(t)
+        if k == len(series.sections) - 1:
+            break
+        result = sim.stride(x)
+        if result.fell:
+            reason = result.fall_reason or "fell"
+            break
+        t += result.stride_time
+        x = np.array(result.section, dtype=float)
+    count = len(rows)
+    return SectionSeries(np.array(times), np.array(rows, dtype=float), series.perturbations[:count].copy()), reason

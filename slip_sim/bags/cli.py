@@ -7,6 +7,8 @@ Bad input (missing, empty, truncated or foreign bags) gives one line and exit co
 
 from __future__ import annotations
 
+import numpy as np
+
 import math
 import sys
 from collections.abc import Sequence
@@ -94,9 +96,12 @@ def stored_model(custom: dict[str, str]) -> Any | None:
             return None
 
 
-def model_stability(model: Any) -> dict[str, Any]:
-    """The model's fixed point and eigenvalues (the thesis's analysis), for comparison with the bag."""
+def model_stability(model: Any, series: Any = None, bootstrap: int = 400) -> dict[str, Any]:
+    """The model's fixed point and eigenvalues (the thesis's analysis), for comparison with the bag; with
+    ``series`` (the bag's), also the bag's estimator applied to the model under the bag's perturbations
+    (``same_estimator``: max|eig| and the recovery after each perturbation)."""
     from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
+    from slip_sim.bags.analysis import model_series, stability
     from slip_sim.models import registry
 
     config, sim = model
@@ -105,8 +110,20 @@ def model_stability(model: Any) -> dict[str, Any]:
     except FixedPointError as exc:
         return {"error": str(exc)}
     eig = sorted(fp.eigenvalues, key=lambda e: -abs(e))
-    return {"max_abs_eigenvalue": fp.max_abs_eigenvalue, "eigenvalues": [[e.real, e.imag] for e in eig],
-            "fixed_point": dict(zip(sim.section_names, map(float, fp.section), strict=True))}
+    report: dict[str, Any] = {
+        "max_abs_eigenvalue": fp.max_abs_eigenvalue, "eigenvalues": [[e.real, e.imag] for e in eig],
+        "fixed_point": dict(zip(sim.section_names, map(float, fp.section), strict=True))}
+    if series is not None:
+        replay, fell = model_series(sim, np.asarray(fp.section, dtype=float), series)
+        found = stability(replay, bootstrap=bootstrap)
+        same: dict[str, Any] = {"sections": len(replay.sections), "fell": fell, "problems": found.problems,
+                                "recovery_strides": [r.recovery_strides for r in found.recoveries]}
+        if found.return_map is not None:
+            rm = found.return_map
+            same.update(max_abs_eigenvalue=rm.max_abs_eigenvalue, max_abs_eigenvalue_std=rm.max_abs_eigenvalue_std,
+                        max_abs_eigenvalue_interval=list(rm.max_abs_eigenvalue_interval), pairs=rm.pairs)
+        report["same_estimator"] = same
+    return report
 
 
 def read_run(path: str) -> tuple[list[Any], list[Any], dict[int, float]]:
@@ -149,7 +166,7 @@ def analyze(path: str, as_json: bool, plots: str | None = None, bootstrap: int =
     rows = stride_table(strides, states, float(model[1].weight) if model else None)
     series = section_series(strides, updates)
     found = stability(series, bootstrap=bootstrap)
-    model_result = model_stability(model) if model and found.return_map is not None else None
+    model_result = model_stability(model, series, bootstrap) if model and found.return_map is not None else None
     report: dict[str, Any] = {"bag": path, "strides": as_dicts(rows), "problems": found.problems}
     if found.steady is not None:
         st = found.steady
@@ -222,6 +239,17 @@ def print_report(rows: list[Any], report: dict[str, Any]) -> None:
         else:
             diff = report["return_map"]["max_abs_eigenvalue"] - mo["max_abs_eigenvalue"]
             print(f"model (stored configuration): max|eig| = {mo['max_abs_eigenvalue']:.4f}; bag - model = {diff:+.4f}")
+            same = mo.get("same_estimator", {})
+            if "max_abs_eigenvalue" in same:
+                diff = report["return_map"]["max_abs_eigenvalue"] - same["max_abs_eigenvalue"]
+                print(f"model through this estimator (same perturbations, {same['pairs']} pairs): max|eig| = "
+                      f"{same['max_abs_eigenvalue']:.4f} +- {same['max_abs_eigenvalue_std']:.4f}; bag - that = "
+                      f"{diff:+.4f}" + (f" (the model fell: {same['fell']})" if same["fell"] else ""))
+                bag = [r["recovery_strides"] for r in report["recoveries"]]
+                if len(bag) == len(same["recovery_strides"]):
+                    print("recovery strides, bag / model: " + ", ".join(
+                        f"{'-' if b is None else b}/{'-' if m is None else m}"
+                        for b, m in zip(bag, same["recovery_strides"], strict=True)))
     for r in report["recoveries"]:
         pert = r["perturbation"]
         what = (f"dv={pert['speed']:+.3f} m/s, d_alpha={math.degrees(pert['trunk_angle']):+.2f} deg, "
