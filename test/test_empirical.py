@@ -92,3 +92,44 @@ def test_recovery_counts_strides_back_into_the_neighbourhood() -> None:
     (rec,) = recoveries(x, NAMES, [0.5 * k for k in range(12)], p, FIXED)
     assert rec.stride == 3 and rec.recovery_strides == 4 and rec.recovery_time == pytest.approx(2.0)
     assert rec.overshoot == {"speed": 0.0}
+
+
+def test_model_replay_follows_the_stride_map_and_separates_estimator_bias() -> None:
+    """`slip-bag analyze`'s model replay: the bag's perturbations added at the same sections of the
+    model's own stride map. Unperturbed it stays at the fixed point; a perturbed section is the
+    perturbed fixed point and the next one its stride; on the all-layers tuned config, small
+    perturbations give the model's linearisation back and the bring-up size (0.06 m/s, 1 deg, 6 deg/s)
+    gives a biased estimate (a non-normal map: the bias is the estimator's, not the plant's)."""
+    from slip_sim.analysis.return_map import find_fixed_point
+    from slip_sim.bags.analysis import MAP_NAMES, SectionSeries, model_series
+    from slip_sim.config import config_dir, load_config
+    from slip_sim.models import registry
+
+    config = load_config(config_dir() / "biped_speed_regulator_tuned.yaml")
+    sim = registry.build(config)
+    fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
+    center = np.array(fp.section)
+
+    def series(size: float, strides: int) -> SectionSeries:
+        p = np.zeros((strides, len(MAP_NAMES)))
+        signs = ((1, 1, 1), (-1, 1, -1), (1, -1, -1), (-1, -1, 1))
+        for i, k in enumerate(range(4, strides, 6)):
+            p[k, [0, 5, 6]] = size * np.array([0.06, math.radians(1), math.radians(6)]) * signs[i % 4]
+        return SectionSeries(np.zeros(strides), np.zeros((strides, len(MAP_NAMES))), p)
+
+    replay, fell = model_series(sim, center, series(1.0, 6))
+    assert fell == ""
+    assert_allclose(replay.sections[:4, :7], np.tile(center[:7], (4, 1)), atol=1e-8)
+    perturbed = center.copy()
+    perturbed[[0, 5, 6]] += [0.06, math.radians(1), math.radians(6)]
+    assert_allclose(replay.sections[4, :7], perturbed[:7], atol=1e-8)
+    assert_allclose(replay.sections[5, :7], np.asarray(sim.stride(perturbed).section)[:7], atol=1e-12)
+    gain, command = sim.controller.speed.gain, sim.controller.speed.commanded_speed
+    assert_allclose(replay.sections[4, 8], command + gain * perturbed[8], atol=1e-12)  # v_des from the integral
+
+    fits = {}
+    for size in (0.01, 1.0):
+        replay = model_series(sim, center, series(size, 120))[0]
+        fits[size] = fit_return_map(replay.sections, MAP_NAMES, replay.perturbations, bootstrap=0).max_abs_eigenvalue
+    assert fits[0.01] == pytest.approx(fp.max_abs_eigenvalue, abs=0.01)  # 0.614
+    assert fits[1.0] - fp.max_abs_eigenvalue > 0.1  # the bring-up size: biased upward (README)

@@ -673,8 +673,7 @@ def _biped_perturb(configs: Sequence[str], delta: str, strides: int) -> tuple[
                 ax.tick_params(labelsize=7)
                 if i == 0:
                     ax.set_title(f"{_BIPED_LABEL[config]}\n{_outcome(summary)}", fontsize=8)
-                if i == len(_PERTURB_ROWS) - 1:
-                    ax.set_xlabel("time (s)", fontsize=8)
+                ax.set_xlabel("time (s)", fontsize=7)
 
     def find(data: Data) -> str:
         return "; ".join(f"{_BIPED_LABEL[c]}: {_outcome(data.reports.get(key(c), {}).get('summary', {}))}"
