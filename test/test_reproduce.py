@@ -61,7 +61,8 @@ def test_stability_csv_equals_a_single_fixed_point(quick: Path, capsys: pytest.C
     assert main(["fixed-point", "actuated-slip", "--set", f"relative_stiffness={row['relative_stiffness']!r}",
                  "--set", "landing_angle_deg=69", "--set", f"hip_torque={row['hip_torque']!r}",
                  "--set", f"damping_ratio={row['damping_ratio']!r}",
-                 "--guess", f"speed={row['fp_speed']!r}", "--guess", f"velocity_angle_rad={row['fp_velocity_angle_rad']!r}",
+                 "--guess", f"speed={row['fp_speed']!r}",
+                 "--guess", f"velocity_angle_rad={row['fp_velocity_angle_rad']!r}",
                  "--json", "--quiet"]) == 0
     single = json.loads(capsys.readouterr().out)
     assert single["max_abs_eigenvalue"] == pytest.approx(row["max_abs_eigenvalue"], abs=1e-6)

@@ -237,7 +237,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     re.add_argument("figures", nargs="*", metavar="FIGURE", help="figure numbers such as 2.3 or 5.14, or all")
     re.add_argument("--list", action="store_true", help="list the supported figures and exit")
-    re.add_argument("--out", default="slip-reproduce", metavar="DIR", help="output directory (default ./slip-reproduce)")
+    re.add_argument("--out", default="slip-reproduce", metavar="DIR",
+                    help="output directory (default ./slip-reproduce)")
     re.add_argument("--quick", action="store_true", help="coarse grids (minutes for all; for tests and a first look)")
     re.add_argument("--workers", type=int, metavar="N", help="local worker processes per study (default: every core)")
     re.add_argument("--fresh", action="store_true", help="recompute the studies instead of resuming them")

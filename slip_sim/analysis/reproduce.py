@@ -22,11 +22,13 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap
@@ -161,7 +163,7 @@ def _argmin(xs: np.ndarray, ys: np.ndarray) -> tuple[float, float]:
 
 
 def _min_cot(key: str, beta: float, speed: float, quick: bool, lo: float = 5.0, hi: float = 40.0) -> Study:
-    n = 8 if quick else int(round(hi - lo)) + 1
+    n = 8 if quick else round(hi - lo) + 1
     return Study(key, ("min-cot", "--range", f"relative_stiffness={lo:g}:{hi:g}:{n}", "--landing-angle", f"{beta:g}",
                        "--mean-speed", f"{speed:g}", "--set", "step=0.005"))
 
@@ -542,11 +544,13 @@ def _trunk_slices(case: str, quick: bool) -> list[Study]:
     cfg = f"trunk_slip_case_{case}.yaml"
     return [_basin_study(f"basin-trunk-{case}-v-delta", "trunk-slip", cfg, ("speed_mps", g["speed_mps"], 1.0),
                          ("velocity_angle_deg", g["velocity_angle_deg"], 10.0), n),
-            _basin_study(f"basin-trunk-{case}-alpha", "trunk-slip", cfg, ("trunk_angle_deg", g["trunk_angle_deg"], 30.0),
+            _basin_study(f"basin-trunk-{case}-alpha", "trunk-slip", cfg,
+                         ("trunk_angle_deg", g["trunk_angle_deg"], 30.0),
                          ("trunk_rate_deg_s", g["trunk_rate_deg_s"], 300.0), n)]
 
 
-_BASIN_COLORS = ListedColormap(["#eeeeee", "#f3c28b", "#5aae61"])  # fell, neither, basin
+BASIN_COLORS = ("#eeeeee", "#f3c28b", "#5aae61")  # fell, neither, basin
+_BASIN_CMAP = ListedColormap(list(BASIN_COLORS))
 _USER_LABEL = {"speed_mps": "v (m/s)", "velocity_angle_deg": "delta (deg)", "trunk_angle_deg": "alpha (deg)",
                "trunk_rate_deg_s": "alpha_dot (deg/s)"}
 
@@ -563,7 +567,7 @@ def _basin_panel(ax: Axes, data: Data, key: str, title: str) -> None:
     z = np.zeros((len(ys), len(xs)))
     for r in rows:
         z[int(r["iy"]), int(r["ix"])] = 2 if r["in_basin"] == 1 else (0 if r["fell_at"] >= 0 else 1)
-    ax.pcolormesh(xs, ys, z, cmap=_BASIN_COLORS, vmin=0, vmax=2, shading="nearest")
+    ax.pcolormesh(xs, ys, z, cmap=_BASIN_CMAP, vmin=0, vmax=2, shading="nearest")
     fp = report.get("summary", {}).get("fixed_point", {})
     if names[0] in fp and names[1] in fp:
         ax.plot([fp[names[0]]], [fp[names[1]]], "ko", ms=5)
@@ -596,11 +600,12 @@ def _basin_recipe(columns: Sequence[tuple[str, str, Callable[[bool], list[Study]
                 ax = fig.add_subplot(2, len(columns), i * len(columns) + j + 1)
                 _basin_panel(ax, data, f"{prefix}-{suffix}", label)
                 if i == 0 and j == 0:
-                    ax.legend(handles=[Patch(color=_BASIN_COLORS.colors[2], label="returns (basin)"),
-                                       Patch(color=_BASIN_COLORS.colors[0], label="falls"),
-                                       Patch(color=_BASIN_COLORS.colors[1], label="neither in 300 strides"),
-                                       Line2D([], [], color="k", marker="o", ls="", label="fixed point")],
-                              fontsize=7, loc="upper left")
+                    handles: list[Artist] = [
+                        Patch(color=BASIN_COLORS[2], label="returns (basin)"),
+                        Patch(color=BASIN_COLORS[0], label="falls"),
+                        Patch(color=BASIN_COLORS[1], label="neither in 300 strides"),
+                        Line2D([], [], color="k", marker="o", ls="", label="fixed point")]
+                    ax.legend(handles=handles, fontsize=7, loc="upper left")
 
     def find(data: Data) -> str:
         return "; ".join(f"{label}: (v, delta) {_basin_area(data, f'{prefix}-v-delta')}, (alpha, alpha_dot) "
@@ -631,7 +636,7 @@ def biped_slices(config: str, quick: bool = False, n: int | None = None) -> list
 def _biped_basin(configs: Sequence[str]) -> tuple[Callable[[bool], list[Study]], Callable[[Data, Figure], None],
                                                  Callable[[Data], str]]:
     return _basin_recipe([(_BIPED_LABEL[c], "basin-" + c.removesuffix(".yaml"),
-                           lambda quick, c=c: biped_slices(c, quick)) for c in configs])
+                           partial(biped_slices, c)) for c in configs])
 
 
 _PERTURB_ROWS = (("speed_mps", "v (m/s)"), ("velocity_angle_deg", "delta (deg)"), ("trunk_angle_deg", "alpha (deg)"),
@@ -741,10 +746,10 @@ def _recipes() -> dict[str, Recipe]:
     v33 = _variation([(68.5, 1, 0.13), (69, 1, 0.13), (69.5, 1, 0.13)], ["beta 68.5", "beta 69", "beta 69.5"])
     v34 = _variation([(69, 1, 0.12), (69, 1, 0.13), (69, 1, 0.14)], ["CoT 0.12", "CoT 0.13", "CoT 0.14"])
     v35 = _variation([(69, 0.95, 0.13), (69, 1, 0.13), (69, 1.05, 0.13)], ["speed 0.95", "speed 1", "speed 1.05"])
-    b48 = _basin_recipe([(_TRUNK_LABEL[c], f"basin-trunk-{c}", lambda quick, c=c: _trunk_slices(c, quick))
+    b48 = _basin_recipe([(_TRUNK_LABEL[c], f"basin-trunk-{c}", partial(_trunk_slices, c))
                          for c in ("c", "d")])
     b49 = _basin_recipe([(_TRUNK_LABEL["combined"], "basin-trunk-combined",
-                          lambda quick: _trunk_slices("combined", quick))])
+                          partial(_trunk_slices, "combined"))])
     b57 = _biped_basin(["biped.yaml", "biped_speed_feedback.yaml"])
     b511 = _biped_basin(["biped_speed_feedback.yaml", "biped_transition.yaml"])
     b513 = _biped_basin(["biped_transition.yaml", "biped_speed_regulator.yaml"])

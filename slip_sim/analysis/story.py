@@ -19,24 +19,16 @@ import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
 
 from slip_sim.analysis.reproduce import ReproduceError
-from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
-from slip_sim.analysis.tune import inside, perturbed_section
+from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
+from slip_sim.analysis.survival import Response, largest, respond
 from slip_sim.config import ConfigError, config_dir, load_config
 from slip_sim.models import registry
 
 CONFIGS = ("biped.yaml", "biped_speed_feedback.yaml", "biped_transition.yaml", "biped_speed_regulator.yaml")
 PERTURBATIONS = {"dv=-0.2 m/s": {"speed_mps": -0.2}, "dv=-0.5 m/s": {"speed_mps": -0.5},
                  "d_alpha=-10 deg": {"trunk_angle_deg": -10.0}}
-
-
-@dataclass
-class Response:
-    recovered_in: int | None  # strides back into the neighbourhood; None: fell or never within the horizon
-    fell_at: int | None
-    overshoot_speed: float  # largest speed excursion past the fixed point, opposite to the initial one (m/s)
 
 
 @dataclass
@@ -73,44 +65,6 @@ def basin_areas(path: Path, grid_size: int) -> dict[str, tuple[float, float]]:
         summary = data.reports[study.key]["summary"]
         out[name] = (float(summary["area"]), float(summary["fraction"]))
     return out
-
-
-def respond(sim: Any, fp: FixedPoint, delta: dict[str, float], horizon: int) -> Response:
-    center = registry.to_user(sim, fp.section)
-    x = perturbed_section(sim, fp, delta)
-    d0 = delta.get("speed_mps", 0.0)
-    overshoot = 0.0
-    recovered: int | None = None
-    for k in range(1, horizon + 1):
-        result = sim.stride(x)
-        if result.fell:
-            return Response(None, k, overshoot)
-        x = result.section
-        now = registry.to_user(sim, x)
-        dv = now["speed_mps"] - center["speed_mps"]
-        if d0 and dv * d0 < 0:
-            overshoot = max(overshoot, abs(dv))
-        if recovered is None and inside(now, center):
-            recovered = k
-        elif recovered is not None and not inside(now, center):
-            recovered = None  # left again: not recovered yet
-    return Response(recovered, None, overshoot)
-
-
-def largest(sim: Any, fp: FixedPoint, key: str, high: float, step: float, horizon: int) -> float:
-    """Largest drop in ``key`` (>= 0) the robot survives (bisection to ``step``)."""
-    def survives(size: float) -> bool:
-        return respond(sim, fp, {key: -size}, horizon).recovered_in is not None
-
-    if not survives(step):
-        return 0.0
-    low, hi = step, high
-    if survives(hi):
-        return hi
-    while hi - low > step:
-        mid = 0.5 * (low + hi)
-        low, hi = (mid, hi) if survives(mid) else (low, mid)
-    return low
 
 
 def story(path: Path, horizon: int, basin_grid: int = 0) -> LayerStory:

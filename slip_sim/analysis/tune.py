@@ -4,10 +4,13 @@ below kept as they are, for one objective, bounded and seeded (scipy's different
 Objectives (smaller is better; the reported value is in the objective's own sign):
 
 - ``max-eig``: max |eigenvalue| of the stride map at the fixed point (local stability);
-- ``recovery``: strides until the section state is back in the ch. 4 neighbourhood after a given
-  perturbation of the fixed point (a fall or no return within ``horizon`` strides: ``horizon + 10``);
-- ``speed-drop``: minus the largest speed drop at the section (m/s) the robot survives and returns
-  from within ``horizon`` strides (bisection to 0.01 m/s, up to ``max_drop``).
+- ``recovery``: strides until the section state is back in the ch. 4 neighbourhood for good after a
+  given perturbation of the fixed point (a fall or no such return within ``horizon`` strides:
+  ``horizon + 10``);
+- ``speed-drop``: minus the largest speed drop at the section (m/s) the robot recovers from in that
+  sense (bisection to 0.01 m/s, up to ``max_drop``).
+
+Recovery and survival are :mod:`slip_sim.analysis.survival`'s, the same rule as the layer story's.
 
 Transition-regulator gains are *re-based*: when ``trunk_regulator_gain_deg`` or
 ``leg_regulator_gain_deg`` changes, ``trunk_base_deg`` / ``leg_base_deg`` are recomputed from the
@@ -28,17 +31,12 @@ from typing import Any
 
 import numpy as np
 
-from slip_sim.analysis.empirical import NEIGHBOURHOOD as CH4
 from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
+from slip_sim.analysis.survival import PerturbationError, largest, perturbed_section, respond
 from slip_sim.config import ConfigError, load_config
 from slip_sim.models import registry
 
 OBJECTIVES = ("max-eig", "recovery", "speed-drop")
-#: the ch. 4 neighbourhood (empirical.NEIGHBOURHOOD, SI) keyed by the biped's user-unit section names
-NEIGHBOURHOOD = {
-    "speed_mps": CH4["speed"], "velocity_angle_deg": math.degrees(CH4["velocity_angle"]),
-    "trunk_angle_deg": math.degrees(CH4["trunk_angle"]), "trunk_rate_deg_s": math.degrees(CH4["trunk_rate"]),
-}
 REBASED = {"trunk_regulator_gain_deg": "trunk_base_deg", "leg_regulator_gain_deg": "leg_base_deg"}
 PENALTY = 10.0
 
@@ -121,6 +119,10 @@ class Tuner:
         if base_fp is None:
             raise TuneError(f"{path}: no periodic orbit from the configuration's guess")
         self.base_fp: FixedPoint = base_fp
+        try:
+            perturbed_section(base_sim, base_fp, self.perturbation)
+        except PerturbationError as exc:
+            raise TuneError(str(exc)) from None
 
     # ---------------------------------------------------------------------------------- pieces
     def _fixed_point(self, sim: Any, guess: np.ndarray) -> FixedPoint | None:
@@ -177,27 +179,11 @@ class Tuner:
         return evaluation
 
     def _recovery(self, sim: Any, fp: FixedPoint, perturbation: Mapping[str, float]) -> int:
-        x = perturbed_section(sim, fp, perturbation)
-        for k in range(1, self.horizon + 1):
-            result = sim.stride(x)
-            if result.fell:
-                return self.horizon + 10
-            x = result.section
-            if inside(registry.to_user(sim, x), registry.to_user(sim, fp.section)):
-                return k
-        return self.horizon + 10
+        recovered = respond(sim, fp, perturbation, self.horizon).recovered_in
+        return self.horizon + 10 if recovered is None else recovered
 
     def _largest_drop(self, sim: Any, fp: FixedPoint) -> float:
-        def survives(drop: float) -> bool:
-            return self._recovery(sim, fp, {"speed_mps": -drop}) <= self.horizon
-
-        low, high = 0.0, self.max_drop
-        if survives(high):
-            return high
-        while high - low > 0.01:
-            mid = 0.5 * (low + high)
-            low, high = (mid, high) if survives(mid) else (low, mid)
-        return low
+        return largest(sim, fp, "speed_mps", self.max_drop, 0.01, self.horizon)
 
     # ---------------------------------------------------------------------------------- search
     def run(self, seed: int = 0, maxiter: int = 6, popsize: int = 4) -> TuneResult:
@@ -215,20 +201,6 @@ class Tuner:
         if after.objective > before.objective:  # never hand back something worse than what came in
             after = before
         return TuneResult(self.objective, before, after, self.evaluations, self.history)
-
-
-def perturbed_section(sim: Any, fp: FixedPoint, perturbation: Mapping[str, float]) -> np.ndarray:
-    """The fixed point's section with ``perturbation`` (user units, by section name) added; internal units."""
-    user = registry.to_user(sim, fp.section)
-    for key, delta in perturbation.items():
-        if key not in user:
-            raise TuneError(f"perturbation {key!r}: not a section component ({', '.join(user)})")
-        user[key] += delta
-    return np.asarray(registry.to_internal(sim, user), dtype=float)
-
-
-def inside(section: Mapping[str, float], center: Mapping[str, float]) -> bool:
-    return all(abs(section[k] - center[k]) < w for k, w in NEIGHBOURHOOD.items() if k in section)
 
 
 def orbit_event_speeds(fp: FixedPoint) -> tuple[float, float]:

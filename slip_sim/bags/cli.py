@@ -7,13 +7,13 @@ Bad input (missing, empty, truncated or foreign bags) gives one line and exit co
 
 from __future__ import annotations
 
-import numpy as np
-
 import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from slip_sim.cli_common import OneLineParser, exit_quietly_on_closed_pipe, fail
 

@@ -1,0 +1,90 @@
+"""Recovery and survival after a perturbation of a biped fixed point: one rule for the tuner and the story.
+
+- :func:`respond`: from the perturbed fixed point, up to ``horizon`` strides; *recovered* at the first
+  stride from which the section stays in the ch. 4 neighbourhood until the horizon (re-leaving resets
+  it), and the largest speed overshoot past the fixed point opposite to the initial speed change;
+- :func:`largest`: the largest drop of one section component that the robot survives, i.e. recovers
+  from in that sense (bisection to ``step``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from slip_sim.analysis.empirical import NEIGHBOURHOOD as CH4
+from slip_sim.analysis.return_map import FixedPoint
+from slip_sim.models import registry
+
+#: the ch. 4 neighbourhood (empirical.NEIGHBOURHOOD, SI) keyed by the biped's user-unit section names
+NEIGHBOURHOOD = {
+    "speed_mps": CH4["speed"], "velocity_angle_deg": math.degrees(CH4["velocity_angle"]),
+    "trunk_angle_deg": math.degrees(CH4["trunk_angle"]), "trunk_rate_deg_s": math.degrees(CH4["trunk_rate"]),
+}
+
+
+class PerturbationError(ValueError):
+    """A perturbation names no section component."""
+
+
+@dataclass
+class Response:
+    recovered_in: int | None  # strides back into the neighbourhood for good; None: fell or not within the horizon
+    fell_at: int | None
+    overshoot_speed: float  # largest speed excursion past the fixed point, opposite to the initial one (m/s)
+
+
+def perturbed_section(sim: Any, fp: FixedPoint, perturbation: Mapping[str, float]) -> np.ndarray:
+    """The fixed point's section with ``perturbation`` (user units, by section name) added; internal units."""
+    user = registry.to_user(sim, fp.section)
+    for key, delta in perturbation.items():
+        if key not in user:
+            raise PerturbationError(f"perturbation {key!r}: not a section component ({', '.join(user)})")
+        user[key] += delta
+    return np.asarray(registry.to_internal(sim, user), dtype=float)
+
+
+def inside(section: Mapping[str, float], center: Mapping[str, float]) -> bool:
+    return all(abs(section[k] - center[k]) < w for k, w in NEIGHBOURHOOD.items() if k in section)
+
+
+def respond(sim: Any, fp: FixedPoint, delta: Mapping[str, float], horizon: int) -> Response:
+    center = registry.to_user(sim, fp.section)
+    x = perturbed_section(sim, fp, delta)
+    d0 = delta.get("speed_mps", 0.0)
+    overshoot = 0.0
+    recovered: int | None = None
+    for k in range(1, horizon + 1):
+        result = sim.stride(x)
+        if result.fell:
+            return Response(None, k, overshoot)
+        x = result.section
+        now = registry.to_user(sim, x)
+        dv = now["speed_mps"] - center["speed_mps"]
+        if d0 and dv * d0 < 0:
+            overshoot = max(overshoot, abs(dv))
+        if recovered is None and inside(now, center):
+            recovered = k
+        elif recovered is not None and not inside(now, center):
+            recovered = None  # left again: not recovered yet
+    return Response(recovered, None, overshoot)
+
+
+def largest(sim: Any, fp: FixedPoint, key: str, high: float, step: float, horizon: int) -> float:
+    """Largest drop in ``key`` (>= 0, up to ``high``) the robot recovers from (bisection to ``step``)."""
+    def survives(size: float) -> bool:
+        return respond(sim, fp, {key: -size}, horizon).recovered_in is not None
+
+    if not survives(step):
+        return 0.0
+    low, hi = step, high
+    if survives(hi):
+        return hi
+    while hi - low > step:
+        mid = 0.5 * (low + hi)
+        low, hi = (mid, hi) if survives(mid) else (low, mid)
+    return low
