@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
@@ -100,6 +101,29 @@ def test_analyze_recovers_the_model_eigenvalue_from_a_perturbation_series(tmp_pa
     assert report["return_map"]["max_abs_eigenvalue_std"] < 0.02
     assert [r["stride"] for r in report["recoveries"]] == [4 + 8 * i for i in range(8)]
     assert report["recoveries"][0]["perturbation"]["speed"] == pytest.approx(0.06)
+
+
+def test_final_layered_configuration_through_ros_recovers_like_the_model(tmp_path: Path) -> None:
+    """Thesis ch. 5 through ROS: config/biped_speed_regulator_tuned.yaml (all three layers, each its own
+    process, lockstep 1 kHz) after -0.2 m/s. From the bag alone, `slip-bag analyze` finds the recovery
+    within one stride of the model's (the same perturbation replayed on the model's stride map and
+    measured alike), and the steady speed at the commanded speed (the speed regulator) within 2e-3 m/s."""
+    bag = record(tmp_path, "mcap", "biped_speed_regulator_tuned.yaml", strides=40, extra=(
+        "--perturb-at", "4", "--perturb-speed", "-0.2"))
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "analyze", str(bag), "--json",
+                           "--bootstrap", "20"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert report["model"]["max_abs_eigenvalue"] == pytest.approx(0.6141, abs=1e-3)
+    same = report["model"]["same_estimator"]
+    assert same["fell"] == ""
+    [bag_recovery] = [r["recovery_strides"] for r in report["recoveries"]]
+    [model_recovery] = same["recovery_strides"]
+    assert bag_recovery is not None and model_recovery is not None
+    assert abs(bag_recovery - model_recovery) <= 1, (bag_recovery, model_recovery)
+    assert report["steady_state"]["mean"]["speed"] == pytest.approx(3.75, abs=0.1)
+    tail = [r["mean_speed"] for r in report["strides"][-5:]]
+    assert np.mean(tail) == pytest.approx(3.70, abs=2e-3)  # v_cmd: the speed regulator's exact tracking
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])

@@ -467,18 +467,12 @@ def _trunk_params(case: str) -> list[tuple[str, str, float, float, float]]:
     control = _control(f"trunk_slip_case_{case}.yaml")
     kp, kd = float(control["kp"]), float(control["kd"])
     rows = [("kp", "K_p (N m/rad)", kp, 0.0, 2.0 * kp), ("kd", "K_d (N m s/rad)", kd, 0.0, 4.0 * kd)]
-    if "trunk_reference_deg" in control:
-        ref = float(control["trunk_reference_deg"])
-        rows.append(("trunk_reference_deg", "alpha_r (deg)", ref, ref - 10, ref + 10))
-    else:
-        ref = float(control["stance_reference_deg"])
-        rows.append(("stance_reference_deg", "phi_r (deg)", ref, ref - 10, ref + 10))
-    if "landing_angle_deg" in control:
-        beta = float(control["landing_angle_deg"])
-        rows.append(("landing_angle_deg", "beta_r (deg)", beta, beta - 5, beta + 5))
-    else:
-        theta = float(control["leg_reference_deg"])
-        rows.append(("leg_reference_deg", "theta_r (deg)", theta, theta - 5, theta + 5))
+    references = (((("trunk_reference_deg", "alpha_r (deg)"), ("stance_reference_deg", "phi_r (deg)")), 10.0),
+                  ((("landing_angle_deg", "beta_r (deg)"), ("leg_reference_deg", "theta_r (deg)")), 5.0))
+    for options, half in references:  # the stance reference, then the flight (leg) reference of the case
+        key, label = next((k, name) for k, name in options if k in control)
+        ref = float(control[key])
+        rows.append((key, label, ref, ref - half, ref + half))
     return rows
 
 
