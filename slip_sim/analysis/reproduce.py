@@ -952,7 +952,7 @@ def reproduce(recipes: Sequence[Recipe], out: Path, *, quick: bool = False, work
         except ReproduceError as exc:
             outcomes.append(Outcome(recipe, "", time.monotonic() - start, str(exc)))
             log(f"[{n}/{len(recipes)}] Fig {recipe.figure}: FAILED: {exc}")
-    write_index(out, outcomes, quick)
+        write_index(out, outcomes[-1:], quick)  # after every figure: an interrupted run keeps what it drew
     return outcomes
 
 
