@@ -322,7 +322,7 @@ def _draw_3_2(data: Data, fig: Figure) -> None:
 
 def _stable_interval(xs: np.ndarray, ys: np.ndarray) -> str:
     stable = xs[ys < 1]
-    return f"{stable.min():.1f}-{stable.max():.1f}" if stable.size else "none"
+    return f"{stable.min():.4g}-{stable.max():.4g}" if stable.size else "none"
 
 
 def _find_3_2(data: Data) -> str:
