@@ -96,6 +96,10 @@ def stored_model(custom: dict[str, str]) -> Any | None:
             return None
 
 
+#: the longest bag whose perturbations are replayed on the model (accurate engine, ~30 ms a stride)
+REPLAY_MAX_STRIDES = 1000
+
+
 def model_stability(model: Any, series: Any = None, bootstrap: int = 400) -> dict[str, Any]:
     """The model's fixed point and eigenvalues (the thesis's analysis), for comparison with the bag; with
     ``series`` (the bag's), also the bag's estimator applied to the model under the bag's perturbations
@@ -113,7 +117,10 @@ def model_stability(model: Any, series: Any = None, bootstrap: int = 400) -> dic
     report: dict[str, Any] = {
         "max_abs_eigenvalue": fp.max_abs_eigenvalue, "eigenvalues": [[e.real, e.imag] for e in eig],
         "fixed_point": dict(zip(sim.section_names, map(float, fp.section), strict=True))}
-    if series is not None:
+    if series is not None and len(series.sections) > REPLAY_MAX_STRIDES:
+        report["same_estimator"] = {"skipped": f"{len(series.sections)} strides (the replay runs up to "
+                                               f"{REPLAY_MAX_STRIDES}, ~30 ms a stride)"}
+    elif series is not None:
         replay, fell = model_series(sim, np.asarray(fp.section, dtype=float), series)
         found = stability(replay, bootstrap=bootstrap)
         same: dict[str, Any] = {"sections": len(replay.sections), "fell": fell, "problems": found.problems,
@@ -240,6 +247,8 @@ def print_report(rows: list[Any], report: dict[str, Any]) -> None:
             diff = report["return_map"]["max_abs_eigenvalue"] - mo["max_abs_eigenvalue"]
             print(f"model (stored configuration): max|eig| = {mo['max_abs_eigenvalue']:.4f}; bag - model = {diff:+.4f}")
             same = mo.get("same_estimator", {})
+            if "skipped" in same:
+                print(f"model through this estimator: skipped, {same['skipped']}")
             if "max_abs_eigenvalue" in same:
                 diff = report["return_map"]["max_abs_eigenvalue"] - same["max_abs_eigenvalue"]
                 print(f"model through this estimator (same perturbations, {same['pairs']} pairs): max|eig| = "
