@@ -139,10 +139,15 @@ def main() -> None:
         print(f"real-time factor per {args.window}-stride window: median {statistics.median(windows):.2f}, "
               f"min {min(windows):.2f}, max {max(windows):.2f} ({len(windows)} windows)")
     states = counts["/slip/joint_states"]
-    lost = states - safe_ticks - counts["/slip/hip_torque_cmd"], states - counts["/clock"]
-    print(f"watchdog: {len(safety) // 2} trip(s), {safe_ticks} tick(s) under the safe policy (no command by design)")
-    print(f"bag: {counts['/slip/joint_states']} states, gaps {gaps}, states - safe ticks - commands {lost[0]}, "
-          f"states - clock {lost[1]} (loss-free: {'yes' if gaps == 0 and lost == (0, 0) else 'NO'})")
+    # A tick under the safe policy may still get its (late) command recorded, or none at all when the
+    # real-time layer, which reads the newest state only, skipped that state: so up to safe_ticks states
+    # lack a command by design, and any more would be a loss.
+    uncommanded = states - counts["/slip/hip_torque_cmd"]
+    unclocked = states - counts["/clock"]
+    loss_free = gaps == 0 and unclocked == 0 and 0 <= uncommanded <= safe_ticks
+    print(f"watchdog: {len(safety) // 2} trip(s), {safe_ticks} tick(s) under the safe policy (no command needed)")
+    print(f"bag: {states} states, gaps {gaps}, states without a command {uncommanded} (at most the {safe_ticks} "
+          f"safe-policy ticks), states - clock {unclocked} (loss-free: {'yes' if loss_free else 'NO'})")
 
 
 def write_outputs(out: Path, timeline: list[dict[str, float]], window: int) -> None:
