@@ -17,10 +17,12 @@ played message (one per distinct time, just before the first message of that tim
 Before the first message the player waits, up to ``wait_for_subscribers`` seconds in all, until every
 subscription the graph shows on a played topic is matched by its publisher (and has been for a
 moment): a recorder started first misses nothing of a volatile topic. Discovering the nodes already
-running takes ~0.15 s here, but ~2.5 s when the first exchange is missed (measured, 2-core machine), so
-it waits at least ``settle`` seconds and, while it sees no other node at all, up to
-:data:`DISCOVERY_WAIT` seconds (an empty domain costs those 3 s). A subscriber that never matches
-(incompatible QoS) costs the whole wait and a warning. At the end the player waits (up to
+running takes ~0.15 s here, ~2.5 s when the first exchange is missed and more than 3 s when two are
+(measured, 2-core machine: a recorder then lost the first 0.2 s of a replay), so it waits at least
+``settle`` seconds and, while it sees no other node at all, up to :data:`DISCOVERY_WAIT` seconds (an
+empty domain costs those 6 s). When a ``slip-record`` is in the graph it also waits for the
+recorder's own report that it has matched the player's publishers (:class:`RecorderWatch`). A
+subscriber that never matches (incompatible QoS) costs the whole wait and a warning. At the end the player waits (up to
 :data:`ACK_TIMEOUT`) until the reliable subscribers have acknowledged every message, so a recorder
 stopped right after the player exits has them all.
 """
@@ -32,7 +34,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from types import FrameType
@@ -40,6 +42,7 @@ from typing import Any
 
 import rclpy
 from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -52,15 +55,18 @@ PROG = "slip-bag play"
 NODE_NAME = "slip_player"
 #: every played topic but the latched ones: reliable, a deep queue so a burst is not overwritten
 PLAY_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10_000,
     durability=DurabilityPolicy.VOLATILE,
 )
 CLOCK_TOPIC = topics.CLOCK.name
+RECORDER_NODE = "slip_recorder"  # slip-record's node name (slip_sim.nodes.recorder)
 CLOCK_TYPE = topics.CLOCK.type_name
 MAX_DOMAIN_ID = 232
 PROGRESS_PERIOD = 1.0  # wall s between progress lines
-DISCOVERY_WAIT = 3.0  # wall s to wait for any other node (one missed discovery exchange: ~2.5 s, measured)
+DISCOVERY_WAIT = 6.0  # wall s to wait for any other node (one missed discovery exchange: ~2.5 s, measured)
 MATCH_STABLE = 0.25  # wall s the matched state must hold (the subscriber ends match our publishers too)
+MATCH_GRACE = 2.0  # wall s to wait for the other played topics once one has a subscriber (a recorder's
+# endpoints are discovered one by one: starting when only some are seen lost the first 0.2 s of /clock)
 ACK_TIMEOUT = 10.0  # wall s to wait, at the end, for the subscribers to acknowledge everything
 
 
@@ -182,16 +188,47 @@ class GraphState:
         """'topic (matched of in-graph)' for each topic with a subscription its publisher has not matched."""
         return [f"{t} ({m} of {n})" for t, m, n in sorted(self.counts) if m < n]
 
+    def partly_subscribed(self) -> bool:
+        """Some played topics have a matched subscriber and others none yet."""
+        matched = [m > 0 for _, m, _ in self.counts]
+        return any(matched) and not all(matched)
 
-def await_subscribers(node: Node, publishers: dict[int, Publisher], timeout: float, settle: float) -> None:
+
+class RecorderWatch:
+    """The latest report of a ``slip-record`` in the domain (latched ``/slip/recorder/matched``: the
+    publishers its subscription on each topic has matched). The publisher side of a pair can match
+    before the subscriber side, and a volatile reliable topic loses what is sent in between, so the
+    player waits until the recorder has matched it too."""
+
+    def __init__(self, node: Node) -> None:
+        from diagnostic_msgs.msg import DiagnosticStatus
+
+        self.matched: dict[str, int] | None = None
+        node.create_subscription(DiagnosticStatus, topics.RECORDER_STATUS.name, self._on_status, topics.LATCHED)
+
+    def _on_status(self, msg: Any) -> None:
+        self.matched = {kv.key: int(kv.value) for kv in msg.values}
+
+    def covers(self, node: Node, played: Iterable[str], graph: GraphState) -> bool:
+        """No recorder in the graph, or its report says it has matched every publisher of every played
+        topic it records (a recorder seen in the graph whose latched report has not arrived yet: no)."""
+        if self.matched is None:
+            return not any(name == RECORDER_NODE for name, _ in graph.nodes)
+        return all(self.matched[t] >= node.count_publishers(t) for t in played if t in self.matched)
+
+
+def await_subscribers(node: Node, publishers: dict[int, Publisher], timeout: float, settle: float,
+                      recorder: RecorderWatch | None = None, spin: Callable[[], None] | None = None) -> None:
     """Wait before the first message (see the module doc): at least ``settle`` s, up to
     :data:`DISCOVERY_WAIT` s for any other node to be discovered, then until every subscription the graph
     shows on a played topic is matched and the graph (nodes, counts) has not changed for
-    :data:`MATCH_STABLE` s; at most ``timeout`` s in all (0: do not wait). Warn on stderr about what is
-    still unmatched then."""
+    :data:`MATCH_STABLE` s, and, once some played topic has a subscriber, up to :data:`MATCH_GRACE` s
+    for every other played topic to have one too; at most ``timeout`` s in all (0: do not wait). Warn on
+    stderr about what is still unmatched then."""
     if timeout <= 0:
         return
     start = stable_since = time.monotonic()
+    first_match: float | None = None
     state: GraphState | None = None
     while True:
         now = time.monotonic()
@@ -199,15 +236,23 @@ def await_subscribers(node: Node, publishers: dict[int, Publisher], timeout: flo
         missing = graph.unmatched()
         if missing or graph != state:  # a node that just appeared may not have shown its endpoints yet
             state, stable_since = graph, now
+        if first_match is None and any(m > 0 for _, m, _ in graph.counts):
+            first_match = now
         discovered = len(graph.nodes) > 1 or now - start >= DISCOVERY_WAIT
-        if discovered and not missing and now - start >= settle and now - stable_since >= MATCH_STABLE:
+        partial = graph.partly_subscribed() and first_match is not None and now - first_match < MATCH_GRACE
+        recorded = recorder is None or recorder.covers(node, (p.topic_name for p in publishers.values()), graph)
+        if (discovered and not missing and not partial and recorded and now - start >= settle
+                and now - stable_since >= MATCH_STABLE):
             return
         if now - start >= timeout:
             if missing:
                 print(f"{PROG}: warning: after {timeout:g} s not every subscriber is matched: {', '.join(missing)}",
                       file=sys.stderr, flush=True)
             return
-        time.sleep(0.02)
+        if spin is not None:
+            spin()  # takes the recorder's report; waits up to 0.02 s
+        else:
+            time.sleep(0.02)
 
 
 def clock_message_factory() -> Callable[[int], Any]:
@@ -277,7 +322,7 @@ def sigterm_as_interrupt() -> Iterator[None]:
 
 
 def play(bag: str, rate: float = 1.0, clock: bool = False, topics: list[str] | None = None,
-         domain_id: int | None = None, wait_for_subscribers: float = 5.0, settle: float = 0.5) -> None:
+         domain_id: int | None = None, wait_for_subscribers: float = 10.0, settle: float = 0.5) -> None:
     """Republish the messages of ``bag`` (see the module doc). ``topics``: the topics to play (None or
     empty: all); ``domain_id``: the ROS domain (None: ROS_DOMAIN_ID); ``wait_for_subscribers``,
     ``settle``: the wait for subscribers before the first message (s). A user mistake raises
@@ -307,7 +352,11 @@ def _play_on_ros(reader: Any, selection: Selection, rate: float, domain_id: int 
     try:
         node = rclpy.create_node(NODE_NAME, context=context, enable_rosout=False, start_parameter_services=False)
         publishers = create_publishers(node, selection)
-        await_subscribers(node, publishers, *waits)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        await_subscribers(node, publishers, *waits, recorder=RecorderWatch(node),
+                          spin=lambda: executor.spin_once(timeout_sec=0.02))
+        executor.remove_node(node)
         progress.started = time.monotonic()
         publish_all(reader, selection, publishers, rate, progress)
         progress.finished = time.monotonic()
