@@ -22,8 +22,8 @@ running takes ~0.15 s here, ~2.5 s when the first exchange is missed and more th
 ``settle`` seconds and, while it sees no other node at all, up to :data:`DISCOVERY_WAIT` seconds (an
 empty domain costs those 6 s). When a ``slip-record`` is in the graph it also waits for the
 recorder's own report that it has matched the player's publishers (:class:`RecorderWatch`). A
-subscriber that never matches (incompatible QoS) costs the whole wait and a warning. At the end the player waits (up to
-:data:`ACK_TIMEOUT`) until the reliable subscribers have acknowledged every message, so a recorder
+subscriber that never matches (incompatible QoS) costs the whole wait and a warning. At the end the
+player waits (up to :data:`ACK_TIMEOUT`) until the reliable subscribers have acknowledged every message, so a recorder
 stopped right after the player exits has them all.
 """
 
@@ -65,8 +65,8 @@ MAX_DOMAIN_ID = 232
 PROGRESS_PERIOD = 1.0  # wall s between progress lines
 DISCOVERY_WAIT = 6.0  # wall s to wait for any other node (one missed discovery exchange: ~2.5 s, measured)
 MATCH_STABLE = 0.25  # wall s the matched state must hold (the subscriber ends match our publishers too)
-MATCH_GRACE = 2.0  # wall s to wait for the other played topics once one has a subscriber (a recorder's
-# endpoints are discovered one by one: starting when only some are seen lost the first 0.2 s of /clock)
+MATCH_GRACE = 2.0  # wall s to wait for the other played topics once one has a subscriber (a node's
+# endpoints are discovered one by one)
 ACK_TIMEOUT = 10.0  # wall s to wait, at the end, for the subscribers to acknowledge everything
 
 
