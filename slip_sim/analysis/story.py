@@ -80,11 +80,12 @@ def story(path: Path, horizon: int, basin_grid: int = 0) -> LayerStory:
         " + speed regulator" if control.speed_regulator else "")
     error = (fp.stride.mean_speed - control.commanded_speed) if control.speed_regulator else None
     responses = {name: respond(sim, fp, delta, horizon) for name, delta in PERTURBATIONS.items()}
+    speed_drop = largest(sim, fp, "speed_mps", 2.0, 0.01, horizon)
+    trunk_drop = largest(sim, fp, "trunk_angle_deg", 60.0, 0.25, horizon)
+    areas = basin_areas(path, basin_grid) if basin_grid else None
     return LayerStory(
         path.name, layers, registry.to_user(sim, fp.section), fp.max_abs_eigenvalue, fp.stride.mean_speed, error,
-        responses, largest(sim, fp, "speed_mps", 2.0, 0.01, horizon),
-        largest(sim, fp, "trunk_angle_deg", 60.0, 0.25, horizon), time.perf_counter() - start,
-        basin_areas(path, basin_grid) if basin_grid else None)
+        responses, speed_drop, trunk_drop, time.perf_counter() - start, areas)
 
 
 def markdown(rows: Sequence[LayerStory]) -> str:
