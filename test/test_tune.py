@@ -87,3 +87,18 @@ def test_shipped_tuned_configurations_are_periodic_at_their_numbers(name: str, m
     fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
     assert fp.history[0] < 1e-6  # the shipped guess is the orbit
     assert fp.max_abs_eigenvalue == pytest.approx(max_eig, abs=2e-4)
+
+
+def test_story_row_of_the_real_time_layer() -> None:
+    """`python -m slip_sim.analysis.story` on config/biped.yaml: the README row (max|eig| 0.915, -0.2 m/s
+    back for good in 23 strides, largest speed drop 0.62 m/s) and a non-empty (v, delta) basin slice."""
+    from slip_sim.analysis.story import story
+    from slip_sim.config import config_dir
+
+    row = story(config_dir() / "biped.yaml", horizon=60, basin_grid=6)
+    assert row.max_abs_eigenvalue == pytest.approx(0.9148, abs=1e-3)
+    assert row.responses["dv=-0.2 m/s"].recovered_in == 23
+    assert row.largest_speed_drop == pytest.approx(0.62, abs=0.011)
+    assert row.basin_areas is not None
+    area, fraction = row.basin_areas["v-delta"]
+    assert 0.1 < fraction < 0.9 and area > 0
