@@ -68,6 +68,7 @@ MATCH_STABLE = 0.25  # wall s the matched state must hold (the subscriber ends m
 MATCH_GRACE = 2.0  # wall s to wait for the other played topics once one has a subscriber (a node's
 # endpoints are discovered one by one)
 ACK_TIMEOUT = 10.0  # wall s to wait, at the end, for the subscribers to acknowledge everything
+STOP = threading.Event()  # set by SIGINT / SIGTERM while playing
 
 
 @dataclass
@@ -249,6 +250,8 @@ def await_subscribers(node: Node, publishers: dict[int, Publisher], timeout: flo
                 print(f"{PROG}: warning: after {timeout:g} s not every subscriber is matched: {', '.join(missing)}",
                       file=sys.stderr, flush=True)
             return
+        if STOP.is_set():
+            raise KeyboardInterrupt
         if spin is not None:
             spin()  # takes the recorder's report; waits up to 0.02 s
         else:
@@ -284,6 +287,8 @@ def publish_all(reader: Any, selection: Selection, publishers: dict[int, Publish
         return
     for connection, timestamp, raw in reader.messages(connections=selection.connections):
         sleep_until(t0 + (timestamp - progress.bag_start) * 1e-9 / rate)
+        if STOP.is_set():
+            raise KeyboardInterrupt
         if make_clock is not None and timestamp != last_clock:
             publishers[-1].publish(make_clock(timestamp))
             last_clock = timestamp
@@ -306,19 +311,28 @@ def wait_for_acks(publishers: dict[int, Publisher], timeout: float) -> None:
 
 @contextmanager
 def sigterm_as_interrupt() -> Iterator[None]:
-    """Turn SIGTERM into KeyboardInterrupt while playing (main thread only), so it stops cleanly too."""
+    """While playing (main thread only): SIGTERM, like SIGINT, stops the playback cleanly. Both set
+    :data:`STOP` and raise KeyboardInterrupt; the publish loop also checks :data:`STOP`, because an
+    interrupt raised inside an rclpy call can be swallowed there (a Ctrl-C was then ignored). A SIGINT
+    the parent set to be ignored (``cmd &`` in a script) stays ignored."""
+    STOP.clear()
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def interrupt(signum: int, frame: FrameType | None) -> None:
+        STOP.set()
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, interrupt)
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig, handler in previous.items():
+        if handler is not signal.SIG_IGN:
+            signal.signal(sig, interrupt)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def play(bag: str, rate: float = 1.0, clock: bool = False, topics: list[str] | None = None,
@@ -337,6 +351,7 @@ def play(bag: str, rate: float = 1.0, clock: bool = False, topics: list[str] | N
                 _play_on_ros(reader, selection, rate, domain_id, progress, (wait_for_subscribers, settle))
         except KeyboardInterrupt:
             progress.interrupted = True
+        progress.interrupted = progress.interrupted or STOP.is_set()
         progress.end_line()
         print(progress.summary(rate), flush=True)
     finally:
