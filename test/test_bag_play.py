@@ -240,9 +240,11 @@ def test_play_in_process_synthesizes_clock(clockless_bag: Path, listener: ClockL
 def test_ctrl_c_stops_cleanly(original: Path, tmp_path: Path) -> None:
     """SIGINT while playing (into an empty domain): a summary marked interrupted, exit 0, no traceback."""
     env = child_environment(domain(130), str(tmp_path / "ros"))
+    # A background job of a non-interactive shell (`./test.sh &`) inherits SIGINT ignored, and so would the
+    # player (it keeps an ignored SIGINT ignored, as Unix tools do): give it the default disposition.
     proc = subprocess.Popen([sys.executable, "-m", "slip_sim.bags.cli", "play", str(original), "--rate", "0.2"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         assert proc.stderr is not None
         first = proc.stderr.readline()  # the first progress line: it is playing

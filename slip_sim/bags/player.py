@@ -312,9 +312,9 @@ def wait_for_acks(publishers: dict[int, Publisher], timeout: float) -> None:
 @contextmanager
 def sigterm_as_interrupt() -> Iterator[None]:
     """While playing (main thread only): SIGTERM, like SIGINT, stops the playback cleanly. Both set
-    :data:`STOP` and raise KeyboardInterrupt; the publish loop also checks :data:`STOP`, because an
-    interrupt raised inside an rclpy call can be swallowed there (a Ctrl-C was then ignored). A SIGINT
-    the parent set to be ignored (``cmd &`` in a script) stays ignored."""
+    :data:`STOP` and raise KeyboardInterrupt; the publish and wait loops also check :data:`STOP`, so a
+    stop requested while inside a library call is not lost. A SIGINT the parent set to be ignored
+    (``cmd &`` in a non-interactive shell) stays ignored, as with other Unix tools."""
     STOP.clear()
     if threading.current_thread() is not threading.main_thread():
         yield
