@@ -22,12 +22,11 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import partial
+from functools import cache, partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -36,7 +35,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
-from slip_sim.config import ConfigError, config_dir
+from slip_sim.config import ConfigError, config_dir, load_config
 
 DPI = 110
 Row = dict[str, Any]
@@ -105,17 +104,23 @@ def read_rows(path: Path) -> list[Row]:
         return [{k: _number(v) for k, v in row.items()} for row in csv.DictReader(handle)]
 
 
+@cache
+def _raw(config: str) -> dict[str, Any]:
+    """A configuration's YAML sections (a name in config/ or a path), as :func:`load_config` reads and
+    validates them; read once per figure run."""
+    return load_config(config_dir() / config).raw
+
+
 def _guess(config: str) -> dict[str, float]:
-    text = yaml.safe_load((config_dir() / config).read_text())
-    return {k: float(v) for k, v in text["guess"].items()}
+    return {k: float(v) for k, v in _raw(config)["guess"].items()}
 
 
 def _control(config: str) -> dict[str, Any]:
-    return dict(yaml.safe_load((config_dir() / config).read_text())["control"])
+    return dict(_raw(config)["control"])
 
 
 def _physical(config: str) -> dict[str, float]:
-    return {k: float(v) for k, v in yaml.safe_load((config_dir() / config).read_text())["physical"].items()}
+    return {k: float(v) for k, v in _raw(config)["physical"].items()}
 
 
 def _cfg(config: str) -> tuple[str, str]:  # a name in config/ or a path
