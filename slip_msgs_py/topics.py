@@ -84,6 +84,9 @@ COMMAND_AGE = Topic(
 MARKERS = Topic("/slip/markers", "visualization_msgs/msg/MarkerArray", "stick figure, every marker_period")
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "watchdog, rejected commands, falls")
 
+#: Recorded beside ALL_TOPICS (every node publishes it): parameter changes.
+PARAMETER_EVENTS = Topic("/parameter_events", "rcl_interfaces/msg/ParameterEvent", "parameter changes")
+
 #: Not recorded: the recorder's own report of how many publishers each of its subscriptions has matched.
 RECORDER_STATUS = Topic(
     "/slip/recorder/matched", "diagnostic_msgs/msg/DiagnosticStatus",

@@ -21,7 +21,7 @@ running takes ~0.15 s here, ~2.5 s when the first exchange is missed and more th
 (measured, 2-core machine: a recorder then lost the first 0.2 s of a replay), so it waits at least
 ``settle`` seconds and, while it sees no other node at all, up to :data:`DISCOVERY_WAIT` seconds (an
 empty domain costs those 6 s). When a ``slip-record`` is in the graph it also waits for the
-recorder's own report that it has matched the player's publishers (:class:`RecorderWatch`). A
+recorder's own report that it has matched the player's publishers (:func:`recorder_covers`). A
 subscriber that never matches (incompatible QoS) costs the whole wait and a warning. At the end the
 player waits (up to :data:`ACK_TIMEOUT`) until the reliable subscribers have acknowledged every message, so a recorder
 stopped right after the player exits has them all.
@@ -50,6 +50,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from slip_msgs_py import topics
 from slip_sim.bags.cli import BagError, open_bag
 from slip_sim.nodes.recorder import get_message
+from slip_sim.nodes.recorder_watch import RECORDER_NODE, RecorderWatch
 
 PROG = "slip-bag play"
 NODE_NAME = "slip_player"
@@ -59,7 +60,6 @@ PLAY_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 CLOCK_TOPIC = topics.CLOCK.name
-RECORDER_NODE = "slip_recorder"  # slip-record's node name (slip_sim.nodes.recorder)
 CLOCK_TYPE = topics.CLOCK.type_name
 MAX_DOMAIN_ID = 232
 PROGRESS_PERIOD = 1.0  # wall s between progress lines
@@ -195,27 +195,12 @@ class GraphState:
         return any(matched) and not all(matched)
 
 
-class RecorderWatch:
-    """The latest report of a ``slip-record`` in the domain (latched ``/slip/recorder/matched``: the
-    publishers its subscription on each topic has matched). The publisher side of a pair can match
-    before the subscriber side, and a volatile reliable topic loses what is sent in between, so the
-    player waits until the recorder has matched it too."""
-
-    def __init__(self, node: Node) -> None:
-        from diagnostic_msgs.msg import DiagnosticStatus
-
-        self.matched: dict[str, int] | None = None
-        node.create_subscription(DiagnosticStatus, topics.RECORDER_STATUS.name, self._on_status, topics.LATCHED)
-
-    def _on_status(self, msg: Any) -> None:
-        self.matched = {kv.key: int(kv.value) for kv in msg.values}
-
-    def covers(self, node: Node, played: Iterable[str], graph: GraphState) -> bool:
-        """No recorder in the graph, or its report says it has matched every publisher of every played
-        topic it records (a recorder seen in the graph whose latched report has not arrived yet: no)."""
-        if self.matched is None:
-            return not any(name == RECORDER_NODE for name, _ in graph.nodes)
-        return all(self.matched[t] >= node.count_publishers(t) for t in played if t in self.matched)
+def recorder_covers(watch: RecorderWatch, node: Node, played: Iterable[str], graph: GraphState) -> bool:
+    """No recorder in the graph, or its report says it has matched every publisher of every played topic
+    it records (a recorder seen in the graph whose latched report has not arrived yet: no)."""
+    if watch.matched is None:
+        return not any(name == RECORDER_NODE for name, _ in graph.nodes)
+    return watch.has_matched(node, played)
 
 
 def await_subscribers(node: Node, publishers: dict[int, Publisher], timeout: float, settle: float,
@@ -241,7 +226,8 @@ def await_subscribers(node: Node, publishers: dict[int, Publisher], timeout: flo
             first_match = now
         discovered = len(graph.nodes) > 1 or now - start >= DISCOVERY_WAIT
         partial = graph.partly_subscribed() and first_match is not None and now - first_match < MATCH_GRACE
-        recorded = recorder is None or recorder.covers(node, (p.topic_name for p in publishers.values()), graph)
+        recorded = recorder is None or recorder_covers(recorder, node, (p.topic_name for p in publishers.values()),
+                                                       graph)
         if (discovered and not missing and not partial and recorded and now - start >= settle
                 and now - stable_since >= MATCH_STABLE):
             return

@@ -22,6 +22,7 @@ from rclpy.subscription import Subscription
 from slip_msgs_py import topics
 from slip_sim.bags.writer import BagRecorder, RecordingError
 from slip_sim.nodes.node_main import run_node, stop_requested
+from slip_sim.nodes.recorder_watch import RECORDER_NODE
 
 
 def get_message(type_name: str) -> type:
@@ -33,12 +34,11 @@ def get_message(type_name: str) -> type:
 
 #: 20,000 untaken messages per topic (20 s at 1 kHz) before the reader itself would drop the oldest
 RECORD_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=20_000)
-PARAMETER_EVENTS = topics.Topic("/parameter_events", "rcl_interfaces/msg/ParameterEvent", "parameter changes")
 
 
 class RecorderNode(Node):
     def __init__(self) -> None:
-        super().__init__("slip_recorder")
+        super().__init__(RECORDER_NODE)
         self.declare_parameter("output", "", ParameterDescriptor(description="bag directory to create"))
         self.declare_parameter("storage", "mcap", ParameterDescriptor(description="mcap | sqlite3"))
         self.declare_parameter("config", "", ParameterDescriptor(description="model YAML stored in the metadata"))
@@ -51,7 +51,7 @@ class RecorderNode(Node):
             custom = {"slip_biped.config_path": config, "slip_biped.config": Path(config).read_text()}
         self.recorder = BagRecorder(output, str(self.get_parameter("storage").value), custom).__enter__()
         self.subscriptions_by_topic: dict[str, Subscription] = {}
-        for topic in (*topics.ALL_TOPICS, PARAMETER_EVENTS):
+        for topic in (*topics.ALL_TOPICS, topics.PARAMETER_EVENTS):
             self.recorder.add_topic(topic.name, topic.type_name)
             msg_type = get_message(topic.type_name)
             qos = topics.LATCHED_HISTORY if topic is topics.ACTIVE_LAYERS else RECORD_QOS

@@ -30,6 +30,7 @@ from std_srvs.srv import SetBool, Trigger
 from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import topics
 from slip_sim.config import ConfigError, ModelConfig, load_config
+from slip_sim.nodes.recorder_watch import RecorderWatch
 from slip_sim.nodes.switching import ROLES, LayerSwitcher, SwitchError, parse_switch_request
 from slip_sim.runtime.biped_plant import PlantEvent
 
@@ -115,9 +116,7 @@ class SimulatorBase(Node):
         self.create_service(SetBool, topics.PAUSE, self._on_pause)
         self.create_service(Trigger, topics.RESET, self._on_reset)
         self.create_service(SetParameters, topics.PERTURB, self._on_perturb)
-        self.recorder_matched: dict[str, int] | None = None
-        self.create_subscription(DiagnosticStatus, topics.RECORDER_STATUS.name, self._on_recorder_status,
-                                 topics.LATCHED)
+        self.recorder = RecorderWatch(self)
         self.commands: dict[int, tuple[float, float]] = {}
         self.rejected_commands = 0
         self.commands_received = 0
@@ -218,9 +217,6 @@ class SimulatorBase(Node):
         response.results = [SetParametersResult(successful=True, reason="applied at the next Poincare section")]
         return response
 
-    def _on_recorder_status(self, msg: DiagnosticStatus) -> None:
-        self.recorder_matched = {kv.key: int(kv.value) for kv in msg.values}
-
     # ----------------------------------------------------------------------------- the loop
     def spin_until(self, ready: Callable[[], bool], timeout: float) -> bool:
         """Spin the executor until ``ready()`` is true or ``timeout`` wall seconds pass."""
@@ -266,11 +262,9 @@ class SimulatorBase(Node):
         need_rt = 2 if self.switcher.active["real_time"] else 1
         if not (self.pub_clock.get_subscription_count() >= 1
                 and self.pub_state.get_subscription_count() >= need_rt
-                and all(p.get_subscription_count() >= 1 for p in self.pub_events.values())
-                and self.recorder_matched is not None):
+                and all(p.get_subscription_count() >= 1 for p in self.pub_events.values())):
             return False
-        return all(matched >= self.count_publishers(topic)
-                   for topic, matched in self.recorder_matched.items() if topic != "/parameter_events")
+        return self.recorder.has_matched(self)
 
     def run(self, executor: Executor) -> None:
         self.executor_ = executor
@@ -282,7 +276,7 @@ class SimulatorBase(Node):
             if self.wait_for_recorder:
                 if not self.spin_until(self._recorder_matched, 30.0):
                     self.get_logger().warning(f"recorder not matched on every topic within 30 s "
-                                              f"({self.recorder_matched}); running anyway")
+                                              f"({self.recorder.matched}); running anyway")
                 self.spin_until(lambda: False, 0.5)  # the publisher ends of those pairs match about as fast
                 self.wait_for_recorder = False
             self.tick()
