@@ -40,7 +40,7 @@ from slip_sim.models import registry
 PROG = "slip-analyze"
 EXIT_INTERRUPTED = 130
 
-def _model_arguments(p: argparse.ArgumentParser, model: bool = True) -> None:
+def _model_arguments(p: argparse.ArgumentParser, model: bool = True, engine: bool = True) -> None:
     if model:
         p.add_argument("model", choices=MODELS, metavar="MODEL", help=f"one of: {', '.join(MODELS)}")
     p.add_argument("--config", metavar="FILE", help="YAML configuration (default: the model's file in config/)")
@@ -52,6 +52,8 @@ def _model_arguments(p: argparse.ArgumentParser, model: bool = True) -> None:
         "--guess", action="append", default=[], metavar="NAME=VALUE",
         help="fixed-point guess component (e.g. speed=0.97); defaults come from the configuration",
     )
+    if not engine:
+        return
     p.add_argument("--engine", choices=ENGINES, default="auto",
                    help="stride engine: accurate (the models' own stride maps), fast (slip_sim.fast, numba), "
                    "auto (fast if slip_sim.fast imports and supports the model, else accurate; default)")
@@ -97,16 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Examples: slip-analyze fixed-point actuated-slip --set relative_stiffness=12 ; "
         "slip-analyze fixed-point trunk-slip --config config/trunk_slip_case_c.yaml --json",
     )
-    fp.add_argument("model", choices=MODELS, metavar="MODEL", help=f"one of: {', '.join(MODELS)}")
-    fp.add_argument("--config", metavar="FILE", help="YAML configuration (default: the model's file in config/)")
-    fp.add_argument(
-        "--set", action="append", default=[], metavar="NAME=VALUE",
-        help="override a configuration key (the YAML key, e.g. relative_stiffness=12 or landing_angle_deg=66)",
-    )
-    fp.add_argument(
-        "--guess", action="append", default=[], metavar="NAME=VALUE",
-        help="fixed-point guess component (e.g. speed=0.97); defaults come from the configuration",
-    )
+    _model_arguments(fp, engine=False)  # the fixed point uses the model's own stride map
     fp.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     fp.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
