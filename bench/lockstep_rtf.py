@@ -41,9 +41,9 @@ def ros_rtf(config_path: Path, strides: int, domain: int, record: bool = False) 
 
     from slip_msgs_py import biped_wire as wire
     from slip_msgs_py import topics
-    from slip_sim import ros_client
-    from slip_sim.launch import ProcessGroup, child_environment, node_command, start_system
     from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
+    from slip_sim.ros import client as ros_client
+    from slip_sim.ros.launch import ProcessGroup, child_environment, node_command, start_system
 
     log_dir = Path(tempfile.mkdtemp(prefix="slip_bench_"))
     env = child_environment(domain, str(log_dir / "ros"))

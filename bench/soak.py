@@ -44,10 +44,10 @@ def main() -> None:
 
     from slip_msgs_py import biped_wire as wire
     from slip_msgs_py import topics
-    from slip_sim import ros_client
     from slip_sim.config import config_dir
-    from slip_sim.launch import ProcessGroup, child_environment, node_command, start_system
     from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
+    from slip_sim.ros import client as ros_client
+    from slip_sim.ros.launch import ProcessGroup, child_environment, node_command, start_system
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--strides", type=int, default=10_000)

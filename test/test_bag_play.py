@@ -30,7 +30,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from slip_sim.bags.writer import STAMPED_TYPES, BagRecorder
-from slip_sim.launch import ProcessGroup, child_environment, node_command
+from slip_sim.ros.launch import ProcessGroup, child_environment, node_command
 
 from support import ROOT, record
 
@@ -108,7 +108,7 @@ def replay(original: Path, tmp_path: Path, *play_args: str) -> tuple[Path, subpr
             "slip_sim.nodes.recorder", parameters={"output": str(out), "storage": "mcap"}))
         wait_discoverable(domain_id, group)
         player = subprocess.run(
-            [sys.executable, "-m", "slip_sim.bags.cli", "play", str(original), "--rate", RATE,
+            [sys.executable, "-m", "slip_sim.cli.bag", "play", str(original), "--rate", RATE,
              "--domain-id", str(domain_id), *play_args],
             capture_output=True, text=True, cwd=ROOT, env=env, timeout=180,
         )
@@ -225,7 +225,7 @@ def listener(clockless_bag: Path) -> Iterator[ClockListener]:
 
 def test_play_in_process_synthesizes_clock(clockless_bag: Path, listener: ClockListener,
                                            capsys: pytest.CaptureFixture[str]) -> None:
-    from slip_sim.bags.player import play
+    from slip_sim.ros.player import play
 
     orig, _ = read_bag(clockless_bag)
     default_context_ok = rclpy.ok()
@@ -242,7 +242,7 @@ def test_ctrl_c_stops_cleanly(original: Path, tmp_path: Path) -> None:
     env = child_environment(domain(130), str(tmp_path / "ros"))
     # A background job of a non-interactive shell (`./test.sh &`) inherits SIGINT ignored, and so would the
     # player (it keeps an ignored SIGINT ignored, as Unix tools do): give it the default disposition.
-    proc = subprocess.Popen([sys.executable, "-m", "slip_sim.bags.cli", "play", str(original), "--rate", "0.2"],
+    proc = subprocess.Popen([sys.executable, "-m", "slip_sim.cli.bag", "play", str(original), "--rate", "0.2"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env,
                             start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
@@ -264,7 +264,7 @@ def test_ctrl_c_stops_cleanly(original: Path, tmp_path: Path) -> None:
                                   ["BAG", "--topics", "/nope"], ["BAG", "--domain-id", "999"]])
 def test_bad_input_gives_one_line(original: Path, args: list[str]) -> None:
     argv = [str(original) if a == "BAG" else a for a in args]
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "play", *argv],
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "play", *argv],
                           capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "Traceback" not in proc.stderr

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from slip_sim.bags import plots
 from slip_sim.bags.analysis import StrideRecord, stride_table
-from slip_sim.bags.cli import BagError, open_bag
+from slip_sim.cli.bag import BagError, open_bag
+from slip_sim.figures import bags as plots
 
 from support import ROOT, record
 
@@ -46,7 +46,7 @@ def _png_size(path: Path) -> tuple[int, int]:
 
 
 def _slip_bag(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", *args], capture_output=True, text=True,
                           cwd=ROOT, timeout=120)
 
 

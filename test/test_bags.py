@@ -48,7 +48,7 @@ def test_recorded_run_is_lossless_and_decodes(tmp_path: Path, storage: str) -> N
     metadata = (bag / "metadata.yaml").read_text()
     assert "slip_biped.config" in metadata and "biped_speed_regulator.yaml" in metadata
     # analysis from the bag alone: hip work from the recorded torques and hip angles
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "analyze", str(bag), "--json"],
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "analyze", str(bag), "--json"],
                           capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert proc.returncode == 0, proc.stderr
     rows = json.loads(proc.stdout)["strides"]
@@ -78,7 +78,7 @@ def test_bad_bags_give_one_line(tmp_path: Path, content: str) -> None:
     bag.mkdir()
     (bag / "metadata.yaml").write_text(content)
     for target in (bag, tmp_path / "missing"):
-        proc = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "info", str(target)],
+        proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "info", str(target)],
                               capture_output=True, text=True, cwd=ROOT, timeout=60)
         assert proc.returncode == 2
         assert "Traceback" not in proc.stderr
@@ -91,7 +91,7 @@ def test_analyze_recovers_the_model_eigenvalue_from_a_perturbation_series(tmp_pa
     bag = record(tmp_path, "mcap", "biped.yaml", strides=70, extra=(
         "--perturb-at", "4", "--perturb-every", "8", "--perturb-count", "8", "--perturb-speed", "0.06",
         "--perturb-trunk-deg", "1", "--perturb-trunk-rate-deg", "6"))
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "analyze", str(bag), "--json",
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "analyze", str(bag), "--json",
                            "--bootstrap", "100"], capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
@@ -110,7 +110,7 @@ def test_final_layered_configuration_through_ros_recovers_like_the_model(tmp_pat
     measured alike), and the steady speed at the commanded speed (the speed regulator) within 2e-3 m/s."""
     bag = record(tmp_path, "mcap", "biped_speed_regulator_tuned.yaml", strides=40, extra=(
         "--perturb-at", "4", "--perturb-speed", "-0.2"))
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "analyze", str(bag), "--json",
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "analyze", str(bag), "--json",
                            "--bootstrap", "20"], capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
@@ -137,10 +137,10 @@ def test_a_killed_recorder_bag_is_repaired(tmp_path: Path, storage: str) -> None
 
     import rclpy
 
-    from slip_sim import ros_client
     from slip_sim.bags.writer import COMMIT_EVERY
-    from slip_sim.launch import ProcessGroup, child_environment, node_command, start_system
     from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
+    from slip_sim.ros import client as ros_client
+    from slip_sim.ros.launch import ProcessGroup, child_environment, node_command, start_system
 
     from support import CONFIG
 
@@ -171,10 +171,10 @@ def test_a_killed_recorder_bag_is_repaired(tmp_path: Path, storage: str) -> None
         node.destroy_node()
         rclpy.try_shutdown(context=context)
     assert not (bag / "metadata.yaml").exists()
-    info = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "info", str(bag)],
+    info = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "info", str(bag)],
                           capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert info.returncode == 2 and "slip-bag repair" in info.stderr and "Traceback" not in info.stderr
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "repair", str(bag)],
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "repair", str(bag)],
                           capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert proc.returncode == 0, proc.stderr
     repaired = tmp_path / "killed.repaired"
@@ -208,11 +208,11 @@ def test_real_time_mode_holds_fresh_commands(tmp_path: Path) -> None:
 def test_a_one_leg_bag_gives_one_line_for_the_biped_tools(tmp_path: Path) -> None:
     """A Trunk-SLIP run records fine (info works); the biped-only tools say so in one line."""
     bag = record(tmp_path, "mcap", "trunk_slip_case_d.yaml", strides=2)
-    info = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", "info", str(bag)],
+    info = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "info", str(bag)],
                           capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert info.returncode == 0 and "/slip/events/stride" in info.stdout
     for command in ("analyze", "plot"):
-        proc = subprocess.run([sys.executable, "-m", "slip_sim.bags.cli", command, str(bag)],
+        proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", command, str(bag)],
                               capture_output=True, text=True, cwd=ROOT, timeout=60)
         assert proc.returncode == 2 and "Traceback" not in proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1

@@ -40,8 +40,8 @@ def test_killed_real_time_layer_gives_the_safe_policy_and_a_new_one_takes_over(t
     activated by the switch service ends it (safe_policy 0) and the run goes on without a fall."""
     from sensor_msgs.msg import JointState
 
-    from slip_sim import ros_client
-    from slip_sim.launch import NODE_MODULES, ProcessGroup, child_environment, node_command, start_system
+    from slip_sim.ros import client as ros_client
+    from slip_sim.ros.launch import NODE_MODULES, ProcessGroup, child_environment, node_command, start_system
 
     dom = domain(130)
     config = CONFIG / "biped_speed_feedback.yaml"
@@ -105,7 +105,7 @@ def test_killed_real_time_layer_gives_the_safe_policy_and_a_new_one_takes_over(t
 def bringup(tmp_path: Path, *args: str) -> subprocess.Popen[str]:
     env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
     return subprocess.Popen(
-        [sys.executable, "-m", "slip_sim.bringup", *args, "--log-dir", str(tmp_path / "logs"),
+        [sys.executable, "-m", "slip_sim.ros.bringup", *args, "--log-dir", str(tmp_path / "logs"),
          "--domain-id", str(domain(160))], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
         env=env)
 

@@ -82,7 +82,7 @@ args = st.lists(st.one_of(st.text(max_size=15), st.sampled_from(
 @settings(max_examples=300, deadline=None)
 @given(args)
 def test_slip_bag_cli_never_tracebacks(argv: list[str]) -> None:
-    from slip_sim.bags.cli import main
+    from slip_sim.cli.bag import main
 
     if "play" in argv:  # play talks to ROS; its argument errors are covered in test_bag_play
         return
@@ -95,8 +95,8 @@ def test_slip_bag_cli_never_tracebacks(argv: list[str]) -> None:
 @settings(max_examples=300, deadline=None)
 @given(args)
 def test_slip_analyze_and_bringup_parsers_never_traceback(argv: list[str]) -> None:
-    from slip_sim.analysis.cli import build_parser as analyze_parser
-    from slip_sim.bringup import build_parser as bringup_parser
+    from slip_sim.cli.analyze import build_parser as analyze_parser
+    from slip_sim.ros.bringup import build_parser as bringup_parser
 
     for parser in (analyze_parser(), bringup_parser()):
         try:

@@ -14,8 +14,8 @@ import pytest
 from matplotlib.figure import Figure
 
 from slip_sim.analysis import reproduce
-from slip_sim.analysis.cli import main
 from slip_sim.analysis.reproduce import RECIPES, load, read_rows, resolve
+from slip_sim.cli.analyze import main
 
 from support import ROOT
 
@@ -118,7 +118,7 @@ def test_every_recipe_lists_its_studies() -> None:
 
 
 def test_unknown_figure_is_one_line() -> None:
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.analysis.cli", "reproduce", "9.9"],
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "reproduce", "9.9"],
                           capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr

@@ -28,10 +28,10 @@ from std_srvs.srv import Trigger  # noqa: E402
 
 from slip_msgs_py import biped_wire as wire  # noqa: E402
 from slip_msgs_py import topics  # noqa: E402
-from slip_sim import ros_client  # noqa: E402
-from slip_sim.launch import NODE_MODULES, ProcessGroup, child_environment, node_command, start_system  # noqa: E402
 from slip_sim.models import registry  # noqa: E402
 from slip_sim.nodes.switching import DEFAULT_LAYER_NODES  # noqa: E402
+from slip_sim.ros import client as ros_client  # noqa: E402
+from slip_sim.ros.launch import NODE_MODULES, ProcessGroup, child_environment, node_command, start_system  # noqa: E402
 from slip_sim.runtime.offline import run_layered  # noqa: E402
 
 from support import CONFIG, build  # noqa: E402

@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from slip_sim.analysis import engines, sweep
-from slip_sim.analysis.cli import main
 from slip_sim.analysis.empirical import NEIGHBOURHOOD
 from slip_sim.analysis.return_map import find_fixed_point
+from slip_sim.cli.analyze import main
 from slip_sim.config import load_config
 from slip_sim.models import registry
 
@@ -279,8 +279,8 @@ def test_perturb_equals_stride_loop(tmp_path: Path) -> None:
 
 def test_figures_have_labelled_axes(serial_sweep: Path, serial_basin: Path) -> None:
     from slip_sim.analysis.basin import BasinResult, BasinSpec, area_of, assemble, default_radius
-    from slip_sim.analysis.figures import basin_figure, perturb_figure, sweep_figure
     from slip_sim.analysis.grid import Axis
+    from slip_sim.figures.studies import basin_figure, perturb_figure, sweep_figure
 
     config, sim = actuated()
     spec = sweep.SweepSpec(
@@ -368,7 +368,7 @@ def test_fast_engine_when_present(tmp_path: Path, serial_basin: Path) -> None:
 
 
 def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "slip_sim.analysis.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", *args], capture_output=True, text=True,
                           cwd=ROOT, timeout=120)
 
 

@@ -22,7 +22,7 @@ from support import CONFIG, ROOT
 def test_tuning_the_flight_speed_gain_improves_max_eig_and_leaves_the_rest(tmp_path: Path) -> None:
     out = tmp_path / "tuned.yaml"
     proc = subprocess.run(
-        [sys.executable, "-m", "slip_sim.analysis.tune_cli", str(CONFIG / "biped_speed_feedback.yaml"),
+        [sys.executable, "-m", "slip_sim.cli.tune", str(CONFIG / "biped_speed_feedback.yaml"),
          "--param", "flight_speed_gain=0:8", "--maxiter", "1", "--popsize", "2", "--seed", "3", "--out", str(out),
          "--json", "--quiet"], capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert proc.returncode == 0, proc.stderr
@@ -70,7 +70,7 @@ def test_bad_bounds_are_clear_errors(text: str, message: str) -> None:
 
 def test_cli_user_mistakes_are_one_line() -> None:
     for extra in (["--param", "no_such_key=0:1"], ["--param", "flight_speed_gain=0:1", "--objective", "x"], []):
-        proc = subprocess.run([sys.executable, "-m", "slip_sim.analysis.tune_cli",
+        proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.tune",
                                str(CONFIG / "biped_speed_feedback.yaml"), *extra],
                               capture_output=True, text=True, cwd=ROOT, timeout=120)
         assert proc.returncode == 2 and "Traceback" not in proc.stderr

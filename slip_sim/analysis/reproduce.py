@@ -1,7 +1,7 @@
 """``slip-analyze reproduce FIGURE|all``: the thesis's figures that our models support, as PNG and CSV.
 
 A figure is a :class:`Recipe`: the ``slip-analyze`` studies that compute its data (run in this process
-through :func:`slip_sim.analysis.cli.main`, each in its own resumable directory ``OUT/studies/KEY``,
+through :func:`slip_sim.cli.analyze.main`, each in its own resumable directory ``OUT/studies/KEY``,
 shared by the figures that need the same data), a drawing with the thesis's axes, reference lines and
 shaded biological regions, and a one-line finding computed from the data next to what the thesis
 claims. Output per figure: ``OUT/fig_2_3.png``, ``OUT/fig_2_3.csv`` (every row of its studies, with the
@@ -856,7 +856,7 @@ class _Tee(io.StringIO):
 
 def run_study(study: Study, directory: Path, workers: int | None, fresh: bool) -> None:
     """Run (or resume) one study in ``directory``; its printed output goes to ``directory/log.txt``."""
-    from slip_sim.analysis import cli
+    from slip_sim.cli import analyze as cli
 
     argv = [*study.argv, "--out", str(directory), "--json", "--no-plot"]
     if study.argv[0] == "perturb":

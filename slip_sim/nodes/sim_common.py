@@ -1,5 +1,5 @@
 """What the two simulator nodes share: the biped's (:mod:`slip_sim.nodes.simulator`) and the one-leg
-models' (:mod:`slip_sim.nodes.slip_simulator`). Same node name, topics and services; the subclass
+models' (:mod:`slip_sim.nodes.one_leg_simulator`). Same node name, topics and services; the subclass
 supplies the plant and the model's parts of the loop (``_start_plant``, ``_publish_state``,
 ``_command_for``, ``_on_command``, ``_handle_event``; the biped also ``_pace`` for its real-time mode).
 

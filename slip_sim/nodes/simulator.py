@@ -294,10 +294,10 @@ SPIN_MARGIN = 2e-4
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from slip_sim.nodes import slip_simulator  # Trunk-SLIP / actuated-SLIP configs: the one-leg simulator node
+    from slip_sim.nodes import one_leg_simulator  # Trunk-SLIP / actuated-SLIP configs: the one-leg simulator node
 
-    if slip_simulator.configured_model(sys.argv if argv is None else argv) in slip_simulator.MODELS:
-        return slip_simulator.main(argv)
+    if one_leg_simulator.configured_model(sys.argv if argv is None else argv) in one_leg_simulator.MODELS:
+        return one_leg_simulator.main(argv)
     return run_node("slip-sim", SimulatorNode, spin_simulator, (ConfigError, SwitchError), argv,
                     destroy_switcher)
 

@@ -66,7 +66,7 @@ def run_layered(
 
 
 class TickPlant(Protocol):
-    """What :func:`run_ticks` needs of a tick plant (:class:`BipedPlant`, ``slip_plant.SlipPlant``)."""
+    """What :func:`run_ticks` needs of a tick plant (:class:`BipedPlant`, ``one_leg_plant.SlipPlant``)."""
 
     stride_index: int
     fallen: str

@@ -4,8 +4,8 @@ dispatches on the configuration's model; the biped is the default).
 
 Lockstep, as for the biped: every control tick k it publishes ``/slip/joint_states`` (stamp ``k T``)
 and ``/clock``, waits for the active real-time layer's ``/slip/hip_torque_cmd`` stamped for that tick
-(names ``hip``, ``landing_angle``; :mod:`slip_msgs_py.slip_wire`), and steps
-:class:`slip_sim.runtime.slip_plant.SlipPlant` one period holding it; every touchdown, liftoff,
+(names ``hip``, ``landing_angle``; :mod:`slip_msgs_py.one_leg_wire`), and steps
+:class:`slip_sim.runtime.one_leg_plant.SlipPlant` one period holding it; every touchdown, liftoff,
 stride (each touchdown is a Poincare section) and fall inside the period is published at its exact
 time. There are no event-to-event or stride-to-stride layers for these models.
 
@@ -37,8 +37,8 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from sensor_msgs.msg import JointState
 
-from slip_control.laws.slip_real_time import safe_law
-from slip_msgs_py import slip_wire as wire
+from slip_control.laws.one_leg import safe_law
+from slip_msgs_py import one_leg_wire as wire
 from slip_sim.config import ConfigError, load_config
 from slip_sim.models import registry
 from slip_sim.models.common import Vector
@@ -47,7 +47,7 @@ from slip_sim.nodes.sim_common import NODE_NAME as NODE_NAME  # the same node na
 from slip_sim.nodes.sim_common import SimulatorBase, destroy_switcher, spin_simulator, stride_extras
 from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, LayerSwitcher, SwitchError
 from slip_sim.runtime.biped_plant import PlantEvent
-from slip_sim.runtime.slip_plant import SlipPlant
+from slip_sim.runtime.one_leg_plant import SlipPlant
 
 MODELS = ("trunk-slip", "actuated-slip")
 #: the simulator's ``layers`` default: only a real-time layer

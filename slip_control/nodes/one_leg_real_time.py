@@ -1,8 +1,8 @@
 """``slip-monopod-real-time``: the real-time layer of the one-leg models (Trunk-SLIP, actuated-SLIP).
 
 Answers every ``/slip/joint_states`` with the command of
-:mod:`slip_control.laws.slip_real_time` (stance hip torque ``hip`` effort, landing angle
-``landing_angle`` position; :mod:`slip_msgs_py.slip_wire`) on ``/slip/hip_torque_cmd``, stamped with
+:mod:`slip_control.laws.one_leg` (stance hip torque ``hip`` effort, landing angle
+``landing_angle`` position; :mod:`slip_msgs_py.one_leg_wire`) on ``/slip/hip_torque_cmd``, stamped with
 the state it answers. The law is the configuration's: ``config:=<trunk-slip or actuated-slip YAML>``
 is required. Its gains are ROS parameters with the YAML keys, units and ranges (Trunk-SLIP: the
 ``control`` section, e.g. ``kp``, ``kd``, ``trunk_reference_deg``, ``landing_angle_deg``, plus the text
@@ -25,10 +25,10 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from slip_control.laws.slip_real_time import SlipRealTimeLaw, real_time_law
+from slip_control.laws.one_leg import SlipRealTimeLaw, real_time_law
 from slip_control.laws.trunk_slip import FEEDBACK_CASES, TrunkSlipControlParameters
 from slip_control.nodes.layer_node import LayerNode, run_layer
-from slip_msgs_py import slip_wire as wire
+from slip_msgs_py import one_leg_wire as wire
 from slip_msgs_py import topics
 from slip_sim.config import ConfigError, load_config
 from slip_sim.models.actuated_slip import ActuatedSlipParameters

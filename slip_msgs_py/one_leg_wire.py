@@ -42,7 +42,7 @@ from typing import Any
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 
-from slip_control.laws.slip_real_time import SlipObservation
+from slip_control.laws.one_leg import SlipObservation
 from slip_msgs_py.biped_wire import (
     PERTURBATION_FIELDS,
     WireError,

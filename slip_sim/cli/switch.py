@@ -12,7 +12,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from slip_sim.cli_common import EXIT_FAILED, OneLineParser, fail
+from slip_sim.cli.common import EXIT_FAILED, OneLineParser, fail
 
 PROG = "slip-switch"
 
@@ -29,7 +29,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(PROG, "nothing to do: give --activate and/or --deactivate")
     import rclpy
 
-    from slip_sim import ros_client
+    from slip_sim.ros import client as ros_client
 
     rclpy.init(args=["--ros-args", "--disable-rosout-logs"])
     node = rclpy.create_node("slip_switch_cli")

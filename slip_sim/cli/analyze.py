@@ -33,7 +33,7 @@ from slip_sim.analysis.engines import ENGINES, EngineError, make_engine, resolve
 from slip_sim.analysis.parallel import ParallelError, SchedulerError, check_arguments
 from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
 from slip_sim.analysis.store import ResultStore, to_float
-from slip_sim.cli_common import EXIT_FAILED, EXIT_USAGE, OneLineParser, exit_quietly_on_closed_pipe, fail
+from slip_sim.cli.common import EXIT_FAILED, EXIT_USAGE, OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.config import MODELS, ConfigError, ModelConfig, load_config, parse_assignments
 from slip_sim.models import registry
 
@@ -524,7 +524,7 @@ def run_sweep_command(args: argparse.Namespace, spec: Any, prep: Prepared) -> in
     summary.update({"computed": run.computed, "reused": run.reused, "seconds": elapsed, "ran_on": run.runner,
                     "engine": spec.engine})
     if not args.no_plot and spec.axes:
-        from slip_sim.analysis.figures import sweep_figure
+        from slip_sim.figures.studies import sweep_figure
 
         sweep_figure(spec, prep.config, run.rows, out / "figure.png")
     if args.json:
@@ -666,7 +666,7 @@ def run_basin(args: argparse.Namespace) -> int:
         "engine": prep.engine,
     }
     if not args.no_plot:
-        from slip_sim.analysis.figures import basin_figure
+        from slip_sim.figures.studies import basin_figure
 
         basin_figure(spec, result, out / "figure.png", fell=fell)
     if args.json:
@@ -733,7 +733,7 @@ def run_perturb(args: argparse.Namespace) -> int:
     radius_user = [grid.internal_to_user(d, r) if math.isfinite(r) else math.inf
                    for d, r in zip(prep.degrees, radius, strict=True)]
     if not args.no_plot:
-        from slip_sim.analysis.figures import perturb_figure
+        from slip_sim.figures.studies import perturb_figure
 
         perturb_figure(prep.model, prep.names, result.rows, center_user, radius_user, args.at_stride,
                        out / "figure.png", fell_at=result.fell_at,

@@ -44,7 +44,7 @@ from slip_msgs_py import biped_wire as wire
 from slip_msgs_py.markers import HIP_ID, LEFT_COLOR, NAMESPACE, RIGHT_COLOR
 from slip_sim.analysis.empirical import NEIGHBOURHOOD
 from slip_sim.bags.analysis import SECTION_KEYS, StrideRecord, section_of
-from slip_sim.bags.cli import PROG, BagError, open_bag
+from slip_sim.cli.bag import PROG, BagError, open_bag
 
 STATES_TOPIC = "/slip/joint_states"
 MARKERS_TOPIC = "/slip/markers"

@@ -1,6 +1,6 @@
 """``slip-bringup`` for the one-leg models: ``slip-bringup config/trunk_slip_case_d.yaml --strides 10``.
 
-:func:`slip_sim.bringup.main` hands Trunk-SLIP and actuated-SLIP configurations here: the simulator
+:func:`slip_sim.ros.bringup.main` hands Trunk-SLIP and actuated-SLIP configurations here: the simulator
 (``slip-sim``, which runs the one-leg node for these models) and the one-leg real-time layer
 (``slip-monopod-real-time``, node ``slip_real_time``), each its own process, in lockstep, plus the
 recorder unless ``--no-record``. There are no event-to-event or stride-to-stride layers for these
@@ -16,10 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from slip_sim.bringup import PROG, Bringup
-from slip_sim.cli_common import fail
+from slip_sim.cli.common import fail
 from slip_sim.config import ModelConfig
 from slip_sim.models import registry
+from slip_sim.ros.bringup import PROG, Bringup
 
 
 @dataclass
@@ -67,15 +67,15 @@ class SlipBringup(Bringup):
     SPEED_UNIT = ""
 
     def start_nodes(self, group: Any) -> None:
-        from slip_sim.launch import node_command
-        from slip_sim.nodes.slip_simulator import SLIP_LAYERS
+        from slip_sim.nodes.one_leg_simulator import SLIP_LAYERS
+        from slip_sim.ros.launch import node_command
 
         group.start("simulator", node_command("slip_sim.nodes.simulator", parameters={
             "config": str(self.path), "layers": SLIP_LAYERS, "control_period": float(self.args.period),
             "wait_for_recorder": not self.args.no_record}))
         group.stop_first = ("recorder",)
         if self.layers:
-            group.start("real_time", node_command("slip_control.nodes.slip_real_time", name="slip_real_time",
+            group.start("real_time", node_command("slip_control.nodes.one_leg_real_time", name="slip_real_time",
                                                   parameters={"config": str(self.path)}))
 
     def banner(self, reason: str, log_dir: Path) -> None:
@@ -86,7 +86,7 @@ class SlipBringup(Bringup):
     def stride_row(self, msg: Any) -> SlipStrideRow:
         import numpy as np
 
-        from slip_msgs_py import slip_wire as wire
+        from slip_msgs_py import one_leg_wire as wire
 
         sim = self.model
         f = wire.event_fields(msg)

@@ -2,7 +2,7 @@
 observation, shared by the offline tick-by-tick run and the ROS real-time layer node.
 
 The command is ``(tau, beta)``: the stance hip torque and the landing angle for the coming touchdown
-(rad, from the ground ahead of the hip). The plant (:mod:`slip_sim.runtime.slip_plant`) applies
+(rad, from the ground ahead of the hip). The plant (:mod:`slip_sim.runtime.one_leg_plant`) applies
 ``tau`` whenever the leg is in stance during the control period and ignores it in flight (the leg is
 massless: a hip torque in flight only places the leg, which ``beta`` describes); ``beta`` sets the
 touchdown condition in flight. So the law commands its stance torque in every phase: in flight it is

@@ -48,7 +48,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from slip_msgs_py import topics
-from slip_sim.bags.cli import BagError, open_bag
+from slip_sim.cli.bag import BagError, open_bag
 from slip_sim.nodes.recorder import get_message
 from slip_sim.nodes.recorder_watch import RECORDER_NODE, RecorderWatch
 

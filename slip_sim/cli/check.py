@@ -15,9 +15,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from slip_sim.analysis.cli import fixed_point_report
 from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
-from slip_sim.cli_common import OneLineParser, exit_quietly_on_closed_pipe, fail
+from slip_sim.cli.analyze import fixed_point_report
+from slip_sim.cli.common import OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.config import ConfigError, config_dir, load_config
 from slip_sim.models import registry
 

@@ -2,7 +2,7 @@
 configuration, and which layers were active when. ``slip-bag analyze BAG [--json] [--plots DIR]``:
 from the bag alone, the per-stride table, the steady state, an empirical return map with its eigenvalues
 (compared with the model when the bag stores a configuration), and the recovery after each perturbation.
-``play``, ``plot`` and ``animate`` are in :mod:`slip_sim.bags.player` and :mod:`slip_sim.bags.plots`.
+``play``, ``plot`` and ``animate`` are in :mod:`slip_sim.ros.player` and :mod:`slip_sim.figures.bags`.
 Bad input (missing, empty, truncated or foreign bags) gives one line and exit code 2."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from slip_sim.cli_common import OneLineParser, exit_quietly_on_closed_pipe, fail
+from slip_sim.cli.common import OneLineParser, exit_quietly_on_closed_pipe, fail
 
 PROG = "slip-bag"
 
@@ -189,7 +189,7 @@ def analyze(path: str, as_json: bool, plots: str | None = None, bootstrap: int =
          "recovery_strides": r.recovery_strides, "recovery_time_s": r.recovery_time, "overshoot": r.overshoot}
         for r in found.recoveries]
     if plots:
-        from slip_sim.bags.plots import plot_perturbation_responses
+        from slip_sim.figures.bags import plot_perturbation_responses
 
         try:
             Path(plots).mkdir(parents=True, exist_ok=True)
@@ -318,7 +318,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise BagError(f"--bootstrap {args.bootstrap}: must be >= 0")
             analyze(args.bag, args.json, args.plots, args.bootstrap)
         elif args.command == "play":
-            from slip_sim.bags.player import play
+            from slip_sim.ros.player import play
 
             play(args.bag, rate=args.rate, clock=args.clock,
                  topics=[t for t in args.topics.split(",") if t], domain_id=args.domain_id)
@@ -330,12 +330,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             except RepairError as exc:
                 raise BagError(str(exc)) from None
         elif args.command == "plot":
-            from slip_sim.bags.plots import plot_bag
+            from slip_sim.figures.bags import plot_bag
 
             for path in plot_bag(args.bag, args.out):
                 print(path)
         elif args.command == "animate":
-            from slip_sim.bags.plots import animate_bag
+            from slip_sim.figures.bags import animate_bag
 
             print(animate_bag(args.bag, args.out, fps=args.fps, start=args.start, duration=args.duration))
     except BagError as exc:
@@ -348,7 +348,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":
     # Run the imported module's main: under `python -m` this file is __main__, and BagError raised by
-    # modules that import slip_sim.bags.cli (the player) would be another class than __main__.BagError.
-    from slip_sim.bags import cli
+    # modules that import slip_sim.cli.bag (the player) would be another class than __main__.BagError.
+    from slip_sim.cli import bag as cli
 
     sys.exit(cli.main())

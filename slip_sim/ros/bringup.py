@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
-from slip_sim.cli_common import EXIT_FAILED, OneLineParser, fail
+from slip_sim.cli.common import EXIT_FAILED, OneLineParser, fail
 from slip_sim.config import ConfigError, config_dir, load_config
 
 PROG = "slip-bringup"
@@ -139,7 +139,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not math.isfinite(getattr(args, flag)):
             fail(PROG, f"--{flag.replace('_', '-')} must be a finite number")
     if config.model != "biped":  # Trunk-SLIP / actuated-SLIP: simulator + the one-leg real-time layer
-        from slip_sim.slip_bringup import main_slip
+        from slip_sim.ros.one_leg_bringup import main_slip
 
         return main_slip(args, path, config)
     layers = default_layers(config) if args.layers is None else [x.strip() for x in args.layers.split(",") if x]
@@ -152,7 +152,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 class Bringup:
     """One slip-bringup run: start the nodes (and the recorder), drive the run, print the summary.
 
-    This is the biped's; :class:`slip_sim.slip_bringup.SlipBringup` overrides the parts that differ for
+    This is the biped's; :class:`slip_sim.ros.one_leg_bringup.SlipBringup` overrides the parts that differ for
     the one-leg models (which nodes, the stride rows and table, the texts' units)."""
 
     #: after sim times and speeds in the printed texts (the one-leg models print their own units once)
@@ -184,7 +184,7 @@ class Bringup:
     # the parts a model changes ---------------------------------------------------------------
     def start_nodes(self, group: Any) -> None:
         """Start the simulator and the layer nodes."""
-        from slip_sim.launch import start_system
+        from slip_sim.ros.launch import start_system
 
         args = self.args
         sim_params = {"control_period": float(args.period), "wait_for_recorder": not args.no_record,
@@ -245,7 +245,7 @@ class Bringup:
 
     # the shared run ---------------------------------------------------------------------------
     def run(self, domain: int) -> RunSummary[Any]:
-        from slip_sim.launch import ProcessGroup, child_environment, node_command
+        from slip_sim.ros.launch import ProcessGroup, child_environment, node_command
 
         args = self.args
         log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="slip_bringup_"))
@@ -272,9 +272,9 @@ class Bringup:
 
         from slip_msgs_py import biped_wire as wire
         from slip_msgs_py import topics
-        from slip_sim import ros_client
         from slip_sim.models import registry
         from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
+        from slip_sim.ros import client as ros_client
 
         args = self.args
         # no rclpy signal handlers: SIGINT/SIGTERM raise KeyboardInterrupt here, and the context stays usable

@@ -27,7 +27,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from slip_control.laws.slip_real_time import SlipObservation, SlipRealTimeLaw
+from slip_control.laws.one_leg import SlipObservation, SlipRealTimeLaw
 from slip_sim.models import actuated_slip, trunk_slip
 from slip_sim.models.actuated_slip import ActuatedSlip
 from slip_sim.models.common import Vector

@@ -15,7 +15,7 @@ import sys
 from collections.abc import Sequence
 
 from slip_sim.analysis.tune import OBJECTIVES, TuneError, Tuner, parse_bound, stderr_progress, write_config
-from slip_sim.cli_common import OneLineParser, exit_quietly_on_closed_pipe, fail
+from slip_sim.cli.common import OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.config import ConfigError, parse_assignments
 from slip_sim.models import registry
 

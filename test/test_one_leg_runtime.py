@@ -27,14 +27,14 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
-from slip_control.laws.slip_real_time import SlipObservation, real_time_law, safe_law  # noqa: E402
-from slip_msgs_py import slip_wire as wire  # noqa: E402
+from slip_control.laws.one_leg import SlipObservation, real_time_law, safe_law  # noqa: E402
+from slip_msgs_py import one_leg_wire as wire  # noqa: E402
 from slip_msgs_py import topics  # noqa: E402
-from slip_sim import ros_client  # noqa: E402
-from slip_sim.launch import ProcessGroup, child_environment, node_command  # noqa: E402
 from slip_sim.models import actuated_slip, registry, trunk_slip  # noqa: E402
-from slip_sim.nodes.slip_simulator import configured_model  # noqa: E402
-from slip_sim.runtime.slip_plant import SlipPlant, run_slip  # noqa: E402
+from slip_sim.nodes.one_leg_simulator import configured_model  # noqa: E402
+from slip_sim.ros import client as ros_client  # noqa: E402
+from slip_sim.ros.launch import ProcessGroup, child_environment, node_command  # noqa: E402
+from slip_sim.runtime.one_leg_plant import SlipPlant, run_slip  # noqa: E402
 
 from support import CONFIG, build  # noqa: E402
 
@@ -342,7 +342,7 @@ def slip_system(name: str, tmp_path: Path, domain: int, real_time: bool = True,
         group.start("simulator", node_command("slip_sim.nodes.simulator", parameters={
             "config": config, "watchdog_timeout": watchdog}))
         if real_time:
-            group.start("real_time", node_command("slip_control.nodes.slip_real_time", name="slip_real_time",
+            group.start("real_time", node_command("slip_control.nodes.one_leg_real_time", name="slip_real_time",
                                                   parameters={"config": config}))
         client = Client(domain)
         try:
