@@ -1,4 +1,4 @@
-"""Resumable results: a study directory, and progress on stderr.
+"""Resumable results: a study directory (progress is :mod:`slip_sim.progress`).
 
 A study directory (``--out DIR``) holds
 
@@ -19,7 +19,6 @@ import io
 import json
 import math
 import os
-import sys
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -172,53 +171,3 @@ class ResultStore:
 
     def sorted_rows(self) -> list[dict[str, str]]:
         return [self.rows[i] for i in sorted(self.rows)]
-
-
-class Progress:
-    """``points done / total, rate, ETA`` on stderr, at most once a second (and at the end)."""
-
-    def __init__(self, prog: str, total: int, done: int, unit: str = "points", *, quiet: bool = False,
-                 stream: TextIO | None = None, interval: float = 1.0) -> None:
-        self.prog = prog
-        self.total = total
-        self.done = done
-        self.start_done = done
-        self.unit = unit
-        self.quiet = quiet
-        self.stream = stream if stream is not None else sys.stderr
-        self.interval = interval
-        self.start = time.monotonic()
-        self.last = -math.inf
-
-    def update(self, count: int = 1) -> None:
-        self.done += count
-        now = time.monotonic()
-        if now - self.last >= self.interval or self.done >= self.total:
-            self.report(now)
-
-    def report(self, now: float | None = None) -> None:
-        if self.quiet:
-            return
-        now = time.monotonic() if now is None else now
-        self.last = now
-        elapsed = now - self.start
-        computed = self.done - self.start_done
-        rate = computed / elapsed if elapsed > 0 else 0.0
-        left = self.total - self.done
-        eta = _clock(left / rate) if rate > 0 else "?"
-        percent = 100.0 * self.done / self.total if self.total else 100.0
-        reused = f", {self.start_done} reused" if self.start_done else ""
-        print(
-            f"{self.prog}: {self.done}/{self.total} {self.unit} ({percent:.0f}%{reused}), "
-            f"{rate:.2f} {self.unit}/s, elapsed {_clock(elapsed)}, ETA {eta}",
-            file=self.stream, flush=True,
-        )
-
-
-def _clock(seconds: float) -> str:
-    seconds = max(0.0, seconds)
-    if seconds < 60:
-        return f"{seconds:.0f} s"
-    minutes, secs = divmod(round(seconds), 60)
-    hours, minutes = divmod(minutes, 60)
-    return f"{hours}:{minutes:02d}:{secs:02d}" if hours else f"{minutes}:{secs:02d}"

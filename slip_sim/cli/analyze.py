@@ -36,6 +36,7 @@ from slip_sim.analysis.store import ResultStore, to_float
 from slip_sim.cli.common import EXIT_FAILED, EXIT_USAGE, OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.config import MODELS, ConfigError, ModelConfig, load_config, parse_assignments
 from slip_sim.models import registry
+from slip_sim.progress import Progress
 
 PROG = "slip-analyze"
 EXIT_INTERRUPTED = 130
@@ -342,8 +343,6 @@ def _out_dir(args: argparse.Namespace, command: str, model: str) -> Path:
 
 
 def _progress(args: argparse.Namespace, total: int, done: int, unit: str) -> Any:
-    from slip_sim.analysis.store import Progress
-
     return Progress(f"{PROG} {args.command}", total, done, unit, quiet=args.quiet)
 
 
