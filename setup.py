@@ -26,8 +26,9 @@ setup(
         "console_scripts": [
             "slip-analyze = slip_sim.cli.analyze:main",
             "slip-tune = slip_sim.cli.tune:main",
-            "slip-reproduce = slip_sim.cli.check:main",
-            "slip-bringup = slip_sim.ros.bringup:main",
+            "slip-check = slip_sim.cli.check:main",
+            "slip-reproduce = slip_sim.cli.check:main_old_name",
+            "slip-bringup = slip_sim.cli.bringup:main",
             "slip-switch = slip_sim.cli.switch:main",
             "slip-record = slip_sim.nodes.recorder:main",
             "slip-bag = slip_sim.cli.bag:main",

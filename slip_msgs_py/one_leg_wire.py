@@ -52,6 +52,7 @@ from slip_msgs_py.biped_wire import (
     stamp_ns,
     to_time,
 )
+from slip_sim.models.registry import MODEL_SPECS
 
 __all__ = [
     "ACTUATED_STATE_NAMES", "COMMAND_NAMES", "PERTURBATION_FIELDS", "STATE_NAMES", "STRIDE_FIELDS",
@@ -77,7 +78,7 @@ def state_message(
     ``out``: a message made by an earlier call to refill (saves rebuilding the name list every tick)."""
     msg = out if out is not None else new_message(STATE_NAMES[model], "world")
     msg.header.stamp = to_time(stamp)
-    trunk = model == "trunk-slip"
+    trunk = MODEL_SPECS[model].has_trunk
     x, z = float(state[0]), float(state[1])
     xd, zd = (float(state[3]), float(state[4])) if trunk else (float(state[2]), float(state[3]))
     a, ad = obs.trunk_angle, obs.trunk_rate
@@ -116,7 +117,7 @@ def observation_from(msg: JointState) -> SlipObservation:
     """What the real-time layer needs, straight from one state message (no arithmetic: exact)."""
     model = model_of(msg)
     p, v = msg.position, msg.velocity
-    if model == "trunk-slip":
+    if MODEL_SPECS[model].has_trunk:
         values = (float(p[2]), float(v[2]), float(p[4]), float(v[4]), float(p[6]))
     else:
         values = (0.0, 0.0, float(p[3]), float(v[3]), float(p[5]))
@@ -128,7 +129,7 @@ def state_from(msg: JointState) -> list[float]:
     """The plant's state from a state or event message (Trunk-SLIP 6, actuated-SLIP 4 values)."""
     model = model_of(msg)
     p, v = msg.position, msg.velocity
-    if model == "trunk-slip":
+    if MODEL_SPECS[model].has_trunk:
         state = [float(p[0]), float(p[1]), float(p[2]), float(v[0]), float(v[1]), float(v[2])]
     else:
         state = [float(p[0]), float(p[1]), float(v[0]), float(v[1])]

@@ -24,21 +24,15 @@ from typing import Any
 
 import yaml
 
+from slip_sim.errors import ConfigError
 from slip_sim.models.hybrid import ControlMode, IntegratorSettings
+from slip_sim.models.registry import MODEL_SPECS
 from slip_sim.params import ParameterError, from_mapping, specs
 
-MODELS = ("actuated-slip", "trunk-slip", "biped")
-DEFAULT_CONFIG = {
-    "actuated-slip": "actuated_slip.yaml",
-    "trunk-slip": "trunk_slip_case_d.yaml",
-    "biped": "biped.yaml",
-}
+MODELS = tuple(MODEL_SPECS)
+DEFAULT_CONFIG = {name: spec.default_config for name, spec in MODEL_SPECS.items()}
 SECTIONS = ("physical", "control", "guess", "integrator")
 INTEGRATOR_KEYS = ("step", "control_mode", "control_period", "max_phase_time")
-
-
-class ConfigError(ValueError):
-    """A configuration problem a user can fix; the message is one line."""
 
 
 def config_dir() -> Path:
@@ -105,22 +99,6 @@ def read_yaml(path: Path) -> dict[str, Any]:
     return data
 
 
-def _model_types(model: str) -> tuple[type, Any]:
-    if model == "actuated-slip":
-        from slip_sim.models.actuated_slip import ActuatedSlipParameters
-
-        return ActuatedSlipParameters, None
-    if model == "trunk-slip":
-        from slip_control.laws.trunk_slip import TrunkSlipControlParameters
-        from slip_sim.models.trunk_slip import TrunkSlipParameters
-
-        return TrunkSlipParameters, TrunkSlipControlParameters
-    from slip_control.laws.biped import BipedControlParameters
-    from slip_sim.models.biped import BipedParameters
-
-    return BipedParameters, BipedControlParameters
-
-
 def load_config(
     path: str | Path | None = None,
     *,
@@ -152,7 +130,7 @@ def load_config(
         if not isinstance(value, dict):
             raise ConfigError(f"{where}: section {name!r} must be a mapping")
         sections[name] = dict(value)
-    physical_cls, control_cls = _model_types(file_model)
+    physical_cls, control_cls = MODEL_SPECS[file_model].physical, MODEL_SPECS[file_model].control
     owners: dict[str, str] = {key: "physical" for key in specs(physical_cls)}
     if control_cls is not None:
         owners.update({key: "control" for key in specs(control_cls)})

@@ -34,7 +34,7 @@ def record(tmp_path: Path, storage: str = "mcap", config: str = "biped_speed_reg
     bag = tmp_path / f"run_{storage}"
     env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
     proc = subprocess.run(
-        [sys.executable, "-m", "slip_sim.ros.bringup", str(CONFIG / config), "--strides", str(strides),
+        [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / config), "--strides", str(strides),
          "--quiet", "--bag", str(bag), "--storage", storage, "--log-dir", str(tmp_path / "logs"),
          "--domain-id", str((int(os.environ["ROS_DOMAIN_ID"]) + 50) % 230), *extra],
         capture_output=True, text=True, cwd=ROOT, timeout=300, env=env,

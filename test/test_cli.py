@@ -91,7 +91,7 @@ def test_help_explains() -> None:
     ],
 )
 def test_bringup_user_mistakes(args: tuple[str, ...], fragment: str) -> None:
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.ros.bringup", *args], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bringup", *args], capture_output=True, text=True,
                           cwd=ROOT, timeout=60)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr

@@ -105,7 +105,7 @@ def test_killed_real_time_layer_gives_the_safe_policy_and_a_new_one_takes_over(t
 def bringup(tmp_path: Path, *args: str) -> subprocess.Popen[str]:
     env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
     return subprocess.Popen(
-        [sys.executable, "-m", "slip_sim.ros.bringup", *args, "--log-dir", str(tmp_path / "logs"),
+        [sys.executable, "-m", "slip_sim.cli.bringup", *args, "--log-dir", str(tmp_path / "logs"),
          "--domain-id", str(domain(160))], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
         env=env)
 

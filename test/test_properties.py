@@ -96,7 +96,7 @@ def test_slip_bag_cli_never_tracebacks(argv: list[str]) -> None:
 @given(args)
 def test_slip_analyze_and_bringup_parsers_never_traceback(argv: list[str]) -> None:
     from slip_sim.cli.analyze import build_parser as analyze_parser
-    from slip_sim.ros.bringup import build_parser as bringup_parser
+    from slip_sim.cli.bringup import build_parser as bringup_parser
 
     for parser in (analyze_parser(), bringup_parser()):
         try:

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Protocol
 
 from slip_control.laws.actuated_slip import ConstantStanceTorque
 from slip_control.laws.trunk_slip import (
@@ -100,21 +100,3 @@ class SafeLaw:
 
     def command(self, obs: SlipObservation) -> tuple[float, float]:
         return 0.0, float(self.reset.landing_angle(obs.trunk_angle))
-
-
-def real_time_law(model: str, physical: Any, control: Any) -> SlipRealTimeLaw:
-    """The configured law of a ``trunk-slip`` / ``actuated-slip`` configuration (physical, control sections)."""
-    if model == "trunk-slip":
-        return TrunkSlipRealTimeLaw(control.controller())
-    if model == "actuated-slip":
-        return ActuatedSlipRealTimeLaw(ConstantStanceTorque(physical.hip_torque), physical.landing_angle)
-    raise ValueError(f"no one-leg real-time law for model {model!r} (trunk-slip, actuated-slip)")
-
-
-def safe_law(model: str, physical: Any, control: Any) -> SafeLaw:
-    """The safe policy of a ``trunk-slip`` / ``actuated-slip`` configuration."""
-    if model == "trunk-slip":
-        return SafeLaw(control.controller().flight)
-    if model == "actuated-slip":
-        return SafeLaw(ExproprioceptiveLegReset(physical.landing_angle))
-    raise ValueError(f"no one-leg safe policy for model {model!r} (trunk-slip, actuated-slip)")

@@ -25,16 +25,16 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from slip_control.laws.one_leg import SlipRealTimeLaw, real_time_law
+from slip_control.laws.one_leg import SlipRealTimeLaw
 from slip_control.laws.trunk_slip import FEEDBACK_CASES, TrunkSlipControlParameters
 from slip_control.nodes.layer_node import LayerNode, run_layer
 from slip_msgs_py import one_leg_wire as wire
 from slip_msgs_py import topics
 from slip_sim.config import ConfigError, load_config
 from slip_sim.models.actuated_slip import ActuatedSlipParameters
+from slip_sim.models.registry import MODEL_SPECS, ONE_LEG_MODELS, real_time_law
 from slip_sim.params import ParameterError, from_mapping, to_mapping
 
-MODELS = ("trunk-slip", "actuated-slip")
 #: the actuated-SLIP parameters its law uses (the rest of ``physical`` is the plant's)
 ACTUATED_KEYS = ("hip_torque", "landing_angle_deg")
 
@@ -55,10 +55,10 @@ class SlipRealTimeNode(LayerNode):
             raise ConfigError("parameter 'config' is required (config/trunk_slip_*.yaml or config/actuated_slip.yaml)")
         self.model_config = self.slip_config = load_config(path)
         self.model = self.slip_config.model
-        if self.model not in MODELS:
-            raise ConfigError(f"{path}: slip-monopod-real-time runs {', '.join(MODELS)}; got {self.model} "
+        if self.model not in ONE_LEG_MODELS:
+            raise ConfigError(f"{path}: slip-monopod-real-time runs {', '.join(ONE_LEG_MODELS)}; got {self.model} "
                               "(the biped's real-time layer is slip-real-time)")
-        if self.model == "trunk-slip":
+        if MODEL_SPECS[self.model].control is not None:  # Trunk-SLIP: gains in the control section
             self.gains_class = TrunkSlipControlParameters
             defaults = to_mapping(self.slip_config.control)
             self.declare_parameter("feedback_case", str(self.slip_config.control.feedback_case), ParameterDescriptor(
@@ -76,7 +76,7 @@ class SlipRealTimeNode(LayerNode):
     def rebuild(self) -> None:
         values = {key: float(self.get_parameter(key).value) for key in self.KEYS}
         config = self.slip_config
-        if self.model == "trunk-slip":
+        if MODEL_SPECS[self.model].control is not None:
             control = TrunkSlipControlParameters.from_section(
                 {**values, "feedback_case": str(self.get_parameter("feedback_case").value)})
             self.law = real_time_law(self.model, config.physical, control)

@@ -24,11 +24,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from slip_sim.bags.writer import RUN_CONFIG_TOPIC, BagRecorder, RecordingError, decode_run_config
-
-
-class RepairError(RuntimeError):
-    """Nothing to recover (the message says why)."""
+from slip_sim.bags.errors import RecordingError, RepairError
+from slip_sim.bags.writer import RUN_CONFIG_TOPIC, BagRecorder, decode_run_config
 
 
 @dataclass

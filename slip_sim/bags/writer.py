@@ -23,6 +23,8 @@ from typing import Any
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
+from slip_sim.bags.errors import RecordingError
+
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 #: types whose CDR payload starts (after the 4-byte encapsulation header) with builtin_interfaces/Time
 STAMPED_TYPES = {
@@ -51,10 +53,6 @@ def decode_run_config(data: bytes) -> dict[str, str]:
     if not first.startswith(_PATH_PREFIX):
         return {"slip_biped.config": text}
     return {"slip_biped.config_path": first[len(_PATH_PREFIX):], "slip_biped.config": rest}
-
-
-class RecordingError(RuntimeError):
-    """The bag cannot be created or written (the message says why)."""
 
 
 def leading_stamp(data: bytes | memoryview, offset: int = 4) -> int | None:

@@ -31,6 +31,7 @@ import numpy as np
 from slip_sim.analysis import grid
 from slip_sim.analysis.engines import ENGINES, EngineError, make_engine, resolve_engine
 from slip_sim.analysis.parallel import ParallelError, SchedulerError, check_arguments
+from slip_sim.analysis.reports import fixed_point_report
 from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
 from slip_sim.analysis.store import ResultStore, to_float
 from slip_sim.cli.common import EXIT_FAILED, EXIT_USAGE, OneLineParser, exit_quietly_on_closed_pipe, fail
@@ -237,32 +238,6 @@ def build_parser() -> argparse.ArgumentParser:
     re.add_argument("--workers", type=int, metavar="N", help="local worker processes per study (default: every core)")
     re.add_argument("--fresh", action="store_true", help="recompute the studies instead of resuming them")
     return parser
-
-
-def fixed_point_report(config: Any, sim: Any, fp: FixedPoint) -> dict[str, Any]:
-    """The JSON-ready summary of a fixed point."""
-    stride = fp.stride
-    weight = sim.weight
-    report: dict[str, Any] = {
-        "model": config.model,
-        "config": config.source,
-        "converged": True,
-        "residual": fp.residual,
-        "newton_iterations": fp.iterations,
-        "fixed_point": registry.to_user(sim, fp.section),
-        "eigenvalues": [[float(e.real), float(e.imag)] for e in fp.eigenvalues],
-        "max_abs_eigenvalue": fp.max_abs_eigenvalue,
-        "cost_of_transport": stride.hip_work / (weight * stride.stride_length),
-        "mean_speed": stride.mean_speed,
-        "stride_time": stride.stride_time,
-        "stride_length": stride.stride_length,
-        "hip_work_per_stride": stride.hip_work,
-    }
-    if len(fp.section) == 2:
-        report["contraction"] = fp.contraction
-        report["singular_values"] = [float(s) for s in fp.singular_values]
-        report["area_ratio"] = fp.area_ratio
-    return report
 
 
 def print_table(report: dict[str, Any]) -> None:

@@ -1,15 +1,32 @@
-"""Model name -> simulator, and the user-facing names and units of each model's section state."""
+"""One spec per model: what each model has (parameter types, units, simulator, one-leg laws), and the
+user-facing names and units of its section state. Every layer looks a model up here by its config name
+(``MODEL_SPECS[config.model]``) instead of comparing model names."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 
-from slip_sim.config import ConfigError, ModelConfig
+from slip_control.laws.actuated_slip import ConstantStanceTorque
+from slip_control.laws.biped import BipedControlParameters
+from slip_control.laws.one_leg import (
+    ActuatedSlipRealTimeLaw,
+    ExproprioceptiveLegReset,
+    SafeLaw,
+    SlipRealTimeLaw,
+    TrunkSlipRealTimeLaw,
+)
+from slip_control.laws.trunk_slip import TrunkSlipControlParameters
+from slip_sim.errors import ConfigError
+from slip_sim.models.actuated_slip import ActuatedSlip, ActuatedSlipParameters
+from slip_sim.models.biped import Biped, BipedParameters
 from slip_sim.models.common import StrideResult, Trajectory, Vector
+from slip_sim.models.hybrid import IntegratorSettings
+from slip_sim.models.trunk_slip import TrunkSlip, TrunkSlipParameters
 
 
 class Simulator(Protocol):
@@ -21,21 +38,77 @@ class Simulator(Protocol):
     def stride(self, section: Vector, trajectory: Trajectory | None = None) -> StrideResult: ...
 
 
-def build(config: ModelConfig, settings: Any = None) -> Any:
+class LoadedConfig(Protocol):
+    """What :func:`build` needs of a loaded configuration (:class:`slip_sim.config.ModelConfig`)."""
+
+    model: str
+    physical: Any
+    control: Any
+    integrator: IntegratorSettings
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """What one model has. ``name`` is the config file's ``model`` key."""
+
+    name: str
+    title: str  # how the docs and tables name it
+    default_config: str  # the shipped configuration loaded for the bare model name (in config/)
+    physical: type  # the physical-parameter dataclass (the config's ``physical`` section)
+    control: type | None  # the control-parameter dataclass (``control``), None: no control section
+    dimensionless: bool  # True: m = g = l0 = 1, time in sqrt(l0/g) (actuated-SLIP); False: SI
+    legs: int  # 1 (one-leg models: one-leg runtime) or 2 (the biped)
+    has_trunk: bool  # a trunk angle in the state (Trunk-SLIP, biped)
+    simulator: Callable[[Any, Any, IntegratorSettings], Any]  # (physical, control, settings) -> stride map
+    real_time_law: Callable[[Any, Any], SlipRealTimeLaw] | None = None  # one-leg runtime: (physical, control)
+    safe_law: Callable[[Any, Any], SafeLaw] | None = None  # one-leg runtime: the simulator's safe policy
+
+    @property
+    def time_unit(self) -> str:
+        """The unit of time in tables: ``s``, or ``dimensionless``."""
+        return "dimensionless" if self.dimensionless else "s"
+
+
+MODEL_SPECS: dict[str, ModelSpec] = {
+    spec.name: spec
+    for spec in (
+        ModelSpec(
+            "actuated-slip", "actuated-SLIP", "actuated_slip.yaml", ActuatedSlipParameters, None,
+            dimensionless=True, legs=1, has_trunk=False,
+            simulator=lambda physical, control, settings: ActuatedSlip(
+                physical, ConstantStanceTorque(physical.hip_torque), settings),
+            real_time_law=lambda physical, control: ActuatedSlipRealTimeLaw(
+                ConstantStanceTorque(physical.hip_torque), physical.landing_angle),
+            safe_law=lambda physical, control: SafeLaw(ExproprioceptiveLegReset(physical.landing_angle)),
+        ),
+        ModelSpec(
+            "trunk-slip", "Trunk-SLIP", "trunk_slip_case_d.yaml", TrunkSlipParameters, TrunkSlipControlParameters,
+            dimensionless=False, legs=1, has_trunk=True,
+            simulator=lambda physical, control, settings: TrunkSlip(physical, control.controller(), settings),
+            real_time_law=lambda physical, control: TrunkSlipRealTimeLaw(control.controller()),
+            safe_law=lambda physical, control: SafeLaw(control.controller().flight),
+        ),
+        ModelSpec(
+            "biped", "biped", "biped.yaml", BipedParameters, BipedControlParameters,
+            dimensionless=False, legs=2, has_trunk=True,
+            simulator=lambda physical, control, settings: Biped(physical, control.controller(), settings),
+        ),
+    )
+}
+ONE_LEG_MODELS = tuple(name for name, spec in MODEL_SPECS.items() if spec.legs == 1)
+
+
+def spec_of(model: str) -> ModelSpec:
+    """The spec of a model name (a :class:`ConfigError` naming the known models otherwise)."""
+    try:
+        return MODEL_SPECS[model]
+    except KeyError:
+        raise ConfigError(f"unknown model {model!r}; choose one of: {', '.join(MODEL_SPECS)}") from None
+
+
+def build(config: LoadedConfig, settings: IntegratorSettings | None = None) -> Any:
     """The stride-map simulator of a loaded configuration."""
-    settings = settings or config.integrator
-    if config.model == "actuated-slip":
-        from slip_control.laws.actuated_slip import ConstantStanceTorque
-        from slip_sim.models.actuated_slip import ActuatedSlip
-
-        return ActuatedSlip(config.physical, ConstantStanceTorque(config.physical.hip_torque), settings)
-    if config.model == "trunk-slip":
-        from slip_sim.models.trunk_slip import TrunkSlip
-
-        return TrunkSlip(config.physical, config.control.controller(), settings)
-    from slip_sim.models.biped import Biped
-
-    return Biped(config.physical, config.control.controller(), settings)
+    return spec_of(config.model).simulator(config.physical, config.control, settings or config.integrator)
 
 
 def to_internal(sim: Simulator, values: Mapping[str, float]) -> Vector:
@@ -60,3 +133,19 @@ def to_user(sim: Simulator, section: Vector) -> dict[str, float]:
         name: (math.degrees(float(value)) if deg else float(value))
         for name, deg, value in zip(sim.section_names, sim.section_in_degrees, section, strict=True)
     }
+
+
+def real_time_law(model: str, physical: Any, control: Any) -> SlipRealTimeLaw:
+    """The one-leg runtime's configured real-time law of a one-leg model (physical, control sections)."""
+    factory = spec_of(model).real_time_law
+    if factory is None:
+        raise ConfigError(f"no one-leg real-time law for model {model!r} ({', '.join(ONE_LEG_MODELS)})")
+    return factory(physical, control)
+
+
+def safe_law(model: str, physical: Any, control: Any) -> SafeLaw:
+    """The one-leg simulator's safe policy of a one-leg model."""
+    factory = spec_of(model).safe_law
+    if factory is None:
+        raise ConfigError(f"no one-leg safe policy for model {model!r} ({', '.join(ONE_LEG_MODELS)})")
+    return factory(physical, control)

@@ -37,11 +37,11 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from sensor_msgs.msg import JointState
 
-from slip_control.laws.one_leg import safe_law
 from slip_msgs_py import one_leg_wire as wire
 from slip_sim.config import ConfigError, load_config
 from slip_sim.models import registry
 from slip_sim.models.common import Vector
+from slip_sim.models.registry import ONE_LEG_MODELS
 from slip_sim.nodes.node_main import run_node
 from slip_sim.nodes.sim_common import NODE_NAME as NODE_NAME  # the same node name for every model
 from slip_sim.nodes.sim_common import SimulatorBase, destroy_switcher, spin_simulator, stride_extras
@@ -49,7 +49,7 @@ from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, LayerSwitcher, SwitchE
 from slip_sim.runtime.biped_plant import PlantEvent
 from slip_sim.runtime.one_leg_plant import SlipPlant
 
-MODELS = ("trunk-slip", "actuated-slip")
+MODELS = ONE_LEG_MODELS
 #: the simulator's ``layers`` default: only a real-time layer
 SLIP_LAYERS = [f"real_time:{DEFAULT_LAYER_NODES['real_time']}"]
 
@@ -124,7 +124,7 @@ class SlipSimulatorNode(SimulatorBase):
             raise ConfigError(f"watchdog_timeout={self.watchdog}: must be a finite number > 0 (wall s)")
         self.sim = registry.build(self.config)
         self.initial_section = registry.to_internal(self.sim, self.config.guess)
-        self.safe = safe_law(self.model, self.config.physical, self.config.control)
+        self.safe = registry.safe_law(self.model, self.config.physical, self.config.control)
         try:
             self.switcher = LayerSwitcher(self, [str(v) for v in self.get_parameter("layers").value])
         except SwitchError as exc:

@@ -1,6 +1,6 @@
 """``slip-bringup`` for the one-leg models: ``slip-bringup config/trunk_slip_case_d.yaml --strides 10``.
 
-:func:`slip_sim.ros.bringup.main` hands Trunk-SLIP and actuated-SLIP configurations here: the simulator
+:func:`slip_sim.cli.bringup.main` hands Trunk-SLIP and actuated-SLIP configurations here: the simulator
 (``slip-sim``, which runs the one-leg node for these models) and the one-leg real-time layer
 (``slip-monopod-real-time``, node ``slip_real_time``), each its own process, in lockstep, plus the
 recorder unless ``--no-record``. There are no event-to-event or stride-to-stride layers for these
@@ -16,9 +16,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from slip_sim.cli.common import fail
 from slip_sim.config import ModelConfig
 from slip_sim.models import registry
+from slip_sim.models.registry import MODEL_SPECS
 from slip_sim.ros.bringup import PROG, Bringup
 
 
@@ -45,26 +45,23 @@ def format_row(r: SlipStrideRow) -> str:
 
 
 def units(model: str) -> str:
-    if model == "actuated-slip":
+    if MODEL_SPECS[model].dimensionless:
         return "dimensionless (m = g = l0 = 1): t, T in sqrt(l0/g), L in l0, speeds in sqrt(g l0), W in m g l0"
     return "SI: t, T in s, L in m, vavg in m/s, W (hip work per stride) in J"
 
 
-def main_slip(args: argparse.Namespace, path: Path, config: ModelConfig) -> int:
-    """Bring up and run a Trunk-SLIP / actuated-SLIP configuration (``args``: slip-bringup's)."""
-    layers = ["real_time"] if args.layers is None else [x.strip() for x in args.layers.split(",") if x.strip()]
-    bad = [x for x in layers if x != "real_time"]
-    if bad:
-        fail(PROG, f"--layers: {config.model} has only the real_time layer; got {bad}")
-    return SlipBringup(args, path, config, layers).main()
+ONE_LEG_ROLES = ("real_time",)
 
 
 class SlipBringup(Bringup):
     """slip-bringup for the one-leg models: their simulator and real-time layer, their stride table.
     Times and speeds are printed in the model's units (said once, before the table); a fall ends the run."""
 
-    TIME_UNIT = ""
-    SPEED_UNIT = ""
+    def __init__(self, args: argparse.Namespace, path: Path, config: ModelConfig, layers: list[str]) -> None:
+        super().__init__(args, path, config, layers)
+        dimensionless = MODEL_SPECS[config.model].dimensionless
+        self.TIME_UNIT = " sqrt(l0/g)" if dimensionless else " s"
+        self.SPEED_UNIT = " sqrt(g l0)" if dimensionless else " m/s"
 
     def start_nodes(self, group: Any) -> None:
         from slip_sim.nodes.one_leg_simulator import SLIP_LAYERS
@@ -102,7 +99,7 @@ class SlipBringup(Bringup):
         return f"{self.config.model}, "
 
     def rtf_note(self) -> str:
-        return ", sim time dimensionless" if self.config.model == "actuated-slip" else ""
+        return ", sim time dimensionless" if MODEL_SPECS[self.config.model].dimensionless else ""
 
     def section_text(self, row: Any) -> str:
         return ", ".join(f"{k}={v:.4f}" for k, v in row.section.items())

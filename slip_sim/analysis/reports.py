@@ -1,0 +1,34 @@
+"""JSON-ready reports of analysis results (what ``slip-analyze ... --json`` prints)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from slip_sim.analysis.return_map import FixedPoint
+from slip_sim.models import registry
+
+
+def fixed_point_report(config: Any, sim: Any, fp: FixedPoint) -> dict[str, Any]:
+    """The JSON-ready summary of a fixed point."""
+    stride = fp.stride
+    weight = sim.weight
+    report: dict[str, Any] = {
+        "model": config.model,
+        "config": config.source,
+        "converged": True,
+        "residual": fp.residual,
+        "newton_iterations": fp.iterations,
+        "fixed_point": registry.to_user(sim, fp.section),
+        "eigenvalues": [[float(e.real), float(e.imag)] for e in fp.eigenvalues],
+        "max_abs_eigenvalue": fp.max_abs_eigenvalue,
+        "cost_of_transport": stride.hip_work / (weight * stride.stride_length),
+        "mean_speed": stride.mean_speed,
+        "stride_time": stride.stride_time,
+        "stride_length": stride.stride_length,
+        "hip_work_per_stride": stride.hip_work,
+    }
+    if len(fp.section) == 2:
+        report["contraction"] = fp.contraction
+        report["singular_values"] = [float(s) for s in fp.singular_values]
+        report["area_ratio"] = fp.area_ratio
+    return report

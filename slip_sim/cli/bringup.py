@@ -1,0 +1,112 @@
+"""``slip-bringup``: start the simulator and the control layers as separate OS processes, run, and
+shut everything down cleanly (the run itself: :mod:`slip_sim.ros.bringup`).
+
+Default: the biped with all three layers (config/biped_speed_regulator.yaml: real-time layer with
+flight speed feedback, transition regulator, speed regulator), starting on its orbit; 30 strides,
+a -0.2 m/s speed perturbation at the section ending stride 10; a per-stride table and a summary.
+Trunk-SLIP and actuated-SLIP configurations run the one-leg system (:mod:`slip_sim.ros.one_leg_bringup`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+from collections.abc import Sequence
+from pathlib import Path
+
+from slip_sim.cli.common import OneLineParser, fail
+from slip_sim.config import ConfigError, config_dir, load_config
+from slip_sim.models.registry import MODEL_SPECS
+from slip_sim.ros.bringup import PROG, ROLES, Bringup, default_layers
+from slip_sim.ros.one_leg_bringup import ONE_LEG_ROLES, SlipBringup
+
+MAX_DOMAIN_ID = 232
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(
+        prog=PROG,
+        description="Bring up the slip_biped ROS 2 system: the simulator node and the real-time, event-to-event "
+        "and stride-to-stride layer nodes, each its own process, in lockstep. Prints a per-stride table.",
+        epilog="Example: slip-bringup config/biped_transition.yaml --strides 20 --perturb-speed -0.5",
+    )
+    parser.add_argument("config", nargs="?", default=None,
+                        help="model YAML: a biped (default: config/biped_speed_regulator.yaml, all three "
+                        "layers), Trunk-SLIP or actuated-SLIP config")
+    parser.add_argument("--strides", type=int, default=30, help="strides to run (default 30)")
+    parser.add_argument("--duration", type=float, default=None, help="stop after this many sim seconds")
+    parser.add_argument("--period", type=float, default=1e-3, help="control period, s (default 1e-3)")
+    parser.add_argument("--mode", choices=("lockstep", "real_time"), default="lockstep",
+                        help="lockstep (default: wait for each tick's command, deterministic) or real_time "
+                        "(paced to the wall clock, newest command held; its age is on /slip/command_age)")
+    parser.add_argument("--perturb-at", type=int, default=10,
+                        help="apply the perturbation at the section ending this stride (default 10; <0: none)")
+    parser.add_argument("--perturb-speed", type=float, default=-0.2, help="speed change, m/s (default -0.2)")
+    parser.add_argument("--perturb-trunk-deg", type=float, default=0.0, help="trunk angle change, deg")
+    parser.add_argument("--perturb-trunk-rate-deg", type=float, default=0.0, help="trunk rate change, deg/s")
+    parser.add_argument("--perturb-count", type=int, default=1,
+                        help="a series of this many perturbations (default 1), --perturb-every strides apart; "
+                        "perturbation i multiplies (speed, trunk, trunk rate) by the signs "
+                        "(+,+,+), (-,+,-), (+,-,-), (-,-,+) in turn, so a series excites every direction "
+                        "(what `slip-bag analyze` needs to fit a return map)")
+    parser.add_argument("--perturb-every", type=int, default=8, help="strides between perturbations (default 8)")
+    parser.add_argument("--on-fall", choices=("stop", "reset"), default="stop",
+                        help="after a fall: stop the run (default; exit code 1) or reset to the initial state "
+                        "and go on (falls are counted in the summary)")
+    parser.add_argument("--layers", default=None,
+                        help="comma list of layers to activate: real_time,event,stride (default: those the "
+                        "configuration switches on)")
+    parser.add_argument("--bag", default=None, help="record to this new bag directory (default: runs/<time>)")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
+    parser.add_argument("--no-record", action="store_true", help="do not record a bag")
+    parser.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: a free one per run)")
+    parser.add_argument("--network", action="store_true", help="allow discovery beyond localhost")
+    parser.add_argument("--log-dir", default=None, help="where node logs go (default: a temporary directory)")
+    parser.add_argument("--timeout", type=float, default=30.0, help="wall seconds to wait for the nodes to come up")
+    parser.add_argument("--quiet", action="store_true", help="no per-stride table")
+    return parser
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt  # SIGTERM like Ctrl-C: the children are stopped and the bag is closed
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    signal.signal(signal.SIGTERM, _interrupt)
+    args = build_parser().parse_args(argv)
+    try:
+        path = Path(args.config) if args.config else config_dir() / "biped_speed_regulator.yaml"
+        config = load_config(path)
+    except ConfigError as exc:
+        fail(PROG, str(exc))
+    if args.strides < 1:
+        fail(PROG, f"--strides {args.strides}: must be >= 1")
+    if not (math.isfinite(args.period) and 1e-5 <= args.period <= 0.1):
+        fail(PROG, f"--period {args.period}: must be in [1e-5, 0.1] s")
+    if args.perturb_count < 0 or args.perturb_every < 1:
+        fail(PROG, f"--perturb-count {args.perturb_count} / --perturb-every {args.perturb_every}: need >= 0 / >= 1")
+    for flag in ("perturb_speed", "perturb_trunk_deg", "perturb_trunk_rate_deg"):
+        if not math.isfinite(getattr(args, flag)):
+            fail(PROG, f"--{flag.replace('_', '-')} must be a finite number")
+    if args.domain_id is not None and not 0 <= args.domain_id <= MAX_DOMAIN_ID:
+        fail(PROG, f"--domain-id {args.domain_id}: must be in [0, {MAX_DOMAIN_ID}]")
+    if MODEL_SPECS[config.model].legs == 1:  # Trunk-SLIP / actuated-SLIP: simulator + the one-leg real-time layer
+        layers = ["real_time"] if args.layers is None else [x.strip() for x in args.layers.split(",") if x.strip()]
+        bad = [x for x in layers if x not in ONE_LEG_ROLES]
+        if bad:
+            fail(PROG, f"--layers: {config.model} has only the real_time layer; got {bad}")
+        return SlipBringup(args, path, config, layers).main()
+    layers = default_layers(config) if args.layers is None else [x.strip() for x in args.layers.split(",") if x]
+    bad = [x for x in layers if x not in ROLES]
+    if bad:
+        fail(PROG, f"--layers: unknown layer(s) {bad}; allowed: {', '.join(ROLES)}")
+    return Bringup(args, path, config, layers).main()
+
+
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())

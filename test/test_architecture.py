@@ -1,0 +1,201 @@
+"""The layers import downward only, and no module imports itself back (docs/architecture.md).
+
+Every ``import`` counts, at module level or inside a function (a lazy import that hides a cycle is still a
+cycle); ``if TYPE_CHECKING:`` blocks do not run and are skipped.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from support import ROOT
+
+PACKAGES = ("slip_sim", "slip_control", "slip_msgs_py")
+
+#: layer of each module, by the longest matching dotted prefix; lower numbers are lower layers
+LAYERS: dict[str, tuple[int, str]] = {
+    "slip_sim": (0, "core"),
+    "slip_sim.params": (0, "core"),
+    "slip_sim.config": (0, "core"),
+    "slip_sim.errors": (0, "core"),
+    "slip_sim.progress": (0, "core"),
+    "slip_sim.models": (0, "core"),
+    "slip_sim.runtime": (0, "core"),
+    "slip_sim.fast": (0, "core"),
+    "slip_control": (0, "core"),
+    "slip_control.laws": (0, "core"),
+    "slip_msgs_py": (1, "wire schema"),
+    "slip_sim.analysis": (2, "analysis"),
+    "slip_sim.bags": (2, "analysis"),
+    "slip_sim.nodes": (3, "ROS adapters"),
+    "slip_sim.ros": (3, "ROS adapters"),
+    "slip_control.nodes": (3, "ROS adapters"),
+    "slip_sim.figures": (4, "presentation"),
+    "slip_sim.cli": (4, "presentation"),
+}
+ROS_MESSAGES = ("builtin_interfaces", "sensor_msgs", "std_msgs", "geometry_msgs", "nav_msgs", "visualization_msgs",
+                "diagnostic_msgs", "lifecycle_msgs", "rosgraph_msgs", "rcl_interfaces", "std_srvs")
+#: third-party packages a layer must not import
+BANNED: dict[str, tuple[str, ...]] = {
+    "core": ("rclpy", "matplotlib", "PIL", "argparse", "rosbags", "mcap", *ROS_MESSAGES),
+    "wire schema": ("matplotlib", "PIL", "argparse", "rosbags", "mcap"),
+    "analysis": ("rclpy", "matplotlib", "PIL", "argparse"),
+    "ROS adapters": ("matplotlib", "PIL"),
+    "presentation": (),
+}
+#: layers that compute and return: they never write to the terminal themselves
+QUIET = ("core", "wire schema", "analysis")
+#: the one core module whose job is writing progress lines (to the stream it is given)
+WRITERS = ("slip_sim.progress",)
+
+
+def modules() -> dict[str, Path]:
+    found: dict[str, Path] = {}
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            found[name] = path
+    return found
+
+
+MODULES = modules()
+
+
+def layer_of(module: str) -> tuple[int, str]:
+    prefixes = [p for p in LAYERS if module == p or module.startswith(p + ".")]
+    if not prefixes:
+        raise AssertionError(f"{module} is in no layer: add its package to LAYERS (and docs/architecture.md)")
+    return LAYERS[max(prefixes, key=len)]
+
+
+def _skip_type_checking(tree: ast.Module) -> Iterator[ast.AST]:
+    """Every node, except those under ``if TYPE_CHECKING:``."""
+    stack: list[ast.AST] = [tree]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            stack.extend(node.orelse)
+            continue
+        yield node
+        stack.extend(ast.iter_child_nodes(node))
+
+
+def imports(module: str, path: Path) -> tuple[set[str], set[str]]:
+    """(project modules, top-level third-party/stdlib packages) that ``module`` imports."""
+    ours: set[str] = set()
+    others: set[str] = set()
+    for node in _skip_type_checking(ast.parse(path.read_text(), str(path))):
+        names: list[str] = []
+        if isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = module.split(".")
+                if path.name != "__init__.py":
+                    base = base[:-1]
+                base = base[: len(base) - (node.level - 1)]
+                target = ".".join([*base, *([node.module] if node.module else [])])
+            else:
+                target = node.module or ""
+            names = [target, *(f"{target}.{alias.name}" for alias in node.names)]
+        for name in names:
+            if name.split(".")[0] in PACKAGES:
+                if name in MODULES and name != module:
+                    ours.add(name)
+            elif name:
+                others.add(name.split(".")[0])
+    return ours, others
+
+
+GRAPH = {module: imports(module, path) for module, path in MODULES.items()}
+
+
+def test_every_module_has_a_layer() -> None:
+    for module in MODULES:
+        layer_of(module)
+
+
+def test_layers_import_downward_only() -> None:
+    upward = []
+    for module, (ours, _) in GRAPH.items():
+        level, name = layer_of(module)
+        for target in sorted(ours):
+            target_level, target_name = layer_of(target)
+            if target_level > level:
+                upward.append(f"{module} ({name}) imports {target} ({target_name})")
+    assert not upward, "\n".join(upward)
+
+
+@pytest.mark.parametrize("layer", sorted(BANNED))
+def test_layer_keeps_out_of_banned_packages(layer: str) -> None:
+    found = []
+    for module, (_, others) in GRAPH.items():
+        if layer_of(module)[1] == layer:
+            found += [f"{module} imports {package}" for package in sorted(others & set(BANNED[layer]))]
+    assert not found, "\n".join(found)
+
+
+def test_libraries_do_not_print() -> None:
+    found = []
+    for module, path in MODULES.items():
+        if layer_of(module)[1] not in QUIET or module in WRITERS:
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "print":
+                found.append(f"{module}:{node.lineno} calls print")
+            if (isinstance(node, ast.Attribute) and node.attr in ("stdout", "stderr")
+                    and isinstance(node.value, ast.Name) and node.value.id == "sys"):
+                found.append(f"{module}:{node.lineno} uses sys.{node.attr}")
+    assert not found, "\n".join(found)
+
+
+def strongly_connected(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Tarjan's strongly connected components with more than one module (the import cycles)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    cycles: list[list[str]] = []
+    counter = 0
+
+    def visit(v: str) -> None:
+        nonlocal counter
+        index[v] = low[v] = counter
+        counter += 1
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return cycles
+
+
+def test_no_import_cycles() -> None:
+    cycles = strongly_connected({module: ours for module, (ours, _) in GRAPH.items()})
+    assert not cycles, "\n".join(" <-> ".join(c) for c in cycles)
+
+
+def test_cycle_finder_finds_a_cycle() -> None:
+    assert strongly_connected({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert strongly_connected({"a": {"b"}, "b": set()}) == []
