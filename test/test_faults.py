@@ -20,6 +20,8 @@ from slip_msgs_py import topics
 
 from support import CONFIG, ROOT
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 rclpy = pytest.importorskip("rclpy")
 
 

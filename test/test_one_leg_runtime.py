@@ -380,6 +380,7 @@ def _assert_same_events(client: Client, offline: Any, sim: Any) -> None:
                 np.testing.assert_allclose(perturbation, event.perturbation, rtol=0, atol=1e-12)
 
 
+@pytest.mark.ros
 def test_ros_trunk_slip_lockstep_equals_offline_then_watchdog(tmp_path: Path) -> None:
     """trunk_slip_case_d.yaml, 1 ms: 3 strides (a perturbation at the section ending stride 2) equal the
     offline tick-by-tick run to 1e-9; then the real-time layer is killed: the watchdog trips and the
@@ -410,6 +411,7 @@ def test_ros_trunk_slip_lockstep_equals_offline_then_watchdog(tmp_path: Path) ->
         assert not client.events["fall"]
 
 
+@pytest.mark.ros
 def test_ros_actuated_slip_lockstep_equals_offline(tmp_path: Path) -> None:
     """actuated_slip.yaml, period 1e-3 (dimensionless time): 3 strides, a speed perturbation at the
     section ending stride 1, equal the offline run to 1e-9; a trunk perturbation is refused."""
@@ -424,6 +426,7 @@ def test_ros_actuated_slip_lockstep_equals_offline(tmp_path: Path) -> None:
         _assert_same_events(client, offline, sim)
 
 
+@pytest.mark.ros
 def test_ros_without_real_time_layer_safe_policy_equals_offline_and_reset(tmp_path: Path) -> None:
     """No real-time layer: every tick runs the safe policy at once (no watchdog wait); the run until the
     fall equals the offline run with the safe law to 1e-9. A bad command is rejected on /diagnostics.

@@ -36,6 +36,8 @@ from slip_sim.runtime.offline import run_layered  # noqa: E402
 
 from support import CONFIG, build  # noqa: E402
 
+pytestmark = pytest.mark.ros
+
 CONFIG_FILE = CONFIG / "biped_speed_regulator.yaml"
 LAYERS = DEFAULT_LAYER_NODES
 

@@ -116,7 +116,7 @@ CASES: tuple[Case, ...] = (
                                    "~0.9", 0.917),
     ),
     Case(
-        "Trunk-SLIP combined feedback, eq 4.17 (printed gains; see README errata)",
+        "Trunk-SLIP combined feedback, eq 4.17 (printed gains; see docs/conventions.md, errata)",
         "trunk_slip_case_combined.yaml",
         checks=_fixed_point_checks(TRUNK, ("4.83", "13.64", "12.32", "-3.51"), (4.8575, 12.895, 12.116, -3.378),
                                    "-", 0.898),
