@@ -25,8 +25,10 @@ def degrees_section(section: np.ndarray) -> list[float]:
     "config, expected, max_eig",
     [
         ("biped.yaml", (4.0192, 11.873, 111.776, 97.992, 190.93, 9.295, 41.57), 0.915),
-        ("biped_table51.yaml", (3.6638, 11.026, 120.780, 97.784, 300.07, 17.797, 80.59), 0.763),
-        ("biped_speed_feedback.yaml", (3.8395, 13.225, 111.361, 99.979, 171.54, 9.547, 36.72), 0.758),
+        pytest.param("biped_table51.yaml", (3.6638, 11.026, 120.780, 97.784, 300.07, 17.797, 80.59), 0.763,
+                     marks=pytest.mark.slow),
+        pytest.param("biped_speed_feedback.yaml", (3.8395, 13.225, 111.361, 99.979, 171.54, 9.547, 36.72), 0.758,
+                     marks=pytest.mark.slow),
         ("biped_transition.yaml", (3.8395, 13.225, 111.361, 99.979, 171.54, 9.547, 36.72), 0.391),
     ],
 )
@@ -41,6 +43,7 @@ def test_default_mean_speed() -> None:
     assert fp.stride.mean_speed == pytest.approx(4.050, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_speed_regulator_removes_the_speed_error() -> None:
     """conventions.md: with v_cmd = 3.70 inside the reset window the mean speed settles at 3.700."""
     sim, fp = fixed_point("biped_speed_regulator.yaml")

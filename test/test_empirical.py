@@ -94,6 +94,7 @@ def test_recovery_counts_strides_back_into_the_neighbourhood() -> None:
     assert rec.overshoot == {"speed": 0.0}
 
 
+@pytest.mark.slow
 def test_model_replay_follows_the_stride_map_and_separates_estimator_bias() -> None:
     """`slip-bag analyze`'s model replay: the bag's perturbations added at the same sections of the
     model's own stride map. Unperturbed it stays at the fixed point; a perturbed section is the

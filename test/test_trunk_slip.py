@@ -30,7 +30,8 @@ D = math.radians
     [
         ("trunk_slip_case_d.yaml", (4.7846, 15.288, 12.824, -7.732), 0.927),
         ("trunk_slip_case_c.yaml", (4.7423, 16.080, 13.783, 14.069), 0.917),
-        ("trunk_slip_case_combined.yaml", (4.8575, 12.895, 12.116, -3.378), 0.898),
+        pytest.param("trunk_slip_case_combined.yaml", (4.8575, 12.895, 12.116, -3.378), 0.898,
+                     marks=pytest.mark.slow),
     ],
 )
 def test_checked_fixed_points(config: str, expected: tuple[float, ...], max_eig: float) -> None:
@@ -49,11 +50,13 @@ def test_checked_fixed_points(config: str, expected: tuple[float, ...], max_eig:
         ("trunk_slip_case_b.yaml", (("leg_reference_deg", 144.18),)),
     ],
 )
+@pytest.mark.slow
 def test_proprioceptive_flight_reset_is_unstable(config: str, overrides: tuple[tuple[str, object], ...]) -> None:
     _, fp = fixed_point(config, overrides)
     assert fp.max_abs_eigenvalue > 1.01
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("prop, expro, rounded", [("a", "c", 143.22), ("b", "d", 144.18)])
 def test_theta_r_matching_the_landing_angle_gives_the_same_orbit(prop: str, expro: str, rounded: float) -> None:
     """With theta_r = 90 deg + beta_r - alpha*, case (a)/(b) has case (c)/(d)'s orbit (corrected 4.9-4.10);
