@@ -1,4 +1,4 @@
-"""slip-analyze and slip-reproduce as a user runs them: real processes, exit codes, JSON."""
+"""slip-analyze as a user runs it: real processes, exit codes, JSON."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
-"""slip-analyze reproduce: every supported thesis figure is produced (PNG, CSV, index), its axes are
-labelled, and its CSV values equal single-point runs of the tools; unknown figures are a one-line
-error. Quick grids (the machine has 2 cores)."""
+"""slip-analyze figures (old name: reproduce): every supported thesis figure is produced (PNG, CSV, index),
+its axes are labelled, and its CSV values equal single-point runs of the tools; every study is the
+command line it names; unknown figures are a one-line error. Quick grids (the machine has 2 cores)."""
 
 from __future__ import annotations
 
@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from slip_sim.analysis import reproduce
-from slip_sim.analysis.reproduce import RECIPES, load, read_rows, resolve
-from slip_sim.cli.analyze import main
+from slip_sim.analysis.thesis_figures import RECIPES, load, read_rows, resolve
+from slip_sim.cli.analyze import basin_request, build_parser, main, perturb_request, sweep_request
+from slip_sim.figures.thesis import DRAWERS
 
 from support import ROOT
 
@@ -24,7 +24,7 @@ from support import ROOT
 def quick(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One quick run of figures from each chapter (shared studies included: 3.6-3.8 share data)."""
     out = tmp_path_factory.mktemp("reproduce")
-    assert main(["reproduce", "2.3", "3.2", "3.8", "4.9", "5.6", "5.7", "--quick", "--out", str(out),
+    assert main(["figures", "2.3", "3.2", "3.8", "4.9", "5.6", "5.7", "--quick", "--out", str(out),
                  "--workers", "1"]) == 0
     return out
 
@@ -46,7 +46,7 @@ def test_every_panel_is_labelled(quick: Path, figure: str) -> None:
     recipe = RECIPES[figure]
     data = load(recipe.studies(True), quick / "studies-quick")
     fig = Figure()
-    recipe.draw(data, fig)
+    DRAWERS[figure](data, fig)
     assert fig.axes
     for ax in fig.axes:
         assert ax.get_xlabel() and (ax.get_ylabel() or ax.get_title()), (figure, ax.get_title())
@@ -117,8 +117,28 @@ def test_every_recipe_lists_its_studies() -> None:
     assert len(resolve(["all"])) == 23
 
 
+def test_every_study_is_the_command_line_it_names() -> None:
+    """Each study's request is what `slip-analyze` makes of the command line it reports (so a failing study's
+    message can be rerun by hand, and the recipes use the CLI's defaults)."""
+    parser = build_parser()
+    to_request = {"min-cot": sweep_request, "stability": sweep_request, "sweep": sweep_request,
+                  "basin": basin_request, "perturb": perturb_request}
+    for figure in ("2.3", "3.2", "4.6", "4.9", "5.6", "5.14"):
+        for study in RECIPES[figure].studies(True):
+            args = parser.parse_args(list(study.argv))
+            assert to_request[study.command](args) == study.request, (figure, study.key)
+
+
+def test_fig_2_3_reports_its_grid_step(quick: Path) -> None:
+    """The quick grid of Fig 2.3 is k_rel 5:40:8, so its finding names step 5 (the full grid: step 1)."""
+    finding = RECIPES["2.3"].finding(load(RECIPES["2.3"].studies(True), quick / "studies-quick"))
+    assert finding.endswith("(grid step 5)"), finding
+    index = (quick / "index.md").read_text()
+    assert "(grid step 5)" in index
+
+
 def test_unknown_figure_is_one_line() -> None:
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "reproduce", "9.9"],
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "figures", "9.9"],
                           capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
@@ -127,7 +147,13 @@ def test_unknown_figure_is_one_line() -> None:
 
 
 def test_list_names_every_figure(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["reproduce", "--list"]) == 0
+    assert main(["figures", "--list"]) == 0
     out = capsys.readouterr().out
     assert all(f in out for f in RECIPES)
-    assert reproduce.BIO_STIFFNESS == (7.0, 27.0) and reproduce.BIO_COT == (0.09, 0.2)
+
+
+def test_reproduce_is_the_old_name_of_figures(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["reproduce", "--list"]) == 0
+    captured = capsys.readouterr()
+    assert all(f in captured.out for f in RECIPES)
+    assert captured.err.strip().splitlines() == [captured.err.strip()] and "now 'figures'" in captured.err

@@ -90,7 +90,7 @@ def test_shipped_tuned_configurations_are_periodic_at_their_numbers(name: str, m
 
 
 def test_story_row_of_the_real_time_layer() -> None:
-    """`python -m slip_sim.analysis.story` on config/biped.yaml: the README row (max|eig| 0.915, -0.2 m/s
+    """`slip-analyze story` on config/biped.yaml: the README row (max|eig| 0.915, -0.2 m/s
     back for good in 23 strides, largest speed drop 0.62 m/s) and a non-empty (v, delta) basin slice."""
     from slip_sim.analysis.story import story
     from slip_sim.config import config_dir
@@ -102,3 +102,14 @@ def test_story_row_of_the_real_time_layer() -> None:
     assert row.basin_areas is not None
     area, fraction = row.basin_areas["v-delta"]
     assert 0.1 < fraction < 0.9 and area > 0
+
+
+def test_the_search_evaluates_each_point_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A 2-member population (--popsize 2, one key): every evaluation is a new point, the best one handed
+    back included (it was evaluated by the search). Newton is replaced by the configured orbit (fast)."""
+    tuner = Tuner(CONFIG / "biped_speed_feedback.yaml", [Bound("flight_speed_gain", 0.0, 8.0)], "max-eig")
+    monkeypatch.setattr(tuner, "_fixed_point", lambda sim, guess: tuner.base_fp)
+    result = tuner.run(seed=3, maxiter=1, popsize=2)
+    points = [tuple(sorted(values.items())) for values, _ in result.history]
+    assert len(points) == len(set(points)) == result.evaluations
+    assert result.after.values in [values for values, _ in result.history]

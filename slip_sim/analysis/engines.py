@@ -172,7 +172,3 @@ def make_engine(sim: Any, name: str) -> Engine:
     if fast is None:
         raise EngineError(f"fast engine: {why}")
     return FastAdapter(fast)
-
-
-def nan_section(n: int) -> Vector:
-    return np.full(n, math.nan)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from slip_sim.config import INTEGRATOR_KEYS, ConfigError, ModelConfig, parse_assignments
+from slip_sim.models.registry import MODEL_SPECS
 from slip_sim.params import specs, to_mapping
 
 #: quantities of a stride (and of its fixed point) that a study can target, minimise or report
@@ -34,9 +35,6 @@ class Axis:
     @property
     def size(self) -> int:
         return len(self.values)
-
-    def describe(self) -> str:
-        return f"{self.name}={','.join(repr(v) for v in self.values)}"
 
     def as_json(self) -> dict[str, Any]:
         return {"name": self.name, "values": list(self.values)}
@@ -139,14 +137,14 @@ def key_unit(config: ModelConfig, key: str) -> str:
         if bare in table:
             return table[bare][1].unit
     if bare in INTEGRATOR_KEYS:
-        return "" if config.model == "actuated-slip" else "s"
+        return "" if MODEL_SPECS[config.model].dimensionless else MODEL_SPECS[config.model].time_unit
     return ""
 
 
 def key_label(config: ModelConfig, key: str) -> str:
     unit = key_unit(config, key)
     if not unit:
-        unit = "dimensionless" if config.model == "actuated-slip" else "-"
+        unit = "dimensionless" if MODEL_SPECS[config.model].dimensionless else "-"
     return f"{key} ({unit})"
 
 
@@ -178,7 +176,7 @@ def section_unit(model: str, name: str) -> str:
     for suffix, unit in _SUFFIX_UNITS:
         if name.endswith(suffix):
             return unit
-    return "dimensionless" if model == "actuated-slip" else "-"
+    return "dimensionless" if MODEL_SPECS[model].dimensionless else "-"
 
 
 def section_label(model: str, name: str) -> str:
@@ -186,11 +184,11 @@ def section_label(model: str, name: str) -> str:
 
 
 def quantity_label(model: str, name: str) -> str:
-    si = model != "actuated-slip"
+    si = not MODEL_SPECS[model].dimensionless
     units = {
         "mean_speed": "m/s" if si else "dimensionless",
         "cost_of_transport": "dimensionless",
-        "stride_time": "s" if si else "dimensionless",
+        "stride_time": MODEL_SPECS[model].time_unit,
         "stride_length": "m" if si else "dimensionless",
         "hip_work": "J" if si else "dimensionless",
         "max_abs_eigenvalue": "-",

@@ -10,7 +10,6 @@ perturbation from which every later section stays inside the neighbourhood.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -86,8 +85,3 @@ def perturbation_response(
 def columns(names: Sequence[str]) -> list[str]:
     return ["stride", "time", "perturbed", "in_neighbourhood", *names, *(f"d_{n}" for n in names),
             "stride_time", "stride_length", "mean_speed", "hip_work"]
-
-
-def nan_if_missing(row: Mapping[str, Any], key: str) -> float:
-    value = row.get(key)
-    return float(value) if isinstance(value, (int, float)) else math.nan

@@ -2,28 +2,26 @@
 fixed point, max |eig|, recovery (strides) and overshoot after -0.2 m/s, -0.5 m/s and -10 deg trunk
 perturbations, the largest survivable speed drop and trunk perturbation (bisection), the
 steady-state speed error against the commanded speed, and the areas of two basin slices, (v, delta)
-and (alpha, alpha_dot) (``slip-analyze basin``: back in the ch. 4 neighbourhood within 300 strides, on
-a --basin-grid square grid, see :func:`slip_sim.analysis.reproduce.biped_slices` for the extents).
-
-    python -m slip_sim.analysis.story [--config FILE ...] [--json OUT] [--horizon 60] [--basin-grid 60]
+and (alpha, alpha_dot) (basin studies: back in the ch. 4 neighbourhood within 300 strides, on a
+``basin_grid`` square grid, see :func:`slip_sim.analysis.thesis_figures.biped_slices` for the extents).
+:func:`story` computes one :class:`LayerStory`, :func:`markdown` tabulates them
+(``slip-analyze story`` prints the table).
 
 "Survives" = returns to the ch. 4 neighbourhood within ``horizon`` strides without a fall, and stays.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
+import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
-from slip_sim.analysis.reproduce import ReproduceError
-from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
+from slip_sim.analysis.return_map import find_fixed_point
 from slip_sim.analysis.survival import Response, largest, respond
-from slip_sim.config import ConfigError, config_dir, load_config
+from slip_sim.analysis.thesis_figures import biped_slices, load, run_study
+from slip_sim.config import ConfigError, load_config
 from slip_sim.models import registry
 
 CONFIGS = ("biped.yaml", "biped_speed_feedback.yaml", "biped_transition.yaml", "biped_speed_regulator.yaml")
@@ -50,15 +48,12 @@ BASIN_SLICES = {"v-delta": "(v, delta) m/s x deg", "alpha": "(alpha, alpha_dot) 
 
 
 def basin_areas(path: Path, grid_size: int) -> dict[str, tuple[float, float]]:
-    """Area and grid fraction of the (v, delta) and (alpha, alpha_dot) basin slices of a configuration."""
-    import tempfile
-
-    from slip_sim.analysis.reproduce import biped_slices, load, run_study
-
+    """Area and grid fraction of the (v, delta) and (alpha, alpha_dot) basin slices of a configuration
+    (a :class:`~slip_sim.analysis.thesis_figures.ReproduceError` if one fails)."""
     studies = biped_slices(str(path.resolve()), n=grid_size)
     with tempfile.TemporaryDirectory(prefix="slip_story_") as tmp:
         for study in studies:
-            run_study(study, Path(tmp) / study.key, None, False)
+            run_study(study, Path(tmp) / study.key)
         data = load(studies, Path(tmp))
     out = {}
     for study, name in zip(studies, BASIN_SLICES, strict=True):
@@ -68,9 +63,10 @@ def basin_areas(path: Path, grid_size: int) -> dict[str, tuple[float, float]]:
 
 
 def story(path: Path, horizon: int, basin_grid: int = 0) -> LayerStory:
+    """The layer story of one biped configuration (``basin_grid`` 0: no basin slices)."""
     start = time.perf_counter()
     config = load_config(path)
-    if config.model != "biped":
+    if registry.MODEL_SPECS[config.model].legs != 2:
         raise ConfigError(f"{path}: the layer story is for biped configurations (got {config.model})")
     sim = registry.build(config)
     fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
@@ -89,6 +85,7 @@ def story(path: Path, horizon: int, basin_grid: int = 0) -> LayerStory:
 
 
 def markdown(rows: Sequence[LayerStory]) -> str:
+    """The stories as one markdown table."""
     def rec(r: Response) -> str:
         if r.recovered_in is not None:
             return f"{r.recovered_in} ({r.overshoot_speed:.3f})"
@@ -108,39 +105,3 @@ def markdown(rows: Sequence[LayerStory]) -> str:
                      + ("".join(f" {a:.3g} ({100 * f:.0f} %) |" for a, f in (s.basin_areas or {}).values())
                         if basins else ""))
     return "\n".join(lines)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m slip_sim.analysis.story", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--config", action="append", default=[], help="configurations (default: the four layered)")
-    parser.add_argument("--horizon", type=int, default=60, help="strides allowed to return (default 60)")
-    parser.add_argument("--json", default=None, help="also write the rows as JSON here")
-    parser.add_argument("--basin-grid", type=int, default=60, metavar="N",
-                        help="N x N initial conditions per basin slice (default 60; 0: no basins)")
-    args = parser.parse_args(argv)
-    if args.basin_grid < 0 or args.horizon < 1:
-        parser.error("--basin-grid must be >= 0 and --horizon >= 1")
-    paths = [Path(p) for p in args.config] or [config_dir() / name for name in CONFIGS]
-    rows = []
-    for path in paths:
-        print(f"{path.name} ...", file=sys.stderr, flush=True)
-        try:
-            rows.append(story(path, args.horizon, args.basin_grid))
-        except FixedPointError as exc:
-            print(f"{path.name}: no fixed point ({exc})", file=sys.stderr)
-        except (ConfigError, OSError) as exc:
-            print(f"story: error: {exc}", file=sys.stderr)
-            return 2
-        except ReproduceError as exc:  # a basin slice failed
-            print(f"story: {path.name}: {exc}", file=sys.stderr)
-            return 1
-    print("(recovery: strides back into the ch. 4 neighbourhood; in brackets the speed overshoot, m/s)")
-    print(markdown(rows))
-    if args.json:
-        Path(args.json).write_text(json.dumps([asdict(r) for r in rows], indent=1, default=float))
-    return 0 if rows else 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())

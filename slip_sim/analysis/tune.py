@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import math
 import re
-import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -93,7 +92,7 @@ class Tuner:
             raise TuneError(f"objective {objective!r}: choose one of {', '.join(OBJECTIVES)}")
         self.path = Path(path)
         self.base = load_config(self.path)
-        if self.base.model != "biped":
+        if registry.MODEL_SPECS[self.base.model].legs != 2:
             raise TuneError(f"{path}: the layer-by-layer tuner is for the biped (got {self.base.model})")
         control_keys = set(self.base.raw.get("control", {}))
         unknown = [b.key for b in bounds if b.key not in control_keys]
@@ -113,6 +112,7 @@ class Tuner:
         self.progress = progress
         self.evaluations = 0
         self.history: list[tuple[dict[str, float], float]] = []
+        self._evaluated: dict[tuple[tuple[str, float], ...], Evaluation] = {}
         self._guess: np.ndarray | None = None
         base_sim = registry.build(self.base)
         base_fp = self._fixed_point(base_sim, registry.to_internal(base_sim, self.base.guess))
@@ -148,6 +148,16 @@ class Tuner:
         return out
 
     def evaluate(self, values: Mapping[str, float]) -> Evaluation:
+        """The objective at ``values`` (tuned keys, user units); a point already evaluated is not recomputed
+        (the search hands its best point back, which it has evaluated)."""
+        point = tuple(sorted((k, float(v)) for k, v in values.items()))
+        if point in self._evaluated:
+            return self._evaluated[point]
+        evaluation = self._evaluate(values)
+        self._evaluated[point] = evaluation
+        return evaluation
+
+    def _evaluate(self, values: Mapping[str, float]) -> Evaluation:
         self.evaluations += 1
         keys = self.overrides(values)
         try:
@@ -242,6 +252,3 @@ def _replace_in_section(text: str, section: str, key: str, value: float, source:
             return "".join(lines)
     raise TuneError(f"{source}: {section}.{key} not found to update")
 
-
-def stderr_progress(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)

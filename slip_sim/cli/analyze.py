@@ -9,10 +9,13 @@ Examples::
     slip-analyze stability --range relative_stiffness=17:23:25 --landing-angle 69 --mean-speed 1 --cot 0.13
     slip-analyze basin trunk-slip --x speed=3.5:5.5:100 --y trunk_angle_deg=-20:40:100
     slip-analyze perturb biped --delta speed=-0.2 --strides 40
+    slip-analyze figures 2.3 5.7 --quick
+    slip-analyze story --basin-grid 0
 
 Studies (sweep, min-cot, stability, basin) write ``--out DIR``: ``study.json`` (the arguments),
 ``results.csv`` (appended as points finish; a rerun with the same arguments resumes), ``figure.png`` and,
-with ``--json``, ``results.json``.
+with ``--json``, ``results.json``. The studies themselves are :mod:`slip_sim.analysis.studies`; this module
+parses the arguments, calls them, draws (:mod:`slip_sim.figures`) and prints.
 """
 
 from __future__ import annotations
@@ -21,26 +24,44 @@ import argparse
 import json
 import math
 import sys
-import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from slip_sim.analysis import grid
-from slip_sim.analysis.engines import ENGINES, EngineError, make_engine, resolve_engine
+from slip_sim.analysis.engines import ENGINES, EngineError
 from slip_sim.analysis.parallel import ParallelError, SchedulerError, check_arguments
 from slip_sim.analysis.reports import fixed_point_report
-from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
-from slip_sim.analysis.store import ResultStore, to_float
+from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
+from slip_sim.analysis.story import CONFIGS as STORY_CONFIGS
+from slip_sim.analysis.story import markdown
+from slip_sim.analysis.story import story as layer_story
+from slip_sim.analysis.studies import (
+    BasinRequest,
+    ModelRequest,
+    PerturbRequest,
+    StudyInterrupted,
+    StudyProgress,
+    SweepRequest,
+    min_cot_request,
+    run_basin_study,
+    run_perturb_study,
+    run_sweep_study,
+    stability_request,
+)
+from slip_sim.analysis.thesis_figures import RECIPES, ReproduceError, resolve
+from slip_sim.analysis.thesis_figures import reproduce as run_figure_recipes
 from slip_sim.cli.common import EXIT_FAILED, EXIT_USAGE, OneLineParser, exit_quietly_on_closed_pipe, fail
-from slip_sim.config import MODELS, ConfigError, ModelConfig, load_config, parse_assignments
+from slip_sim.config import MODELS, ConfigError, config_dir, load_config, parse_assignments
+from slip_sim.figures.studies import basin_figure, perturb_figure, sweep_figure
+from slip_sim.figures.thesis import draw as draw_figure
 from slip_sim.models import registry
 from slip_sim.progress import Progress
 
 PROG = "slip-analyze"
 EXIT_INTERRUPTED = 130
+
 
 def _model_arguments(p: argparse.ArgumentParser, model: bool = True, engine: bool = True) -> None:
     if model:
@@ -218,25 +239,42 @@ def build_parser() -> argparse.ArgumentParser:
     pe.add_argument("--no-plot", action="store_true", help="no figure.png")
     pe.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
-    re = sub.add_parser(
-        "reproduce",
+    fg = sub.add_parser(
+        "figures", aliases=["reproduce"],
         help="regenerate the thesis figures the models support: PNG + CSV each (Figs 2.3-2.6, 3.2-3.8, 4.6-4.9, "
-        "5.6-5.14)",
+        "5.6-5.14); 'reproduce' is its old name",
         description="Run the studies behind each named thesis figure (resumable, shared between figures, in "
         "OUT/studies/) and draw it with the thesis's axes, reference lines and biological shaded regions: "
         "OUT/fig_N_M.png, OUT/fig_N_M.csv (every row of its studies) and OUT/index.md (each figure with what "
         "the thesis claims and what the data say). A failed figure is reported and the others go on. "
-        "`reproduce all` takes about half an hour on 2 cores; --quick runs coarse grids in a few minutes.",
-        epilog="Examples: slip-analyze reproduce 2.3 ; slip-analyze reproduce all --out figures ; "
-        "slip-analyze reproduce --list",
+        "`figures all` takes about half an hour on 2 cores; --quick runs coarse grids in a few minutes.",
+        epilog="Examples: slip-analyze figures 2.3 ; slip-analyze figures all --out figures ; "
+        "slip-analyze figures --list",
     )
-    re.add_argument("figures", nargs="*", metavar="FIGURE", help="figure numbers such as 2.3 or 5.14, or all")
-    re.add_argument("--list", action="store_true", help="list the supported figures and exit")
-    re.add_argument("--out", default="slip-reproduce", metavar="DIR",
+    fg.add_argument("figures", nargs="*", metavar="FIGURE", help="figure numbers such as 2.3 or 5.14, or all")
+    fg.add_argument("--list", action="store_true", help="list the supported figures and exit")
+    fg.add_argument("--out", default="slip-reproduce", metavar="DIR",
                     help="output directory (default ./slip-reproduce)")
-    re.add_argument("--quick", action="store_true", help="coarse grids (minutes for all; for tests and a first look)")
-    re.add_argument("--workers", type=int, metavar="N", help="local worker processes per study (default: every core)")
-    re.add_argument("--fresh", action="store_true", help="recompute the studies instead of resuming them")
+    fg.add_argument("--quick", action="store_true", help="coarse grids (minutes for all; for tests and a first look)")
+    fg.add_argument("--workers", type=int, metavar="N", help="local worker processes per study (default: every core)")
+    fg.add_argument("--fresh", action="store_true", help="recompute the studies instead of resuming them")
+
+    sy = sub.add_parser(
+        "story",
+        help="does each control layer help? the layered biped configurations measured (thesis ch. 5)",
+        description="For each layered biped configuration: the fixed point, max |eig|, recovery (strides) and "
+        "speed overshoot after -0.2 m/s, -0.5 m/s and -10 deg trunk perturbations, the largest survivable "
+        "speed drop and trunk perturbation (bisection), the steady-state speed error against the commanded "
+        "speed, and the areas of the (v, delta) and (alpha, alpha_dot) basin slices. 'Survives' = returns to "
+        "the ch. 4 neighbourhood within --horizon strides without a fall, and stays. Prints a markdown table.",
+        epilog="Example: slip-analyze story --basin-grid 0",
+    )
+    sy.add_argument("--config", action="append", default=[], metavar="FILE",
+                    help="configurations (default: the four layered ones in config/)")
+    sy.add_argument("--horizon", type=int, default=60, help="strides allowed to return (default 60)")
+    sy.add_argument("--json", default=None, metavar="FILE", help="also write the rows as JSON here")
+    sy.add_argument("--basin-grid", type=int, default=60, metavar="N",
+                    help="N x N initial conditions per basin slice (default 60; 0: no basins)")
     return parser
 
 
@@ -283,139 +321,6 @@ def run_fixed_point(args: argparse.Namespace) -> int:
 
 
 # studies ----------------------------------------------------------------------------------------
-
-
-class Prepared:
-    """The loaded base configuration of a study: config, simulator, guess, configuration text, engine."""
-
-    def __init__(self, args: argparse.Namespace, model: str, extra_sets: dict[str, object] | None = None) -> None:
-        self.overrides: dict[str, object] = dict(parse_assignments(args.set, "--set"))
-        for key, value in (extra_sets or {}).items():
-            self.overrides.setdefault(key, value)
-        guesses = parse_assignments(args.guess, "--guess")
-        self.config: ModelConfig = load_config(args.config, model=model, overrides=self.overrides,
-                                               guess_overrides=guesses)
-        self.model = self.config.model
-        self.sim: Any = registry.build(self.config)
-        self.guess = registry.to_internal(self.sim, self.config.guess)
-        try:
-            self.config_text = Path(self.config.source).read_text()
-        except OSError as exc:
-            raise ConfigError(f"{self.config.source}: cannot read ({exc.strerror})") from None
-        try:
-            self.engine = resolve_engine(self.sim, args.engine)
-        except EngineError as exc:
-            raise ConfigError(str(exc)) from None
-        self.names: tuple[str, ...] = tuple(self.sim.section_names)
-        self.degrees: tuple[bool, ...] = tuple(self.sim.section_in_degrees)
-
-    def sets(self) -> tuple[tuple[str, object], ...]:
-        return tuple(sorted(self.overrides.items()))
-
-
-def _out_dir(args: argparse.Namespace, command: str, model: str) -> Path:
-    return Path(args.out) if args.out else Path(f"slip-{command}-{model}")
-
-
-def _progress(args: argparse.Namespace, total: int, done: int, unit: str) -> Any:
-    return Progress(f"{PROG} {args.command}", total, done, unit, quiet=args.quiet)
-
-
-def _target_names(prep: Prepared) -> tuple[str, ...]:
-    return (*grid.STRIDE_QUANTITIES, *prep.names)
-
-
-def _resolve_quantity(prep: Prepared, name: str, flag: str, extra: tuple[str, ...] = ()) -> str:
-    allowed = (*grid.STRIDE_QUANTITIES, *extra)
-    if name in allowed:
-        return name
-    try:
-        return grid.resolve_section_name(prep.names, name, flag)
-    except ConfigError:
-        raise ConfigError(
-            f"{flag} {name}: unknown quantity; allowed: {', '.join((*allowed, *prep.names))}"
-        ) from None
-
-
-def build_sweep_spec(
-    args: argparse.Namespace, prep: Prepared, *, command: str, free: Sequence[str], target_items: Sequence[str],
-    minimize: str | None, over: str | None, stable: bool, refine: int,
-) -> Any:
-    from slip_sim.analysis.constrained import ModelFactory
-    from slip_sim.analysis.sweep import SweepSpec
-
-    config = prep.config
-    axes: list[grid.Axis] = []
-    kinds: list[str] = []
-    used: set[str] = set()
-    for item in args.range:
-        axis = grid.parse_axis(item, "--range")
-        grid.check_key(config, axis.name, "--range")
-        if axis.name in used:
-            raise ConfigError(f"--range {axis.name}: given twice")
-        if axis.name in parse_assignments(args.set, "--set"):
-            raise ConfigError(f"--range {axis.name}: also given with --set (give one)")
-        used.add(axis.name)
-        axes.append(axis)
-        kinds.append("key")
-    targets: list[tuple[str, float]] = []
-    for item in target_items:
-        name, value, axis_t = grid.parse_value_or_axis(item, "--target")
-        name = _resolve_quantity(prep, name, "--target")
-        if name in {t for t, _ in targets} or f"target:{name}" in used:
-            raise ConfigError(f"--target {name}: given twice")
-        used.add(f"target:{name}")
-        if axis_t is not None:
-            axes.append(grid.Axis(name, axis_t.values))
-            kinds.append("target")
-        else:
-            assert value is not None
-            targets.append((name, value))
-    free = tuple(free)
-    for key in free:
-        grid.check_key(config, key, "--free")
-        if key in used:
-            raise ConfigError(f"--free {key}: is also a --range axis")
-        if free.count(key) > 1:
-            raise ConfigError(f"--free {key}: given twice")
-    n_targets = len(targets) + kinds.count("target")
-    if len(free) != n_targets:
-        raise ConfigError(f"{len(free)} --free key(s) need as many --target equations (got {n_targets})")
-    over_axis = None
-    if minimize is not None:
-        minimize = _resolve_quantity(prep, minimize, "--minimize", grid.STABILITY_QUANTITIES)
-        if minimize in ("contraction", "area_ratio") and len(prep.names) != 2:
-            raise ConfigError(f"--minimize {minimize}: only for 2-D section maps (actuated-slip)")
-        if over is None:
-            raise ConfigError("--minimize needs --over KEY=START:STOP:N")
-        over_axis = grid.parse_axis(over, "--over")
-        grid.check_key(config, over_axis.name, "--over")
-        if over_axis.name in used or over_axis.name in free:
-            raise ConfigError(f"--over {over_axis.name}: is also a --range axis or a --free key")
-        if refine < 0:
-            raise ConfigError(f"--refine {refine}: must be >= 0")
-    elif over is not None:
-        raise ConfigError("--over needs --minimize QUANTITY")
-    if not axes:
-        raise ConfigError("give at least one --range KEY=START:STOP:N (or a ranged --target)")
-    if args.chain_length < 0:
-        raise ConfigError(f"--chain-length {args.chain_length}: must be >= 0")
-    factory = ModelFactory(prep.model, prep.config_text, prep.sets(), prep.engine)
-    for axis, kind in zip(axes, kinds, strict=True):  # every value of every key axis must be valid
-        if kind == "key":
-            for value in axis.values:
-                factory.config({axis.name: value})
-    if over_axis is not None:
-        for value in over_axis.values:
-            factory.config({over_axis.name: value})
-    current = grid.current_values(config)
-    base_guess = (*(float(v) for v in prep.guess), *(float(current[k.split(".")[-1]]) for k in free))
-    return SweepSpec(
-        command=command, model=prep.model, config_text=prep.config_text, config_source=config.source,
-        sets=prep.sets(), section_names=prep.names, section_in_degrees=prep.degrees, base_guess=base_guess,
-        axes=tuple(axes), axis_kinds=tuple(kinds), free=free, targets=tuple(targets), minimize=minimize,
-        over=over_axis, stable_only=stable, refine=refine, engine=prep.engine, chain_length=args.chain_length,
-    )
 
 
 def _fmt(value: Any) -> str:
@@ -466,279 +371,140 @@ def print_sweep(spec: Any, rows: Sequence[dict[str, Any]], summary: dict[str, An
             print(f"{prefix}smallest {spec.minimize} {value:.5g} at {along}={x:g} ({extra})")
 
 
-def _run_resumable(args: argparse.Namespace, store: Any, total: int, unit: str, out: Any,
-                   work: Callable[[Any], Any]) -> tuple[Any, float] | None:
-    """Open the study's store, run ``work(progress)``; on Ctrl-C close the store (the finished points
-    are kept), say how to resume and return None; else (its result, wall seconds)."""
-    store.open()
-    progress = _progress(args, total, len(store.rows), unit)
-    start = time.perf_counter()
+def model_request(args: argparse.Namespace, model: str | None = None) -> ModelRequest:
+    """The base configuration of a study from its --config/--set/--guess/--engine options."""
+    return ModelRequest(model or args.model, args.config, tuple(args.set), tuple(args.guess),
+                        getattr(args, "engine", "auto"))
+
+
+def sweep_request(args: argparse.Namespace) -> SweepRequest:
+    """The request of a ``sweep``, ``min-cot`` or ``stability`` command line."""
+    if args.command == "min-cot":
+        return min_cot_request(model_request(args, "actuated-slip"), args.range, args.mean_speed,
+                               landing_angle=args.landing_angle, over=args.over, refine=args.refine,
+                               chain_length=args.chain_length)
+    if args.command == "stability":
+        return stability_request(model_request(args, "actuated-slip"), args.range, args.mean_speed, args.cot,
+                                 landing_angle=args.landing_angle, chain_length=args.chain_length)
+    return SweepRequest(model_request(args), tuple(args.range), free=tuple(args.free), targets=tuple(args.target),
+                        minimize=args.minimize, over=args.over, stable=args.stable, refine=args.refine,
+                        chain_length=args.chain_length)
+
+
+def basin_request(args: argparse.Namespace) -> BasinRequest:
+    return BasinRequest(model_request(args), args.x, args.y, max_strides=args.max_strides, radius=tuple(args.radius),
+                        chunk=args.chunk)
+
+
+def perturb_request(args: argparse.Namespace) -> PerturbRequest:
+    return PerturbRequest(model_request(args), tuple(args.delta), strides=args.strides, at_stride=args.at_stride,
+                          radius=tuple(args.radius))
+
+
+def _progress(args: argparse.Namespace) -> StudyProgress:
+    def make(total: int, done: int, unit: str) -> Progress:
+        return Progress(f"{PROG} {args.command}", total, done, unit, quiet=args.quiet)
+    return make
+
+
+def _interrupted(exc: StudyInterrupted) -> int:
+    print(f"{PROG}: interrupted: {exc.saved} of {exc.total} {exc.unit} saved in {exc.out}; "
+          "rerun the same command to resume", file=sys.stderr)
+    return EXIT_INTERRUPTED
+
+
+def _no_fixed_point(exc: FixedPointError) -> int:
+    print(f"{PROG}: no fixed point: {exc}", file=sys.stderr)
+    return EXIT_FAILED
+
+
+def _written(out: Path, no_plot: bool) -> str:
+    return f"results in {out / 'results.csv'}" + ("" if no_plot else f", figure {out / 'figure.png'}")
+
+
+def run_sweep_command(args: argparse.Namespace) -> int:
+    """``sweep``, ``min-cot`` and ``stability``."""
     try:
-        result = work(progress)
-    except KeyboardInterrupt:
-        store.close()
-        print(f"{PROG}: interrupted: {len(store.rows)} of {total} {unit} saved in {out}; "
-              "rerun the same command to resume", file=sys.stderr)
-        return None
-    return result, time.perf_counter() - start
-
-
-def run_sweep_command(args: argparse.Namespace, spec: Any, prep: Prepared) -> int:
-    from slip_sim.analysis.sweep import run_sweep, summarise
-
-    check_arguments(args.workers, args.scheduler)
-    out = _out_dir(args, args.command, prep.model)
-    store = ResultStore(out, spec.study(), spec.columns(), fresh=args.fresh)
-    outcome = _run_resumable(args, store, spec.size, "points", out, lambda progress: run_sweep(
-        spec, store, workers=args.workers, scheduler=args.scheduler, progress=progress))
-    if outcome is None:
-        return EXIT_INTERRUPTED
-    run, elapsed = outcome
-    summary = summarise(spec, run.rows)
-    summary.update({"computed": run.computed, "reused": run.reused, "seconds": elapsed, "ran_on": run.runner,
-                    "engine": spec.engine})
+        result = run_sweep_study(sweep_request(args), args.out, fresh=args.fresh, workers=args.workers,
+                                 scheduler=args.scheduler, progress=_progress(args), write_json=args.json)
+    except StudyInterrupted as exc:
+        return _interrupted(exc)
+    spec, summary = result.spec, result.summary
     if not args.no_plot and spec.axes:
-        from slip_sim.figures.studies import sweep_figure
-
-        sweep_figure(spec, prep.config, run.rows, out / "figure.png")
+        sweep_figure(spec, result.config, result.rows, result.out / "figure.png")
     if args.json:
-        report = {"study": spec.study(), "summary": summary, "rows": _jsonable(run.rows)}
-        text = json.dumps(report, allow_nan=False)
-        (out / "results.json").write_text(text + "\n")
-        print(text)
+        print(json.dumps(result.report(), allow_nan=False))
     else:
-        print_sweep(spec, run.rows, summary)
-        print(f"computed {run.computed} points, reused {run.reused}, on {run.runner}, {elapsed:.1f} s "
-              f"({spec.engine} engine); results in {out / 'results.csv'}"
-              + ("" if args.no_plot else f", figure {out / 'figure.png'}"))
+        print_sweep(spec, result.rows, summary)
+        print(f"computed {summary['computed']} points, reused {summary['reused']}, on {summary['ran_on']}, "
+              f"{summary['seconds']:.1f} s ({spec.engine} engine); " + _written(result.out, args.no_plot))
     return 0
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, float):
-        return None if not math.isfinite(value) else value
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        return _jsonable(value.item())
-    return value
-
-
-def run_sweep_args(args: argparse.Namespace) -> int:
-    prep = Prepared(args, args.model)
-    spec = build_sweep_spec(args, prep, command="sweep", free=args.free, target_items=args.target,
-                            minimize=args.minimize, over=args.over, stable=args.stable, refine=args.refine)
-    return run_sweep_command(args, spec, prep)
-
-
-def _preset_sets(args: argparse.Namespace) -> dict[str, object]:
-    ranged = {grid.parse_axis(item, "--range").name for item in args.range}
-    if args.landing_angle is not None:
-        if "landing_angle_deg" in ranged:
-            raise ConfigError("--landing-angle: landing_angle_deg is also a --range axis (give one)")
-        return {"landing_angle_deg": args.landing_angle}
-    return {}
-
-
-def run_min_cot(args: argparse.Namespace) -> int:
-    prep = Prepared(args, "actuated-slip", _preset_sets(args))
-    spec = build_sweep_spec(
-        args, prep, command="min-cot", free=("hip_torque",), target_items=(f"mean_speed={args.mean_speed}",),
-        minimize="cost_of_transport", over=args.over, stable=True, refine=args.refine,
-    )
-    if not args.chain_length:
-        from dataclasses import replace
-
-        spec = replace(spec, chain_length=1)  # each point's zeta scan starts from the configured guess
-    return run_sweep_command(args, spec, prep)
-
-
-def run_stability(args: argparse.Namespace) -> int:
-    prep = Prepared(args, "actuated-slip", _preset_sets(args))
-    spec = build_sweep_spec(
-        args, prep, command="stability", free=("hip_torque", "damping_ratio"),
-        target_items=(f"mean_speed={args.mean_speed}", f"cost_of_transport={args.cot}"),
-        minimize=None, over=None, stable=False, refine=0,
-    )
-    return run_sweep_command(args, spec, prep)
-
-
-def _radius(prep: Prepared, items: Sequence[str]) -> tuple[float, ...]:
-    from slip_sim.analysis.basin import default_radius
-
-    radius = list(default_radius(prep.names))
-    for name, value in grid.parse_named(items, "--radius").items():
-        resolved = grid.resolve_section_name(prep.names, name, "--radius")
-        if not value > 0:
-            raise ConfigError(f"--radius {name}={value:g}: must be > 0")
-        i = prep.names.index(resolved)
-        radius[i] = grid.user_to_internal(prep.degrees[i], value)
-    return tuple(radius)
-
-
-def _fixed_point(prep: Prepared) -> FixedPoint | None:
-    engine = make_engine(prep.sim, prep.engine)
-    try:
-        return find_fixed_point(engine.stride, prep.guess)
-    except FixedPointError as exc:
-        print(f"{PROG}: no fixed point: {exc}", file=sys.stderr)
-        return None
-
-
 def run_basin(args: argparse.Namespace) -> int:
-    from slip_sim.analysis.basin import BasinSpec
-    from slip_sim.analysis.basin import run_basin as basin_run
-
-    prep = Prepared(args, args.model)
-    axes = []
-    for flag, item in (("--x", args.x), ("--y", args.y)):
-        axis = grid.parse_axis(item, flag)
-        axes.append(grid.Axis(grid.resolve_section_name(prep.names, axis.name, flag), axis.values))
-    if axes[0].name == axes[1].name:
-        raise ConfigError(f"--x and --y are both {axes[0].name}")
-    if args.max_strides < 1:
-        raise ConfigError(f"--max-strides {args.max_strides}: must be >= 1")
-    chunk = args.chunk if args.chunk is not None else (256 if prep.engine == "fast" else 8)
-    if chunk < 1:
-        raise ConfigError(f"--chunk {chunk}: must be >= 1")
-    radius = _radius(prep, args.radius)
-    check_arguments(args.workers, args.scheduler)
-    fp = _fixed_point(prep)
-    if fp is None:
-        return EXIT_FAILED
-    spec = BasinSpec(
-        model=prep.model, config_text=prep.config_text, sets=prep.sets(), section_names=prep.names,
-        section_in_degrees=prep.degrees, x=axes[0], y=axes[1], center=tuple(float(v) for v in fp.section),
-        radius=radius, max_strides=args.max_strides, engine=prep.engine, chunk=chunk,
-    )
-    out = _out_dir(args, "basin", prep.model)
-    store = ResultStore(out, spec.study(), spec.columns(), fresh=args.fresh)
-    outcome = _run_resumable(args, store, spec.size, "initial conditions", out, lambda progress: basin_run(
-        spec, store, workers=args.workers, scheduler=args.scheduler, progress=progress))
-    if outcome is None:
-        return EXIT_INTERRUPTED
-    result, elapsed = outcome
-    rows = store.sorted_rows()
-    fell = np.zeros_like(result.mask)
-    for row in rows:
-        if to_float(row["returned_at"]) < 0:
-            fell[int(row["iy"]), int(row["ix"])] = True
-    returned = result.returned_at[result.mask]
-    ux, uy = grid.section_unit(prep.model, spec.x.name), grid.section_unit(prep.model, spec.y.name)
-    fixed_user = registry.to_user(prep.sim, fp.section)
-    summary: dict[str, Any] = {
-        "fixed_point": fixed_user, "max_abs_eigenvalue": fp.max_abs_eigenvalue,
-        "radius": {n: (grid.internal_to_user(d, r) if math.isfinite(r) else None)
-                   for n, d, r in zip(prep.names, prep.degrees, radius, strict=True)},
-        "area": result.area, "area_unit": f"{ux} x {uy}", "fraction": result.fraction, "cell": result.cell,
-        "in_basin": int(result.mask.sum()), "fell": int(fell.sum()),
-        "neither": int(result.mask.size - result.mask.sum() - fell.sum()),
-        "median_strides_to_return": float(np.median(returned)) if returned.size else None,
-        "computed": result.computed, "reused": result.reused, "seconds": elapsed, "ran_on": result.runner,
-        "engine": prep.engine,
-    }
+    try:
+        result = run_basin_study(basin_request(args), args.out, fresh=args.fresh, workers=args.workers,
+                                 scheduler=args.scheduler, progress=_progress(args), write_json=args.json)
+    except StudyInterrupted as exc:
+        return _interrupted(exc)
+    except FixedPointError as exc:
+        return _no_fixed_point(exc)
+    spec, basin, summary = result.spec, result.result, result.summary
     if not args.no_plot:
-        from slip_sim.figures.studies import basin_figure
-
-        basin_figure(spec, result, out / "figure.png", fell=fell)
+        basin_figure(spec, basin, result.out / "figure.png", fell=result.fell)
     if args.json:
-        report = {"study": spec.study(), "summary": summary, "x": spec.x.as_json(), "y": spec.y.as_json(),
-                  "returned_at": result.returned_at.tolist()}
-        text = json.dumps(_jsonable(report), allow_nan=False)
-        (out / "results.json").write_text(text + "\n")
-        print(text)
-    else:
-        print(f"{prep.model} basin slice {spec.x.name} x {spec.y.name} ({spec.x.size} x {spec.y.size} initial "
-              f"conditions, {spec.max_strides} strides)")
-        print("  fixed point " + ", ".join(f"{k}={v:.6g}" for k, v in fixed_user.items())
-              + f"; max|eig| {fp.max_abs_eigenvalue:.4f}")
-        print(f"  in basin {summary['in_basin']}, fell {summary['fell']}, neither {summary['neither']}")
-        print(f"  basin area {result.area:.6g} {ux} x {uy} ({100 * result.fraction:.2f} % of the grid, "
-              f"cell {result.cell:.4g})")
-        print(f"computed {result.computed}, reused {result.reused}, on {result.runner}, {elapsed:.1f} s "
-              f"({prep.engine} engine); results in {out / 'results.csv'}"
-              + ("" if args.no_plot else f", figure {out / 'figure.png'}"))
+        print(json.dumps(result.report(), allow_nan=False))
+        return 0
+    ux, uy = result.units
+    print(f"{spec.model} basin slice {spec.x.name} x {spec.y.name} ({spec.x.size} x {spec.y.size} initial "
+          f"conditions, {spec.max_strides} strides)")
+    print("  fixed point " + ", ".join(f"{k}={v:.6g}" for k, v in result.fixed_user.items())
+          + f"; max|eig| {result.fixed_point.max_abs_eigenvalue:.4f}")
+    print(f"  in basin {summary['in_basin']}, fell {summary['fell']}, neither {summary['neither']}")
+    print(f"  basin area {basin.area:.6g} {ux} x {uy} ({100 * basin.fraction:.2f} % of the grid, "
+          f"cell {basin.cell:.4g})")
+    print(f"computed {basin.computed}, reused {basin.reused}, on {basin.runner}, {summary['seconds']:.1f} s "
+          f"({spec.engine} engine); " + _written(result.out, args.no_plot))
     return 0
 
 
 def run_perturb(args: argparse.Namespace) -> int:
-    import csv
-
-    from slip_sim.analysis.perturb import columns, perturbation_response
-    from slip_sim.analysis.store import STUDY_FILE, cell
-
-    prep = Prepared(args, args.model)
-    deltas: dict[str, float] = {}
-    for name, value in grid.parse_named(args.delta, "--delta").items():
-        deltas[grid.resolve_section_name(prep.names, name, "--delta")] = value
-    if args.strides < 1:
-        raise ConfigError(f"--strides {args.strides}: must be >= 1")
-    if not 0 <= args.at_stride <= args.strides:
-        raise ConfigError(f"--at-stride {args.at_stride}: must be between 0 and --strides {args.strides}")
-    radius = _radius(prep, args.radius)
-    out = _out_dir(args, "perturb", prep.model)
-    study = out / STUDY_FILE
-    if study.exists():
-        try:
-            command = json.loads(study.read_text()).get("spec", {}).get("command")
-        except (OSError, json.JSONDecodeError):
-            command = None
-        if command != "perturb":
-            raise ConfigError(f"--out {out} holds a {command or 'different'} study; use another --out")
-    fp = _fixed_point(prep)
-    if fp is None:
-        return EXIT_FAILED
-    engine = make_engine(prep.sim, prep.engine)
-    result = perturbation_response(engine, prep.sim, fp.section, deltas, strides=args.strides,
-                                   at_stride=args.at_stride, radius=radius)
-    out.mkdir(parents=True, exist_ok=True)
-    spec = {"command": "perturb", "model": prep.model, "set": [list(kv) for kv in prep.sets()],
-            "delta": deltas, "strides": args.strides, "at_stride": args.at_stride, "engine": prep.engine}
-    study.write_text(json.dumps({"spec": spec}, indent=1, sort_keys=True) + "\n")
-    cols = columns(prep.names)
-    with (out / "results.csv").open("w", newline="") as handle:
-        writer = csv.writer(handle, lineterminator="\n")
-        writer.writerow(cols)
-        for row in result.rows:
-            writer.writerow([cell(row.get(c)) for c in cols])
-    center_user = [grid.internal_to_user(d, float(v)) for d, v in zip(prep.degrees, fp.section, strict=True)]
-    radius_user = [grid.internal_to_user(d, r) if math.isfinite(r) else math.inf
-                   for d, r in zip(prep.degrees, radius, strict=True)]
+    try:
+        result = run_perturb_study(perturb_request(args), args.out, write_json=args.json)
+    except FixedPointError as exc:
+        return _no_fixed_point(exc)
+    response = result.result
     if not args.no_plot:
-        from slip_sim.figures.studies import perturb_figure
-
-        perturb_figure(prep.model, prep.names, result.rows, center_user, radius_user, args.at_stride,
-                       out / "figure.png", fell_at=result.fell_at,
-                       title=", ".join(f"{k} {v:+g}" for k, v in deltas.items()))
-    summary = {"fixed_point": registry.to_user(prep.sim, fp.section), "delta": deltas,
-               "fell_at": result.fell_at, "fall_reason": result.fall_reason,
-               "recovered_at": result.recovered_at, "recovery_time": result.recovery_time}
+        perturb_figure(result.model, result.names, response.rows, result.center_user, result.radius_user,
+                       args.at_stride, result.out / "figure.png", fell_at=response.fell_at,
+                       title=", ".join(f"{k} {v:+g}" for k, v in result.deltas.items()))
     if args.json:
-        text = json.dumps(_jsonable({"study": spec, "summary": summary, "rows": result.rows}), allow_nan=False)
-        (out / "results.json").write_text(text + "\n")
-        print(text)
+        print(json.dumps(result.report(), allow_nan=False))
         return 0
-    shown = ["stride", "time", *prep.names, "in_neighbourhood"]
+    shown = ["stride", "time", *result.names, "in_neighbourhood"]
     print("  ".join(f"{c:>14s}" for c in shown))
-    for row in result.rows:
+    for row in response.rows:
         print("  ".join(f"{_fmt(row.get(c)):>14s}" for c in shown))
-    if result.fell_at is not None:
-        print(f"fell in stride {result.fell_at} ({result.fall_reason})")
-    elif result.recovered_at is not None:
-        unit = "(dimensionless time)" if prep.model == "actuated-slip" else "s"
-        print(f"recovered: in the neighbourhood from section {result.recovered_at} on, "
-              f"{result.recovery_time:.4g} {unit} after the perturbation")
+    if response.fell_at is not None:
+        print(f"fell in stride {response.fell_at} ({response.fall_reason})")
+    elif response.recovered_at is not None:
+        unit = "(dimensionless time)" if result.time_unit == "dimensionless" else result.time_unit
+        print(f"recovered: in the neighbourhood from section {response.recovered_at} on, "
+              f"{response.recovery_time:.4g} {unit} after the perturbation")
     else:
         print(f"not back in the neighbourhood within {args.strides} strides")
-    print(f"results in {out / 'results.csv'}" + ("" if args.no_plot else f", figure {out / 'figure.png'}"))
+    print(_written(result.out, args.no_plot))
     return 0
 
 
-def run_reproduce(args: argparse.Namespace) -> int:
-    from slip_sim.analysis.reproduce import RECIPES, reproduce, resolve
+def _log(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
 
+
+def run_figures(args: argparse.Namespace) -> int:
+    """``figures`` (and its old name ``reproduce``)."""
+    if args.command == "reproduce":
+        print(f"{PROG}: 'reproduce' is now 'figures' (same arguments); running it", file=sys.stderr)
     if args.list or not args.figures:
         for recipe in RECIPES.values():
             print(f"{recipe.figure:>5s}  {recipe.title}")
@@ -750,16 +516,45 @@ def run_reproduce(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: not a directory")
-    outcomes = reproduce(recipes, out, quick=args.quick, workers=args.workers, fresh=args.fresh)
+
+    def progress(command: str, total: int, done: int, unit: str) -> Progress:
+        return Progress(f"{PROG} {command}", total, done, unit)
+
+    outcomes = run_figure_recipes(recipes, out, draw_figure, quick=args.quick, workers=args.workers,
+                                  fresh=args.fresh, log=_log, progress=progress)
     for o in outcomes:
         print(f"Fig {o.recipe.figure:5s} {'FAILED: ' + o.error if o.error else o.finding}")
     print(f"figures, data and index.md in {out}/")
     return EXIT_FAILED if any(o.error for o in outcomes) else 0
 
 
+def run_story(args: argparse.Namespace) -> int:
+    """``story``: the layer-by-layer table of the biped configurations."""
+    if args.basin_grid < 0 or args.horizon < 1:
+        fail(f"{PROG} story", "--basin-grid must be >= 0 and --horizon >= 1")
+    paths = [Path(p) for p in args.config] or [config_dir() / name for name in STORY_CONFIGS]
+    rows = []
+    for path in paths:
+        print(f"{path.name} ...", file=sys.stderr, flush=True)
+        try:
+            rows.append(layer_story(path, args.horizon, args.basin_grid))
+        except FixedPointError as exc:
+            print(f"{path.name}: no fixed point ({exc})", file=sys.stderr)
+        except (ConfigError, OSError) as exc:
+            fail(f"{PROG} story", str(exc))
+        except ReproduceError as exc:  # a basin slice failed
+            print(f"{PROG} story: {path.name}: {exc}", file=sys.stderr)
+            return EXIT_FAILED
+    print("(recovery: strides back into the ch. 4 neighbourhood; in brackets the speed overshoot, m/s)")
+    print(markdown(rows))
+    if args.json:
+        Path(args.json).write_text(json.dumps([asdict(r) for r in rows], indent=1, default=float))
+    return 0 if rows else EXIT_FAILED
+
+
 COMMANDS = {
-    "sweep": run_sweep_args, "min-cot": run_min_cot, "stability": run_stability, "basin": run_basin,
-    "perturb": run_perturb, "reproduce": run_reproduce,
+    "sweep": run_sweep_command, "min-cot": run_sweep_command, "stability": run_sweep_command, "basin": run_basin,
+    "perturb": run_perturb, "figures": run_figures, "reproduce": run_figures, "story": run_story,
 }
 
 

@@ -14,12 +14,17 @@ import json
 import sys
 from collections.abc import Sequence
 
-from slip_sim.analysis.tune import OBJECTIVES, TuneError, Tuner, parse_bound, stderr_progress, write_config
+from slip_sim.analysis.tune import OBJECTIVES, TuneError, Tuner, parse_bound, write_config
 from slip_sim.cli.common import OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.config import ConfigError, parse_assignments
 from slip_sim.models import registry
 
 PROG = "slip-tune"
+
+
+def stderr_progress(line: str) -> None:
+    """One tuning evaluation's line on stderr."""
+    print(line, file=sys.stderr, flush=True)
 
 
 def build_parser() -> OneLineParser:
