@@ -2,17 +2,19 @@
 
 The bag is synthetic but has the project's layout: one ``sensor_msgs/JointState`` per 1 kHz tick built
 by ``slip_msgs_py.biped_wire.state_message`` (the 14 biped joints, ``frame_id`` "world"), serialized by
-rclpy, plus a ``/clock`` and a ``/slip/hip_torque_cmd`` per tick and a stride event every
-:data:`TICKS_PER_STRIDE` ticks (``--strides 1000``: 700,000 states, 2.1 M messages), written with the
-project's :class:`slip_sim.bags.writer.BagRecorder` (rosbags' Writer, mcap by default as the recorder
-writes). It is written once and reused (``--bag``; ``--keep`` leaves a temporary one in place).
+rosbags (zeroed alignment padding: byte for byte the layout of a recorded run's states), plus a
+``/clock`` and a ``/slip/hip_torque_cmd`` per tick and a stride event every :data:`TICKS_PER_STRIDE`
+ticks (``--strides 1000``: 700,000 states, 2.1 M messages), written with the project's
+:class:`slip_sim.bags.writer.BagRecorder` (rosbags' Writer, mcap by default as the recorder writes).
+It is written once and reused (``--bag``; ``--keep`` leaves a temporary one in place).
 
 Each decoder turns the raw CDR bytes of every state message into the arrays a reader needs: sim time
 (s) and the (n, 14) position, velocity and effort arrays.
 
-(a) ``fixed-offset``: the hand-written layout decoder (:mod:`slip_sim.bags.decode`): the byte layout
-    of the first message, checked against rosbags once, then numpy views at fixed offsets of each
-    chunk of 20,000 messages (every byte but the stamp and the values must match the first message's);
+(a) ``fixed-offset``: the project's layout decoder (:class:`slip_sim.bags.decode.JointStateDecoder`):
+    the byte layout of the first message, checked against rosbags once, then numpy views at fixed
+    offsets of each chunk of 20,000 messages (every byte but the stamp and the values must match the
+    first message's);
 (b) ``rosbags``: ``Typestore.deserialize_cdr`` per message (what ``AnyReader.deserialize`` calls);
 (c) ``mcap-ros2``: mcap-ros2-support's ``DecoderFactory`` decoder for the channel's schema, per
     message (mcap bags only: it reads no sqlite3).
@@ -27,6 +29,14 @@ Two measurements, the decoders interleaved within every repeat:
 
 Printed: per decoder the median, min and max over the repeats (s), per message (us), and the ratio
 of the medians against (a).
+
+Measured (``--strides 1000 --repeats 3``, mcap, 2-core machine shared with other jobs), median s
+(min .. max): decode only (a) 1.8 (1.5 .. 2.1), (b) 36.9 (31.7 .. 42.2), (c) 62.8 (60.2 .. 66.7);
+read + decode (a) 7.7 (7.3 .. 15.5), (b) 42.7 (34.9 .. 53.7), (c) 119 (93 .. 142), the raw read
+alone 6.8 (6.7 .. 8.2). The fixed-offset decoder saves ~35 s a 1,000-stride bag over rosbags (20x
+on the decoding itself), so the bag reader uses it (:class:`slip_sim.bags.decode.ChunkDecoder`, for
+``slip-bag plot`` and ``analyze``): ``slip-bag analyze`` of this bag takes 11 s and 0.6 GB, against
+61 s and 2.0 GB with every state decoded by rosbags.
 
     .venv/bin/python bench/bag_decode.py [--strides 1000] [--repeats 5] [--storage mcap] [--bag DIR] [--keep]
 """
@@ -69,15 +79,29 @@ Decoder = Callable[[list[bytes]], Arrays]
 
 def write_bag(path: Path, strides: int, storage: str) -> int:
     """A synthetic run of ``strides`` strides (see the module doc); returns the number of states."""
-    from rclpy.serialization import serialize_message
-    from rosgraph_msgs.msg import Clock
+    from rosbags.typesys import Stores, get_typestore
 
     from slip_control.laws.biped import BipedReferences
+
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    types = typestore.types
+    time_type, header_type, joint_state = (types["builtin_interfaces/msg/Time"], types["std_msgs/msg/Header"],
+                                           types[JOINT_STATE])
+    clock_type = types["rosgraph_msgs/msg/Clock"]
+
+    def cdr(msg: Any) -> bytes:
+        """A biped_wire message (rclpy) as CDR bytes with zeroed alignment padding, as in recorded bags
+        (rclpy's serialize_message leaves the padding uninitialised; a publisher's bytes have zeros)."""
+        stamp = time_type(sec=msg.header.stamp.sec, nanosec=msg.header.stamp.nanosec)
+        copy = joint_state(header=header_type(stamp=stamp, frame_id=msg.header.frame_id), name=list(msg.name),
+                           position=np.array(msg.position, dtype=np.float64),
+                           velocity=np.array(msg.velocity, dtype=np.float64),
+                           effort=np.array(msg.effort, dtype=np.float64))
+        return bytes(typestore.serialize_cdr(copy, JOINT_STATE))
 
     ticks = strides * TICKS_PER_STRIDE
     refs = BipedReferences(0.05, 1.2, 3.7)
     state_msg = command = None
-    clock = Clock()
     started = time.perf_counter()
     with BagRecorder(path, storage) as bag:
         for topic in (STATES, "/slip/hip_torque_cmd", "/slip/events/stride"):
@@ -94,15 +118,16 @@ def write_bag(path: Path, strides: int, storage: str) -> int:
             torques = (20.0 * s, -20.0 * s)
             stance = "left" if s >= 0 else "right"
             state_msg = wire.state_message(stamp, state, stance, legs, torques, refs, state_msg)
-            bag.write(STATES, serialize_message(state_msg), stamp)
-            clock.clock = wire.to_time(stamp)
-            bag.write("/clock", serialize_message(clock), stamp)
+            bag.write(STATES, cdr(state_msg), stamp)
+            sec, nanosec = divmod(stamp, 1_000_000_000)
+            clock = clock_type(clock=time_type(sec=sec, nanosec=nanosec))
+            bag.write("/clock", bytes(typestore.serialize_cdr(clock, "rosgraph_msgs/msg/Clock")), stamp)
             command = wire.command_message(state_msg.header.stamp, torques, command)
-            bag.write("/slip/hip_torque_cmd", serialize_message(command), stamp)
+            bag.write("/slip/hip_torque_cmd", cdr(command), stamp)
             if k % TICKS_PER_STRIDE == TICKS_PER_STRIDE - 1:
                 event = wire.event_message(wire.state_message(stamp, state, stance, legs, torques, refs), "left",
                                            k // TICKS_PER_STRIDE, dict.fromkeys(wire.STRIDE_FIELDS, 0.0))
-                bag.write("/slip/events/stride", serialize_message(event), stamp)
+                bag.write("/slip/events/stride", cdr(event), stamp)
             if k % 100_000 == 0 and k:
                 rate = k / (time.perf_counter() - started)
                 print(f"writing the bag: {k}/{ticks} ticks, ETA {(ticks - k) / rate:.0f} s", file=sys.stderr)
@@ -310,7 +335,7 @@ def main() -> None:
         table("1. decode only (raw bytes in memory)",
               interleaved({name: (lambda d=d: decode_all(d, parts)) for name, d in decoders.items()}, args.repeats),
               messages, "(a) fixed-offset")
-        del parts
+        parts.clear()  # the raw bytes (~450 MB) are not needed any more
         print("read + decode ...", file=sys.stderr)
         runs: dict[str, Callable[[], float]] = {
             "(a) rosbags raw read + fixed-offset": lambda: read_and_decode(bag, decoders["(a) fixed-offset"]),

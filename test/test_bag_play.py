@@ -248,7 +248,7 @@ def test_ctrl_c_stops_cleanly(original: Path, tmp_path: Path) -> None:
     try:
         assert proc.stderr is not None
         first = proc.stderr.readline()  # the first progress line: it is playing
-        assert "messages, bag time" in first, first
+        assert first.startswith("slip-bag play: ") and " messages (" in first and ", bag time " in first, first
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=30)
     finally:

@@ -11,8 +11,13 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from slip_msgs_py import biped_wire as wire
+from slip_sim.bags import series as reading
 from slip_sim.bags.analysis import StrideRecord, stride_table
-from slip_sim.cli.bag import BagError, open_bag
+from slip_sim.bags.decode import JointStateDecoder, decode_each
+from slip_sim.bags.errors import BagError
+from slip_sim.bags.reader import open_bag, read_run
+from slip_sim.bags.topics import STATES_TOPIC, STRIDE_TOPIC
 from slip_sim.figures import bags as plots
 
 from support import ROOT, record
@@ -26,16 +31,8 @@ def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def rows(bag: Path) -> list[StrideRecord]:
-    reader = open_bag(str(bag))
-    strides, states = [], []
-    try:
-        wanted = [c for c in reader.connections if c.topic in (plots.STRIDE_TOPIC, plots.STATES_TOPIC)]
-        for connection, _, raw in reader.messages(connections=wanted):
-            msg = reader.deserialize(raw, connection.msgtype)
-            (strides if connection.topic == plots.STRIDE_TOPIC else states).append(msg)
-    finally:
-        reader.close()
-    return stride_table(strides, states, None)
+    run = read_run(str(bag))
+    return stride_table(run.strides, run.states, None)
 
 
 def _png_size(path: Path) -> tuple[int, int]:
@@ -58,7 +55,7 @@ def test_plot_writes_labelled_pngs(bag: Path, tmp_path: Path) -> None:
         width, height = _png_size(path)
         assert width > 300 and height > 300
     # the figures themselves: every axis labelled with its unit, shared time axis, events drawn
-    run = plots.read_run(str(bag))
+    run = reading.read_run_record(str(bag))
     assert run.series.ticks > 2000 and run.series.bucket == 1  # 4 strides: every tick drawn
     assert len(run.events.stride) == 4 and len(run.strides.index) == 4
     assert len(run.events.touchdown["left"]) >= 4 and len(run.events.liftoff["right"]) >= 3
@@ -86,17 +83,17 @@ def test_long_runs_are_drawn_as_a_min_max_envelope() -> None:
     t = np.arange(1_000_003) * 1e-3
     y = np.sin(t * 7.0) + (np.arange(len(t)) == 500_001) * 5.0  # one spike must survive
     bucket = 100
-    t_out, y_out = plots.min_max_envelope(t, y, bucket)
+    t_out, y_out = reading.min_max_envelope(t, y, bucket)
     assert len(y_out) <= 2 * (len(y) // bucket + 1)
     assert np.all(np.diff(t_out) > 0)
     assert y_out.max() == y.max() and y_out.min() == y.min()
     head = y[:10]
-    assert plots.min_max_envelope(t[:10], head, 1)[1] is head
+    assert reading.min_max_envelope(t[:10], head, 1)[1] is head
 
 
 def test_a_long_run_is_reduced_and_its_start_drawn_in_full(bag: Path) -> None:
-    run = plots.read_run(str(bag), max_points=1000)
-    assert run.series.bucket > 1 and run.is_reduced
+    run = reading.read_run_record(str(bag), max_points=1000)
+    assert run.series.bucket > 1 and plots.is_reduced(run)
     overview = plots.time_series_figure(run)
     assert all(len(line.get_xdata()) <= 1000 for ax in overview.axes for line in ax.get_lines())
     assert "min/max of every" in overview.get_suptitle()
@@ -115,19 +112,27 @@ def test_a_long_run_is_reduced_and_its_start_drawn_in_full(bag: Path) -> None:
 def test_fast_joint_state_decoding_matches_rosbags(bag: Path) -> None:
     reader = open_bag(str(bag))
     try:
-        (connection,) = [c for c in reader.connections if c.topic == plots.STATES_TOPIC]
+        (connection,) = [c for c in reader.connections if c.topic == STATES_TOPIC]
         raws = [raw for _, _, raw in reader.messages(connections=[connection])][:500]
-        reducer = plots._StateReducer(str(bag), reader, connection.msgtype, len(raws), 10**6)
-        reducer.add(raws[0])
-        assert reducer.layout is not None
-        fast = reducer._decode_fast(raws)
+
+        def deserialize(raw: bytes) -> object:
+            return reader.deserialize(raw, connection.msgtype)
+
+        decoder = JointStateDecoder.for_message(raws[0], deserialize, wire.STATE_NAMES)
+        assert decoder is not None
+        fast = decoder.decode(raws)
         assert fast is not None
-        slow = reducer._decode_slow(raws)
+        slow = decode_each(raws, deserialize, wire.STATE_NAMES)
     finally:
         reader.close()
-    assert np.array_equal(fast[0], slow[0])
+    assert np.array_equal(fast.stamp, slow.stamp)
     for key in ("position", "velocity", "effort"):
-        assert np.array_equal(fast[1][key], slow[1][key])
+        assert np.array_equal(getattr(fast, key), getattr(slow, key))
+    # one byte other than a stamp or a value (here in the frame id) differs: the chunk is refused
+    changed = bytearray(raws[1])
+    changed[20] ^= 0xFF
+    assert decoder.decode([raws[0], bytes(changed)]) is None
+    assert JointStateDecoder.for_message(raws[0], deserialize, ("hip", "leg_angle")) is None
 
 
 def test_animate_writes_one_frame_per_period(bag: Path, tmp_path: Path) -> None:
@@ -196,7 +201,7 @@ def test_bag_without_states_or_markers(bag: Path, tmp_path: Path) -> None:
 
     empty = tmp_path / "events_only"
     with BagRecorder(empty, "mcap") as recorder:
-        recorder.add_topic(plots.STRIDE_TOPIC, "sensor_msgs/msg/JointState")
+        recorder.add_topic(STRIDE_TOPIC, "sensor_msgs/msg/JointState")
     with pytest.raises(BagError, match="no /slip/joint_states"):
         plots.plot_bag(str(empty), None)
     with pytest.raises(BagError, match="no /slip/markers"):

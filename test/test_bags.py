@@ -216,6 +216,31 @@ def test_a_one_leg_bag_gives_one_line_for_the_biped_tools(tmp_path: Path) -> Non
                               capture_output=True, text=True, cwd=ROOT, timeout=60)
         assert proc.returncode == 2 and "Traceback" not in proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1
+        if command == "analyze":  # it names the topic whose names it lists: the states (no event fields)
+            assert "/slip/joint_states message 0: expected the biped joint names" in proc.stderr
+            assert "'leg_angle'" in proc.stderr and "stride_index" not in proc.stderr
+
+
+def test_layout_errors_name_the_topic_of_the_message() -> None:
+    """Biped states with a one-leg stride event: the error is about /slip/events/stride and its names;
+    one-leg states: about /slip/joint_states and theirs."""
+    from types import SimpleNamespace
+
+    from slip_sim.bags.analysis import stride_table
+    from slip_sim.bags.decode import JointStateLayoutError, JointStates, decode_each
+
+    def message(names: tuple[str, ...]) -> SimpleNamespace:
+        values = np.zeros(len(names))
+        return SimpleNamespace(name=list(names), position=values, velocity=values, effort=values,
+                               header=SimpleNamespace(stamp=SimpleNamespace(sec=0, nanosec=0)))
+
+    one_leg = ("base_x", "base_z", "trunk_pitch", "hip", "leg_angle", "leg_length", "contact", "stride_index")
+    n = len(wire.STATE_NAMES)
+    states = JointStates(np.array([0, 1_000_000]), *(np.zeros((2, n)) for _ in range(3)))
+    with pytest.raises(wire.WireError, match=r"^/slip/events/stride message 0: .*got \['base_x'.*'stride_index'\]"):
+        stride_table([message(one_leg)], states, None)
+    with pytest.raises(JointStateLayoutError, match=r"^message 3: .*got \['base_x', 'base_z', 'trunk_pitch', 'hip'"):
+        decode_each([message(wire.STATE_NAMES), message(one_leg)], lambda m: m, wire.STATE_NAMES, first_index=2)
 
 
 def test_the_recorder_reports_missing_ticks(tmp_path: Path) -> None:

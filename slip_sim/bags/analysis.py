@@ -10,6 +10,7 @@ the weight from the configuration stored in the bag when present.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -25,6 +26,8 @@ from slip_sim.analysis.empirical import (
     recoveries,
     steady_state,
 )
+from slip_sim.bags.decode import JointStates
+from slip_sim.bags.topics import STRIDE_TOPIC
 from slip_sim.models.biped import Biped  # section_of: the 7 physical section entries of a state
 
 SECTION_KEYS = ("speed_mps", "velocity_angle_deg", "left_leg_angle_deg", "right_leg_angle_deg",
@@ -33,6 +36,8 @@ SECTION_KEYS = ("speed_mps", "velocity_angle_deg", "left_leg_angle_deg", "right_
 
 @dataclass
 class StrideRecord:
+    """One row of the per-stride table (``slip-bag analyze``)."""
+
     index: int
     time: float  # s, the section (left touchdown) ending the stride
     section: dict[str, float]
@@ -47,26 +52,46 @@ class StrideRecord:
     desired_speed: float
 
 
+def check_biped_layout(messages: Sequence[Any], topic: str) -> None:
+    """:class:`~slip_msgs_py.biped_wire.WireError` naming ``topic`` and the message unless every message
+    starts with the biped's joint names and has a finite position and velocity for each, as a
+    Trunk-SLIP or actuated-SLIP run's messages do not."""
+    n = len(wire.STATE_NAMES)
+    for i, msg in enumerate(messages):
+        if tuple(msg.name[:n]) != wire.STATE_NAMES:
+            raise wire.WireError(f"{topic} message {i}: expected the biped joint names {list(wire.STATE_NAMES)}, "
+                                 f"got {list(msg.name)[:20]}")
+        if min(len(msg.position), len(msg.velocity)) < n:
+            raise wire.WireError(f"{topic} message {i}: position or velocity shorter than the {n} names")
+        if not (np.isfinite(msg.position[:n]).all() and np.isfinite(msg.velocity[:n]).all()):
+            raise wire.WireError(f"{topic} message {i}: a position or velocity is NaN or infinite")
+
+
 def section_of(state: list[float]) -> dict[str, float]:
+    """The section entries of a 10-state in the units of :data:`SECTION_KEYS`."""
     _, _, a, pl, pr, xd, yd, ad, _, prd = state
     d = math.degrees
     return dict(zip(SECTION_KEYS, (math.hypot(xd, yd), d(math.atan2(-yd, xd)), d(pl), d(pr), d(prd), d(a), d(ad)),
                     strict=True))
 
 
-def hip_work_series(states: list[Any]) -> tuple[np.ndarray, np.ndarray]:
+def hip_work_series(states: JointStates) -> tuple[np.ndarray, np.ndarray]:
     """(stamps in ns, cumulative hip work in J) from consecutive joint_states messages."""
-    i_l, i_r = wire.INDEX["left_hip"], wire.INDEX["right_hip"]
-    stamps = np.array([wire.stamp_ns(m.header.stamp) for m in states], dtype=np.int64)
-    q = np.array([[m.position[i_l], m.position[i_r]] for m in states])
-    u = np.array([[m.effort[i_l], m.effort[i_r]] for m in states])
+    hips = [wire.INDEX["left_hip"], wire.INDEX["right_hip"]]
+    stamps = np.asarray(states.stamp, dtype=np.int64)
+    q = states.position[:, hips]
+    u = states.effort[:, hips]
     dq = np.diff(q, axis=0)
     dq = (dq + math.pi) % (2 * math.pi) - math.pi  # hip angles are wrapped
     work = np.concatenate([[0.0], np.cumsum(np.sum(u[1:] * dq, axis=1))])
     return stamps, work
 
 
-def stride_table(strides: list[Any], states: list[Any], weight: float | None) -> list[StrideRecord]:
+def stride_table(strides: list[Any], states: JointStates, weight: float | None) -> list[StrideRecord]:
+    """One row per stride event (``states``: the run's joint states in the biped's joint order);
+    ``weight`` (N, m g) for the cost of transport (NaN without it).
+    :class:`~slip_msgs_py.biped_wire.WireError` for stride events without the biped layout."""
+    check_biped_layout(strides, STRIDE_TOPIC)
     stamps, work = hip_work_series(states)
     rows: list[StrideRecord] = []
     previous_work = 0.0
@@ -90,6 +115,7 @@ def stride_table(strides: list[Any], states: list[Any], weight: float | None) ->
 
 
 def as_dicts(rows: list[StrideRecord]) -> list[dict[str, Any]]:
+    """The rows as plain dicts (the ``strides`` of the JSON report)."""
     return [asdict(r) for r in rows]
 
 
@@ -103,6 +129,8 @@ PERTURBED = {"perturbation_speed": 0, "perturbation_trunk_angle": 5, "perturbati
 
 @dataclass
 class SectionSeries:
+    """The section state of every stride, in the coordinates of :data:`MAP_NAMES`."""
+
     times: np.ndarray  # s, sim time of each section
     sections: np.ndarray  # (strides, len(MAP_NAMES)), SI
     perturbations: np.ndarray  # same shape: what was added at each section (0 if none)
@@ -113,6 +141,7 @@ def section_series(strides: list[Any], desired_speed_updates: dict[int, float]) 
 
     ``desired_speed_updates`` (stamp ns -> m/s) are the stride layer's answers to each stride event:
     the desired speed in the next stride, which is the controller state the map carries."""
+    check_biped_layout(strides, STRIDE_TOPIC)
     rows, perturbations, times = [], [], []
     for msg in strides:
         _, refs = wire.observation_from(msg)
@@ -130,6 +159,8 @@ def section_series(strides: list[Any], desired_speed_updates: dict[int, float]) 
 
 @dataclass
 class Stability:
+    """What the stride sections of a run say about its stability."""
+
     steady: SteadyState | None
     return_map: EmpiricalReturnMap | None
     recoveries: list[Recovery]

@@ -4,9 +4,11 @@ Every ``/slip/joint_states`` message of a run has the same byte layout: the same
 array lengths; only the stamp and the float64 values change. :class:`JointStateDecoder` takes the
 layout from the first message (little-endian CDR), checks it once against the library decoder, and
 then decodes a chunk of messages as numpy views at those offsets, after checking that every other
-byte of every message equals the first message's. A chunk that differs anywhere is refused (``None``)
-and the caller decodes it message by message. bench/bag_decode.py compares this with rosbags' and
-mcap-ros2's decoders on a 1,000-stride bag.
+byte of every message equals the first message's. A chunk that differs anywhere is refused (``None``);
+:class:`ChunkDecoder` then decodes it message by message with the library decoder (:func:`decode_each`).
+
+On a 1,000-stride bag (700,000 states, bench/bag_decode.py) this takes ~2 s where rosbags'
+``deserialize_cdr`` takes ~35 s and mcap-ros2-support's decoder ~60 s (2-core machine).
 """
 
 from __future__ import annotations
@@ -23,12 +25,38 @@ _LITTLE_ENDIAN_CDR = b"\x00\x01"
 
 @dataclass(frozen=True)
 class JointStates:
-    """Decoded messages: header stamps (s) and one row of each array per message."""
+    """Decoded messages: header stamps (ns, int64) and one row of each array per message."""
 
-    time: np.ndarray
+    stamp: np.ndarray
     position: np.ndarray
     velocity: np.ndarray
     effort: np.ndarray
+
+    @property
+    def time(self) -> np.ndarray:
+        """The stamps in s."""
+        return self.stamp * 1e-9
+
+    def __len__(self) -> int:
+        return len(self.stamp)
+
+    @staticmethod
+    def concatenate(parts: Sequence[JointStates], width: int) -> JointStates:
+        """``parts`` one after the other, each array cut to its first ``width`` columns."""
+        if not parts:
+            return JointStates(np.empty(0, dtype=np.int64), *(np.empty((0, width)) for _ in range(3)))
+        return JointStates(np.concatenate([p.stamp for p in parts]),
+                           *(np.concatenate([getattr(p, key)[:, :width] for p in parts])
+                             for key in ("position", "velocity", "effort")))
+
+
+class JointStateLayoutError(ValueError):
+    """A message does not start with the expected joint names, or lacks values for them."""
+
+    def __init__(self, index: int, names: Sequence[str], expected: Sequence[str]) -> None:
+        super().__init__(f"message {index}: expected the joint names {list(expected)}, got {list(names)[:20]}")
+        self.index = index
+        self.names = list(names)
 
 
 @dataclass(frozen=True)
@@ -126,5 +154,52 @@ class JointStateDecoder:
 
         sec = np.ascontiguousarray(rows[:, 4:8]).view("<i4").ravel().astype(np.int64)
         nanosec = np.ascontiguousarray(rows[:, 8:12]).view("<u4").ravel().astype(np.int64)
-        return JointStates((sec * 1_000_000_000 + nanosec) * 1e-9, floats(layout.position), floats(layout.velocity),
+        return JointStates(sec * 1_000_000_000 + nanosec, floats(layout.position), floats(layout.velocity),
                            floats(layout.effort))
+
+
+def decode_each(chunk: Sequence[bytes], deserialize: Callable[[bytes], Any], names: Sequence[str],
+                first_index: int = 0, effort_required: bool = True) -> JointStates:
+    """The first ``len(names)`` columns of every message of ``chunk``, one message at a time with the
+    library decoder ``deserialize``; :class:`JointStateLayoutError` (its index counted from
+    ``first_index``) for a message that does not start with ``names`` or has fewer positions or
+    velocities (or efforts, when ``effort_required``; else missing efforts are zeros)."""
+    n = len(names)
+    expected = tuple(names)
+    stamp = np.empty(len(chunk), dtype=np.int64)
+    position, velocity, effort = (np.empty((len(chunk), n)) for _ in range(3))
+    for i, raw in enumerate(chunk):
+        msg = deserialize(raw)
+        short_effort = len(msg.effort) < n
+        if (tuple(msg.name[:n]) != expected or min(len(msg.position), len(msg.velocity)) < n
+                or (effort_required and short_effort)):
+            raise JointStateLayoutError(first_index + i, msg.name, names)
+        stamp[i] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        position[i] = msg.position[:n]
+        velocity[i] = msg.velocity[:n]
+        effort[i] = 0.0 if short_effort else msg.effort[:n]
+    return JointStates(stamp, position, velocity, effort)
+
+
+class ChunkDecoder:
+    """Decodes the chunks of one topic in order: at fixed offsets (:class:`JointStateDecoder`, its
+    layout from the first message) where a chunk allows it, else with :func:`decode_each`."""
+
+    def __init__(self, deserialize: Callable[[bytes], Any], names: Sequence[str], effort_required: bool = True) -> None:
+        self.deserialize = deserialize
+        self.names = tuple(names)
+        self.effort_required = effort_required
+        self.fast: JointStateDecoder | None = None
+        self.decoded = 0  # messages decoded so far
+
+    def decode(self, chunk: Sequence[bytes]) -> JointStates:
+        """The messages of ``chunk``; :class:`JointStateLayoutError` for one without the expected names."""
+        if not chunk:
+            return JointStates.concatenate([], len(self.names))
+        if self.decoded == 0:
+            self.fast = JointStateDecoder.for_message(chunk[0], self.deserialize, self.names)
+        states = self.fast.decode(chunk) if self.fast is not None else None
+        if states is None:
+            states = decode_each(chunk, self.deserialize, self.names, self.decoded, self.effort_required)
+        self.decoded += len(chunk)
+        return states

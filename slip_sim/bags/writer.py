@@ -24,6 +24,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
 from slip_sim.bags.errors import RecordingError
+from slip_sim.bags.topics import CONFIG_KEY, CONFIG_PATH_KEY
 
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 #: types whose CDR payload starts (after the 4-byte encapsulation header) with builtin_interfaces/Time
@@ -38,7 +39,7 @@ STAMPED_TYPES = {
 RUN_CONFIG_TOPIC = "/slip/run_config"
 #: sqlite3: commit every this many messages (a killed recorder loses at most these; mcap: the last chunk)
 COMMIT_EVERY = 1000
-_PATH_PREFIX = "# slip_biped.config_path: "
+_PATH_PREFIX = f"# {CONFIG_PATH_KEY}: "
 
 
 def decode_run_config(data: bytes) -> dict[str, str]:
@@ -51,8 +52,8 @@ def decode_run_config(data: bytes) -> dict[str, str]:
         return {}
     first, _, rest = text.partition("\n")
     if not first.startswith(_PATH_PREFIX):
-        return {"slip_biped.config": text}
-    return {"slip_biped.config_path": first[len(_PATH_PREFIX):], "slip_biped.config": rest}
+        return {CONFIG_KEY: text}
+    return {CONFIG_PATH_KEY: first[len(_PATH_PREFIX):], CONFIG_KEY: rest}
 
 
 def leading_stamp(data: bytes | memoryview, offset: int = 4) -> int | None:
@@ -107,9 +108,9 @@ class BagRecorder:
         self.open = True
         for key, value in self.custom_data.items():
             self.writer.set_custom_data(key, value)
-        config = self.custom_data.get("slip_biped.config")
+        config = self.custom_data.get(CONFIG_KEY)
         if config is not None and self.config_message:
-            text = f"{_PATH_PREFIX}{self.custom_data.get('slip_biped.config_path', '')}\n{config}"
+            text = f"{_PATH_PREFIX}{self.custom_data.get(CONFIG_PATH_KEY, '')}\n{config}"
             string = self.typestore.types["std_msgs/msg/String"]
             self.add_topic(RUN_CONFIG_TOPIC, "std_msgs/msg/String")
             self.write(RUN_CONFIG_TOPIC, self.typestore.serialize_cdr(string(data=text), "std_msgs/msg/String"), 0)

@@ -2,8 +2,9 @@
 configuration, and which layers were active when. ``slip-bag analyze BAG [--json] [--plots DIR]``:
 from the bag alone, the per-stride table, the steady state, an empirical return map with its eigenvalues
 (compared with the model when the bag stores a configuration), and the recovery after each perturbation.
-``play``, ``plot`` and ``animate`` are in :mod:`slip_sim.ros.player` and :mod:`slip_sim.figures.bags`.
-Bad input (missing, empty, truncated or foreign bags) gives one line and exit code 2."""
+``play``, ``plot`` and ``animate`` are in :mod:`slip_sim.ros.player` and :mod:`slip_sim.figures.bags`,
+``repair`` in :mod:`slip_sim.bags.repair`; reading and analysis in :mod:`slip_sim.bags`. Bad input
+(missing, empty, truncated or foreign bags) gives one line and exit code 2."""
 
 from __future__ import annotations
 
@@ -11,183 +12,55 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
+from slip_sim.bags.errors import BagError
+from slip_sim.bags.reader import bag_info, message_count
+from slip_sim.bags.topics import STATES_TOPIC, STRIDE_REFERENCES_TOPIC, STRIDE_TOPIC
 from slip_sim.cli.common import OneLineParser, exit_quietly_on_closed_pipe, fail
+from slip_sim.progress import Progress
+
+if TYPE_CHECKING:
+    from slip_sim.bags.analysis import StrideRecord
 
 PROG = "slip-bag"
 
 
-class BagError(RuntimeError):
-    pass
-
-
-def open_bag(path: str) -> Any:
-    from rosbags.highlevel import AnyReader
-    from rosbags.rosbag2 import ReaderError
-
-    bag = Path(path)
-    if not bag.exists():
-        raise BagError(f"{bag}: no such bag")
-    if bag.is_dir() and not (bag / "metadata.yaml").exists() and (any(bag.glob("*.mcap")) or any(bag.glob("*.db3"))):
-        raise BagError(f"{bag}: no metadata.yaml (the recorder did not close it); recover it with "
-                       f"`slip-bag repair {bag}`")
-    try:
-        reader = AnyReader([bag])
-        reader.open()
-    except (ReaderError, Exception) as exc:  # rosbags raises several types for foreign files
-        raise BagError(f"{bag}: not a readable rosbag2 bag ({type(exc).__name__}: {str(exc)[:80]})") from None
-    if not any(c.topic.startswith("/slip/") for c in reader.connections):
-        reader.close()
-        raise BagError(f"{bag}: has no /slip/ topics (not a slip_biped run)")
-    return reader
-
-
 def info(path: str) -> None:
-    reader = open_bag(path)
-    try:
-        print(f"bag: {path}")
-        print(f"duration: {reader.duration * 1e-9:.3f} s (sim time {reader.start_time * 1e-9:.3f} .. "
-              f"{reader.end_time * 1e-9:.3f} s), {reader.message_count} messages")
-        custom = stored_config(path)
-        print(f"configuration: {custom.get('slip_biped.config_path', '(not stored)')}")
-        print("topics:")
-        for c in sorted(reader.connections, key=lambda c: c.topic):
-            print(f"  {c.topic:36s} {c.msgtype:40s} {c.msgcount:8d}")
-        layers = [c for c in reader.connections if c.topic == "/slip/active_layers"]
-        if layers:
-            print("active layers:")
-            for connection, timestamp, raw in reader.messages(connections=layers):
-                status = reader.deserialize(raw, connection.msgtype)
-                print(f"  t={timestamp * 1e-9:8.3f} s  {status.message}")
-    finally:
-        reader.close()
+    """Print the topics, counts, duration, configuration and layer switches of a bag."""
+    found = bag_info(path)
+    print(f"bag: {path}")
+    print(f"duration: {found.duration * 1e-9:.3f} s (sim time {found.start_time * 1e-9:.3f} .. "
+          f"{found.end_time * 1e-9:.3f} s), {found.message_count} messages")
+    print(f"configuration: {found.config_path if found.config_path is not None else '(not stored)'}")
+    print("topics:")
+    for topic in found.topics:
+        print(f"  {topic.topic:36s} {topic.msgtype:40s} {topic.count:8d}")
+    if found.active_layers is not None:
+        print("active layers:")
+        for timestamp, message in found.active_layers:
+            print(f"  t={timestamp * 1e-9:8.3f} s  {message}")
 
 
-def stored_config(path: str) -> dict[str, str]:
-    import yaml
-
-    metadata = Path(path) / "metadata.yaml"
-    if not metadata.exists():
-        return {}
-    info_ = (yaml.safe_load(metadata.read_text()) or {}).get("rosbag2_bagfile_information", {})
-    return dict(info_.get("custom_data", {}) or {})  # also in /slip/run_config (see writer.RUN_CONFIG_TOPIC)
-
-
-def stored_model(custom: dict[str, str]) -> Any | None:
-    """The model of the configuration stored in the bag, when there is one that loads."""
-    import tempfile
-
-    from slip_sim.config import ConfigError, load_config
-    from slip_sim.models import registry
-
-    text = custom.get("slip_biped.config")
-    if not text:
-        return None
-    with tempfile.NamedTemporaryFile("w", suffix=".yaml") as handle:
-        handle.write(text)
-        handle.flush()
-        try:
-            config = load_config(handle.name)
-            return config, registry.build(config)
-        except ConfigError:
-            return None
-
-
-#: the longest bag whose perturbations are replayed on the model (accurate engine, ~30 ms a stride)
-REPLAY_MAX_STRIDES = 1000
-
-
-def model_stability(model: Any, series: Any = None, bootstrap: int = 400) -> dict[str, Any]:
-    """The model's fixed point and eigenvalues (the thesis's analysis), for comparison with the bag; with
-    ``series`` (the bag's), also the bag's estimator applied to the model under the bag's perturbations
-    (``same_estimator``: max|eig| and the recovery after each perturbation)."""
-    from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
-    from slip_sim.bags.analysis import model_series, stability
-    from slip_sim.models import registry
-
-    config, sim = model
-    try:
-        fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
-    except FixedPointError as exc:
-        return {"error": str(exc)}
-    eig = sorted(fp.eigenvalues, key=lambda e: -abs(e))
-    report: dict[str, Any] = {
-        "max_abs_eigenvalue": fp.max_abs_eigenvalue, "eigenvalues": [[e.real, e.imag] for e in eig],
-        "fixed_point": dict(zip(sim.section_names, map(float, fp.section), strict=True))}
-    if series is not None and len(series.sections) > REPLAY_MAX_STRIDES:
-        report["same_estimator"] = {"skipped": f"{len(series.sections)} strides (the replay runs up to "
-                                               f"{REPLAY_MAX_STRIDES}, ~30 ms a stride)"}
-    elif series is not None:
-        replay, fell = model_series(sim, np.asarray(fp.section, dtype=float), series)
-        found = stability(replay, bootstrap=bootstrap)
-        same: dict[str, Any] = {"sections": len(replay.sections), "fell": fell, "problems": found.problems,
-                                "recovery_strides": [r.recovery_strides for r in found.recoveries]}
-        if found.return_map is not None:
-            rm = found.return_map
-            same.update(max_abs_eigenvalue=rm.max_abs_eigenvalue, max_abs_eigenvalue_std=rm.max_abs_eigenvalue_std,
-                        max_abs_eigenvalue_interval=list(rm.max_abs_eigenvalue_interval), pairs=rm.pairs)
-        report["same_estimator"] = same
-    return report
-
-
-def read_run(path: str) -> tuple[list[Any], list[Any], dict[int, float]]:
-    """(stride events, joint states, stride-layer desired-speed updates by stamp) of a bag."""
-    from slip_msgs_py import biped_wire as wire
-
-    reader = open_bag(path)
-    wanted_topics = ("/slip/events/stride", "/slip/joint_states", "/slip/stride_layer/references")
-    strides: list[Any] = []
-    states: list[Any] = []
-    updates: dict[int, float] = {}
-    try:
-        wanted = [c for c in reader.connections if c.topic in wanted_topics]
-        for connection, _, raw in reader.messages(connections=wanted):
-            msg = reader.deserialize(raw, connection.msgtype)
-            if connection.topic == "/slip/events/stride":
-                strides.append(msg)
-            elif connection.topic == "/slip/joint_states":
-                states.append(msg)
-            elif "desired_speed" in msg.name:
-                updates[wire.stamp_ns(msg.header.stamp)] = float(msg.position[list(msg.name).index("desired_speed")])
-    except Exception as exc:  # a truncated file surfaces mid-iteration
-        raise BagError(f"{path}: unreadable past {len(strides)} strides ({type(exc).__name__}: "
-                       f"{str(exc)[:80]}); try slip-bag repair") from None
-    finally:
-        reader.close()
-    if not strides or len(states) < 2:
-        raise BagError(f"{path}: no complete stride recorded")
-    return strides, states, updates
+def reading_progress(what: str, total: int) -> Progress:
+    """The progress line of a long read: after 3 s, every 5 s, on stderr."""
+    return Progress(f"{PROG}: reading {what}", total, unit="messages", delay=3.0, interval=5.0)
 
 
 def analyze(path: str, as_json: bool, plots: str | None = None, bootstrap: int = 400) -> None:
+    """Print the analysis of a bag (the table and summary lines, or one JSON object); ``plots``: also
+    write the perturbation-response figure to that directory."""
     import json
 
-    from slip_sim.bags.analysis import MAP_NAMES, as_dicts, section_series, stability, stride_table
+    from slip_sim.bags.report import analyze_bag
 
-    strides, states, updates = read_run(path)
-    custom = stored_config(path)
-    model = stored_model(custom)
-    rows = stride_table(strides, states, float(model[1].weight) if model else None)
-    series = section_series(strides, updates)
-    found = stability(series, bootstrap=bootstrap)
-    model_result = model_stability(model, series, bootstrap) if model and found.return_map is not None else None
-    report: dict[str, Any] = {"bag": path, "strides": as_dicts(rows), "problems": found.problems}
-    if found.steady is not None:
-        st = found.steady
-        report["steady_state"] = {"first_stride": rows[st.first].index, "last_stride": rows[st.last].index,
-                                  "mean": dict(zip(MAP_NAMES, map(float, st.mean), strict=True)),
-                                  "spread": dict(zip(MAP_NAMES, map(float, st.spread), strict=True))}
-    if found.return_map is not None:
-        report["return_map"] = found.return_map.summary()
-    if model_result is not None:
-        report["model"] = model_result
-    report["recoveries"] = [
-        {"stride": rows[r.stride].index, "perturbation": dict(zip(MAP_NAMES, r.perturbation, strict=True)),
-         "recovery_strides": r.recovery_strides, "recovery_time_s": r.recovery_time, "overshoot": r.overshoot}
-        for r in found.recoveries]
+    progress = reading_progress(f"{STATES_TOPIC} and the stride events",
+                                message_count(path, STATES_TOPIC, STRIDE_TOPIC, STRIDE_REFERENCES_TOPIC))
+    try:
+        result = analyze_bag(path, bootstrap, progress)
+    finally:
+        progress.end_line()
+    report = result.report
     if plots:
         from slip_sim.figures.bags import plot_perturbation_responses
 
@@ -195,13 +68,26 @@ def analyze(path: str, as_json: bool, plots: str | None = None, bootstrap: int =
             Path(plots).mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise BagError(f"--plots {plots}: {exc}") from None
-        figure = plot_perturbation_responses(rows, [rows[r.stride].index for r in found.recoveries], Path(plots),
-                                             steady=found.center_section())
+        figure = plot_perturbation_responses(result.rows, result.perturbed_strides, Path(plots),
+                                             steady=result.stability.center_section())
         report["plots"] = [str(figure)]
     if as_json:
         print(json.dumps(finite_or_null(report), allow_nan=False))
         return
-    print_report(rows, report)
+    print_report(result.rows, report)
+
+
+def plot(path: str, out: str | None) -> None:
+    """Write the run figures and print their paths."""
+    from slip_sim.figures.bags import plot_bag
+
+    progress = reading_progress(STATES_TOPIC, message_count(path, STATES_TOPIC))
+    try:
+        written = plot_bag(path, out, progress)
+    finally:
+        progress.end_line()
+    for figure in written:
+        print(figure)
 
 
 def finite_or_null(value: Any) -> Any:
@@ -215,9 +101,8 @@ def finite_or_null(value: Any) -> Any:
     return value
 
 
-def print_report(rows: list[Any], report: dict[str, Any]) -> None:
-    import math
-
+def print_report(rows: list[StrideRecord], report: dict[str, Any]) -> None:
+    """The per-stride table, then one line per finding of ``report``."""
     print(f"{'stride':>6} {'t[s]':>8} {'v[m/s]':>7} {'delta':>7} {'alpha':>7} {'T[s]':>6} {'L[m]':>6} "
           f"{'vavg':>6} {'W[J]':>7} {'CoT':>6} {'v_des':>6}")
     for r in rows:
@@ -323,17 +208,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             play(args.bag, rate=args.rate, clock=args.clock,
                  topics=[t for t in args.topics.split(",") if t], domain_id=args.domain_id)
         elif args.command == "repair":
-            from slip_sim.bags.repair import RepairError, repair
+            from slip_sim.bags.repair import repair
 
-            try:
-                print(repair(args.bag, args.out).summary())
-            except RepairError as exc:
-                raise BagError(str(exc)) from None
+            print(repair(args.bag, args.out).summary())  # RepairError is a BagError
         elif args.command == "plot":
-            from slip_sim.figures.bags import plot_bag
-
-            for path in plot_bag(args.bag, args.out):
-                print(path)
+            plot(args.bag, args.out)
         elif args.command == "animate":
             from slip_sim.figures.bags import animate_bag
 
@@ -347,8 +226,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    # Run the imported module's main: under `python -m` this file is __main__, and BagError raised by
-    # modules that import slip_sim.cli.bag (the player) would be another class than __main__.BagError.
-    from slip_sim.cli import bag as cli
-
-    sys.exit(cli.main())
+    sys.exit(main())

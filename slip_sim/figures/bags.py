@@ -7,26 +7,23 @@
   (v, delta, alpha, alpha_dot) against the stride index, from ``/slip/events/stride``. Perturbations
   (the ``perturbation_*`` fields of a stride event, non-zero at the section they were applied) are
   marked on both. A long run (drawn reduced, below) also gets ``time_series_start.png``: its first
-  :data:`DETAIL_SECONDS` at full resolution with every event.
+  :data:`~slip_sim.bags.series.DETAIL_SECONDS` at full resolution with every event.
 - :func:`animate_bag` (``slip-bag animate BAG --out run.gif``): a GIF drawn from the recorded
   ``/slip/markers`` (the stick figure of ``slip_msgs_py.markers``), one frame per 1/fps sim second.
 - :func:`plot_perturbation_responses` (for ``slip-bag analyze --plots DIR``): section-state response
   after perturbations against the stride number, in the style of the thesis's Figs 5.6, 5.9, 5.10, with
   the ch. 4 neighbourhood of the steady value shaded.
 
-Angles are radians inside, degrees on the figures (the labels say so). Long runs are drawn
-downsampled, as a min/max envelope of at most :data:`MAX_POINTS_PER_LINE` points per line, while
-the bag is read (memory stays bounded). Reading ``/slip/joint_states`` decodes the CDR bytes of every
-message with numpy at fixed offsets (all messages share one layout; checked byte for byte, any other
-message is decoded by rosbags), so the cost is rosbags' raw read, ~10 us per message.
+Angles are radians inside, degrees on the figures (the labels say so). The run is read by
+:func:`slip_sim.bags.series.read_run_record`: long runs are drawn downsampled, as a min/max envelope
+of at most :data:`~slip_sim.bags.series.MAX_POINTS_PER_LINE` points per line built while the bag is
+read (memory stays bounded).
 """
 
 from __future__ import annotations
 
 import math
-import sys
 import textwrap
-import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,21 +40,16 @@ from matplotlib.patches import Circle
 from slip_msgs_py import biped_wire as wire
 from slip_msgs_py.markers import HIP_ID, LEFT_COLOR, NAMESPACE, RIGHT_COLOR
 from slip_sim.analysis.empirical import NEIGHBOURHOOD
-from slip_sim.bags.analysis import SECTION_KEYS, StrideRecord, section_of
-from slip_sim.cli.bag import PROG, BagError, open_bag
-
-STATES_TOPIC = "/slip/joint_states"
-MARKERS_TOPIC = "/slip/markers"
-TOUCHDOWN_TOPIC = "/slip/events/touchdown"
-LIFTOFF_TOPIC = "/slip/events/liftoff"
-STRIDE_TOPIC = "/slip/events/stride"
-FALL_TOPIC = "/slip/events/fall"
-EVENT_TOPICS = (TOUCHDOWN_TOPIC, LIFTOFF_TOPIC, STRIDE_TOPIC, FALL_TOPIC)
+from slip_sim.bags.analysis import StrideRecord
+from slip_sim.bags.errors import BagError
+from slip_sim.bags.reader import open_bag
+from slip_sim.bags.series import RunEvents, RunRecord, read_run_record
+from slip_sim.bags.topics import MARKERS_TOPIC, STATES_TOPIC
+from slip_sim.bags.writer import first_marker_stamp
+from slip_sim.progress import ProgressSink
 
 DPI = 120
-MAX_POINTS_PER_LINE = 20_000
 MAX_EVENT_LINES = 600  # touchdown + liftoff lines per axis beyond which the overview leaves them out
-DETAIL_SECONDS = 5.0  # sim s of the start of a long run drawn at full resolution
 DEFAULT_ANIMATION_SECONDS = 4.0  # sim s
 MAX_ANIMATION_FRAMES = 1500
 STAMP_SLACK_S = 10.0  # s: how far a bag timestamp may be off the message's own stamp (see _marker_messages)
@@ -96,355 +88,6 @@ def neighbourhood_half_width(key: str) -> float | None:
     return NEIGHBOURHOOD[name] if key == "speed_mps" else math.degrees(NEIGHBOURHOOD[name])
 
 
-# ----------------------------------------------------------------------------------------- reading
-
-
-@dataclass
-class Trace:
-    """One line to draw: sim time (s) and values, already reduced to a min/max envelope when long."""
-
-    time: np.ndarray
-    value: np.ndarray
-
-
-@dataclass
-class RunSeries:
-    """The per-tick signals of ``/slip/joint_states`` (angles in radians)."""
-
-    ticks: int  # messages read
-    bucket: int  # ticks per min/max bucket (1: every tick drawn)
-    forward_speed: Trace  # x_dot, m/s (base_x velocity)
-    hip_height: Trace  # y, m (base_z position)
-    trunk_pitch: Trace  # alpha, rad
-    left_leg_angle: Trace  # phi_l, rad
-    right_leg_angle: Trace  # phi_r, rad
-    left_hip_torque: Trace  # u_l, N m
-    right_hip_torque: Trace  # u_r, N m
-    trunk_reference: Trace  # alpha_r in effect, rad
-    desired_speed: Trace  # v_des in effect, m/s
-
-
-@dataclass
-class RunEvents:
-    """Event times (sim s) from the event topics."""
-
-    touchdown: dict[str, np.ndarray]  # leg name -> times
-    liftoff: dict[str, np.ndarray]
-    stride: np.ndarray  # the Poincare sections (left touchdown, post-impact)
-    fall: np.ndarray
-    perturbation: np.ndarray  # the sections at which a perturbation was applied
-
-
-@dataclass
-class StrideSections:
-    """The section state at the end of every recorded stride (``/slip/events/stride``)."""
-
-    index: np.ndarray  # stride_index
-    time: np.ndarray  # s
-    section: dict[str, np.ndarray]  # analysis.SECTION_KEYS -> values (m/s, deg, deg/s)
-    mean_speed: np.ndarray  # m/s over the stride
-    desired_speed: np.ndarray  # v_des in effect, m/s
-    perturbed: np.ndarray  # bool: a perturbation was applied at this section (included in ``section``)
-
-
-@dataclass
-class RunRecord:
-    bag: str
-    series: RunSeries  # the whole run (a min/max envelope when long)
-    head: RunSeries  # its first DETAIL_SECONDS at full resolution
-    bag_end: float  # s, sim time of the bag's last message (any topic)
-    events: RunEvents
-    strides: StrideSections
-
-    @property
-    def is_reduced(self) -> bool:
-        """The overview does not show every tick or every event: a detail figure is worth writing."""
-        return self.series.bucket > 1 or _event_count(self.events) > MAX_EVENT_LINES
-
-
-def _event_count(events: RunEvents) -> int:
-    return sum(len(v) for v in (*events.touchdown.values(), *events.liftoff.values()))
-
-
-def min_max_envelope(t: np.ndarray, y: np.ndarray, bucket: int) -> tuple[np.ndarray, np.ndarray]:
-    """The minimum and the maximum of every ``bucket`` consecutive samples, in time order (two points
-    per bucket; the last bucket may be shorter). ``bucket <= 2`` returns the samples unchanged."""
-    n = len(y)
-    if bucket <= 2 or n <= 2:
-        return t, y
-    full = n // bucket
-    picks: list[np.ndarray] = []
-    if full:
-        block = y[: full * bucket].reshape(full, bucket)
-        offsets = np.arange(full) * bucket
-        i_min, i_max = np.argmin(block, axis=1), np.argmax(block, axis=1)
-        pair = np.stack([np.minimum(i_min, i_max), np.maximum(i_min, i_max)], axis=1) + offsets[:, None]
-        picks.append(pair.ravel())
-    if n > full * bucket:
-        rest = y[full * bucket:]
-        i_min, i_max = int(np.argmin(rest)), int(np.argmax(rest))
-        picks.append(np.array(sorted({i_min, i_max})) + full * bucket)
-    index = np.concatenate(picks)
-    return t[index], y[index]
-
-
-class _Progress:
-    """Progress on stderr, only once reading has taken a while."""
-
-    def __init__(self, what: str, total: int, quiet_s: float = 3.0, every_s: float = 5.0) -> None:
-        self.what, self.total = what, max(total, 1)
-        self.start = time.monotonic()
-        self.next_report = self.start + quiet_s
-        self.every_s = every_s
-
-    def update(self, done: int) -> None:
-        now = time.monotonic()
-        if now >= self.next_report:
-            self.next_report = now + self.every_s
-            print(f"{PROG}: reading {self.what}: {done}/{self.total} messages ({100 * done / self.total:.0f} %)",
-                  file=sys.stderr, flush=True)
-
-
-@dataclass(frozen=True)
-class _JointStateLayout:
-    """Byte offsets of one little-endian CDR sensor_msgs/JointState (stamp at 4, 8 in the raw bytes)."""
-
-    size: int
-    names: tuple[str, ...]
-    position: int
-    velocity: int
-    effort: int
-    fixed: np.ndarray  # bool per byte: must equal the first message's (all but the stamp and the values)
-
-
-def _joint_state_layout(raw: bytes) -> _JointStateLayout | None:
-    """The layout of ``raw`` (CDR_LE: 4-byte encapsulation header, alignment relative to the body); None
-    when it is not the plain layout (other encapsulation, array lengths differing from the names)."""
-    body = 4
-
-    def u32(rel: int) -> int:
-        if body + rel + 4 > len(raw):
-            raise ValueError("truncated")
-        return int.from_bytes(raw[body + rel: body + rel + 4], "little")
-
-    def align(rel: int, n: int) -> int:
-        return rel + (-rel) % n
-
-    if raw[:2] != b"\x00\x01":
-        return None
-    try:
-        rel = 8 + 4 + u32(8)  # stamp (sec, nanosec), then frame_id
-        rel = align(rel, 4)
-        count = u32(rel)
-        rel += 4
-        names = []
-        for _ in range(count):
-            rel = align(rel, 4)
-            length = u32(rel)
-            names.append(raw[body + rel + 4: body + rel + 3 + length].decode())
-            rel += 4 + length
-        offsets = []
-        for _ in range(3):  # position, velocity, effort
-            rel = align(rel, 4)
-            if u32(rel) != count:
-                return None
-            rel += 4
-            if count:
-                rel = align(rel, 8)
-            offsets.append(body + rel)
-            rel += 8 * count
-    except (ValueError, UnicodeDecodeError):
-        return None
-    if body + rel != len(raw):
-        return None
-    fixed = np.ones(len(raw), dtype=bool)
-    fixed[body: body + 8] = False
-    for offset in offsets:
-        fixed[offset: offset + 8 * count] = False
-    return _JointStateLayout(len(raw), tuple(names), offsets[0], offsets[1], offsets[2], fixed)
-
-
-# the columns of /slip/joint_states that are drawn: (RunSeries field, array, joint name)
-_COLUMNS = (
-    ("forward_speed", "velocity", "base_x"), ("hip_height", "position", "base_z"),
-    ("trunk_pitch", "position", "trunk_pitch"), ("left_leg_angle", "position", "left_leg"),
-    ("right_leg_angle", "position", "right_leg"), ("left_hip_torque", "effort", "left_hip"),
-    ("right_hip_torque", "effort", "right_hip"), ("trunk_reference", "position", "trunk_reference"),
-    ("desired_speed", "position", "desired_speed"),
-)
-
-
-class _StateReducer:
-    """Decodes ``/slip/joint_states`` in chunks and keeps the min/max envelope of each drawn column."""
-
-    def __init__(self, bag: str, reader: Any, msgtype: str, expected: int, max_points: int) -> None:
-        self.bag, self.reader, self.msgtype = bag, reader, msgtype
-        self.bucket = max(1, math.ceil(2 * expected / max_points)) if expected > max_points else 1
-        self.chunk_size = self.bucket * max(1, 20_000 // self.bucket)
-        self.layout: _JointStateLayout | None = None
-        self.first: np.ndarray | None = None
-        self.pending: list[bytes] = []
-        self.ticks = 0
-        self.values: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {name: [] for name, _, _ in _COLUMNS}
-        self.head_end: float | None = None  # sim s: ticks before it are also kept at full resolution
-        self.head_ticks = 0
-        self.head: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {name: [] for name, _, _ in _COLUMNS}
-
-    def add(self, raw: bytes) -> None:
-        if self.first is None:
-            self.layout = _joint_state_layout(raw)
-            if self.layout is not None and not (self.layout.names[: len(wire.STATE_NAMES)] == wire.STATE_NAMES
-                                                and self._layout_agrees(raw, self.layout)):
-                self.layout = None  # every message goes through rosbags (which reports a wrong layout)
-            self.first = np.frombuffer(raw, dtype=np.uint8)
-        self.pending.append(raw)
-        if len(self.pending) >= self.chunk_size:
-            self.flush()
-
-    def _layout_agrees(self, raw: bytes, layout: _JointStateLayout) -> bool:
-        msg = self.reader.deserialize(raw, self.msgtype)
-        n = len(layout.names)
-        fast = np.frombuffer(raw, dtype="<f8", count=n, offset=layout.position)
-        return tuple(msg.name) == layout.names and np.array_equal(fast, np.asarray(msg.position), equal_nan=True)
-
-    def _decode_fast(self, chunk: list[bytes]) -> tuple[np.ndarray, dict[str, np.ndarray]] | None:
-        layout, first = self.layout, self.first
-        if layout is None or first is None or any(len(raw) != layout.size for raw in chunk):
-            return None
-        rows = np.frombuffer(b"".join(chunk), dtype=np.uint8).reshape(len(chunk), layout.size)
-        if not (rows[:, layout.fixed] == first[layout.fixed]).all():
-            return None
-        n = len(layout.names)
-
-        def floats(offset: int) -> np.ndarray:
-            return np.ascontiguousarray(rows[:, offset: offset + 8 * n]).view("<f8")
-
-        sec = np.ascontiguousarray(rows[:, 4:8]).view("<i4").ravel().astype(np.int64)
-        nanosec = np.ascontiguousarray(rows[:, 8:12]).view("<u4").ravel().astype(np.int64)
-        arrays = {"position": floats(layout.position), "velocity": floats(layout.velocity),
-                  "effort": floats(layout.effort)}
-        return (sec * 1_000_000_000 + nanosec) * 1e-9, arrays
-
-    def _decode_slow(self, chunk: list[bytes]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        n = len(wire.STATE_NAMES)
-        t = np.empty(len(chunk))
-        arrays = {key: np.empty((len(chunk), n)) for key in ("position", "velocity", "effort")}
-        for i, raw in enumerate(chunk):
-            msg = self.reader.deserialize(raw, self.msgtype)
-            if tuple(msg.name[:n]) != wire.STATE_NAMES or min(len(msg.position), len(msg.velocity)) < n:
-                raise BagError(f"{self.bag}: {STATES_TOPIC} message {self.ticks + i} does not have the "
-                               f"slip_biped joint layout (names {list(msg.name)[:4]}...)")
-            t[i] = wire.stamp_ns(msg.header.stamp) * 1e-9
-            arrays["position"][i] = msg.position[:n]
-            arrays["velocity"][i] = msg.velocity[:n]
-            arrays["effort"][i] = msg.effort[:n] if len(msg.effort) >= n else np.zeros(n)
-        return t, arrays
-
-    def flush(self) -> None:
-        if not self.pending:
-            return
-        chunk, self.pending = self.pending, []
-        decoded = self._decode_fast(chunk)
-        t, arrays = decoded if decoded is not None else self._decode_slow(chunk)
-        self.ticks += len(chunk)
-        if self.head_end is None:
-            self.head_end = float(t[0]) + DETAIL_SECONDS
-        in_head = t < self.head_end
-        self.head_ticks += int(np.count_nonzero(in_head))
-        for name, array, joint in _COLUMNS:
-            column = arrays[array][:, wire.INDEX[joint]]
-            self.values[name].append(min_max_envelope(t, column, self.bucket))
-            if in_head.any():
-                self.head[name].append((t[in_head], column[in_head]))
-
-    @staticmethod
-    def _series(ticks: int, bucket: int, values: dict[str, list[tuple[np.ndarray, np.ndarray]]]) -> RunSeries:
-        def trace(name: str) -> Trace:
-            parts = values[name]
-            return Trace(np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
-
-        return RunSeries(ticks, bucket, **{name: trace(name) for name, _, _ in _COLUMNS})
-
-    def series(self) -> tuple[RunSeries, RunSeries]:
-        """(the whole run as drawn, its first :data:`DETAIL_SECONDS` at full resolution)."""
-        self.flush()
-        return self._series(self.ticks, self.bucket, self.values), self._series(self.head_ticks, 1, self.head)
-
-
-def read_run(bag: str, max_points: int = MAX_POINTS_PER_LINE) -> RunRecord:
-    """Everything :func:`plot_bag` draws, in one pass over the bag. Raises :class:`BagError` for a
-    missing or foreign bag, or one without ``/slip/joint_states``."""
-    reader = open_bag(bag)
-    try:
-        by_topic = {c.topic: c for c in reader.connections}
-        states = by_topic.get(STATES_TOPIC)
-        if states is None or states.msgcount < 2:
-            raise BagError(f"{bag}: no {STATES_TOPIC} recorded (nothing to plot)")
-        reducer = _StateReducer(bag, reader, states.msgtype, states.msgcount, max_points)
-        events: dict[str, list[Any]] = {topic: [] for topic in EVENT_TOPICS}
-        wanted = [c for c in reader.connections if c.topic == STATES_TOPIC or c.topic in EVENT_TOPICS]
-        progress = _Progress(STATES_TOPIC, states.msgcount)
-        try:
-            for i, (connection, _, raw) in enumerate(reader.messages(connections=wanted)):
-                if connection.topic == STATES_TOPIC:
-                    reducer.add(raw)
-                else:
-                    events[connection.topic].append(reader.deserialize(raw, connection.msgtype))
-                if i % 50_000 == 0:
-                    progress.update(reducer.ticks + len(reducer.pending))
-            series, head = reducer.series()
-        except BagError:
-            raise
-        except Exception as exc:  # a truncated or corrupt file surfaces mid-iteration
-            raise BagError(f"{bag}: unreadable after {reducer.ticks} {STATES_TOPIC} messages "
-                           f"({type(exc).__name__}: {str(exc)[:80]})") from None
-        bag_end = reader.end_time * 1e-9
-    finally:
-        reader.close()
-    if series.ticks < 2:
-        raise BagError(f"{bag}: fewer than two {STATES_TOPIC} messages (nothing to plot)")
-    try:
-        return RunRecord(bag, series=series, head=head, bag_end=bag_end, events=_event_times(events),
-                         strides=_stride_sections(events[STRIDE_TOPIC]))
-    except (wire.WireError, KeyError, IndexError) as exc:
-        raise BagError(f"{bag}: an event message does not have the slip_biped layout ({exc})") from None
-
-
-def _stamp_s(msg: Any) -> float:
-    return wire.stamp_ns(msg.header.stamp) * 1e-9
-
-
-def _event_times(events: Mapping[str, list[Any]]) -> RunEvents:
-    def per_leg(messages: list[Any]) -> dict[str, np.ndarray]:
-        legs = [(wire.LEG_NAME.get(int(wire.event_fields(m).get("event_leg", -1.0)), ""), _stamp_s(m))
-                for m in messages]
-        return {leg: np.array([t for name, t in legs if name == leg]) for leg in ("left", "right")}
-
-    return RunEvents(
-        per_leg(events[TOUCHDOWN_TOPIC]), per_leg(events[LIFTOFF_TOPIC]),
-        np.array([_stamp_s(m) for m in events[STRIDE_TOPIC]]), np.array([_stamp_s(m) for m in events[FALL_TOPIC]]),
-        np.array([_stamp_s(m) for m in events[STRIDE_TOPIC] if _is_perturbed(m)]),
-    )
-
-
-def _is_perturbed(stride: Any) -> bool:
-    fields = wire.event_fields(stride)
-    return any(fields.get(name, 0.0) != 0.0 for name in wire.PERTURBATION_FIELDS)
-
-
-def _stride_sections(strides: list[Any]) -> StrideSections:
-    sections = [section_of(wire.state_from(m)) for m in strides]
-    fields = [wire.event_fields(m) for m in strides]
-    return StrideSections(
-        np.array([int(f["stride_index"]) for f in fields], dtype=int),
-        np.array([_stamp_s(m) for m in strides]),
-        {key: np.array([s[key] for s in sections]) for key in SECTION_KEYS},
-        np.array([f.get("mean_speed", math.nan) for f in fields]),
-        np.array([float(m.position[wire.INDEX["desired_speed"]]) for m in strides]),
-        np.array([_is_perturbed(m) for m in strides], dtype=bool),
-    )
-
-
 # ----------------------------------------------------------------------------------------- figures
 
 
@@ -464,7 +107,8 @@ def _between(times: np.ndarray, low: float, high: float) -> np.ndarray:
 
 def time_series_figure(run: RunRecord, detail: bool = False) -> Figure:
     """Forward speed, hip height, trunk pitch, leg angles and hip torques against sim time, events
-    marked; ``detail``: the first :data:`DETAIL_SECONDS` at full resolution instead of the whole run.
+    marked; ``detail``: the first :data:`~slip_sim.bags.series.DETAIL_SECONDS` at full resolution instead
+    of the whole run.
     Beyond :data:`MAX_EVENT_LINES` touchdowns and liftoffs (strides likewise) the overview leaves
     those lines out (they would fill it); perturbations and falls are always marked."""
     s = run.head if detail else run.series
@@ -475,7 +119,7 @@ def time_series_figure(run: RunRecord, detail: bool = False) -> Figure:
                    {leg: _between(v, low, high) for leg, v in run.events.liftoff.items()},
                    _between(run.events.stride, low, high), _between(run.events.fall, low, high),
                    _between(run.events.perturbation, low, high))
-    draw_steps = _event_count(ev) <= MAX_EVENT_LINES
+    draw_steps = ev.step_count() <= MAX_EVENT_LINES
     draw_strides = len(ev.stride) <= MAX_EVENT_LINES
     fig = Figure(figsize=(11.0, 12.0), dpi=DPI, layout="constrained")
     axes = fig.subplots(5, 1, sharex=True)
@@ -530,7 +174,7 @@ def time_series_figure(run: RunRecord, detail: bool = False) -> Figure:
     if s.bucket > 1:
         notes.append(f"drawn as min/max of every {s.bucket} ticks")
     if not draw_steps:
-        notes.append(f"{_event_count(ev)} touchdown/liftoff lines left out")
+        notes.append(f"{ev.step_count()} touchdown/liftoff lines left out")
     if not draw_strides:
         notes.append("stride lines left out")
     if detail:
@@ -587,16 +231,22 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
-def plot_bag(bag: str, out: str | None) -> list[Path]:
+def is_reduced(run: RunRecord) -> bool:
+    """The overview does not show every tick or every event: a detail figure is worth writing."""
+    return run.series.bucket > 1 or run.events.step_count() > MAX_EVENT_LINES
+
+
+def plot_bag(bag: str, out: str | None, progress: ProgressSink | None = None) -> list[Path]:
     """Write ``time_series.png``, for a long run also ``time_series_start.png`` (its first
-    :data:`DETAIL_SECONDS` at full resolution, every event drawn) and, when a stride was recorded,
-    ``strides.png`` to ``out`` (default ``BAG/plots``); return the paths written."""
-    run = read_run(bag)
+    :data:`~slip_sim.bags.series.DETAIL_SECONDS` at full resolution, every event drawn) and, when a
+    stride was recorded, ``strides.png`` to ``out`` (default ``BAG/plots``); return the paths written.
+    ``progress`` (anything with ``update``) counts the ``/slip/joint_states`` messages read."""
+    run = read_run_record(bag, progress=progress)
     out_dir = Path(out) if out is not None else Path(bag) / "plots"
     if out_dir.exists() and not out_dir.is_dir():
         raise BagError(f"{out_dir}: exists and is not a directory")
     written = [_save(time_series_figure(run), out_dir / "time_series.png")]
-    if run.is_reduced:
+    if is_reduced(run):
         written.append(_save(time_series_figure(run, detail=True), out_dir / "time_series_start.png"))
     strides = stride_figure(run)
     if strides is not None:
@@ -777,13 +427,6 @@ class _StickFigure:
         return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
 
 
-def _marker_array_stamp(raw: bytes) -> int | None:
-    """Sim time (ns) of the first marker's header in a little-endian CDR MarkerArray (None: no marker)."""
-    if len(raw) < 16 or raw[:2] != b"\x00\x01" or int.from_bytes(raw[4:8], "little") == 0:
-        return None
-    return int.from_bytes(raw[8:12], "little", signed=True) * 1_000_000_000 + int.from_bytes(raw[12:16], "little")
-
-
 def _marker_messages(reader: Any, connection: Any, low: float, high: float) -> tuple[np.ndarray, list[bytes]]:
     """(sim times in s, sorted; raw messages) of the marker arrays stamped in [low, high].
 
@@ -794,7 +437,7 @@ def _marker_messages(reader: Any, connection: Any, low: float, high: float) -> t
     found: list[tuple[int, bytes]] = []
     checked = False
     for _, timestamp, raw in reader.messages(connections=[connection], **window):
-        stamp = _marker_array_stamp(raw)
+        stamp = first_marker_stamp(raw)
         if not checked and stamp is not None:  # the byte offsets against the real decoder, once
             msg = reader.deserialize(raw, connection.msgtype)
             checked = wire.stamp_ns(msg.markers[0].header.stamp) == stamp

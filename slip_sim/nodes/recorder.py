@@ -20,7 +20,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
 from slip_msgs_py import topics
-from slip_sim.bags.writer import BagRecorder, RecordingError
+from slip_sim.bags.errors import RecordingError
+from slip_sim.bags.writer import BagRecorder
 from slip_sim.nodes.node_main import run_node, stop_requested
 from slip_sim.nodes.recorder_watch import RECORDER_NODE
 

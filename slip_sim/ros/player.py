@@ -36,7 +36,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from types import FrameType
 from typing import Any
 
@@ -48,9 +48,11 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from slip_msgs_py import topics
-from slip_sim.cli.bag import BagError, open_bag
+from slip_sim.bags.errors import BagError
+from slip_sim.bags.reader import open_bag
 from slip_sim.nodes.recorder import get_message
 from slip_sim.nodes.recorder_watch import RECORDER_NODE, RecorderWatch
+from slip_sim.progress import Progress
 
 PROG = "slip-bag play"
 NODE_NAME = "slip_player"
@@ -81,8 +83,8 @@ class Selection:
 
 
 @dataclass
-class Progress:
-    """Counts and the throttled progress line on stderr."""
+class PlayCounts:
+    """What was played, for the summary line (bag times in ns, wall times monotonic s)."""
 
     total: int
     bag_start: int
@@ -90,36 +92,14 @@ class Progress:
     published: int = 0
     synthesized: int = 0
     last_time: int | None = None
-    last_print: float = field(default_factory=time.monotonic)
-    open_line: bool = False  # a progress line without its newline is on the terminal
-    started: float | None = None  # monotonic time of the first message's slot
-    finished: float | None = None  # monotonic time after the last publish
+    started: float | None = None  # the first message's slot
+    finished: float | None = None  # after the last publish
     interrupted: bool = False
 
-    def update(self, timestamp: int) -> None:
-        """Count one published bag message; show the progress at most every :data:`PROGRESS_PERIOD`
-        (one line updated in place on a terminal, a new line each time otherwise)."""
-        self.published += 1
-        self.last_time = timestamp
-        now = time.monotonic()
-        if now - self.last_print < PROGRESS_PERIOD:
-            return
-        self.last_print = now
-        line = (f"{PROG}: {self.published}/{self.total} messages, bag time "
-                f"{(timestamp - self.bag_start) * 1e-9:.3f}/{(self.bag_end - self.bag_start) * 1e-9:.3f} s")
-        if sys.stderr.isatty():
-            sys.stderr.write(f"\r{line}\x1b[K")
-            self.open_line = True
-        else:
-            sys.stderr.write(line + "\n")
-        sys.stderr.flush()
-
-    def end_line(self) -> None:
-        """End the in-place progress line, if one is showing."""
-        if self.open_line:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
-            self.open_line = False
+    def progress_detail(self) -> str:
+        """How far the bag time has got, for the progress line."""
+        last = self.bag_start if self.last_time is None else self.last_time
+        return f"bag time {(last - self.bag_start) * 1e-9:.3f}/{(self.bag_end - self.bag_start) * 1e-9:.3f} s"
 
     def summary(self, rate: float) -> str:
         """The one-line summary printed at the end."""
@@ -264,23 +244,31 @@ def sleep_until(due: float) -> None:
 
 
 def publish_all(reader: Any, selection: Selection, publishers: dict[int, Publisher], rate: float,
-                progress: Progress) -> None:
-    """Publish every selected message at its due wall time (see the module doc), in bag order."""
+                counts: PlayCounts) -> None:
+    """Publish every selected message at its due wall time (see the module doc), in bag order, counting
+    them in ``counts``; the count and the bag time reached are shown on stderr every
+    :data:`PROGRESS_PERIOD` s (one line rewritten in place on a terminal)."""
     make_clock = clock_message_factory() if selection.synthesize_clock else None
-    t0 = progress.last_print = time.monotonic()
-    last_clock: int | None = None
     if not selection.connections:  # AnyReader.messages(connections=[]) would read every connection
         return
-    for connection, timestamp, raw in reader.messages(connections=selection.connections):
-        sleep_until(t0 + (timestamp - progress.bag_start) * 1e-9 / rate)
-        if STOP.is_set():
-            raise KeyboardInterrupt
-        if make_clock is not None and timestamp != last_clock:
-            publishers[-1].publish(make_clock(timestamp))
-            last_clock = timestamp
-            progress.synthesized += 1
-        publishers[connection.id].publish(bytes(raw))
-        progress.update(timestamp)
+    progress = Progress(PROG, selection.total, unit="messages", interval=PROGRESS_PERIOD, delay=PROGRESS_PERIOD)
+    t0 = time.monotonic()
+    last_clock: int | None = None
+    try:
+        for connection, timestamp, raw in reader.messages(connections=selection.connections):
+            sleep_until(t0 + (timestamp - counts.bag_start) * 1e-9 / rate)
+            if STOP.is_set():
+                raise KeyboardInterrupt
+            if make_clock is not None and timestamp != last_clock:
+                publishers[-1].publish(make_clock(timestamp))
+                last_clock = timestamp
+                counts.synthesized += 1
+            publishers[connection.id].publish(bytes(raw))
+            counts.published += 1
+            counts.last_time = timestamp
+            progress.set(counts.published, counts.progress_detail())
+    finally:
+        progress.end_line()
 
 
 def wait_for_acks(publishers: dict[int, Publisher], timeout: float) -> None:
@@ -331,20 +319,19 @@ def play(bag: str, rate: float = 1.0, clock: bool = False, topics: list[str] | N
     reader = open_bag(bag)
     try:
         selection = select(reader, clock, topics)
-        progress = Progress(selection.total, reader.start_time, reader.end_time)
+        counts = PlayCounts(selection.total, reader.start_time, reader.end_time)
         try:
             with sigterm_as_interrupt():
-                _play_on_ros(reader, selection, rate, domain_id, progress, (wait_for_subscribers, settle))
+                _play_on_ros(reader, selection, rate, domain_id, counts, (wait_for_subscribers, settle))
         except KeyboardInterrupt:
-            progress.interrupted = True
-        progress.interrupted = progress.interrupted or STOP.is_set()
-        progress.end_line()
-        print(progress.summary(rate), flush=True)
+            counts.interrupted = True
+        counts.interrupted = counts.interrupted or STOP.is_set()
+        print(counts.summary(rate), flush=True)
     finally:
         reader.close()
 
 
-def _play_on_ros(reader: Any, selection: Selection, rate: float, domain_id: int | None, progress: Progress,
+def _play_on_ros(reader: Any, selection: Selection, rate: float, domain_id: int | None, counts: PlayCounts,
                  waits: tuple[float, float]) -> None:
     """Bring up the node on its own context, wait for subscribers, play, and always tear it down."""
     context = rclpy.Context()
@@ -358,9 +345,9 @@ def _play_on_ros(reader: Any, selection: Selection, rate: float, domain_id: int 
         await_subscribers(node, publishers, *waits, recorder=RecorderWatch(node),
                           spin=lambda: executor.spin_once(timeout_sec=0.02))
         executor.remove_node(node)
-        progress.started = time.monotonic()
-        publish_all(reader, selection, publishers, rate, progress)
-        progress.finished = time.monotonic()
+        counts.started = time.monotonic()
+        publish_all(reader, selection, publishers, rate, counts)
+        counts.finished = time.monotonic()
         wait_for_acks(publishers, ACK_TIMEOUT)
     finally:
         if node is not None:

@@ -1,0 +1,206 @@
+"""Opening and reading recorded runs (rosbag2, mcap or sqlite3) with rosbags' ``AnyReader``.
+
+:func:`open_bag` checks that a path is a readable slip_biped bag and raises :class:`BagError` with a
+one-line reason otherwise (missing, no metadata.yaml after a killed recorder, foreign or truncated
+files, no ``/slip/`` topics). :func:`bag_info` is what ``slip-bag info`` shows, :func:`read_run` the
+messages the per-stride analysis needs, :func:`stored_config` and :func:`stored_model` the
+configuration the recorder stored in the bag's metadata. The joint states are decoded in chunks by
+:class:`slip_sim.bags.decode.ChunkDecoder`. The heavier libraries (rosbags, the model registry, the
+wire schema) are imported by the functions that use them, so ``slip-bag --help`` and ``slip-bag
+info`` start quickly.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from slip_sim.bags.decode import ChunkDecoder, JointStateLayoutError, JointStates
+from slip_sim.bags.errors import BagError
+from slip_sim.bags.topics import (
+    ACTIVE_LAYERS_TOPIC,
+    CONFIG_KEY,
+    CONFIG_PATH_KEY,
+    STATE_TYPE,
+    STATES_TOPIC,
+    STRIDE_REFERENCES_TOPIC,
+    STRIDE_TOPIC,
+)
+from slip_sim.progress import ProgressSink
+
+if TYPE_CHECKING:
+    from rosbags.highlevel import AnyReader
+
+    from slip_sim.config import ModelConfig
+
+CHUNK_MESSAGES = 20_000  # state messages decoded at once
+
+
+def open_bag(path: str) -> AnyReader:
+    """An open reader of the bag at ``path`` (close it); :class:`BagError` if it is not a readable
+    slip_biped bag."""
+    from rosbags.highlevel import AnyReader
+
+    bag = Path(path)
+    if not bag.exists():
+        raise BagError(f"{bag}: no such bag")
+    if bag.is_dir() and not (bag / "metadata.yaml").exists() and (any(bag.glob("*.mcap")) or any(bag.glob("*.db3"))):
+        raise BagError(f"{bag}: no metadata.yaml (the recorder did not close it); recover it with "
+                       f"`slip-bag repair {bag}`")
+    try:
+        reader = AnyReader([bag])
+        reader.open()
+    except Exception as exc:  # rosbags raises several types for foreign files
+        raise BagError(f"{bag}: not a readable rosbag2 bag ({type(exc).__name__}: {str(exc)[:80]})") from None
+    if not any(c.topic.startswith("/slip/") for c in reader.connections):
+        reader.close()
+        raise BagError(f"{bag}: has no /slip/ topics (not a slip_biped run)")
+    return reader
+
+
+def message_count(path: str, *topics: str) -> int:
+    """How many messages ``topics`` have in the bag (0 if none); :class:`BagError` as :func:`open_bag`."""
+    reader = open_bag(path)
+    try:
+        return sum(c.msgcount for c in reader.connections if c.topic in topics)
+    finally:
+        reader.close()
+
+
+def stored_config(path: str) -> dict[str, str]:
+    """The ``custom_data`` of the bag's metadata ({} without metadata.yaml); the recorder stores the
+    configuration there (also in ``/slip/run_config``, see :data:`slip_sim.bags.writer.RUN_CONFIG_TOPIC`)."""
+    import yaml
+
+    metadata = Path(path) / "metadata.yaml"
+    if not metadata.exists():
+        return {}
+    information = (yaml.safe_load(metadata.read_text()) or {}).get("rosbag2_bagfile_information", {})
+    return dict(information.get("custom_data", {}) or {})
+
+
+def stored_model(custom: dict[str, str]) -> tuple[ModelConfig, Any] | None:
+    """(configuration, model) of the configuration stored in the bag, when there is one that loads."""
+    from slip_sim.config import ConfigError, load_config
+    from slip_sim.models import registry
+
+    text = custom.get(CONFIG_KEY)
+    if not text:
+        return None
+    with tempfile.NamedTemporaryFile("w", suffix=".yaml") as handle:
+        handle.write(text)
+        handle.flush()
+        try:
+            config = load_config(handle.name)
+            return config, registry.build(config)
+        except ConfigError:
+            return None
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """One connection of a bag: topic, type and message count."""
+
+    topic: str
+    msgtype: str
+    count: int
+
+
+@dataclass(frozen=True)
+class BagInfo:
+    """What ``slip-bag info`` shows (times in ns of sim time)."""
+
+    path: str
+    duration: int
+    start_time: int
+    end_time: int
+    message_count: int
+    config_path: str | None  # the configuration file the run was started with (None: not stored)
+    topics: list[TopicInfo]  # sorted by topic
+    #: (bag time, the /slip/active_layers status message) of every layer switch; None: no such topic
+    active_layers: list[tuple[int, str]] | None
+
+
+def bag_info(path: str) -> BagInfo:
+    """Topics, counts, duration, the stored configuration and the layer switches of a bag."""
+    reader = open_bag(path)
+    try:
+        topics = [TopicInfo(c.topic, c.msgtype, c.msgcount) for c in sorted(reader.connections, key=lambda c: c.topic)]
+        layers = [c for c in reader.connections if c.topic == ACTIVE_LAYERS_TOPIC]
+        try:
+            switches = [(timestamp, _status_text(reader.deserialize(raw, connection.msgtype)))
+                        for connection, timestamp, raw in reader.messages(connections=layers)] if layers else None
+        except Exception as exc:  # a truncated file surfaces mid-iteration
+            raise BagError(f"{path}: {ACTIVE_LAYERS_TOPIC} unreadable ({type(exc).__name__}: {str(exc)[:80]}); "
+                           f"try slip-bag repair") from None
+        return BagInfo(path, reader.duration, reader.start_time, reader.end_time, reader.message_count,
+                       stored_config(path).get(CONFIG_PATH_KEY), topics, switches)
+    finally:
+        reader.close()
+
+
+def _status_text(status: Any) -> str:
+    """The ``message`` of a diagnostic_msgs/DiagnosticStatus."""
+    return str(status.message)
+
+
+@dataclass
+class RunMessages:
+    """What the per-stride analysis reads of a run."""
+
+    strides: list[Any]  # /slip/events/stride (rosbags' decoded messages)
+    states: JointStates  # /slip/joint_states: stamps and the biped's joint arrays
+    desired_speed_updates: dict[int, float]  # the stride layer's desired-speed updates by stamp (ns)
+
+
+def read_run(path: str, progress: ProgressSink | None = None) -> RunMessages:
+    """The stride events, joint states and stride-layer desired-speed updates of a bag. Raises
+    :class:`BagError` for a bag that cannot be read to the end or has no complete stride, and
+    :class:`~slip_msgs_py.biped_wire.WireError` when the joint states are not the biped's.
+    ``progress`` (anything with ``update``) is told of every 10,000 messages read."""
+    from slip_msgs_py import biped_wire as wire
+
+    reader = open_bag(path)
+    wanted_topics = (STRIDE_TOPIC, STATES_TOPIC, STRIDE_REFERENCES_TOPIC)
+    strides: list[Any] = []
+    updates: dict[int, float] = {}
+    parts: list[JointStates] = []
+    pending: list[bytes] = []
+    read = 0
+    try:
+        wanted = [c for c in reader.connections if c.topic in wanted_topics]
+        state_type = next((c.msgtype for c in wanted if c.topic == STATES_TOPIC), STATE_TYPE)
+        states = ChunkDecoder(lambda raw: reader.deserialize(raw, state_type), wire.STATE_NAMES)
+        for connection, _, raw in reader.messages(connections=wanted):
+            if connection.topic == STATES_TOPIC:
+                pending.append(raw)
+                if len(pending) == CHUNK_MESSAGES:
+                    parts.append(states.decode(pending))
+                    pending = []
+            else:
+                msg: Any = reader.deserialize(raw, connection.msgtype)
+                if connection.topic == STRIDE_TOPIC:
+                    strides.append(msg)
+                elif "desired_speed" in msg.name:
+                    speed = msg.position[list(msg.name).index("desired_speed")]
+                    updates[wire.stamp_ns(msg.header.stamp)] = float(speed)
+            read += 1
+            if progress is not None and read % 10_000 == 0:
+                progress.update(10_000)
+        parts.append(states.decode(pending))
+    except JointStateLayoutError as exc:
+        raise wire.WireError(f"{STATES_TOPIC} message {exc.index}: expected the biped joint names "
+                             f"{list(wire.STATE_NAMES)}, got {exc.names[:20]}") from None
+    except Exception as exc:  # a truncated file surfaces mid-iteration
+        raise BagError(f"{path}: unreadable past {len(strides)} strides ({type(exc).__name__}: "
+                       f"{str(exc)[:80]}); try slip-bag repair") from None
+    finally:
+        reader.close()
+    if progress is not None and read % 10_000:
+        progress.update(read % 10_000)
+    run = RunMessages(strides, JointStates.concatenate(parts, len(wire.STATE_NAMES)), updates)
+    if not run.strides or len(run.states) < 2:
+        raise BagError(f"{path}: no complete stride recorded")
+    return run

@@ -1,0 +1,109 @@
+"""What ``slip-bag analyze`` reports about a recorded run, as a result (the command prints it).
+
+:func:`analyze_bag` reads the run (:func:`slip_sim.bags.reader.read_run`), builds the per-stride table,
+the steady state, the empirical return map with its eigenvalues and the recovery after each
+perturbation (:mod:`slip_sim.bags.analysis`), and, when the bag stores a configuration that loads, the
+model's fixed point and eigenvalues (:func:`model_stability`) for comparison. The JSON report's keys
+are those of :attr:`BagAnalysis.report`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
+from slip_sim.bags.analysis import (
+    MAP_NAMES,
+    SectionSeries,
+    Stability,
+    StrideRecord,
+    as_dicts,
+    model_series,
+    section_series,
+    stability,
+    stride_table,
+)
+from slip_sim.bags.reader import read_run, stored_config, stored_model
+from slip_sim.models import registry
+from slip_sim.progress import ProgressSink
+
+if TYPE_CHECKING:
+    from slip_sim.config import ModelConfig
+
+#: the longest bag whose perturbations are replayed on the model (accurate engine, ~30 ms a stride)
+REPLAY_MAX_STRIDES = 1000
+
+
+def model_stability(model: tuple[ModelConfig, Any], series: SectionSeries | None = None,
+                    bootstrap: int = 400) -> dict[str, Any]:
+    """The model's fixed point and eigenvalues, for comparison with the bag (``error`` if it has no fixed
+    point). With ``series`` (the bag's), also the bag's estimator applied to the model under the bag's
+    perturbations (``same_estimator``: max|eig| and the recovery after each perturbation; ``skipped``
+    beyond :data:`REPLAY_MAX_STRIDES` strides)."""
+    config, sim = model
+    try:
+        fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
+    except FixedPointError as exc:
+        return {"error": str(exc)}
+    eig = sorted(fp.eigenvalues, key=lambda e: -abs(e))
+    report: dict[str, Any] = {
+        "max_abs_eigenvalue": fp.max_abs_eigenvalue, "eigenvalues": [[e.real, e.imag] for e in eig],
+        "fixed_point": dict(zip(sim.section_names, map(float, fp.section), strict=True))}
+    if series is not None and len(series.sections) > REPLAY_MAX_STRIDES:
+        report["same_estimator"] = {"skipped": f"{len(series.sections)} strides (the replay runs up to "
+                                               f"{REPLAY_MAX_STRIDES}, ~30 ms a stride)"}
+    elif series is not None:
+        replay, fell = model_series(sim, np.asarray(fp.section, dtype=float), series)
+        found = stability(replay, bootstrap=bootstrap)
+        same: dict[str, Any] = {"sections": len(replay.sections), "fell": fell, "problems": found.problems,
+                                "recovery_strides": [r.recovery_strides for r in found.recoveries]}
+        if found.return_map is not None:
+            rm = found.return_map
+            same.update(max_abs_eigenvalue=rm.max_abs_eigenvalue, max_abs_eigenvalue_std=rm.max_abs_eigenvalue_std,
+                        max_abs_eigenvalue_interval=list(rm.max_abs_eigenvalue_interval), pairs=rm.pairs)
+        report["same_estimator"] = same
+    return report
+
+
+@dataclass
+class BagAnalysis:
+    """The analysis of one bag: the table rows, the stability estimates and the report built from them."""
+
+    rows: list[StrideRecord]
+    stability: Stability
+    report: dict[str, Any]  # bag, strides, problems[, steady_state][, return_map][, model], recoveries
+
+    @property
+    def perturbed_strides(self) -> list[int]:
+        """The stride index (:attr:`StrideRecord.index`) of every perturbation with a recovery entry."""
+        return [self.rows[r.stride].index for r in self.stability.recoveries]
+
+
+def analyze_bag(path: str, bootstrap: int = 400, progress: ProgressSink | None = None) -> BagAnalysis:
+    """Analyse the run recorded in ``path`` (see the module doc); ``bootstrap`` resamples for the
+    eigenvalue uncertainty, ``progress`` (anything with ``update``) counts the messages read.
+    Raises :class:`~slip_sim.bags.errors.BagError` for a bag that cannot be read and
+    :class:`~slip_msgs_py.biped_wire.WireError` for one that is not a biped run."""
+    run = read_run(path, progress)
+    model = stored_model(stored_config(path))
+    rows = stride_table(run.strides, run.states, float(model[1].weight) if model else None)
+    series = section_series(run.strides, run.desired_speed_updates)
+    found = stability(series, bootstrap=bootstrap)
+    report: dict[str, Any] = {"bag": path, "strides": as_dicts(rows), "problems": found.problems}
+    if found.steady is not None:
+        st = found.steady
+        report["steady_state"] = {"first_stride": rows[st.first].index, "last_stride": rows[st.last].index,
+                                  "mean": dict(zip(MAP_NAMES, map(float, st.mean), strict=True)),
+                                  "spread": dict(zip(MAP_NAMES, map(float, st.spread), strict=True))}
+    if found.return_map is not None:
+        report["return_map"] = found.return_map.summary()
+        if model is not None:
+            report["model"] = model_stability(model, series, bootstrap)
+    report["recoveries"] = [
+        {"stride": rows[r.stride].index, "perturbation": dict(zip(MAP_NAMES, r.perturbation, strict=True)),
+         "recovery_strides": r.recovery_strides, "recovery_time_s": r.recovery_time, "overshoot": r.overshoot}
+        for r in found.recoveries]
+    return BagAnalysis(rows, found, report)

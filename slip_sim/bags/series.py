@@ -1,0 +1,267 @@
+"""A recorded run as time series and event times, read in one pass with bounded memory (for figures).
+
+:func:`read_run_record` reads ``/slip/joint_states`` and the event topics. Long runs are kept as a
+min/max envelope of at most ``max_points`` points per signal, built while the bag is read, plus the
+first :data:`DETAIL_SECONDS` at full resolution. The state messages are decoded in chunks by
+:class:`slip_sim.bags.decode.ChunkDecoder` (fixed byte offsets; a chunk that does not allow them goes
+through rosbags message by message), so the cost is mostly rosbags' raw read.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from slip_msgs_py import biped_wire as wire
+from slip_sim.bags.analysis import SECTION_KEYS, section_of
+from slip_sim.bags.decode import ChunkDecoder, JointStateLayoutError, JointStates
+from slip_sim.bags.errors import BagError
+from slip_sim.bags.reader import open_bag
+from slip_sim.bags.topics import EVENT_TOPICS, FALL_TOPIC, LIFTOFF_TOPIC, STATES_TOPIC, STRIDE_TOPIC, TOUCHDOWN_TOPIC
+from slip_sim.progress import ProgressSink
+
+MAX_POINTS_PER_LINE = 20_000
+DETAIL_SECONDS = 5.0  # sim s of the start of a long run kept at full resolution
+CHUNK_MESSAGES = 20_000  # state messages decoded at once
+PROGRESS_EVERY = 10_000  # state messages between progress updates
+
+
+@dataclass
+class Trace:
+    """One signal: sim time (s) and values, already reduced to a min/max envelope when long."""
+
+    time: np.ndarray
+    value: np.ndarray
+
+
+@dataclass
+class RunSeries:
+    """The per-tick signals of ``/slip/joint_states`` (angles in radians)."""
+
+    ticks: int  # messages read
+    bucket: int  # ticks per min/max bucket (1: every tick kept)
+    forward_speed: Trace  # x_dot, m/s (base_x velocity)
+    hip_height: Trace  # y, m (base_z position)
+    trunk_pitch: Trace  # alpha, rad
+    left_leg_angle: Trace  # phi_l, rad
+    right_leg_angle: Trace  # phi_r, rad
+    left_hip_torque: Trace  # u_l, N m
+    right_hip_torque: Trace  # u_r, N m
+    trunk_reference: Trace  # alpha_r in effect, rad
+    desired_speed: Trace  # v_des in effect, m/s
+
+
+@dataclass
+class RunEvents:
+    """Event times (sim s) from the event topics."""
+
+    touchdown: dict[str, np.ndarray]  # leg name -> times
+    liftoff: dict[str, np.ndarray]
+    stride: np.ndarray  # the Poincare sections (left touchdown, post-impact)
+    fall: np.ndarray
+    perturbation: np.ndarray  # the sections at which a perturbation was applied
+
+    def step_count(self) -> int:
+        """Touchdowns and liftoffs of both legs."""
+        return sum(len(v) for v in (*self.touchdown.values(), *self.liftoff.values()))
+
+
+@dataclass
+class StrideSections:
+    """The section state at the end of every recorded stride (``/slip/events/stride``)."""
+
+    index: np.ndarray  # stride_index
+    time: np.ndarray  # s
+    section: dict[str, np.ndarray]  # analysis.SECTION_KEYS -> values (m/s, deg, deg/s)
+    mean_speed: np.ndarray  # m/s over the stride
+    desired_speed: np.ndarray  # v_des in effect, m/s
+    perturbed: np.ndarray  # bool: a perturbation was applied at this section (included in ``section``)
+
+
+@dataclass
+class RunRecord:
+    """Everything the run figures draw."""
+
+    bag: str
+    series: RunSeries  # the whole run (a min/max envelope when long)
+    head: RunSeries  # its first DETAIL_SECONDS at full resolution
+    bag_end: float  # s, sim time of the bag's last message (any topic)
+    events: RunEvents
+    strides: StrideSections
+
+
+def min_max_envelope(t: np.ndarray, y: np.ndarray, bucket: int) -> tuple[np.ndarray, np.ndarray]:
+    """The minimum and the maximum of every ``bucket`` consecutive samples, in time order (two points
+    per bucket; the last bucket may be shorter). ``bucket <= 2`` returns the samples unchanged."""
+    n = len(y)
+    if bucket <= 2 or n <= 2:
+        return t, y
+    full = n // bucket
+    picks: list[np.ndarray] = []
+    if full:
+        block = y[: full * bucket].reshape(full, bucket)
+        offsets = np.arange(full) * bucket
+        i_min, i_max = np.argmin(block, axis=1), np.argmax(block, axis=1)
+        pair = np.stack([np.minimum(i_min, i_max), np.maximum(i_min, i_max)], axis=1) + offsets[:, None]
+        picks.append(pair.ravel())
+    if n > full * bucket:
+        rest = y[full * bucket:]
+        i_min, i_max = int(np.argmin(rest)), int(np.argmax(rest))
+        picks.append(np.array(sorted({i_min, i_max})) + full * bucket)
+    index = np.concatenate(picks)
+    return t[index], y[index]
+
+
+# the columns of /slip/joint_states that are kept: (RunSeries field, array, joint name)
+_COLUMNS = (
+    ("forward_speed", "velocity", "base_x"), ("hip_height", "position", "base_z"),
+    ("trunk_pitch", "position", "trunk_pitch"), ("left_leg_angle", "position", "left_leg"),
+    ("right_leg_angle", "position", "right_leg"), ("left_hip_torque", "effort", "left_hip"),
+    ("right_hip_torque", "effort", "right_hip"), ("trunk_reference", "position", "trunk_reference"),
+    ("desired_speed", "position", "desired_speed"),
+)
+_Parts = dict[str, list[tuple[np.ndarray, np.ndarray]]]
+
+
+class StateReducer:
+    """Decodes ``/slip/joint_states`` in chunks and keeps the min/max envelope of each column."""
+
+    def __init__(self, bag: str, reader: Any, msgtype: str, expected: int, max_points: int) -> None:
+        self.bag = bag
+        self.bucket = max(1, math.ceil(2 * expected / max_points)) if expected > max_points else 1
+        self.chunk_size = self.bucket * max(1, CHUNK_MESSAGES // self.bucket)
+        self.decoder = ChunkDecoder(lambda raw: reader.deserialize(raw, msgtype), wire.STATE_NAMES,
+                                    effort_required=False)
+        self.pending: list[bytes] = []
+        self.ticks = 0
+        self.values: _Parts = {name: [] for name, _, _ in _COLUMNS}
+        self.head_end: float | None = None  # sim s: ticks before it are also kept at full resolution
+        self.head_ticks = 0
+        self.head: _Parts = {name: [] for name, _, _ in _COLUMNS}
+
+    def add(self, raw: bytes) -> None:
+        """Take one raw message (decoded when a chunk is full)."""
+        self.pending.append(raw)
+        if len(self.pending) >= self.chunk_size:
+            self.flush()
+
+    def _decode(self, chunk: list[bytes]) -> JointStates:
+        try:
+            return self.decoder.decode(chunk)
+        except JointStateLayoutError as exc:
+            raise BagError(f"{self.bag}: {STATES_TOPIC} message {exc.index} does not have the slip_biped joint "
+                           f"layout (names {exc.names[:4]}...)") from None
+
+    def flush(self) -> None:
+        """Decode the pending messages and add them to the envelopes (and the head)."""
+        if not self.pending:
+            return
+        chunk, self.pending = self.pending, []
+        states = self._decode(chunk)
+        t = states.time
+        arrays = {"position": states.position, "velocity": states.velocity, "effort": states.effort}
+        self.ticks += len(chunk)
+        if self.head_end is None:
+            self.head_end = float(t[0]) + DETAIL_SECONDS
+        in_head = t < self.head_end
+        self.head_ticks += int(np.count_nonzero(in_head))
+        for name, array, joint in _COLUMNS:
+            column = arrays[array][:, wire.INDEX[joint]]
+            self.values[name].append(min_max_envelope(t, column, self.bucket))
+            if in_head.any():
+                self.head[name].append((t[in_head], column[in_head]))
+
+    @staticmethod
+    def _series(ticks: int, bucket: int, values: _Parts) -> RunSeries:
+        def trace(name: str) -> Trace:
+            parts = values[name]
+            return Trace(np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+
+        return RunSeries(ticks, bucket, **{name: trace(name) for name, _, _ in _COLUMNS})
+
+    def series(self) -> tuple[RunSeries, RunSeries]:
+        """(the whole run, its first :data:`DETAIL_SECONDS` at full resolution)."""
+        self.flush()
+        return self._series(self.ticks, self.bucket, self.values), self._series(self.head_ticks, 1, self.head)
+
+
+def read_run_record(bag: str, max_points: int = MAX_POINTS_PER_LINE, progress: ProgressSink | None = None) -> RunRecord:
+    """Everything the run figures draw, in one pass over the bag. Raises :class:`BagError` for a missing
+    or foreign bag, or one without ``/slip/joint_states``. ``progress`` (anything with ``update``) counts
+    the state messages read."""
+    reader = open_bag(bag)
+    try:
+        by_topic = {c.topic: c for c in reader.connections}
+        states = by_topic.get(STATES_TOPIC)
+        if states is None or states.msgcount < 2:
+            raise BagError(f"{bag}: no {STATES_TOPIC} recorded (nothing to plot)")
+        reducer = StateReducer(bag, reader, states.msgtype, states.msgcount, max_points)
+        events: dict[str, list[Any]] = {topic: [] for topic in EVENT_TOPICS}
+        wanted = [c for c in reader.connections if c.topic == STATES_TOPIC or c.topic in EVENT_TOPICS]
+        read = 0
+        try:
+            for connection, _, raw in reader.messages(connections=wanted):
+                if connection.topic == STATES_TOPIC:
+                    reducer.add(raw)
+                    read += 1
+                    if progress is not None and read % PROGRESS_EVERY == 0:
+                        progress.update(PROGRESS_EVERY)
+                else:
+                    events[connection.topic].append(reader.deserialize(raw, connection.msgtype))
+            series, head = reducer.series()
+        except BagError:
+            raise
+        except Exception as exc:  # a truncated or corrupt file surfaces mid-iteration
+            raise BagError(f"{bag}: unreadable after {reducer.ticks} {STATES_TOPIC} messages "
+                           f"({type(exc).__name__}: {str(exc)[:80]})") from None
+        if progress is not None and read % PROGRESS_EVERY:
+            progress.update(read % PROGRESS_EVERY)
+        bag_end = reader.end_time * 1e-9
+    finally:
+        reader.close()
+    if series.ticks < 2:
+        raise BagError(f"{bag}: fewer than two {STATES_TOPIC} messages (nothing to plot)")
+    try:
+        return RunRecord(bag, series=series, head=head, bag_end=bag_end, events=_event_times(events),
+                         strides=_stride_sections(events[STRIDE_TOPIC]))
+    except (wire.WireError, KeyError, IndexError) as exc:
+        raise BagError(f"{bag}: an event message does not have the slip_biped layout ({exc})") from None
+
+
+def _stamp_s(msg: Any) -> float:
+    return wire.stamp_ns(msg.header.stamp) * 1e-9
+
+
+def _event_times(events: Mapping[str, list[Any]]) -> RunEvents:
+    def per_leg(messages: list[Any]) -> dict[str, np.ndarray]:
+        legs = [(wire.LEG_NAME.get(int(wire.event_fields(m).get("event_leg", -1.0)), ""), _stamp_s(m))
+                for m in messages]
+        return {leg: np.array([t for name, t in legs if name == leg]) for leg in ("left", "right")}
+
+    return RunEvents(
+        per_leg(events[TOUCHDOWN_TOPIC]), per_leg(events[LIFTOFF_TOPIC]),
+        np.array([_stamp_s(m) for m in events[STRIDE_TOPIC]]), np.array([_stamp_s(m) for m in events[FALL_TOPIC]]),
+        np.array([_stamp_s(m) for m in events[STRIDE_TOPIC] if _is_perturbed(m)]),
+    )
+
+
+def _is_perturbed(stride: Any) -> bool:
+    fields = wire.event_fields(stride)
+    return any(fields.get(name, 0.0) != 0.0 for name in wire.PERTURBATION_FIELDS)
+
+
+def _stride_sections(strides: list[Any]) -> StrideSections:
+    sections = [section_of(wire.state_from(m)) for m in strides]
+    fields = [wire.event_fields(m) for m in strides]
+    return StrideSections(
+        np.array([int(f["stride_index"]) for f in fields], dtype=int),
+        np.array([_stamp_s(m) for m in strides]),
+        {key: np.array([s[key] for s in sections]) for key in SECTION_KEYS},
+        np.array([f.get("mean_speed", math.nan) for f in fields]),
+        np.array([float(m.position[wire.INDEX["desired_speed"]]) for m in strides]),
+        np.array([_is_perturbed(m) for m in strides], dtype=bool),
+    )
