@@ -11,6 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
 from support import ROOT
 
 PACKAGES = ("slip_sim", "slip_control", "slip_msgs_py")

@@ -55,7 +55,7 @@ class ModelSpec:
     title: str  # how the docs and tables name it
     default_config: str  # the shipped configuration loaded for the bare model name (in config/)
     physical: type  # the physical-parameter dataclass (the config's ``physical`` section)
-    control: type | None  # the control-parameter dataclass (``control``), None: no control section
+    control: Any  # the control-parameter dataclass (``control``, with ``from_section``), None: no control section
     dimensionless: bool  # True: m = g = l0 = 1, time in sqrt(l0/g) (actuated-SLIP); False: SI
     legs: int  # 1 (one-leg models: one-leg runtime) or 2 (the biped)
     has_trunk: bool  # a trunk angle in the state (Trunk-SLIP, biped)

@@ -1,0 +1,160 @@
+"""The documentation: README.md and docs/*.md link only to files (and headings) that exist, the README stays
+short, the check-table counts they quote are what ``slip-check`` prints, and nothing points outside the
+repository."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from functools import cache
+from pathlib import Path
+from urllib.parse import unquote
+
+import pytest
+
+from support import ROOT
+
+README = ROOT / "README.md"
+DOCS = sorted((ROOT / "docs").glob("*.md"))
+PAGES = [README, *DOCS]
+README_MAX_LINES = 200
+#: Files whose check-table counts ("62 of 62 checked numbers") must match slip-check.
+COUNT_PAGES = [README, ROOT / "docs" / "thesis-results.md"]
+COUNT = re.compile(r"(\d+) of (\d+) checked numbers")
+SUMMARY = re.compile(r"^(\d+) of (\d+) checked numbers reproduced$", re.MULTILINE)
+
+FENCE = re.compile(r"^(```|~~~).*?^\1[ \t]*$", re.MULTILINE | re.DOTALL)
+INLINE_CODE = re.compile(r"`[^`\n]*`")
+#: [text](target) and ![alt](target), with an optional "title"; reference-style links are not used.
+LINK = re.compile(r"!?\[(?:[^\]\[]|\[[^\]]*\])*\]\(\s*<?([^)\s>]+)>?(?:\s+\"[^\"]*\")?\s*\)")
+HTML_REF = re.compile(r"<(?:img|a)\b[^>]*?\b(?:src|href)=\"([^\"]+)\"", re.IGNORECASE)
+HEADING = re.compile(r"^ {0,3}(#{1,6})[ \t]+(.+?)[ \t#]*$", re.MULTILINE)
+EXTERNAL = re.compile(r"^[a-z][a-z0-9+.-]*:", re.IGNORECASE)  # http:, https:, mailto:, ...
+
+
+def prose(text: str) -> str:
+    """The text without fenced code blocks and inline code (links there are not links)."""
+    return INLINE_CODE.sub("", FENCE.sub("", text))
+
+
+def links(page: Path) -> Iterator[str]:
+    text = prose(page.read_text(encoding="utf-8"))
+    for pattern in (LINK, HTML_REF):
+        for match in pattern.finditer(text):
+            yield match.group(1)
+
+
+def slug(heading: str) -> str:
+    """GitHub's anchor for a heading: markup dropped, lower case, punctuation removed, spaces -> hyphens."""
+    text = re.sub(r"!?\[([^\]]*)\]\([^)]*\)", r"\1", heading)  # a link in a heading keeps its text
+    text = re.sub(r"<[^>]+>", "", text).strip().lower()
+    text = re.sub(r"[^\w\- ]", "", text)
+    return text.replace(" ", "-")
+
+
+@cache
+def anchors(page: Path) -> frozenset[str]:
+    """Every heading anchor of a markdown file, duplicates numbered as GitHub does (-1, -2, ...)."""
+    seen: dict[str, int] = {}
+    result: set[str] = set()
+    text = FENCE.sub("", page.read_text(encoding="utf-8"))
+    for match in HEADING.finditer(text):
+        base = slug(match.group(2))
+        count = seen.get(base, 0)
+        seen[base] = count + 1
+        result.add(base if count == 0 else f"{base}-{count}")
+    return frozenset(result)
+
+
+def broken_links(page: Path) -> list[str]:
+    problems = []
+    for target in links(page):
+        if EXTERNAL.match(target):
+            continue
+        path_part, _, anchor = target.partition("#")
+        resolved = (page.parent / unquote(path_part)).resolve() if path_part else page
+        if not resolved.exists():
+            problems.append(f"{target}: no file {resolved}")
+            continue
+        try:
+            resolved.relative_to(ROOT)
+        except ValueError:
+            problems.append(f"{target}: outside the repository")
+            continue
+        if anchor and resolved.suffix == ".md" and unquote(anchor).lower() not in anchors(resolved):
+            problems.append(f"{target}: no heading #{anchor} in {resolved.relative_to(ROOT)}")
+    return problems
+
+
+def quoted_counts() -> list[tuple[str, int, int]]:
+    found = []
+    for page in COUNT_PAGES:
+        for match in COUNT.finditer(page.read_text(encoding="utf-8")):
+            found.append((page.name, int(match.group(1)), int(match.group(2))))
+    return found
+
+
+def test_docs_exist() -> None:
+    names = {page.name for page in DOCS}
+    expected = {"runtime.md", "bags.md", "studies.md", "thesis-results.md", "benchmarks.md", "configurations.md",
+                "conventions.md", "architecture.md", "reliability.md"}
+    assert expected <= names, f"missing: {sorted(expected - names)}"
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_relative_links_resolve(page: Path) -> None:
+    assert list(links(page)), f"{page.name} has no links at all: is the link pattern broken?"
+    assert broken_links(page) == []
+
+
+def test_slug_is_githubs() -> None:
+    assert slug("Wire schema: `/slip/joint_states`") == "wire-schema-slipjoint_states"
+    assert slug("`--set`, `--guess` and grid keys") == "--set---guess-and-grid-keys"
+    assert slug("Actuated SLIP (ch. 2-3)") == "actuated-slip-ch-2-3"
+
+
+def test_readme_is_short() -> None:
+    lines = README.read_text(encoding="utf-8").splitlines()
+    assert len(lines) <= README_MAX_LINES, f"README.md has {len(lines)} lines (at most {README_MAX_LINES})"
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_nothing_points_outside_the_repository(page: Path) -> None:
+    text = page.read_text(encoding="utf-8")
+    for forbidden in ("shared/thesis", "thesis/conventions.md", "../shared", "/work/"):
+        assert forbidden not in text, f"{page.name} mentions {forbidden!r}"
+
+
+def test_every_configuration_is_documented() -> None:
+    text = (ROOT / "docs" / "configurations.md").read_text(encoding="utf-8")
+    files = [p.relative_to(ROOT / "config").as_posix() for p in sorted((ROOT / "config").rglob("*.yaml"))]
+    assert files and [name for name in files if f"`{name}`" not in text] == []
+
+
+def test_every_command_is_in_the_readme() -> None:
+    scripts = re.findall(r"[\"'](slip-[a-z-]+)\s*=", (ROOT / "setup.py").read_text(encoding="utf-8"))
+    text = README.read_text(encoding="utf-8")
+    assert scripts and [name for name in scripts if f"`{name}" not in text] == []
+
+
+def test_quoted_counts_match_the_checks() -> None:
+    """The counts quoted in the README and the thesis results equal the number of checks slip-check runs
+    (every check passing, as the docs claim; the slow test below runs them)."""
+    from slip_sim.analysis.thesis_checks import select
+
+    total = sum(len(case.checks) for case in select(None))
+    counts = quoted_counts()
+    assert any(name == "README.md" for name, _, _ in counts), "the README quotes no check count"
+    assert counts and all((passed, of) == (total, total) for _, passed, of in counts), (counts, total)
+
+
+@pytest.mark.slow
+def test_quoted_counts_are_what_slip_check_prints(capsys: pytest.CaptureFixture[str]) -> None:
+    from slip_sim.cli import check
+
+    assert check.main([]) == 0
+    summary = SUMMARY.findall(capsys.readouterr().out)
+    assert len(summary) == 1, summary
+    printed = (int(summary[0][0]), int(summary[0][1]))
+    counts = quoted_counts()
+    assert counts and all((passed, of) == printed for _, passed, of in counts), (counts, printed)
