@@ -34,6 +34,8 @@ from slip_sim.ros.launch import ProcessGroup, child_environment, node_command
 
 from support import ROOT, record
 
+pytestmark = pytest.mark.ros
+
 rclpy = pytest.importorskip("rclpy")
 
 #: recorded by the re-recording recorder from the nodes themselves (not the bag), so not compared

@@ -22,6 +22,8 @@ from slip_sim.figures import bags as plots
 
 from support import ROOT, record
 
+pytestmark = pytest.mark.ros
+
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:

@@ -15,6 +15,8 @@ from slip_msgs_py import biped_wire as wire
 
 from support import ROOT, record
 
+pytestmark = pytest.mark.ros
+
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_recorded_run_is_lossless_and_decodes(tmp_path: Path, storage: str) -> None:

@@ -10,6 +10,8 @@ import pytest
 
 from support import ROOT
 
+pytestmark = pytest.mark.ros
+
 
 def run(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(

@@ -29,6 +29,7 @@ def quick(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_every_figure_is_written_with_csv_and_index(quick: Path) -> None:
     for figure in ("2_3", "3_2", "3_8", "4_9", "5_6", "5_7"):
         png, csv = quick / f"fig_{figure}.png", quick / f"fig_{figure}.csv"
@@ -42,6 +43,7 @@ def test_every_figure_is_written_with_csv_and_index(quick: Path) -> None:
 
 
 @pytest.mark.parametrize("figure", ["2.3", "3.2", "3.8", "4.9", "5.6", "5.7"])
+@pytest.mark.slow
 def test_every_panel_is_labelled(quick: Path, figure: str) -> None:
     recipe = RECIPES[figure]
     data = load(recipe.studies(True), quick / "studies-quick")
@@ -52,6 +54,7 @@ def test_every_panel_is_labelled(quick: Path, figure: str) -> None:
         assert ax.get_xlabel() and (ax.get_ylabel() or ax.get_title()), (figure, ax.get_title())
 
 
+@pytest.mark.slow
 def test_stability_csv_equals_a_single_fixed_point(quick: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """A Fig 3.2 row (tau and zeta solved for speed 1, CoT 0.13): the fixed point of those parameters alone
     has the same max |eig| (fast engine in the study, accurate engine here: 1e-6)."""
@@ -70,6 +73,7 @@ def test_stability_csv_equals_a_single_fixed_point(quick: Path, capsys: pytest.C
     assert single["cost_of_transport"] == pytest.approx(0.13, abs=1e-7)
 
 
+@pytest.mark.slow
 def test_basin_csv_equals_iterating_one_initial_condition(quick: Path) -> None:
     """A Fig 5.7 basin cell: iterating that initial condition with the accurate stride map gives the same
     in-basin / fell outcome."""
@@ -97,6 +101,7 @@ def test_basin_csv_equals_iterating_one_initial_condition(quick: Path) -> None:
         assert int(result.fell_at[0]) == row["fell_at"]
 
 
+@pytest.mark.slow
 def test_cot_minimum_of_fig_2_3_is_the_human_region(quick: Path) -> None:
     """Quick grid of Fig 2.3: the minimum lies at k_rel 15-25 with CoT 0.09-0.2 (conventions.md: ~20, ~0.115)."""
     rows = [r for r in read_rows(quick / "fig_2_3.csv") if r["status"] == "ok" and np.isfinite(r["objective"])]
@@ -129,6 +134,7 @@ def test_every_study_is_the_command_line_it_names() -> None:
             assert to_request[study.command](args) == study.request, (figure, study.key)
 
 
+@pytest.mark.slow
 def test_fig_2_3_reports_its_grid_step(quick: Path) -> None:
     """The quick grid of Fig 2.3 is k_rel 5:40:8, so its finding names step 5 (the full grid: step 1)."""
     finding = RECIPES["2.3"].finding(load(RECIPES["2.3"].studies(True), quick / "studies-quick"))
@@ -137,6 +143,7 @@ def test_fig_2_3_reports_its_grid_step(quick: Path) -> None:
     assert "(grid step 5)" in index
 
 
+@pytest.mark.ros
 def test_unknown_figure_is_one_line() -> None:
     proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "figures", "9.9"],
                           capture_output=True, text=True, cwd=ROOT, timeout=60)

@@ -386,6 +386,7 @@ def cli(*args: str) -> subprocess.CompletedProcess[str]:
         (("perturb", "biped", "--delta", "speed"), "NAME=VALUE"),
     ],
 )
+@pytest.mark.ros
 def test_user_mistakes_are_one_line_exit_2(args: tuple[str, ...], fragment: str, tmp_path: Path) -> None:
     proc = cli(*args, "--out", str(tmp_path / "out"), "--engine", "accurate")
     assert proc.returncode == 2, proc.stderr

@@ -19,6 +19,7 @@ from slip_sim.models import registry
 from support import CONFIG, ROOT
 
 
+@pytest.mark.ros
 def test_tuning_the_flight_speed_gain_improves_max_eig_and_leaves_the_rest(tmp_path: Path) -> None:
     out = tmp_path / "tuned.yaml"
     proc = subprocess.run(
@@ -68,6 +69,7 @@ def test_bad_bounds_are_clear_errors(text: str, message: str) -> None:
         parse_bound(text)
 
 
+@pytest.mark.ros
 def test_cli_user_mistakes_are_one_line() -> None:
     for extra in (["--param", "no_such_key=0:1"], ["--param", "flight_speed_gain=0:1", "--objective", "x"], []):
         proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.tune",
