@@ -1,4 +1,4 @@
-# Extended Trunk-SLIP biped (thesis ch. 5), SI units. Table 5.1 as printed (k = 10 kN/m), real-time layer, alpha_r = -10 deg, phi_des = 120 deg (conventions.md).
+# Extended Trunk-SLIP biped (thesis ch. 5), SI units. Table 5.1 as printed (k = 10 kN/m), real-time layer, alpha_r = -10 deg, phi_des = 120 deg (docs/conventions.md).
 # Angles in degrees in this file, radians in code.
 model: biped
 physical:                       # Table 5.1
@@ -20,7 +20,7 @@ control:
   leg_kp: 280.0                 # k_p^phi, N m/rad
   leg_kd: 30.0                  # k_d^phi, N m s/rad
   landing_angle_deg: 120.0         # phi_des (updated at liftoff when the transition regulator is on)
-  stance_speed_gain: 0.0        # k_p^vs, N m s/m (sign opposite to the text, conventions.md)
+  stance_speed_gain: 0.0        # k_p^vs, N m s/m (sign opposite to the text, docs/conventions.md)
   flight_speed_gain: 0.0          # k_p^vf, N m s/m (literal printed sign of 5.29)
   desired_speed: 3.45             # v_des, m/s
   # event-to-event layer: transition regulator (5.31 at touchdown, 5.32 at liftoff)

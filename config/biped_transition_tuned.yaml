@@ -1,8 +1,8 @@
 # tuned by slip-tune (speed-drop: -0.3594 -> -0.5312, 58 evaluations) from config/biped_transition.yaml
-# Extended Trunk-SLIP biped (thesis ch. 5), SI units. k = 22 kN/m; speed feedback (case b) + transition regulator (event-to-event layer), conventions.md.
+# Extended Trunk-SLIP biped (thesis ch. 5), SI units. k = 22 kN/m; speed feedback (case b) + transition regulator (event-to-event layer), docs/conventions.md.
 # Angles in degrees in this file, radians in code.
 model: biped
-physical:                       # Table 5.1 except the stiffness (conventions.md: the published bounce needs k ~ 21-23 kN/m)
+physical:                       # Table 5.1 except the stiffness (docs/conventions.md: the published bounce needs k ~ 21-23 kN/m)
   gravity: 9.81                 # g, m/s^2
   body_mass: 55.0               # m_b, trunk mass, kg
   leg_mass: 10.0                # m_l, thigh mass, kg
@@ -21,7 +21,7 @@ control:
   leg_kp: 280.0                 # k_p^phi, N m/rad
   leg_kd: 30.0                  # k_d^phi, N m s/rad
   landing_angle_deg: 110.8         # phi_des (updated at liftoff when the transition regulator is on)
-  stance_speed_gain: 0.0        # k_p^vs, N m s/m (sign opposite to the text, conventions.md)
+  stance_speed_gain: 0.0        # k_p^vs, N m s/m (sign opposite to the text, docs/conventions.md)
   flight_speed_gain: 3.0          # k_p^vf, N m s/m (literal printed sign of 5.29)
   desired_speed: 3.45             # v_des, m/s
   # event-to-event layer: transition regulator (5.31 at touchdown, 5.32 at liftoff)

@@ -1,7 +1,7 @@
 """Every topic and service of the slip_biped runtime: name, type and QoS, in one place.
 
 Only common_interfaces types are used on the wire, so bags open in off-the-shelf tools. See the
-README's topic table for each field's meaning and unit.
+topic table of docs/runtime.md for each field's meaning and unit.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""actuated-SLIP: conventions.md's checked Fig 3.1 numbers and physics invariants."""
+"""actuated-SLIP: docs/conventions.md's checked Fig 3.1 numbers and physics invariants."""
 
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ def test_fig_3_1_fixed_point_and_stability() -> None:
 
 
 def test_liftoff_leg_still_compressed() -> None:
-    """conventions.md: at the Fig 3.1 point the leg is still compressed at liftoff, l ~ 0.944."""
+    """docs/conventions.md: at the Fig 3.1 point the leg is still compressed at liftoff, l ~ 0.944."""
     sim, fp = fixed_point("actuated_slip.yaml")
     liftoff = next(e for e in fp.stride.events if e.kind == "liftoff")
     foot_x = 0.0

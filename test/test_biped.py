@@ -45,7 +45,7 @@ def test_default_mean_speed() -> None:
 
 @pytest.mark.slow
 def test_speed_regulator_removes_the_speed_error() -> None:
-    """conventions.md: with v_cmd = 3.70 inside the reset window the mean speed settles at 3.700."""
+    """docs/conventions.md: with v_cmd = 3.70 inside the reset window the mean speed settles at 3.700."""
     sim, fp = fixed_point("biped_speed_regulator.yaml")
     assert fp.stride.mean_speed == pytest.approx(3.700, abs=1e-6)
     assert fp.max_abs_eigenvalue < 1.0

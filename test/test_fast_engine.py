@@ -9,14 +9,21 @@
 * the same fall / no-fall outcome on initial sections within +-1e-6 (BAND, in the perturbed
   component's units) of fall boundaries located by bisection with the accurate engine;
 * ``iterate`` equals a Python loop over ``stride``; the pieces the replica must reproduce bit for bit
-  (CPython's hypot, numpy's solve at the biped's impact); the interface.
+  (CPython's hypot, numpy's solve at the biped's impact, the models' own functions compiled); the
+  interface;
+* the on-disk cache is stamped with every source the kernels compile: an edit to a model recompiles.
 
 First run in a fresh checkout: numba compiles the kernels (~1 min); later runs load the cache.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,7 +35,7 @@ from slip_sim.models import registry
 from slip_sim.models.common import StrideResult
 from slip_sim.models.hybrid import ControlMode, IntegratorSettings
 
-from support import build, fixed_point
+from support import ROOT, build, fixed_point
 
 ONE_LEG = ("actuated_slip.yaml", "trunk_slip_case_c.yaml", "trunk_slip_case_d.yaml", "trunk_slip_case_combined.yaml")
 BIPEDS = ("biped.yaml", "biped_transition.yaml")
@@ -281,6 +288,52 @@ def test_biped_impact_bit_for_bit() -> None:
         np.testing.assert_array_equal(got, want)
 
 
+def test_the_compiled_model_functions_are_the_python_ones_bit_for_bit() -> None:
+    """The kernels compile the models' and laws' own scalar functions: on 20,000 random flight and
+    stance states each, compiled and interpreted give the same numbers to the last bit (the replica's
+    norm is CPython's hypot)."""
+    from numba import njit
+
+    from slip_control.laws import biped as bl
+    from slip_sim.fast import kernels as kn
+    from slip_sim.models import actuated_slip as am
+    from slip_sim.models import biped as bm
+    from slip_sim.models import trunk_slip as tm
+    from slip_sim.models.trunk_slip import TrunkSlipParameters
+
+    rng = np.random.default_rng(2)
+    count = 20000
+    p = bm.BipedParameters().constants()
+    gains = (-400.0, -100.0, 280.0, 30.0, 12.0, 7.0, True)
+
+    @njit
+    def biped_rhs(stance: int, y: tuple[float, ...], refs: tuple[float, float, float], foot_x: float) -> Any:
+        u_l, u_r = bl.hip_torques(stance, bm.observation(y), refs, gains)
+        return bm.derivatives(y, u_l, u_r, stance, foot_x, p)
+
+    trunk = TrunkSlipParameters()
+    tp, r0 = trunk.constants(), trunk.hip_to_com
+    trunk_rhs = njit(lambda y, torque, foot_x: tm.stance_derivatives(
+        y, torque, tm.leg_geometry(y, foot_x, r0, kn._py_hypot), tp))
+    actuated_rhs = njit(lambda y, torque, foot_x: am.stance_derivatives(y, torque, foot_x, 11.2, 4.0, kn._py_hypot))
+    for k in range(count):
+        stance = (0, bm.LEFT, bm.RIGHT)[k % 3]
+        q = (rng.uniform(-0.2, 0.2), rng.uniform(0.6, 0.9), rng.uniform(-0.4, 0.4), rng.uniform(1.5, 2.2),
+             rng.uniform(1.2, 1.9))
+        y = (*q, *rng.uniform(-4.0, 4.0, 5).tolist(), 0.0, 0.0)
+        refs = (rng.uniform(-0.4, 0.0), rng.uniform(1.8, 2.1), rng.uniform(3.0, 4.0))
+        foot_x = rng.uniform(-0.3, 0.3)
+        u_l, u_r = bl.hip_torques(stance, bm.observation(y), refs, gains)
+        assert biped_rhs(stance, y, refs, foot_x) == bm.derivatives(y, u_l, u_r, stance, foot_x, p)
+        z = (*rng.uniform(-0.3, 0.3, 1).tolist(), rng.uniform(0.7, 1.1), *rng.uniform(-0.5, 0.5, 1).tolist(),
+             *rng.uniform(-3.0, 3.0, 3).tolist(), 0.0)
+        torque = rng.uniform(-50.0, 50.0)
+        assert trunk_rhs(z, torque, foot_x) == tm.stance_derivatives(
+            z, torque, tm.leg_geometry(z, foot_x, r0), tp)
+        body = z[:4]
+        assert actuated_rhs(body, 0.2 * torque, foot_x) == am.stance_derivatives(body, 0.2 * torque, foot_x, 11.2, 4.0)
+
+
 @pytest.mark.parametrize("name", ["actuated_slip.yaml", "trunk_slip_case_combined.yaml", "biped_transition.yaml"])
 def test_falls_are_reported_like_the_accurate_engine(name: str) -> None:
     sim, accurate = fixed_point(name)
@@ -337,3 +390,78 @@ def test_parameters_are_an_array_one_compilation_serves_a_sweep() -> None:
         speeds.append(fast.stride(fixed_point("trunk_slip_case_d.yaml")[1].section).section[0])
     assert len(set(speeds)) == 3
     assert len(kernels.trunk_stride_rk8.signatures) == max(before, 1)
+
+
+# ------------------------------------------------------------------------------------------------
+# the on-disk cache
+# ------------------------------------------------------------------------------------------------
+
+
+def test_the_cache_stamp_covers_every_source_the_kernels_compile(tmp_path: Path) -> None:
+    """Every cached kernel carries one stamp, the hash of the kernels' file and of every file defining a
+    function they compile (the models and laws): an edit to any of those files changes it."""
+    from numba.core.dispatcher import Dispatcher
+
+    from slip_sim.fast import cache
+    from slip_sim.fast import kernels as kn
+
+    sources = {os.path.realpath(path) for path in kn.SOURCES}
+    assert os.path.realpath(kn.__file__) in sources
+    assert {os.path.realpath(inspect.getfile(f)) for f in kn.COMPILED} <= sources
+    for module in ("slip_sim/models/biped.py", "slip_sim/models/trunk_slip.py", "slip_sim/models/actuated_slip.py",
+                   "slip_control/laws/biped.py", "slip_control/laws/trunk_slip.py"):
+        assert os.path.realpath(ROOT / module) in sources
+    copies = []
+    for i, path in enumerate(kn.SOURCES):
+        copies.append(tmp_path / f"{i}_{Path(path).name}")
+        copies[-1].write_bytes(Path(path).read_bytes())
+    assert cache.source_hash(copies) == kn.SOURCE_HASH
+    for copy in copies:
+        original = copy.read_bytes()
+        copy.write_bytes(original.replace(b"return", b"return  ", 1))
+        assert cache.source_hash(copies) != kn.SOURCE_HASH, copy.name
+        copy.write_bytes(original)
+    kernels = [f for f in vars(kn).values() if isinstance(f, Dispatcher) and f.py_func.__module__ == kn.__name__]
+    assert len(kernels) > 30
+    assert all(cache.cache_stamp(f) == kn.SOURCE_HASH for f in kernels)
+
+
+TOY_KERNEL = """
+from numba import njit
+from numba.extending import register_jitable
+
+import toy_model
+from slip_sim.fast.cache import stamp_cache
+
+register_jitable(toy_model.law)
+stamp_cache(__file__, (__file__, toy_model.__file__))
+
+
+@njit(cache=True)
+def kernel(x):
+    return toy_model.law(x)
+"""
+
+
+def test_an_edit_to_a_compiled_function_in_another_file_recompiles(tmp_path: Path) -> None:
+    """End to end, in fresh processes: a cached kernel compiling a function of another file loads the
+    cache while nothing changed, and recompiles after an edit to that file (numba's own stamp, the
+    hash of the kernel's file alone, would load the stale machine code)."""
+    (tmp_path / "toy_kernel.py").write_text(TOY_KERNEL)
+    model = tmp_path / "toy_model.py"
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env.update(PYTHONPATH=os.pathsep.join([str(ROOT), str(tmp_path)]), PYTHONDONTWRITEBYTECODE="1")
+
+    def run() -> tuple[float, int]:
+        code = "import toy_kernel as k; print(k.kernel(1.0), sum(k.kernel.stats.cache_hits.values()))"
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env,
+                              timeout=300, check=False)
+        assert proc.returncode == 0, proc.stderr
+        value, hits = proc.stdout.split()
+        return float(value), int(hits)
+
+    model.write_text("def law(x):\n    return x + 1.0\n")
+    assert run() == (2.0, 0)  # compiled
+    assert run() == (2.0, 1)  # from the cache
+    model.write_text("def law(x):\n    return x + 10.0\n")
+    assert run() == (11.0, 0)  # the edit recompiled the kernel

@@ -41,7 +41,7 @@ def test_real_time_law_is_restoring() -> None:
 
 
 def test_stance_speed_term_sign() -> None:
-    """5.28 with the sign opposite to the text (conventions.md)."""
+    """5.28 with the sign opposite to the text (docs/conventions.md)."""
     base = RealTimeLaw().thesis_torques(OBS, REFS)[0]
     with_speed = RealTimeLaw(stance_speed_gain=10.0).thesis_torques(OBS, REFS)[0]
     assert with_speed - base == pytest.approx(-10.0 * (4.2 - 3.45), rel=1e-12)

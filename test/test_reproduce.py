@@ -103,7 +103,7 @@ def test_basin_csv_equals_iterating_one_initial_condition(quick: Path) -> None:
 
 @pytest.mark.slow
 def test_cot_minimum_of_fig_2_3_is_the_human_region(quick: Path) -> None:
-    """Quick grid of Fig 2.3: the minimum lies at k_rel 15-25 with CoT 0.09-0.2 (conventions.md: ~20, ~0.115)."""
+    """Quick grid of Fig 2.3: the minimum lies at k_rel 15-25 with CoT 0.09-0.2 (docs/conventions.md: ~20, ~0.115)."""
     rows = [r for r in read_rows(quick / "fig_2_3.csv") if r["status"] == "ok" and np.isfinite(r["objective"])]
     best = min(rows, key=lambda r: r["objective"])
     assert 15 <= best["relative_stiffness"] <= 25

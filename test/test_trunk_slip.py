@@ -60,7 +60,7 @@ def test_proprioceptive_flight_reset_is_unstable(config: str, overrides: tuple[t
 @pytest.mark.parametrize("prop, expro, rounded", [("a", "c", 143.22), ("b", "d", 144.18)])
 def test_theta_r_matching_the_landing_angle_gives_the_same_orbit(prop: str, expro: str, rounded: float) -> None:
     """With theta_r = 90 deg + beta_r - alpha*, case (a)/(b) has case (c)/(d)'s orbit (corrected 4.9-4.10);
-    conventions.md's 143.22 / 144.18 deg are this value rounded."""
+    docs/conventions.md's 143.22 / 144.18 deg are this value rounded."""
     _, fp_expro = fixed_point(f"trunk_slip_case_{expro}.yaml")
     theta_r = 90.0 + 67.0 - math.degrees(fp_expro.section[2])
     assert theta_r == pytest.approx(rounded, abs=0.005)

@@ -12,7 +12,7 @@ Three layers (Fig 5.1):
 
 :class:`LayeredController` composes them (the last two are optional).
 
-Signs (conventions.md, "Chapter 5"). The model input is ``u = [u_l, u_r]``: the torque the trunk
+Signs (docs/conventions.md, "Chapter 5"). The model input is ``u = [u_l, u_r]``: the torque the trunk
 applies to thigh i about +y (REP-103; positive = clockwise in an x-right/z-up picture). It acts as
 ``-u_i`` on ``phi_i`` (counter-clockwise) and ``-(u_l + u_r)`` on ``alpha`` (clockwise). The thesis
 torques ``tau`` (5.25-5.30, printed gain signs ``k_p^alpha < 0``, ``k_p^phi > 0``) are restoring when a
@@ -34,12 +34,82 @@ from typing import ClassVar
 
 from slip_sim.params import ParameterError, Validated, from_mapping, param
 
-LEGS = ("left", "right")
-
 #: Model input per thesis torque: u_i = STANCE_SIGN * tau_i on the stance leg, FLIGHT_SIGN * tau_i on
-#: a leg that is off the ground (the reading of conventions.md verified by the checked fixed points).
+#: a leg that is off the ground (the reading of docs/conventions.md verified by the checked fixed points).
 STANCE_SIGN = -1.0
 FLIGHT_SIGN = 1.0
+
+#: The stance leg as the scalar law functions take it: NO_LEG in flight, else LEFT or RIGHT, which are
+#: the positions of phi_l and phi_r in the biped's state (``slip_sim.models.biped`` indexes with them).
+NO_LEG, LEFT, RIGHT = 0, 3, 4
+STANCE_CODES = {None: NO_LEG, "left": LEFT, "right": RIGHT}
+
+#: The scalar law functions' arguments: the observation (alpha, alpha_dot, phi_l, phi_l_dot, phi_r,
+#: phi_r_dot, x_dot), the references (alpha_r, phi_des, v_des) and the real-time gains (k_p^alpha,
+#: k_d^alpha, k_p^phi, k_d^phi, k_p^vs, k_p^vf, flight_speed_in_stance), in the field order of
+#: BipedObservation, BipedReferences and RealTimeLaw.
+Observation = tuple[float, float, float, float, float, float, float]
+References = tuple[float, float, float]
+Gains = tuple[float, float, float, float, float, float, bool]
+
+
+# ------------------------------------------------------------------------------------------------
+# the equations, as scalar functions (floats and tuples; the fast engine compiles them)
+# ------------------------------------------------------------------------------------------------
+
+
+def thesis_hip_torques(stance: int, obs: Observation, refs: References, gains: Gains) -> tuple[float, float]:
+    """(tau_l, tau_r) of 5.25-5.30 in the thesis's own sign; ``stance``: NO_LEG, LEFT or RIGHT."""
+    alpha, alpha_dot, phi_l, phi_l_dot, phi_r, phi_r_dot, x_dot = obs
+    alpha_r, phi_des, v_des = refs
+    trunk_kp, trunk_kd, leg_kp, leg_kd, stance_speed_gain, flight_speed_gain, flight_speed_in_stance = gains
+    speed_error = x_dot - v_des
+    swing_speed = 0.0
+    if flight_speed_gain != 0.0 and (stance == NO_LEG or flight_speed_in_stance):
+        swing_speed = flight_speed_gain * speed_error
+    tau_l = leg_kp * (phi_l - phi_des) + leg_kd * phi_l_dot + swing_speed
+    tau_r = leg_kp * (phi_r - phi_des) + leg_kd * phi_r_dot + swing_speed
+    if stance != NO_LEG:
+        tau_s = trunk_kp * (alpha - alpha_r) + trunk_kd * alpha_dot
+        if stance_speed_gain != 0.0:
+            tau_s -= stance_speed_gain * speed_error
+        if stance == LEFT:
+            tau_l = tau_s
+        else:
+            tau_r = tau_s
+    return tau_l, tau_r
+
+
+def hip_torques(stance: int, obs: Observation, refs: References, gains: Gains) -> tuple[float, float]:
+    """Model input (u_l, u_r): the thesis torques with the signs STANCE_SIGN / FLIGHT_SIGN (N m)."""
+    tau_l, tau_r = thesis_hip_torques(stance, obs, refs, gains)
+    u_l = (STANCE_SIGN if stance == LEFT else FLIGHT_SIGN) * tau_l
+    u_r = (STANCE_SIGN if stance == RIGHT else FLIGHT_SIGN) * tau_r
+    return u_l, u_r
+
+
+def touchdown_trunk_reference(trunk_base: float, trunk_gain: float, x_dot: float, desired_speed: float) -> float:
+    """5.31: alpha_r = alpha_b - k_alpha (x_dot - v_des), x_dot just after the impact."""
+    return trunk_base - trunk_gain * (x_dot - desired_speed)
+
+
+def liftoff_landing_angle(leg_base: float, leg_gain: float, x_dot: float) -> float:
+    """5.32 (literal printed minus): phi_des = phi_b - k_phi x_dot."""
+    return leg_base - leg_gain * x_dot
+
+
+def regulated_speed(commanded_speed: float, gain: float, integral: float) -> float:
+    """5.33: v_des = v_cmd + k_i sum_{i<n} (v_cmd - v_avg(i))."""
+    return commanded_speed + gain * integral
+
+
+def speed_integral(commanded_speed: float, reset_window: float, integral: float, mean_speed: float) -> float:
+    """5.33/5.34: the sum with the stride's average speed v_avg added, or 0 when |v_cmd - v_avg| is
+    not below the reset window."""
+    error = commanded_speed - mean_speed
+    if abs(error) < reset_window:
+        return integral + error
+    return 0.0
 
 
 @dataclass
@@ -76,7 +146,7 @@ class RealTimeLaw:
     The speed terms are skipped when their gain is zero. ``flight_speed_in_stance``: whether a leg
     that swings during the other leg's stance also gets the k_p^vf term (default True: every leg off
     the ground gets it, the reading that reproduces the checked case-(b) fixed point of
-    conventions.md; False applies it only in the flight phase, which moves that orbit by ~0.7 %).
+    docs/conventions.md; False applies it only in the flight phase, which moves that orbit by ~0.7 %).
     """
 
     trunk_kp: float = -400.0  # k_p^alpha, N m/rad
@@ -87,35 +157,36 @@ class RealTimeLaw:
     flight_speed_gain: float = 0.0  # k_p^vf, N m s/m
     flight_speed_in_stance: bool = True
 
+    @property
+    def gains(self) -> Gains:
+        """The gains as the scalar law functions take them."""
+        return (
+            self.trunk_kp, self.trunk_kd, self.leg_kp, self.leg_kd, self.stance_speed_gain,
+            self.flight_speed_gain, self.flight_speed_in_stance,
+        )
+
     def thesis_torques(self, obs: BipedObservation, refs: BipedReferences) -> tuple[float, float]:
         """(tau_l, tau_r) in the thesis's own sign (5.25-5.30)."""
-        stance_leg = obs.stance_leg
-        speed_error = obs.x_dot - refs.desired_speed
-        swing_speed = 0.0
-        if self.flight_speed_gain != 0.0 and (stance_leg is None or self.flight_speed_in_stance):
-            swing_speed = self.flight_speed_gain * speed_error
-        phi_des = refs.landing_angle
-        tau_l = self.leg_kp * (obs.phi_l - phi_des) + self.leg_kd * obs.phi_l_dot + swing_speed
-        tau_r = self.leg_kp * (obs.phi_r - phi_des) + self.leg_kd * obs.phi_r_dot + swing_speed
-        if stance_leg is not None:
-            tau_s = self.trunk_kp * (obs.alpha - refs.trunk_reference) + self.trunk_kd * obs.alpha_dot
-            if self.stance_speed_gain != 0.0:
-                tau_s -= self.stance_speed_gain * speed_error
-            if stance_leg == "left":
-                tau_l = tau_s
-            elif stance_leg == "right":
-                tau_r = tau_s
-            else:
-                raise ValueError(f"stance_leg={stance_leg!r}; expected None, 'left' or 'right'")
-        return tau_l, tau_r
+        return thesis_hip_torques(_stance_code(obs.stance_leg), _observation(obs), _references(refs), self.gains)
 
     def torques(self, obs: BipedObservation, refs: BipedReferences) -> tuple[float, float]:
         """Model input (u_l, u_r): trunk-on-thigh hip torques about +y (N m)."""
-        tau_l, tau_r = self.thesis_torques(obs, refs)
-        stance_leg = obs.stance_leg
-        u_l = (STANCE_SIGN if stance_leg == "left" else FLIGHT_SIGN) * tau_l
-        u_r = (STANCE_SIGN if stance_leg == "right" else FLIGHT_SIGN) * tau_r
-        return u_l, u_r
+        return hip_torques(_stance_code(obs.stance_leg), _observation(obs), _references(refs), self.gains)
+
+
+def _stance_code(stance_leg: str | None) -> int:
+    code = STANCE_CODES.get(stance_leg)
+    if code is None:
+        raise ValueError(f"stance_leg={stance_leg!r}; expected None, 'left' or 'right'")
+    return code
+
+
+def _observation(obs: BipedObservation) -> Observation:
+    return obs.alpha, obs.alpha_dot, obs.phi_l, obs.phi_l_dot, obs.phi_r, obs.phi_r_dot, obs.x_dot
+
+
+def _references(refs: BipedReferences) -> References:
+    return refs.trunk_reference, refs.landing_angle, refs.desired_speed
 
 
 @dataclass(frozen=True)
@@ -132,10 +203,10 @@ class TransitionRegulator:
     leg_base: float  # phi_b, rad
 
     def on_touchdown(self, x_dot: float, refs: BipedReferences) -> None:
-        refs.trunk_reference = self.trunk_base - self.trunk_gain * (x_dot - refs.desired_speed)
+        refs.trunk_reference = touchdown_trunk_reference(self.trunk_base, self.trunk_gain, x_dot, refs.desired_speed)
 
     def on_liftoff(self, x_dot: float, refs: BipedReferences) -> None:
-        refs.landing_angle = self.leg_base - self.leg_gain * x_dot
+        refs.landing_angle = liftoff_landing_angle(self.leg_base, self.leg_gain, x_dot)
 
 
 @dataclass
@@ -152,15 +223,11 @@ class SpeedRegulator:
     integral: float = 0.0  # sum of (v_cmd - v_avg), m/s
 
     def desired_speed(self) -> float:
-        return self.commanded_speed + self.gain * self.integral
+        return regulated_speed(self.commanded_speed, self.gain, self.integral)
 
     def on_stride(self, mean_speed: float) -> float:
         """Update with the stride's average speed v_avg; return the new v_des."""
-        error = self.commanded_speed - mean_speed
-        if abs(error) < self.reset_window:
-            self.integral += error
-        else:
-            self.integral = 0.0
+        self.integral = speed_integral(self.commanded_speed, self.reset_window, self.integral, mean_speed)
         return self.desired_speed()
 
 

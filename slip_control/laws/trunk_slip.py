@@ -6,7 +6,7 @@ A law has two parts:
 * a *flight* part, the leg reset: the massless leg is placed at a landing angle ``beta`` measured
   from the ground (exproprioceptive, 4.11-4.12: ``beta = beta_r``) or at a fixed angle to the trunk
   (proprioceptive: ``beta = theta_r + alpha - 90 deg``; eqs 4.9-4.10 as printed are wrong, see
-  conventions.md).
+  docs/conventions.md).
 
 ``tau_n > 0`` pushes the body forward and acts as ``-tau_n`` on the trunk (eq 4.7), so the PD laws
 with positive gains are restoring.
@@ -23,6 +23,34 @@ from typing import ClassVar, Protocol
 from slip_sim.params import ParameterError, Validated, from_mapping, param
 
 FEEDBACK_CASES = ("a", "b", "c", "d", "combined")
+
+
+# ------------------------------------------------------------------------------------------------
+# the equations, as scalar functions (the fast engine compiles them)
+# ------------------------------------------------------------------------------------------------
+
+
+def proprioceptive_torque(kp: float, kd: float, stance_reference: float, phi: float, phi_dot: float) -> float:
+    """Eq 4.14: tau = K_p (phi - phi_r) + K_d phi_dot."""
+    return kp * (phi - stance_reference) + kd * phi_dot
+
+
+def exproprioceptive_torque(kp: float, kd: float, trunk_reference: float, alpha: float, alpha_dot: float) -> float:
+    """Eq 4.15: tau = K_p (alpha - alpha_r) + K_d alpha_dot."""
+    return kp * (alpha - trunk_reference) + kd * alpha_dot
+
+
+def combined_torque(
+    kp_ext: float, kd_ext: float, kp_pro: float, kd_pro: float, trunk_reference: float, alpha: float,
+    alpha_dot: float, phi: float, phi_dot: float,
+) -> float:
+    """Eq 4.17: tau = K_p^ext (alpha - alpha_r) + K_d^ext alpha_dot + K_p^pro phi + K_d^pro phi_dot."""
+    return kp_ext * (alpha - trunk_reference) + kd_ext * alpha_dot + kp_pro * phi + kd_pro * phi_dot
+
+
+def proprioceptive_landing_angle(leg_reference: float, trunk_angle: float) -> float:
+    """beta = theta_r + alpha - 90 deg (corrected 4.9-4.10)."""
+    return leg_reference + trunk_angle - 0.5 * math.pi
 
 
 @dataclass(frozen=True)
@@ -52,7 +80,7 @@ class ProprioceptiveStancePD:
     stance_reference: float  # phi_r, rad
 
     def stance_torque(self, obs: StanceObservation) -> float:
-        return self.kp * (obs.stance_angle - self.stance_reference) + self.kd * obs.stance_rate
+        return proprioceptive_torque(self.kp, self.kd, self.stance_reference, obs.stance_angle, obs.stance_rate)
 
 
 @dataclass(frozen=True)
@@ -64,7 +92,7 @@ class ExproprioceptiveStancePD:
     trunk_reference: float  # alpha_r, rad
 
     def stance_torque(self, obs: StanceObservation) -> float:
-        return self.kp * (obs.trunk_angle - self.trunk_reference) + self.kd * obs.trunk_rate
+        return exproprioceptive_torque(self.kp, self.kd, self.trunk_reference, obs.trunk_angle, obs.trunk_rate)
 
 
 @dataclass(frozen=True)
@@ -78,11 +106,9 @@ class CombinedStancePD:
     trunk_reference: float  # alpha_r, rad
 
     def stance_torque(self, obs: StanceObservation) -> float:
-        return (
-            self.kp_ext * (obs.trunk_angle - self.trunk_reference)
-            + self.kd_ext * obs.trunk_rate
-            + self.kp_pro * obs.stance_angle
-            + self.kd_pro * obs.stance_rate
+        return combined_torque(
+            self.kp_ext, self.kd_ext, self.kp_pro, self.kd_pro, self.trunk_reference, obs.trunk_angle,
+            obs.trunk_rate, obs.stance_angle, obs.stance_rate,
         )
 
 
@@ -93,7 +119,7 @@ class ProprioceptiveLegReset:
     leg_reference: float  # theta_r, rad
 
     def landing_angle(self, trunk_angle: float) -> float:
-        return self.leg_reference + trunk_angle - 0.5 * math.pi
+        return proprioceptive_landing_angle(self.leg_reference, trunk_angle)
 
 
 @dataclass(frozen=True)

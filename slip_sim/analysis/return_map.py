@@ -2,7 +2,7 @@
 
 ``section_map(x) -> StrideResult`` is any model's ``stride``. The fixed point solves
 ``P(x) - x = 0`` by Newton's method with a backtracking line search; the Jacobian of ``P`` is
-taken by central differences (step ``h`` per component, 1e-6 by default as in conventions.md).
+taken by central differences (step ``h`` per component, 1e-6 by default as in docs/conventions.md).
 """
 
 from __future__ import annotations

@@ -572,7 +572,7 @@ def _recipes() -> dict[str, Recipe]:
     angles = [f"beta {b:g}" for b in ANGLES_2_5]
     recipes = [
         Recipe("2.3", "Lowest CoT versus relative stiffness, human parameters",
-               "a sharp minimum at the human point (k_rel ~20, CoT ~0.115 per conventions.md)",
+               "a sharp minimum at the human point (k_rel ~20, CoT ~0.115 per docs/conventions.md)",
                _studies_2_3, _find_2_3),
         Recipe("2.4", "Lowest CoT versus relative stiffness at speeds 0.9, 1.2, 1.5 (beta 65 deg)",
                "the optimal k_rel rises with speed; min CoT rises a little, then falls; all inside 7-27 / 0.09-0.2",
@@ -584,7 +584,7 @@ def _recipes() -> dict[str, Recipe]:
                "an energy well over k_rel 7-27 with CoT 0.09-0.2; the overall minimum below 0.09; above 0.2 outside",
                _studies_2_6, _find_2_6),
         Recipe("3.2", "Decay and contraction constants versus relative stiffness (beta 69, speed 1, CoT 0.13)",
-               "stable only near k_rel 20 (conventions.md: 18.3-19.8), min max|eig| ~0.97 near 18.5, min r ~0.58 "
+               "stable only near k_rel 20 (docs/conventions.md: 18.3-19.8), min max|eig| ~0.97 near 18.5, min r ~0.58 "
                "near 21.5", _studies_3_2, _find_3_2),
         Recipe("3.3", "Stability versus k_rel at landing angles 68.5, 69, 69.5 deg",
                "the optimal k_rel of both constants rises with beta and stays near 20", *v33),
@@ -608,10 +608,10 @@ def _recipes() -> dict[str, Recipe]:
                "stable over ranges of k and c for each case",
                _trunk_sweeps(trunk_physical), _find_trunk(trunk_physical)),
         Recipe("4.8", "Trunk-SLIP basins, proprioceptive vs exproprioceptive stance (cases c, d)",
-               "both have basins around the fixed point (cases a, b are unstable here, conventions.md)", *b48),
+               "both have basins around the fixed point (cases a, b are unstable here, docs/conventions.md)", *b48),
         Recipe("4.9", "Trunk-SLIP basin with combined feedback", "a basin around the fixed point", *b49),
         Recipe("5.6", "Biped after -0.2 m/s: (a) real-time layer vs (b) + speed feedback",
-               "both recover; speed feedback recovers faster (conventions.md: ~15 s vs ~7 s)", *p56),
+               "both recover; speed feedback recovers faster (docs/conventions.md: ~15 s vs ~7 s)", *p56),
         Recipe("5.7", "Biped basins: (a) vs (b) + speed feedback", "speed feedback enlarges the basin", *b57),
         Recipe("5.9", "Biped after -0.5 m/s: (b) vs (b) + transition regulator",
                "without the regulator it falls; with it, it recovers", *p59),

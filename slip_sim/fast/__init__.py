@@ -4,8 +4,9 @@
     result = engine.stride(section)                      # a StrideResult, like sim.stride(section)
     basin = engine.iterate(grid, 300, center=p_star, radius=neighbourhood)
 
-Same models, phases, events and section definitions as the accurate engine (``sim.stride``), which
-stays the reference. Two schemes (``slip_sim.fast.kernels``):
+The same models as the accurate engine (``sim.stride``), which stays the reference: the kernels
+compile the models' and laws' own scalar functions (right-hand sides, laws, events, impact, sections),
+with the same phases and section definitions. Two schemes (``slip_sim.fast.kernels``):
 
 * replica (``fast_engine_for(sim, exact=True)``; the biped's only scheme): the accurate engine's own
   RK4 + Brent, compiled: the same numbers to the last bit, fixed points and eigenvalues included.
@@ -25,8 +26,10 @@ compilation serves every value.
 
 ``iterate`` runs the stride loop inside numba, the initial sections spread over one thread per core
 (the kernels release the GIL). Compilation is cached on disk (numba ``cache=True``, in
-``slip_sim/fast/__pycache__``): the first use in a fresh checkout compiles every kernel it touches
-(~45 s for all of them on this machine), later processes load the cache in ~1 s.
+``slip_sim/fast/__pycache__`` unless ``NUMBA_CACHE_DIR`` is set), stamped with a hash of every source
+file the kernels compile (``slip_sim.fast.cache``), so an edit to a model or law recompiles: the first
+use in a fresh checkout, or after such an edit, compiles every kernel it touches (~1 min for all of
+them on this machine), later processes load the cache in ~1 s.
 """
 
 from __future__ import annotations

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+import slip_sim.fast.kernels as kn
 from slip_control.laws.actuated_slip import ConstantStanceTorque
 from slip_control.laws.biped import LayeredController, RealTimeLaw, SpeedRegulator, TransitionRegulator
 from slip_control.laws.trunk_slip import (
@@ -39,7 +40,7 @@ from slip_control.laws.trunk_slip import (
     ProprioceptiveStancePD,
     TrunkSlipController,
 )
-from slip_sim.fast import kernels as kn
+from slip_sim.models import actuated_slip, biped, trunk_slip
 from slip_sim.models.actuated_slip import ActuatedSlip
 from slip_sim.models.biped import Biped
 from slip_sim.models.common import StrideResult
@@ -50,7 +51,6 @@ Vector = NDArray[np.float64]
 StrideKernel = Callable[[Vector, Vector, Vector], int]
 IterateKernel = Callable[..., None]
 
-SCHEMES = ("replica", "rk8")
 #: RK8 stance step = RK8_STEP / omega, omega the fastest rate of the stance dynamics (the leg spring
 #: sqrt(k/m) at every shipped configuration; see _trunk_rate): ~30 steps per period of the spring. Fixed
 #: points within 2e-11 (4e-10 for the unstable case a) of a reference 1e-15-accurate in event time and
@@ -180,12 +180,10 @@ def _common(settings: IntegratorSettings, size: int, scheme: str, omega: float) 
         p[kn.P_STEP] = settings.step
         p[kn.P_FLIGHT_STEP] = settings.step
         p[kn.P_EVENT_TOL] = settings.event_time_tolerance
-        p[kn.P_EXACT] = 1.0
     else:
         p[kn.P_STEP] = RK8_STEP / omega
         p[kn.P_FLIGHT_STEP] = settings.step  # the accurate engine's event grid (flight is exact)
         p[kn.P_EVENT_TOL] = RK8_EVENT_TOLERANCE
-        p[kn.P_EXACT] = 0.0
     return p
 
 
@@ -209,7 +207,7 @@ class ActuatedSlipEngine(_Engine):
         self._iterate_kernel = kn.actuated_iterate_rk8 if rk8 else kn.actuated_iterate
 
     def _reason(self, phase: int, event: int) -> str:
-        names = ("liftoff", "fall", "fall") if phase == 1 else ("touchdown", "fall")
+        names = actuated_slip.STANCE_EVENTS if phase == 1 else actuated_slip.FLIGHT_EVENTS
         return f"{'stance' if phase == 1 else 'flight'} ended by {_event_name(event, names)}"
 
 
@@ -250,8 +248,7 @@ class TrunkSlipEngine(_Engine):
         self.scheme = scheme
         q = sim.params
         p = _common(sim.settings, kn.T_SIZE, scheme, _trunk_rate(sim))
-        p[kn.T_G], p[kn.T_M], p[kn.T_I], p[kn.T_L0] = q.gravity, q.mass, q.inertia, q.leg_length
-        p[kn.T_R0], p[kn.T_K], p[kn.T_C] = q.hip_to_com, q.stiffness, q.damping
+        p[kn.T_G : kn.T_C + 1] = q.constants()
         stance, flight = sim.controller.stance, sim.controller.flight
         if isinstance(stance, ProprioceptiveStancePD):
             p[kn.T_LAW], p[kn.T_KP], p[kn.T_KD] = kn.LAW_PROPRIOCEPTIVE, stance.kp, stance.kd
@@ -287,19 +284,8 @@ class TrunkSlipEngine(_Engine):
 
     def _reason(self, phase: int, event: int) -> str:
         if phase == 1:
-            return f"stance ended by {_event_name(event, ('liftoff', 'hip_on_ground', 'trunk_limit'))}"
-        return f"flight ended by {_event_name(event, ('touchdown', 'hip_on_ground', 'trunk_limit'))}"
-
-
-_BIPED_FALLS = (
-    "hip too low",
-    "trunk beyond 90 deg",
-    "trunk beyond 90 deg",
-    "left leg angle out of range",
-    "left leg angle out of range",
-    "right leg angle out of range",
-    "right leg angle out of range",
-)
+            return f"stance ended by {_event_name(event, trunk_slip.STANCE_EVENTS)}"
+        return f"flight ended by {_event_name(event, trunk_slip.FLIGHT_EVENTS)}"
 
 
 class BipedEngine(_Engine):
@@ -315,15 +301,10 @@ class BipedEngine(_Engine):
         self.section_names = tuple(sim.section_names)
         self.scheme = scheme
         p = _common(sim.settings, kn.B_SIZE, scheme, 1.0)
-        (p[kn.B_G], p[kn.B_MB], p[kn.B_ML], p[kn.B_IB], p[kn.B_IL], p[kn.B_L0], p[kn.B_R0], p[kn.B_RL], p[kn.B_K],
-         p[kn.B_C]) = sim.params.constants()
+        p[kn.B_G : kn.B_C + 1] = sim.params.constants()
         p[kn.B_HIP_FLOOR] = sim.hip_floor
         ctrl = sim.controller
-        law = ctrl.real_time
-        p[kn.B_TRUNK_KP], p[kn.B_TRUNK_KD] = law.trunk_kp, law.trunk_kd
-        p[kn.B_LEG_KP], p[kn.B_LEG_KD] = law.leg_kp, law.leg_kd
-        p[kn.B_KVS], p[kn.B_KVF] = law.stance_speed_gain, law.flight_speed_gain
-        p[kn.B_FSIS] = 1.0 if law.flight_speed_in_stance else 0.0
+        p[kn.B_TRUNK_KP : kn.B_FSIS + 1] = ctrl.real_time.gains  # flight_speed_in_stance as 1.0 / 0.0
         # the base references, which set_memory restores at every section (read from a copy: the
         # simulator's controller is not touched)
         probe = copy.deepcopy(ctrl)
@@ -356,7 +337,7 @@ class BipedEngine(_Engine):
 
     def _reason(self, phase: int, event: int) -> str:
         first = "liftoff" if phase in (1, 3) else "touchdown"
-        name = "phase timeout" if event == kn.TIMEOUT else _event_name(event, (first, *_BIPED_FALLS))
+        name = "phase timeout" if event == kn.TIMEOUT else _event_name(event, (first, *biped.FALL_EVENTS))
         if phase in (1, 3):
             return f"{'left' if phase == 1 else 'right'} stance: {name}"
         return f"flight: {name}"

@@ -1,26 +1,32 @@
 """numba kernels of the fast stride engine: one hybrid integrator, three models, two schemes.
 
-Everything jitted lives in this one file on purpose: numba's on-disk cache (``cache=True``) keys a
-function on its own source file only, so a kernel calling an edited function in *another* file would
-keep running stale machine code. One file means any edit recompiles everything.
+The right-hand sides, control laws, event functions, impact, touchdown states and section maps are the
+scalar functions of ``slip_sim.models.*`` and ``slip_control.laws.*`` (floats and tuples in, tuples
+out), which the accurate engine calls and which numba compiles where a kernel calls them
+(:data:`COMPILED`). This file holds the engine around them: the parameter array and its slots, the
+per-phase context, the compile-time dispatch over models and schemes, the RK8 scheme's exact ballistic
+flight, and the integrator.
+
+numba's on-disk cache (``cache=True``) is stamped with one hash of this file and of every file the
+kernels compile (:mod:`slip_sim.fast.cache`): an edit to a model or law recompiles the kernels.
 
 The integrator is the accurate engine's (``slip_sim.models.hybrid``) ported operation for operation:
 a fixed step, the phase grid starting at the phase's first instant, every event function checked at
 every step (all the models' events fire on a downward crossing), each crossing located by Brent's
 method (a port of scipy's ``brentq``, which ``hybrid._locate`` calls) on the step map, the earliest
-crossing ending the phase, then the same nudge past the crossing. The right-hand sides, laws, event
-functions, section maps and the biped's impact are the formulas of ``slip_sim.models.*`` and
-``slip_control.laws.*`` in the same floating-point order. The step map is the scheme:
+crossing ending the phase, then the same nudge past the crossing. The step map is the scheme:
 
 * ``RK4`` (the replica): classical RK4 at the simulator's step and its event tolerance, CPython's
-  hypot, numpy's LAPACK solve at impacts: the accurate engine's numbers to the last bit. That is what
-  lets central-difference Jacobians agree to 1e-6: the accurate engine's map carries ~1e-12 of
-  event-location noise (its Brent tolerance), which a step of 1e-6 turns into ~1e-6 in its eigenvalues
-  (2-4e-5 for the biped); a replica reproduces that noise, any other scheme differs by it.
+  hypot (the models' ``norm``), numpy's LAPACK solve at impacts: the accurate engine's numbers to the
+  last bit. That is what lets central-difference Jacobians agree to 1e-6: the accurate engine's map
+  carries ~1e-12 of event-location noise (its Brent tolerance), which a step of 1e-6 turns into ~1e-6
+  in its eigenvalues (2-4e-5 for the biped); a replica reproduces that noise, any other scheme differs
+  by it.
 * ``RK8`` (one-leg models): stance on the 12-stage 8th-order DOP853 tableau with a step ~1/5 of the
-  spring's time constant, events to 1e-15 (a smooth map); flight exact (``BALLISTIC``: the ballistic
-  flow is the step map) with its events checked on the simulator's grid, skipping the grid points where
-  no event can change sign (``_safe_time``), so grazing touchdowns fall out as in the accurate engine.
+  spring's time constant, events to 1e-15 (a smooth map), libm's hypot (faster than CPython's);
+  flight exact (``BALLISTIC``: the ballistic flow is the step map) with its events checked on the
+  simulator's grid, skipping the grid points where no event can change sign (``_safe_time``), so
+  grazing touchdowns fall out as in the accurate engine.
 
 Where the speed comes from: everything is compiled; states, derivatives, event values and the
 per-phase context are tuples (registers, no arrays, no reference counting in the step loop); the
@@ -39,17 +45,26 @@ simulator.
 
 from __future__ import annotations
 
+import inspect
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from numba import njit, types
-from numba.extending import overload
+from numba.extending import overload, register_jitable
 from numpy.typing import NDArray
+
+from slip_control.laws import biped as bl
+from slip_control.laws import trunk_slip as tl
+from slip_sim.fast.cache import stamp_cache
+from slip_sim.models import actuated_slip as am
+from slip_sim.models import biped as bm
+from slip_sim.models import trunk_slip as tm
+from slip_sim.models.common import Norm, State
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
-State = tuple[float, ...]
 Context = tuple[float, float, float, float, float, float]
 
 ACTUATED, TRUNK, BIPED = 0, 1, 2
@@ -60,37 +75,37 @@ EPS4 = 4.0 * 2.220446049250313e-16  # scipy brentq's rtol = 4 * machine epsilon
 BRENT_MAXITER = 100  # scipy brentq's default
 
 # parameter slots shared by every model: the step in stance and in flight (the replica uses the
-# simulator's step for both), the phase time limit, the event-time tolerance of Brent's method, and
-# whether hypot must be CPython's (bit-for-bit replica) rather than libm's (1 ulp apart in ~0.3 %)
-P_STEP, P_FLIGHT_STEP, P_MAX_PHASE_TIME, P_EVENT_TOL, P_EXACT = 0, 1, 2, 3, 4
+# simulator's step for both), the phase time limit, the event-time tolerance of Brent's method
+P_STEP, P_FLIGHT_STEP, P_MAX_PHASE_TIME, P_EVENT_TOL = 0, 1, 2, 3
 
 # integration schemes (compile-time constants, like the model codes)
 RK4, RK8 = 0, 1  # the accurate engine's classical RK4 (replica); 8th-order DOP853 tableau, fixed step
 BALLISTIC = 2  # the RK8 scheme's flight (one-leg models): the exact ballistic flow as the "step map"
 
 # actuated-SLIP: k_rel, dimensionless damping 2 zeta sqrt(k_rel), beta, tau
-A_K, A_C, A_BETA, A_TAU = 5, 6, 7, 8
-A_SIZE = 9
+A_K, A_C, A_BETA, A_TAU = 4, 5, 6, 7
+A_SIZE = 8
 
-# Trunk-SLIP: physics, stance law (0 proprioceptive 4.14, 1 exproprioceptive 4.15, 2 combined 4.17),
-# leg reset (0 proprioceptive, 1 exproprioceptive)
-T_G, T_M, T_I, T_L0, T_R0, T_K, T_C = 5, 6, 7, 8, 9, 10, 11
-T_LAW, T_KP, T_KD, T_PHI_R, T_ALPHA_R = 12, 13, 14, 15, 16
-T_KP_EXT, T_KD_EXT, T_KP_PRO, T_KD_PRO = 17, 18, 19, 20
-T_RESET, T_THETA_R, T_BETA_R = 21, 22, 23
-T_SIZE = 24
+# Trunk-SLIP: physics (TrunkSlipParameters.constants order), stance law (0 proprioceptive 4.14,
+# 1 exproprioceptive 4.15, 2 combined 4.17), leg reset (0 proprioceptive, 1 exproprioceptive)
+T_G, T_M, T_I, T_L0, T_R0, T_K, T_C = 4, 5, 6, 7, 8, 9, 10
+T_LAW, T_KP, T_KD, T_PHI_R, T_ALPHA_R = 11, 12, 13, 14, 15
+T_KP_EXT, T_KD_EXT, T_KP_PRO, T_KD_PRO = 16, 17, 18, 19
+T_RESET, T_THETA_R, T_BETA_R = 20, 21, 22
+T_SIZE = 23
 LAW_PROPRIOCEPTIVE, LAW_EXPROPRIOCEPTIVE, LAW_COMBINED = 0, 1, 2
 RESET_PROPRIOCEPTIVE, RESET_EXPROPRIOCEPTIVE = 0, 1
 
-# biped: physics, hip floor, real-time law, base references, transition regulator, speed regulator
-B_G, B_MB, B_ML, B_IB, B_IL, B_L0, B_R0, B_RL, B_K, B_C = 5, 6, 7, 8, 9, 10, 11, 12, 13, 14
-B_HIP_FLOOR = 15
-B_TRUNK_KP, B_TRUNK_KD, B_LEG_KP, B_LEG_KD, B_KVS, B_KVF, B_FSIS = 16, 17, 18, 19, 20, 21, 22
-B_ALPHA_R0, B_PHI_DES0, B_V_DES0 = 23, 24, 25
-B_TRANSITION, B_K_ALPHA, B_ALPHA_B, B_K_PHI, B_PHI_B = 26, 27, 28, 29, 30
-B_SPEED, B_V_CMD, B_K_I, B_WINDOW = 31, 32, 33, 34
-B_SIZE = 35
-LEFT, RIGHT = 3, 4  # index of phi_l, phi_r in the biped state; also its stance code (0 = flight)
+# biped: physics (BipedParameters.constants order), hip floor, real-time gains (RealTimeLaw.gains
+# order), base references, transition regulator, speed regulator
+B_G, B_MB, B_ML, B_IB, B_IL, B_L0, B_R0, B_RL, B_K, B_C = 4, 5, 6, 7, 8, 9, 10, 11, 12, 13
+B_HIP_FLOOR = 14
+B_TRUNK_KP, B_TRUNK_KD, B_LEG_KP, B_LEG_KD, B_KVS, B_KVF, B_FSIS = 15, 16, 17, 18, 19, 20, 21
+B_ALPHA_R0, B_PHI_DES0, B_V_DES0 = 22, 23, 24
+B_TRANSITION, B_K_ALPHA, B_ALPHA_B, B_K_PHI, B_PHI_B = 25, 26, 27, 28, 29
+B_SPEED, B_V_CMD, B_K_I, B_WINDOW = 30, 31, 32, 33
+B_SIZE = 34
+LEFT, RIGHT = bl.LEFT, bl.RIGHT  # the biped's stance-leg codes (0 = flight), the index of phi_l, phi_r
 
 # the per-phase context tuple (what the accurate engine's closures hold): the foot position, and for
 # the biped the stance leg (0 in flight), the swing leg and the references in effect
@@ -100,9 +115,37 @@ C_FOOT, C_STANCE, C_SWING, C_ALPHA_R, C_PHI_DES, C_V_DES = 0, 1, 2, 3, 4, 5
 STATUS_PHASE = 100
 STATUS_OFFSET = 3
 
-# kernel outputs after the section: stride time, stride length, hip work (biped: + damper work)
-EXTRA = (3, 3, 4)
 
+# ------------------------------------------------------------------------------------------------
+# the model and law functions the kernels compile, and the cache stamp over their sources
+# ------------------------------------------------------------------------------------------------
+
+#: compiled inline at numba's IR level: the biped's law and dynamics (its hot path), and the functions
+#: taking a ``norm`` (a compiled function as an argument, which only inlining keeps out of the machine
+#: code: passed through a call, its address would make the kernels uncachable)
+INLINED: tuple[Callable[..., Any], ...] = (
+    bm.dynamics, bm.derivatives, bm.observation, bm.touchdown_height, bm.fall_margins, bl.hip_torques,
+    bl.thesis_hip_torques, bm.section_values, am.stance_derivatives, am.section_values, tm.leg_geometry,
+    tm.section_values,
+)
+#: every model and law function a kernel calls, directly or through another one
+COMPILED: tuple[Callable[..., Any], ...] = (
+    *INLINED,
+    bm.mass_matrix, bm.contact_jacobian, bm.impact_rates, bm.foot_position, bm.touchdown_state,
+    bl.touchdown_trunk_reference, bl.liftoff_landing_angle, bl.regulated_speed, bl.speed_integral,
+    am.flight_derivatives, am.leg_angle, am.stance_events, am.flight_events, am.touchdown_state, am.stance_work,
+    tm.stance_angles, tm.stance_derivatives, tm.flight_derivatives, tm.hip_height, tm.stance_events,
+    tm.flight_events, tm.touchdown_state,
+    tl.proprioceptive_torque, tl.exproprioceptive_torque, tl.combined_torque, tl.proprioceptive_landing_angle,
+)
+for _function in COMPILED:
+    register_jitable(inline="always" if _function in INLINED else "never")(_function)
+
+#: the files whose edits must recompile the kernels: this one, and those defining COMPILED
+SOURCES: tuple[str, ...] = (
+    __file__, *sorted({inspect.getfile(f) for f in COMPILED}),
+)
+SOURCE_HASH = stamp_cache(__file__, SOURCES)
 
 # ------------------------------------------------------------------------------------------------
 # tuple arithmetic (generated per tuple length at typing time) and compile-time model dispatch
@@ -153,12 +196,13 @@ def _literal(code: object) -> int:
     return int(code.literal_value)
 
 
-def _rhs(model: int, phase: int, y: State, p: F64, ctx: Context) -> tuple[State, float]:
-    """Closed-loop right-hand side and the phase's liftoff function (0 in flight).
+def _rhs(scheme: int, model: int, phase: int, y: State, p: F64, ctx: Context) -> tuple[State, float]:
+    """Closed-loop right-hand side and the phase's liftoff function (0 in flight), with the scheme's
+    hypot (``_NORMS``).
 
-    ``model`` is a compile-time constant at every call site: the dispatch happens at typing time, so
-    a model's kernels contain only its own code (a run-time branch could not even be typed: the
-    models' states have different lengths)."""
+    ``scheme`` and ``model`` are compile-time constants at every call site: the dispatch happens at
+    typing time, so a model's kernels contain only its own code (a run-time branch could not even be
+    typed: the models' states have different lengths)."""
     raise NotImplementedError("only callable from numba-compiled code")
 
 
@@ -191,7 +235,6 @@ def _stride(model: int, scheme: int, section: F64, p: F64, out: F64) -> int:
 # ------------------------------------------------------------------------------------------------
 # CPython's hypot
 # ------------------------------------------------------------------------------------------------
-
 
 @njit(cache=True)
 def _py_hypot(a: float, b: float) -> float:
@@ -256,11 +299,15 @@ def _quadratic_safe_time(margin: float, rate: float, curvature: float) -> float:
 
 
 @njit(cache=True)
-def _hypot(a: float, b: float, p: F64) -> float:
-    """CPython's hypot for the replica (P_EXACT), libm's (3x faster) for the RK8 scheme."""
-    if p[P_EXACT] != 0.0:
-        return _py_hypot(a, b)
+def _libm_hypot(a: float, b: float) -> float:
+    """libm's hypot (what numba compiles math.hypot to)."""
     return math.hypot(a, b)
+
+
+#: the ``norm`` the models' functions get from each scheme: CPython's hypot for the replica, libm's
+#: (faster) for the RK8 scheme. Every function that passes a norm on is inlined (``inline="always"``,
+#: :data:`INLINED`), so that the norm stays a compile-time constant.
+_NORMS: dict[int, Norm] = {RK4: _py_hypot, RK8: _libm_hypot, BALLISTIC: _libm_hypot}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -268,29 +315,19 @@ def _hypot(a: float, b: float, p: F64) -> float:
 # ------------------------------------------------------------------------------------------------
 
 
-@njit(cache=True)
-def _actuated_rhs(phase: int, y: State, p: F64, ctx: Context) -> tuple[State, float]:
+@njit(cache=True, inline="always")
+def _actuated_rhs(phase: int, y: State, p: F64, ctx: Context, norm: Norm) -> tuple[State, float]:
+    """The constant stance torque tau (ConstantStanceTorque) in stance, ballistic flight."""
     if phase == FLIGHT:
-        return (y[2], y[3], 0.0, -1.0), 0.0
-    torque = p[A_TAU]
-    k = p[A_K]
-    c = p[A_C]
-    dx = y[0] - ctx[C_FOOT]
-    l = _hypot(dx, y[1], p)
-    l_dot = (dx * y[2] + y[1] * y[3]) / l
-    cos_phi = -dx / l
-    sin_phi = y[1] / l
-    f_leg = k * (1.0 - l) - c * l_dot
-    f_tau = torque / l
-    lift = f_leg * y[1] / l + (torque / l) * (-dx / l)  # vertical ground force
-    return (y[2], y[3], -f_leg * cos_phi + f_tau * sin_phi, f_leg * sin_phi + f_tau * cos_phi - 1.0), lift
+        return am.flight_derivatives(y), 0.0
+    return am.stance_derivatives(y, p[A_TAU], ctx[C_FOOT], p[A_K], p[A_C], norm)
 
 
 @njit(cache=True)
 def _actuated_events(phase: int, y: State, lift: float, p: F64, ctx: Context) -> State:
     if phase == STANCE:
-        return (lift, y[1] - 1e-3, math.pi - 1e-3 - math.atan2(y[1], ctx[C_FOOT] - y[0]))
-    return (y[1] - math.sin(p[A_BETA]), y[1], 1.0)  # the third entry pads flight's two events
+        return am.stance_events(y, lift, ctx[C_FOOT])
+    return (*am.flight_events(y, p[A_BETA]), 1.0)  # the third entry pads flight's two events
 
 
 @njit(cache=True)
@@ -305,13 +342,11 @@ def _actuated_safe_time(index: int, y: State, value: float, p: F64) -> float:
     return _quadratic_safe_time(abs(value), abs(y[3]), 1.0)  # y'' = -1 for both y - sin(beta) and y
 
 
-@njit(cache=True)
-def _actuated_stride(scheme: int, section: F64, p: F64, out: F64) -> int:
+@njit(cache=True, inline="always")
+def _actuated_stride(scheme: int, section: F64, p: F64, out: F64, norm: Norm) -> int:
     """One stride from [v, delta]; out = [v, delta, stride time, stride length, hip work]."""
     beta = p[A_BETA]
-    v = section[0]
-    delta = section[1]
-    y: State = (-math.cos(beta), math.sin(beta), v * math.cos(delta), -v * math.sin(delta))
+    y = am.touchdown_state(section[0], section[1], beta)
     x0 = y[0]
     ctx = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     out[0] = np.nan
@@ -322,14 +357,12 @@ def _actuated_stride(scheme: int, section: F64, p: F64, out: F64) -> int:
     if ev != 0:
         out[2] = t
         return STATUS_PHASE * 1 + ev + STATUS_OFFSET
-    swept = math.atan2(y[1], ctx[C_FOOT] - y[0]) - beta
-    out[4] = p[A_TAU] * swept
+    out[4] = am.stance_work(p[A_TAU], y, ctx[C_FOOT], beta)
     t, y, ev = _flight_phase(scheme, ACTUATED, t, y, p, ctx)
     out[2] = t
     if ev != 0:
         return STATUS_PHASE * 2 + ev + STATUS_OFFSET
-    out[0] = _hypot(y[2], y[3], p)
-    out[1] = math.atan2(-y[3], y[2])
+    out[0], out[1] = am.section_values(y, norm)
     out[3] = y[0] - x0
     return 0
 
@@ -341,64 +374,46 @@ def _actuated_stride(scheme: int, section: F64, p: F64, out: F64) -> int:
 
 
 @njit(cache=True)
+def _trunk_constants(p: F64) -> tm.Constants:
+    return p[T_G], p[T_M], p[T_I], p[T_L0], p[T_R0], p[T_K], p[T_C]
+
+
+@njit(cache=True)
 def _trunk_landing_angle(alpha: float, p: F64) -> float:
+    """The leg reset (TrunkSlipController.landing_angle) in p[T_RESET]."""
     if p[T_RESET] == RESET_PROPRIOCEPTIVE:
-        return p[T_THETA_R] + alpha - 0.5 * math.pi
+        return tl.proprioceptive_landing_angle(p[T_THETA_R], alpha)
     return p[T_BETA_R]
 
 
 @njit(cache=True)
-def _trunk_rhs(phase: int, y: State, p: F64, ctx: Context) -> tuple[State, float]:
-    if phase == FLIGHT:
-        return (y[3], y[4], y[5], 0.0, -p[T_G], 0.0, 0.0), 0.0
-    r0 = p[T_R0]
-    # leg geometry (trunk_slip.leg_geometry)
-    sa = math.sin(y[2])
-    ca = math.cos(y[2])
-    xh = y[0] - r0 * sa
-    yh = y[1] - r0 * ca
-    xh_dot = y[3] - r0 * y[5] * ca
-    yh_dot = y[4] + r0 * y[5] * sa
-    ahead = ctx[C_FOOT] - xh
-    l = _hypot(ahead, yh, p)
-    l_dot = (-ahead * xh_dot + yh * yh_dot) / l
-    theta_dot = (ahead * yh_dot + yh * xh_dot) / (l * l)
-    cth = ahead / l
-    sth = yh / l
-    # stance law (TrunkSlipController.stance_torque of trunk_slip.stance_observation)
+def _trunk_torque(y: State, geometry: tm.Geometry, p: F64) -> float:
+    """The stance law (TrunkSlipController.stance_torque) in p[T_LAW]; the exproprioceptive one
+    measures alpha, alpha_dot (y[2], y[5]) only, and skips the leg angle."""
     law = p[T_LAW]
     if law == LAW_EXPROPRIOCEPTIVE:
-        torque = p[T_KP] * (y[2] - p[T_ALPHA_R]) + p[T_KD] * y[5]
-    else:
-        theta = math.atan2(sth, cth)
-        stance_angle = y[2] - theta + 0.5 * math.pi
-        stance_rate = y[5] - theta_dot
-        if law == LAW_PROPRIOCEPTIVE:
-            torque = p[T_KP] * (stance_angle - p[T_PHI_R]) + p[T_KD] * stance_rate
-        else:
-            torque = (
-                p[T_KP_EXT] * (y[2] - p[T_ALPHA_R])
-                + p[T_KD_EXT] * y[5]
-                + p[T_KP_PRO] * stance_angle
-                + p[T_KD_PRO] * stance_rate
-            )
-    # stance right-hand side (trunk_slip.stance_rhs)
-    f_r = p[T_K] * (p[T_L0] - l) - p[T_C] * l_dot
-    f_tau = torque / l
-    fx = -f_r * cth + f_tau * sth
-    fy = f_r * sth + f_tau * cth
-    alpha_dd = (-torque + fy * r0 * math.sin(y[2]) - fx * r0 * math.cos(y[2])) / p[T_I]
-    lift = f_r * sth + (torque / l) * cth  # vertical ground force F_y
-    return (y[3], y[4], y[5], fx / p[T_M], fy / p[T_M] - p[T_G], alpha_dd, torque * (theta_dot - y[5])), lift
+        return tl.exproprioceptive_torque(p[T_KP], p[T_KD], p[T_ALPHA_R], y[2], y[5])
+    alpha, alpha_dot, phi, phi_dot = tm.stance_angles(y, geometry)
+    if law == LAW_PROPRIOCEPTIVE:
+        return tl.proprioceptive_torque(p[T_KP], p[T_KD], p[T_PHI_R], phi, phi_dot)
+    return tl.combined_torque(
+        p[T_KP_EXT], p[T_KD_EXT], p[T_KP_PRO], p[T_KD_PRO], p[T_ALPHA_R], alpha, alpha_dot, phi, phi_dot
+    )
+
+
+@njit(cache=True, inline="always")
+def _trunk_rhs(phase: int, y: State, p: F64, ctx: Context, norm: Norm) -> tuple[State, float]:
+    if phase == FLIGHT:
+        return tm.flight_derivatives(y, p[T_G]), 0.0
+    geometry = tm.leg_geometry(y, ctx[C_FOOT], p[T_R0], norm)
+    return tm.stance_derivatives(y, _trunk_torque(y, geometry, p), geometry, _trunk_constants(p))
 
 
 @njit(cache=True)
 def _trunk_events(phase: int, y: State, lift: float, p: F64, ctx: Context) -> State:
-    hip_height = y[1] - p[T_R0] * math.cos(y[2])
-    limit = 0.5 * math.pi - abs(y[2])
     if phase == STANCE:
-        return (lift, hip_height - 0.05 * p[T_L0], limit)
-    return (hip_height - p[T_L0] * math.sin(_trunk_landing_angle(y[2], p)), hip_height, limit)
+        return tm.stance_events(y, lift, p[T_L0], p[T_R0])
+    return tm.flight_events(y, _trunk_landing_angle(y[2], p), p[T_L0], p[T_R0])
 
 
 @njit(cache=True)
@@ -421,19 +436,12 @@ def _trunk_safe_time(index: int, y: State, value: float, p: F64) -> float:
     return _quadratic_safe_time(abs(value), abs(y[4]) + lever * w, p[T_G] + lever * w * w)
 
 
-@njit(cache=True)
-def _trunk_stride(scheme: int, section: F64, p: F64, out: F64) -> int:
+@njit(cache=True, inline="always")
+def _trunk_stride(scheme: int, section: F64, p: F64, out: F64, norm: Norm) -> int:
     """One stride from [v, delta, alpha, alpha_dot]; out = [section (4), time, length, hip work]."""
-    v = section[0]
-    delta = section[1]
     alpha = section[2]
-    l0 = p[T_L0]
-    r0 = p[T_R0]
     beta = _trunk_landing_angle(alpha, p)
-    xh = -l0 * math.cos(beta)
-    yh = l0 * math.sin(beta)
-    y: State = (xh + r0 * math.sin(alpha), yh + r0 * math.cos(alpha), alpha, v * math.cos(delta), -v * math.sin(delta),
-         section[3], 0.0)
+    y = tm.touchdown_state(section[0], section[1], alpha, section[3], beta, p[T_L0], p[T_R0])
     x0 = y[0]
     ctx = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for i in range(4):
@@ -449,10 +457,7 @@ def _trunk_stride(scheme: int, section: F64, p: F64, out: F64) -> int:
     out[6] = y[6]
     if ev != 0:
         return STATUS_PHASE * 2 + ev + STATUS_OFFSET
-    out[0] = _hypot(y[3], y[4], p)
-    out[1] = math.atan2(-y[4], y[3])
-    out[2] = y[2]
-    out[3] = y[5]
+    out[0], out[1], out[2], out[3] = tm.section_values(y, norm)
     out[5] = y[0] - x0
     return 0
 
@@ -464,180 +469,29 @@ def _trunk_stride(scheme: int, section: F64, p: F64, out: F64) -> int:
 
 
 @njit(cache=True, inline="always")
-def _biped_law(y: State, p: F64, ctx: Context) -> tuple[float, float]:
-    """LayeredController.torques = RealTimeLaw.torques(observe(stance leg, y), references in ctx)."""
+def _biped_constants(p: F64) -> bm.Constants:
+    return p[B_G], p[B_MB], p[B_ML], p[B_IB], p[B_IL], p[B_L0], p[B_R0], p[B_RL], p[B_K], p[B_C]
+
+
+@njit(cache=True, inline="always")
+def _biped_rhs(phase: int, y: State, p: F64, ctx: Context, norm: Norm) -> tuple[State, float]:
+    """LayeredController.torques (the real-time law on the references in ctx) closing biped.derivatives."""
     stance = int(ctx[C_STANCE])
-    speed_error = y[5] - ctx[C_V_DES]
-    swing_speed = 0.0
-    if p[B_KVF] != 0.0 and (stance == 0 or p[B_FSIS] != 0.0):
-        swing_speed = p[B_KVF] * speed_error
-    phi_des = ctx[C_PHI_DES]
-    tau_l = p[B_LEG_KP] * (y[3] - phi_des) + p[B_LEG_KD] * y[8] + swing_speed
-    tau_r = p[B_LEG_KP] * (y[4] - phi_des) + p[B_LEG_KD] * y[9] + swing_speed
-    if stance != 0:
-        tau_s = p[B_TRUNK_KP] * (y[2] - ctx[C_ALPHA_R]) + p[B_TRUNK_KD] * y[7]
-        if p[B_KVS] != 0.0:
-            tau_s -= p[B_KVS] * speed_error
-        if stance == LEFT:
-            tau_l = tau_s
-        else:
-            tau_r = tau_s
-    u_l = (-1.0 if stance == LEFT else 1.0) * tau_l
-    u_r = (-1.0 if stance == RIGHT else 1.0) * tau_r
-    return u_l, u_r
-
-
-@njit(cache=True, inline="always")
-def _biped_dynamics(
-    y: State, u_l: float, u_r: float, stance: int, foot_x: float, p: F64
-) -> tuple[float, float, float, float, float, float, float, float]:
-    """biped.dynamics: (x_dd, y_dd, alpha_dd, phi_l_dd, phi_r_dd, f_s, f_i, l_dot)."""
-    g = p[B_G]
-    mb = p[B_MB]
-    ml = p[B_ML]
-    l0 = p[B_L0]
-    r0 = p[B_R0]
-    rl = p[B_RL]
-    x = y[0]
-    yy = y[1]
-    xd = y[5]
-    yd = y[6]
-    ad = y[7]
-    pld = y[8]
-    prd = y[9]
-    sa = math.sin(y[2])
-    ca = math.cos(y[2])
-    spl = math.sin(y[3])
-    cpl = math.cos(y[3])
-    spr = math.sin(y[4])
-    cpr = math.cos(y[4])
-    mt = mb + 2.0 * ml
-    bax = mb * r0 * ca
-    bay = -mb * r0 * sa
-    mlrl = ml * rl
-    blx = mlrl * spl
-    bly = -mlrl * cpl
-    brx = mlrl * spr
-    bry = -mlrl * cpr
-    da = mb * r0 * r0 + p[B_IB]
-    dl = ml * rl * rl + p[B_IL]
-    s11 = mt - bax * bax / da - (blx * blx + brx * brx) / dl
-    s12 = -bax * bay / da - (blx * bly + brx * bry) / dl
-    s22 = mt - bay * bay / da - (bly * bly + bry * bry) / dl
-    det = s11 * s22 - s12 * s12
-    qx = mb * r0 * sa * ad * ad - mlrl * (cpl * pld * pld + cpr * prd * prd)
-    qy = -mt * g + mb * r0 * ca * ad * ad - mlrl * (spl * pld * pld + spr * prd * prd)
-    qa = mb * g * r0 * sa - (u_l + u_r)
-    ql = mlrl * g * cpl - u_l
-    qr = mlrl * g * cpr - u_r
-    fs = 0.0
-    ld = 0.0
-    sp = 0.0
-    cp = 0.0
-    pd = 0.0
-    dx = 0.0
-    if stance != 0:
-        if stance == LEFT:
-            sp, cp, pd = spl, cpl, pld
-        else:
-            sp, cp, pd = spr, cpr, prd
-        dx = x - foot_x
-        l = math.sqrt(dx * dx + yy * yy)
-        ld = (dx * xd + yy * yd) / l
-        fs = p[B_K] * (l0 - l) - p[B_C] * ld
-        qx += fs * cp
-        qy += fs * sp
-    rx = qx - bax * qa / da - (blx * ql + brx * qr) / dl
-    ry = qy - bay * qa / da - (bly * ql + bry * qr) / dl
-    zx = (s22 * rx - s12 * ry) / det
-    zy = (s11 * ry - s12 * rx) / det
-    za = (qa - bax * zx - bay * zy) / da
-    zl = (ql - blx * zx - bly * zy) / dl
-    zr = (qr - brx * zx - bry * zy) / dl
-    if stance == 0:
-        return zx, zy, za, zl, zr, 0.0, 0.0, 0.0
-    lever = yy * sp + dx * cp
-    cc = 2.0 * pd * (xd * cp + yd * sp) + pd * pd * (yy * cp - dx * sp)
-    wl_r = lever if stance == LEFT else 0.0
-    wr_r = lever if stance == RIGHT else 0.0
-    rx = sp - (blx * wl_r + brx * wr_r) / dl
-    ry = -cp - (bly * wl_r + bry * wr_r) / dl
-    wx = (s22 * rx - s12 * ry) / det
-    wy = (s11 * ry - s12 * rx) / det
-    wa = (-bax * wx - bay * wy) / da
-    wl = (wl_r - blx * wx - bly * wy) / dl
-    wr = (wr_r - brx * wx - bry * wy) / dl
-    if stance == LEFT:
-        jz = sp * zx - cp * zy + lever * zl
-        jw = sp * wx - cp * wy + lever * wl
-    else:
-        jz = sp * zx - cp * zy + lever * zr
-        jw = sp * wx - cp * wy + lever * wr
-    f = -(cc + jz) / jw
-    return zx + f * wx, zy + f * wy, za + f * wa, zl + f * wl, zr + f * wr, fs, f, ld
-
-
-@njit(cache=True, inline="always")
-def _biped_rhs(phase: int, y: State, p: F64, ctx: Context) -> tuple[State, float]:
-    u_l, u_r = _biped_law(y, p, ctx)
-    stance = int(ctx[C_STANCE]) if phase == STANCE else 0
-    foot_x = ctx[C_FOOT] if phase == STANCE else 0.0
-    xdd, ydd, add, pldd, prdd, fs, f, ld = _biped_dynamics(y, u_l, u_r, stance, foot_x, p)
-    ad = y[7]
-    power = -u_l * (ad + y[8]) - u_r * (ad + y[9])
-    dy = (y[5], y[6], ad, y[8], y[9], xdd, ydd, add, pldd, prdd, power, p[B_C] * ld * ld)
-    if stance == 0:
-        return dy, 0.0
-    phi = y[stance]
-    return dy, fs * math.sin(phi) - f * math.cos(phi)  # vertical ground force (5.23)
+    gains = (p[B_TRUNK_KP], p[B_TRUNK_KD], p[B_LEG_KP], p[B_LEG_KD], p[B_KVS], p[B_KVF], p[B_FSIS] != 0.0)
+    u_l, u_r = bl.hip_torques(stance, bm.observation(y), (ctx[C_ALPHA_R], ctx[C_PHI_DES], ctx[C_V_DES]), gains)
+    return bm.derivatives(y, u_l, u_r, stance, ctx[C_FOOT], _biped_constants(p))
 
 
 @njit(cache=True, inline="always")
 def _biped_events(phase: int, y: State, lift: float, p: F64, ctx: Context) -> State:
-    half = 0.5 * math.pi
-    first = lift if phase == STANCE else y[1] - p[B_L0] * math.sin(y[int(ctx[C_SWING])])
-    return (first, y[1] - p[B_HIP_FLOOR] * p[B_L0], half - y[2], y[2] + half, y[3], math.pi - y[3], y[4],
-            math.pi - y[4])
+    first = lift if phase == STANCE else bm.touchdown_height(y, int(ctx[C_SWING]), p[B_L0])
+    return (first, *bm.fall_margins(y, p[B_HIP_FLOOR] * p[B_L0]))
 
 
 @njit(cache=True)
 def _biped_impact(y: State, leg: int, foot_x: float, p: F64) -> State:
-    """biped.impact: q_dot+ = q_dot- + M^-1 J^T lambda with J q_dot+ = 0, with the same numpy/LAPACK
-    calls (np.linalg.solve on biped.mass_matrix, BLAS dot products), so the result is the same to the
-    last bit (tested); the block solve of biped.dynamics would differ from it by rounding."""
-    mb = p[B_MB]
-    ml = p[B_ML]
-    r0 = p[B_R0]
-    rl = p[B_RL]
-    a = y[2]
-    m = np.zeros((5, 5))
-    m[0, 0] = mb + 2.0 * ml
-    m[1, 1] = mb + 2.0 * ml
-    m[0, 2] = mb * r0 * math.cos(a)
-    m[2, 0] = m[0, 2]
-    m[1, 2] = -mb * r0 * math.sin(a)
-    m[2, 1] = m[1, 2]
-    m[2, 2] = mb * r0 * r0 + p[B_IB]
-    for i in (LEFT, RIGHT):
-        phi_i = y[i]
-        m[0, i] = ml * rl * math.sin(phi_i)
-        m[i, 0] = m[0, i]
-        m[1, i] = -ml * rl * math.cos(phi_i)
-        m[i, 1] = m[1, i]
-        m[i, i] = ml * rl * rl + p[B_IL]
-    phi = y[leg]
-    jac = np.zeros(5)
-    jac[0] = math.sin(phi)
-    jac[1] = -math.cos(phi)
-    jac[leg] = y[1] * math.sin(phi) + (y[0] - foot_x) * math.cos(phi)
-    qd = np.empty(5)
-    for i in range(5):
-        qd[i] = y[5 + i]
-    w = np.linalg.solve(m, jac)
-    lam = -np.dot(jac, qd) / np.dot(jac, w)
-    for i in range(5):
-        qd[i] += lam * w[i]
-    return (y[0], y[1], y[2], y[3], y[4], qd[0], qd[1], qd[2], qd[3], qd[4], y[10], y[11])
+    """biped.impact on the 12-state (the work accumulators carried over)."""
+    return y[:5] + bm.impact_rates(y, leg, foot_x, _biped_constants(p)) + y[10:]
 
 
 @njit(cache=True)
@@ -649,8 +503,8 @@ def _biped_fail(out: F64, n: int, t: float, y: State, half_stride: int, flight: 
     return STATUS_PHASE * (2 * half_stride + 1 + flight) + ev + STATUS_OFFSET
 
 
-@njit(cache=True)
-def _biped_stride(scheme: int, section: F64, p: F64, out: F64) -> int:
+@njit(cache=True, inline="always")
+def _biped_stride(scheme: int, section: F64, p: F64, out: F64, norm: Norm) -> int:
     """One stride from P = [v, delta, phi_l, phi_r, phi_r_dot, alpha, alpha_dot, memory...];
     out = [P (same length), time, length, hip work, damper work]."""
     n = section.size
@@ -667,55 +521,41 @@ def _biped_stride(scheme: int, section: F64, p: F64, out: F64) -> int:
         index += 1
     if speed:
         integral = section[index]
-        v_des = p[B_V_CMD] + p[B_K_I] * integral
-    # Biped.initial_state
+        v_des = bl.regulated_speed(p[B_V_CMD], p[B_K_I], integral)
     l0 = p[B_L0]
-    v = section[0]
-    delta = section[1]
-    pl = section[2]
-    xd = v * math.cos(delta)
-    yd = -v * math.sin(delta)
-    pld = -(xd * math.sin(pl) - yd * math.cos(pl)) / l0  # J q_dot = 0 (5.22)
-    y: State = (0.0, l0 * math.sin(pl), section[5], pl, section[3], xd, yd, section[6], pld, section[4], 0.0, 0.0)
+    physical = (section[0], section[1], section[2], section[3], section[4], section[5], section[6])
+    y = bm.touchdown_state(physical, l0) + (0.0, 0.0)  # noqa: RUF005 (numba: y is assigned again below)
     x0 = y[0]
     if transition:  # TransitionRegulator.on_touchdown at the section (left)
-        alpha_r = p[B_ALPHA_B] - p[B_K_ALPHA] * (y[5] - v_des)
+        alpha_r = bl.touchdown_trunk_reference(p[B_ALPHA_B], p[B_K_ALPHA], y[5], v_des)
     for i in range(n):
         out[i] = np.nan
     t = 0.0
     leg = LEFT
-    foot_x = y[0] - l0 * math.cos(y[3])
+    foot_x = bm.foot_position(y, LEFT, l0)
     for half_stride in range(2):
         ctx = (foot_x, float(leg), 0.0, alpha_r, phi_des, v_des)
         t, y, ev = integrate_phase(scheme, BIPED, STANCE, t, y, p, ctx)
         if ev != 0:
             return _biped_fail(out, n, t, y, half_stride, 0, ev)
         if transition:  # TransitionRegulator.on_liftoff
-            phi_des = p[B_PHI_B] - p[B_K_PHI] * y[5]
+            phi_des = bl.liftoff_landing_angle(p[B_PHI_B], p[B_K_PHI], y[5])
         swing = RIGHT if leg == LEFT else LEFT
         ctx = (foot_x, 0.0, float(swing), alpha_r, phi_des, v_des)
         t, y, ev = integrate_phase(scheme, BIPED, FLIGHT, t, y, p, ctx)
         if ev != 0:
             return _biped_fail(out, n, t, y, half_stride, 1, ev)
-        foot_x = y[0] - l0 * math.cos(y[swing])
+        foot_x = bm.foot_position(y, swing, l0)
         y = _biped_impact(y, swing, foot_x, p)
         leg = swing
         if leg == RIGHT and transition:
-            alpha_r = p[B_ALPHA_B] - p[B_K_ALPHA] * (y[5] - v_des)
+            alpha_r = bl.touchdown_trunk_reference(p[B_ALPHA_B], p[B_K_ALPHA], y[5], v_des)
     length = y[0] - x0
     if speed:  # SpeedRegulator.on_stride
-        error = p[B_V_CMD] - length / t
-        if abs(error) < p[B_WINDOW]:
-            integral += error
-        else:
-            integral = 0.0
-    out[0] = _py_hypot(y[5], y[6])
-    out[1] = math.atan2(-y[6], y[5])
-    out[2] = y[3]
-    out[3] = y[4]
-    out[4] = y[9]
-    out[5] = y[2]
-    out[6] = y[7]
+        integral = bl.speed_integral(p[B_V_CMD], p[B_WINDOW], integral, length / t)
+    values = bm.section_values(y, norm)
+    for i in range(7):
+        out[i] = values[i]
     index = 7
     if transition:
         out[index] = phi_des
@@ -738,6 +578,8 @@ _EVENTS = {ACTUATED: _actuated_events, TRUNK: _trunk_events, BIPED: _biped_event
 _STRIDES = {ACTUATED: _actuated_stride, TRUNK: _trunk_stride, BIPED: _biped_stride}
 _FLOWS = {ACTUATED: _actuated_flow, TRUNK: _trunk_flow}
 _SAFE_TIMES = {ACTUATED: _actuated_safe_time, TRUNK: _trunk_safe_time}
+
+
 
 
 @overload(_flow, prefer_literal=True)
@@ -781,13 +623,14 @@ def _overload_flight_phase(scheme: Any, model: Any, t0: Any, y: Any, p: Any, ctx
 
 
 @overload(_rhs, prefer_literal=True)
-def _overload_rhs(model: Any, phase: Any, y: Any, p: Any, ctx: Any) -> object:
+def _overload_rhs(scheme: Any, model: Any, phase: Any, y: Any, p: Any, ctx: Any) -> object:
     kernel = _RHS.get(_literal(model))
-    if kernel is None:
+    norm = _NORMS.get(_literal(scheme))
+    if kernel is None or norm is None:
         return None
 
-    def impl(model: Any, phase: Any, y: Any, p: Any, ctx: Any) -> object:
-        return kernel(phase, y, p, ctx)
+    def impl(scheme: Any, model: Any, phase: Any, y: Any, p: Any, ctx: Any) -> object:
+        return kernel(phase, y, p, ctx, norm)
 
     return impl
 
@@ -807,11 +650,12 @@ def _overload_events(model: Any, phase: Any, y: Any, lift: Any, p: Any, ctx: Any
 @overload(_stride, prefer_literal=True)
 def _overload_stride(model: Any, scheme: Any, section: Any, p: Any, out: Any) -> object:
     kernel = _STRIDES.get(_literal(model))
-    if kernel is None or _literal(scheme) < 0:
+    norm = _NORMS.get(_literal(scheme))
+    if kernel is None or norm is None:
         return None
 
     def impl(model: Any, scheme: Any, section: Any, p: Any, out: Any) -> object:
-        return kernel(scheme, section, p, out)
+        return kernel(scheme, section, p, out, norm)
 
     return impl
 
@@ -825,9 +669,9 @@ def _overload_stride(model: Any, scheme: Any, section: Any, p: Any, out: Any) ->
 def _rk4(model: int, phase: int, y: State, k1: State, h: float, p: F64, ctx: Context) -> State:
     """hybrid.rk4_step, the first stage ``k1 = f(y)`` already known."""
     half = 0.5 * h
-    k2 = _rhs(model, phase, _axpy(y, half, k1), p, ctx)[0]
-    k3 = _rhs(model, phase, _axpy(y, half, k2), p, ctx)[0]
-    k4 = _rhs(model, phase, _axpy(y, h, k3), p, ctx)[0]
+    k2 = _rhs(RK4, model, phase, _axpy(y, half, k1), p, ctx)[0]
+    k3 = _rhs(RK4, model, phase, _axpy(y, half, k2), p, ctx)[0]
+    k4 = _rhs(RK4, model, phase, _axpy(y, h, k3), p, ctx)[0]
     return _rk4_update(y, h / 6.0, k1, k2, k3, k4)
 
 
@@ -855,9 +699,9 @@ def _overload_rk8(model: object, phase: object, y: object, k1: object, h: object
              " -> object:"]
     for stage in range(1, dop853.N_STAGES):
         point = ", ".join(combination(a[stage], stage, i) for i in range(n))
-        lines.append(f"    k{stage + 1} = _rhs(model, phase, ({point},), p, ctx)[0]")
+        lines.append(f"    k{stage + 1} = _rhs(RK8, model, phase, ({point},), p, ctx)[0]")
     lines.append(f"    return ({', '.join(combination(b, dop853.N_STAGES, i) for i in range(n))},)")
-    namespace: dict[str, Any] = {"_rhs": _rhs}
+    namespace: dict[str, Any] = {"_rhs": _rhs, "RK8": RK8}
     exec("\n".join(lines) + "\n", namespace)
     return namespace["impl"]
 
@@ -903,7 +747,7 @@ def _event_at(
     """Event ``index`` on the step map of length ``tau`` from ``y`` (hybrid._locate's ``g``), and that
     state. Only the stance liftoff function (index 0), a ground force, needs the right-hand side."""
     y_tau = y if tau <= 0.0 else _step(scheme, model, phase, y, k1, tau, p, ctx)
-    lift = _rhs(model, phase, y_tau, p, ctx)[1] if phase == STANCE and index == 0 else 0.0
+    lift = _rhs(scheme, model, phase, y_tau, p, ctx)[1] if phase == STANCE and index == 0 else 0.0
     return _events(model, phase, y_tau, lift, p, ctx)[index], y_tau
 
 
@@ -999,11 +843,11 @@ def integrate_phase(
     tol = p[P_EVENT_TOL]
     t = t0
     t_end = t0 + p[P_MAX_PHASE_TIME]
-    k1, lift = _rhs(model, phase, y, p, ctx)
+    k1, lift = _rhs(scheme, model, phase, y, p, ctx)
     values = _events(model, phase, y, lift, p, ctx)
     while t < t_end:
         y_new = _step(scheme, model, phase, y, k1, h, p, ctx)
-        k_new, lift_new = _rhs(model, phase, y_new, p, ctx)
+        k_new, lift_new = _rhs(scheme, model, phase, y_new, p, ctx)
         values_new = _events(model, phase, y_new, lift_new, p, ctx)
         best = -1
         best_tau = math.inf
@@ -1137,31 +981,31 @@ def _iterate_one(
 @njit(cache=True)
 def actuated_stride(section: F64, p: F64, out: F64) -> int:
     """actuated-SLIP stride, RK4 replica; out = [v, delta, time, length, hip work]; returns the status."""
-    return _actuated_stride(RK4, section, p, out)
+    return _stride(ACTUATED, RK4, section, p, out)
 
 
 @njit(cache=True)
 def actuated_stride_rk8(section: F64, p: F64, out: F64) -> int:
     """actuated-SLIP stride, RK8 scheme."""
-    return _actuated_stride(RK8, section, p, out)
+    return _stride(ACTUATED, RK8, section, p, out)
 
 
 @njit(cache=True)
 def trunk_stride(section: F64, p: F64, out: F64) -> int:
     """Trunk-SLIP stride, RK4 replica; out = [v, delta, alpha, alpha_dot, time, length, hip work]."""
-    return _trunk_stride(RK4, section, p, out)
+    return _stride(TRUNK, RK4, section, p, out)
 
 
 @njit(cache=True)
 def trunk_stride_rk8(section: F64, p: F64, out: F64) -> int:
     """Trunk-SLIP stride, RK8 scheme."""
-    return _trunk_stride(RK8, section, p, out)
+    return _stride(TRUNK, RK8, section, p, out)
 
 
 @njit(cache=True)
 def biped_stride(section: F64, p: F64, out: F64) -> int:
     """Biped stride, RK4 replica; out = [P, time, length, hip work, damper work]."""
-    return _biped_stride(RK4, section, p, out)
+    return _stride(BIPED, RK4, section, p, out)
 
 
 # The iterate kernels release the GIL: engines.py runs chunks of initial sections on a thread pool (one

@@ -12,7 +12,7 @@ Stance (eqs 2.2-2.3, as printed)::
     y'' =  F_l sin(phi) + F_tau cos(phi) - 1
     F_l = k_rel (1 - l) - 2 zeta sqrt(k_rel) l'        F_tau = tau / l
 
-Liftoff when the vertical ground force ``F_l sin(phi) + F_tau cos(phi)`` reaches zero (conventions.md).
+Liftoff when the vertical ground force ``F_l sin(phi) + F_tau cos(phi)`` reaches zero (docs/conventions.md).
 Flight is ballistic; touchdown when ``y = sin(beta)`` while descending.
 Section (return map) state at touchdown: ``[v, delta]``, speed and velocity angle (rad, positive down).
 """
@@ -24,14 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slip_sim.models.common import GaitEvent, StrideResult, Trajectory, Vector
-from slip_sim.models.hybrid import (
-    ControlSignal,
-    EventFunction,
-    IntegratorSettings,
-    Phase,
-    integrate_phase,
-)
+from slip_sim.models.common import GaitEvent, Norm, State, StrideResult, Trajectory, Vector, as_state
+from slip_sim.models.hybrid import ControlSignal, IntegratorSettings, Phase, event_phase, integrate_phase
 from slip_sim.params import Validated, param
 
 SECTION_NAMES = ("speed", "velocity_angle_rad")
@@ -63,36 +57,87 @@ class ActuatedSlipParameters(Validated):
         return 2.0 * self.damping_ratio * math.sqrt(self.relative_stiffness)
 
 
-def stance_rhs(y: Vector, torque: float, foot_x: float, k: float, c: float) -> Vector:
-    """Stance right-hand side (plain function of arrays and floats)."""
+# ------------------------------------------------------------------------------------------------
+# the model as scalar functions (tuples of floats; the fast engine compiles them)
+# ------------------------------------------------------------------------------------------------
+
+
+def stance_derivatives(
+    y: State, torque: float, foot_x: float, k: float, c: float, norm: Norm = math.hypot
+) -> tuple[State, float]:
+    """Stance (2.2-2.3): ``y'`` and the vertical ground force ``F_l sin(phi) + F_tau cos(phi)`` (the
+    liftoff function); ``k`` = k_rel, ``c`` = 2 zeta sqrt(k_rel), ``norm`` the leg length's hypot."""
     dx = y[0] - foot_x
-    l = math.hypot(dx, y[1])
+    l = norm(dx, y[1])
     l_dot = (dx * y[2] + y[1] * y[3]) / l
     cos_phi = -dx / l
     sin_phi = y[1] / l
     f_leg = k * (1.0 - l) - c * l_dot
     f_tau = torque / l
-    return np.array(
-        [y[2], y[3], -f_leg * cos_phi + f_tau * sin_phi, f_leg * sin_phi + f_tau * cos_phi - 1.0]
-    )
+    derivative = (y[2], y[3], -f_leg * cos_phi + f_tau * sin_phi, f_leg * sin_phi + f_tau * cos_phi - 1.0)
+    return derivative, f_leg * y[1] / l + (torque / l) * (-dx / l)
 
 
-def vertical_ground_force(y: Vector, torque: float, foot_x: float, k: float, c: float) -> float:
-    """F_l sin(phi) + F_tau cos(phi): the liftoff function."""
-    dx = y[0] - foot_x
-    l = math.hypot(dx, y[1])
-    l_dot = (dx * y[2] + y[1] * y[3]) / l
-    f_leg = k * (1.0 - l) - c * l_dot
-    return f_leg * y[1] / l + (torque / l) * (-dx / l)
+def flight_derivatives(y: State) -> State:
+    """Ballistic flight: ``y'``."""
+    return (y[2], y[3], 0.0, -1.0)
 
 
-def leg_angle(y: Vector, foot_x: float) -> float:
+def leg_angle(y: State | Vector, foot_x: float) -> float:
     """phi: angle at the foot from the ground ahead of the body (rad)."""
     return math.atan2(y[1], foot_x - y[0])
 
 
+STANCE_EVENTS = ("liftoff", "fall", "fall")
+FLIGHT_EVENTS = ("touchdown", "fall")
+
+
+def stance_events(y: State, vertical_force: float, foot_x: float) -> tuple[float, float, float]:
+    """The STANCE_EVENTS functions: the vertical ground force, the body height above 1e-3, the leg
+    angle below 180 deg - 1e-3 rad."""
+    return vertical_force, y[1] - 1e-3, math.pi - 1e-3 - leg_angle(y, foot_x)
+
+
+def flight_events(y: State, landing_angle: float) -> tuple[float, float]:
+    """The FLIGHT_EVENTS functions: touchdown at ``y = sin(beta)``, the body above the ground."""
+    return y[1] - math.sin(landing_angle), y[1]
+
+
+def touchdown_state(speed: float, velocity_angle: float, landing_angle: float) -> State:
+    """The state at touchdown (foot at the origin, leg at ``beta``) from the section ``[v, delta]``."""
+    return (
+        -math.cos(landing_angle), math.sin(landing_angle), speed * math.cos(velocity_angle),
+        -speed * math.sin(velocity_angle),
+    )
+
+
+def section_values(y: State, norm: Norm = math.hypot) -> tuple[float, float]:
+    """The section ``[v, delta]`` of a touchdown state."""
+    return norm(y[2], y[3]), math.atan2(-y[3], y[2])
+
+
+def stance_work(torque: float, liftoff: State, foot_x: float, landing_angle: float) -> float:
+    """Work of the constant hip torque over a stance: tau (phi at liftoff - beta)."""
+    return torque * (leg_angle(liftoff, foot_x) - landing_angle)
+
+
+# ------------------------------------------------------------------------------------------------
+# the same on state vectors
+# ------------------------------------------------------------------------------------------------
+
+
+def stance_rhs(y: Vector, torque: float, foot_x: float, k: float, c: float) -> Vector:
+    """Stance right-hand side."""
+    return np.array(stance_derivatives(as_state(y), torque, foot_x, k, c)[0])
+
+
+def vertical_ground_force(y: Vector, torque: float, foot_x: float, k: float, c: float) -> float:
+    """F_l sin(phi) + F_tau cos(phi): the liftoff function."""
+    return stance_derivatives(as_state(y), torque, foot_x, k, c)[1]
+
+
 def flight_rhs(y: Vector) -> Vector:
-    return np.array([y[2], y[3], 0.0, -1.0])
+    return np.array(flight_derivatives(as_state(y)))
 
 
 def mechanical_energy(y: Vector, k: float, foot_x: float | None) -> float:
@@ -127,38 +172,29 @@ class ActuatedSlip:
     def initial_state(self, section: Vector, landing_angle: float | None = None) -> Vector:
         """Body state at touchdown (foot at the origin) from ``[v, delta]``, the leg at ``landing_angle``
         (default: the parameters' beta)."""
-        v, delta = float(section[0]), float(section[1])
         beta = self.params.landing_angle if landing_angle is None else landing_angle
-        return np.array([-math.cos(beta), math.sin(beta), v * math.cos(delta), -v * math.sin(delta)])
+        return np.array(touchdown_state(float(section[0]), float(section[1]), beta))
 
     @staticmethod
     def section_of(y: Vector) -> Vector:
         """The section state ``[v, delta]`` of a touchdown state."""
-        return np.array([math.hypot(y[2], y[3]), math.atan2(-y[3], y[2])])
+        return np.array(section_values(as_state(y)))
 
     def stance_phase(self, foot_x: float) -> Phase:
         """Stance on the foot at ``(foot_x, 0)``; the command ``u[0]`` is the hip torque."""
         k, c = self.params.relative_stiffness, self.params.damping
-        return Phase(
-            "stance",
-            lambda t, y, u: stance_rhs(y, u[0], foot_x, k, c),
-            (
-                EventFunction("liftoff", lambda t, y, u: vertical_ground_force(y, u[0], foot_x, k, c)),
-                EventFunction("fall", lambda t, y, u: y[1] - 1e-3),
-                EventFunction("fall", lambda t, y, u: math.pi - 1e-3 - leg_angle(y, foot_x)),
-            ),
-        )
+
+        def values(t: float, y: Vector, u: Vector) -> tuple[float, float, float]:
+            state = as_state(y)
+            return stance_events(state, stance_derivatives(state, float(u[0]), foot_x, k, c)[1], foot_x)
+
+        return event_phase("stance", lambda t, y, u: stance_rhs(y, float(u[0]), foot_x, k, c), STANCE_EVENTS, values)
 
     def flight_phase(self, landing_angle: float | None = None) -> Phase:
         """Ballistic flight; touchdown when ``y = sin(landing_angle)`` (default: the parameters' beta)."""
         beta = self.params.landing_angle if landing_angle is None else landing_angle
-        return Phase(
-            "flight",
-            lambda t, y, u: flight_rhs(y),
-            (
-                EventFunction("touchdown", lambda t, y, u: y[1] - math.sin(beta)),
-                EventFunction("fall", lambda t, y, u: y[1]),
-            ),
+        return event_phase(
+            "flight", lambda t, y, u: flight_rhs(y), FLIGHT_EVENTS, lambda t, y, u: flight_events(as_state(y), beta)
         )
 
     def stride(self, section: Vector, trajectory: Trajectory | None = None) -> StrideResult:
@@ -181,8 +217,7 @@ class ActuatedSlip:
         if result.event != "liftoff":
             events.append(GaitEvent("fall", result.t, result.y, reason=f"stance ended by {result.event}"))
             return StrideResult(nan, True, f"stance ended by {result.event}", result.t, math.nan, math.nan, events)
-        swept = leg_angle(result.y, foot_x) - beta
-        work = float(result.command[0]) * swept
+        work = stance_work(float(result.command[0]), as_state(result.y), foot_x, beta)
         events.append(GaitEvent("liftoff", result.t, result.y.copy()))
         flight = self.flight_phase()
         zero = ControlSignal(lambda t, y: np.zeros(1), self.settings.control_mode, self.settings.control_period)

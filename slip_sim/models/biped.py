@@ -9,7 +9,7 @@ State ``[q, q_dot]`` (10); inside the integrator two more entries accumulate the
 damper dissipation (the trajectory and events see the 10-state).
 
 Dynamics (TMT, 5.1-5.4): ``M(q) q_dd = Q``, ``M = T^T diag(m_b, m_b, I_b, m_l, m_l, I_l, m_l, m_l, I_l) T``
-with the trunk-above-hip Jacobian (conventions.md). ``Q``: gravity, the convective terms
+with the trunk-above-hip Jacobian (docs/conventions.md). ``Q``: gravity, the convective terms
 ``-T^T M D``, the hip torques and (stance) the spring force ``f_s = k (l0 - l) - c l_dot`` along
 ``(cos phi_i, sin phi_i)`` at the hip. Stance on leg i adds the constraint 5.7
 ``M q_dd = Q + J_i^T f_i``, ``J_i q_dd + C_i = 0`` (J of 5.9/5.15 in q order, C = J_dot q_dot = 5.10).
@@ -40,15 +40,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slip_control.laws.biped import BipedObservation, LayeredController
-from slip_sim.models.common import GaitEvent, StrideResult, Trajectory, Vector
-from slip_sim.models.hybrid import (
-    ControlSignal,
-    EventFunction,
-    IntegratorSettings,
-    Phase,
-    integrate_phase,
-)
+from slip_control.laws.biped import LEFT, RIGHT, BipedObservation, LayeredController, Observation
+from slip_sim.models.common import GaitEvent, Norm, State, StrideResult, Trajectory, Vector, as_state
+from slip_sim.models.hybrid import ControlSignal, IntegratorSettings, Phase, event_phase, integrate_phase
 from slip_sim.params import Validated, param
 
 SECTION_NAMES = (
@@ -63,17 +57,25 @@ SECTION_NAMES = (
 SECTION_IN_DEGREES = (False, True, True, True, True, True, True)
 MEMORY_SECTION = {"landing_angle": ("landing_angle_deg", True), "speed_integral": ("speed_integral_mps", False)}
 
-LEFT, RIGHT = 3, 4  # index of phi_l, phi_r in q
+# LEFT, RIGHT (3, 4): the index of phi_l, phi_r in q, and the law's stance-leg codes (0: flight)
 LEG_INDEX = {"left": LEFT, "right": RIGHT}
 OTHER = {"left": "right", "right": "left"}
-STANCE_CODE = {None: 0, "left": LEFT, "right": RIGHT}
+FALL_EVENTS = (
+    "hip too low",
+    "trunk beyond 90 deg",
+    "trunk beyond 90 deg",
+    "left leg angle out of range",
+    "left leg angle out of range",
+    "right leg angle out of range",
+    "right leg angle out of range",
+)
 
 Constants = tuple[float, float, float, float, float, float, float, float, float, float]
 
 
 @dataclass(frozen=True)
 class BipedParameters(Validated):
-    """Physical parameters, Table 5.1 (stiffness 22 kN/m by default, see conventions.md)."""
+    """Physical parameters, Table 5.1 (stiffness 22 kN/m by default, see docs/conventions.md)."""
 
     gravity: float = param("gravity", 9.81, unit="m/s^2", low=0.0, high=100.0, doc="g")
     body_mass: float = param("body_mass", 55.0, unit="kg", low=0.0, high=1e5, doc="m_b, trunk mass")
@@ -101,11 +103,11 @@ class BipedParameters(Validated):
 
 
 # ------------------------------------------------------------------------------------------------
-# kinematics and dynamics: plain functions of arrays / floats
+# the model as scalar functions (tuples of floats; the fast engine compiles them)
 # ------------------------------------------------------------------------------------------------
 
 
-def mass_matrix(q: Vector, p: Constants) -> Vector:
+def mass_matrix(q: State | Vector, p: Constants) -> Vector:
     """M(q) = T^T M_9 T (5x5), q order [x, y, alpha, phi_l, phi_r]."""
     _, mb, ml, ib, il, _, r0, rl, _, _ = p
     a, pl, pr = float(q[2]), float(q[3]), float(q[4])
@@ -115,34 +117,34 @@ def mass_matrix(q: Vector, p: Constants) -> Vector:
     m[0, 2] = m[2, 0] = mb * r0 * math.cos(a)
     m[1, 2] = m[2, 1] = -mb * r0 * math.sin(a)
     m[2, 2] = mb * r0 * r0 + ib
-    for i, phi in ((3, pl), (4, pr)):
+    for i, phi in ((LEFT, pl), (RIGHT, pr)):
         m[0, i] = m[i, 0] = ml * rl * math.sin(phi)
         m[1, i] = m[i, 1] = -ml * rl * math.cos(phi)
         m[i, i] = ml * rl * rl + il
     return m
 
 
-def constraint_jacobian(state: Vector, leg: str, foot_x: float) -> Vector:
-    """J_i of 5.9/5.15 in q order: [sin phi, -cos phi, 0, y sin phi + (x - x_f) cos phi (at phi_i), 0]."""
-    i = LEG_INDEX[leg]
-    phi = float(state[i])
+def contact_jacobian(state: State | Vector, leg: int, foot_x: float) -> Vector:
+    """J_i of 5.9/5.15 in q order for the foot of leg ``leg`` (LEFT, RIGHT) at (foot_x, 0):
+    [sin phi, -cos phi, 0, y sin phi + (x - x_f) cos phi (at phi_i), 0]."""
+    phi = float(state[leg])
     jac = np.zeros(5)
     jac[0] = math.sin(phi)
     jac[1] = -math.cos(phi)
-    jac[i] = float(state[1]) * math.sin(phi) + (float(state[0]) - foot_x) * math.cos(phi)
+    jac[leg] = float(state[1]) * math.sin(phi) + (float(state[0]) - foot_x) * math.cos(phi)
     return jac
 
 
 def dynamics(
-    y: Vector, u_l: float, u_r: float, stance: int, foot_x: float, p: Constants
+    y: State, u_l: float, u_r: float, stance: int, foot_x: float, p: Constants
 ) -> tuple[float, float, float, float, float, float, float, float]:
     """(x_dd, y_dd, alpha_dd, phi_l_dd, phi_r_dd, f_s, f_i, l_dot).
 
-    ``stance``: 0 in flight, 3 (left) or 4 (right) = index of the stance leg angle. In flight f_s,
-    f_i and l_dot are 0.
+    ``stance``: 0 in flight, LEFT or RIGHT = index of the stance leg angle. In flight f_s, f_i and
+    l_dot are 0.
     """
     g, mb, ml, ib, il, l0, r0, rl, k, c = p
-    x, yy, a, pl, pr, xd, yd, ad, pld, prd = y[:10].tolist()  # Python floats: faster scalar maths
+    x, yy, a, pl, pr, xd, yd, ad, pld, prd = y[:10]
     sa, ca = math.sin(a), math.cos(a)
     spl, cpl = math.sin(pl), math.cos(pl)
     spr, cpr = math.sin(pr), math.cos(pr)
@@ -166,7 +168,8 @@ def dynamics(
     qr = mlrl * g * cpr - u_r
     fs = 0.0
     ld = 0.0
-    if stance:
+    sp, cp, pd, dx = 0.0, 0.0, 0.0, 0.0
+    if stance != 0:
         if stance == LEFT:
             sp, cp, pd = spl, cpl, pld
         else:
@@ -185,7 +188,7 @@ def dynamics(
     za = (qa - bax * zx - bay * zy) / da
     zl = (ql - blx * zx - bly * zy) / dl
     zr = (qr - brx * zx - bry * zy) / dl
-    if not stance:
+    if stance == 0:
         return zx, zy, za, zl, zr, 0.0, 0.0, 0.0
     # constraint: J = [sp, -cp, 0, L (at the stance slot), 0]; C = J_dot q_dot (5.10)
     lever = yy * sp + dx * cp
@@ -210,19 +213,84 @@ def dynamics(
     return zx + f * wx, zy + f * wy, za + f * wa, zl + f * wl, zr + f * wr, fs, f, ld
 
 
+def derivatives(y: State, u_l: float, u_r: float, stance: int, foot_x: float, p: Constants) -> tuple[State, float]:
+    """The 12-state [q, q_dot, hip work, damper dissipation]: its derivative, and (stance) the vertical
+    ground force f_s sin(phi_i) - f_i cos(phi_i), the liftoff function (5.23; 0 in flight)."""
+    xdd, ydd, add, pldd, prdd, fs, f, ld = dynamics(y, u_l, u_r, stance, foot_x, p)
+    xd, yd, ad, pld, prd = y[5], y[6], y[7], y[8], y[9]
+    power = -u_l * (ad + pld) - u_r * (ad + prd)
+    derivative = (xd, yd, ad, pld, prd, xdd, ydd, add, pldd, prdd, power, p[9] * ld * ld)
+    if stance == 0:
+        return derivative, 0.0
+    phi = y[stance]
+    return derivative, fs * math.sin(phi) - f * math.cos(phi)
+
+
+def observation(y: State) -> Observation:
+    """What the real-time layer measures of ``y``: (alpha, alpha_dot, phi_l, phi_l_dot, phi_r,
+    phi_r_dot, x_dot)."""
+    return y[2], y[7], y[3], y[8], y[4], y[9], y[5]
+
+
+def touchdown_height(y: State, swing: int, l0: float) -> float:
+    """y - l0 sin(phi_swing): the swing foot's height, the touchdown function of a flight."""
+    return y[1] - l0 * math.sin(y[swing])
+
+
+def fall_margins(y: State, floor: float) -> tuple[float, float, float, float, float, float, float]:
+    """The FALL_EVENTS functions, all > 0 while running: the hip above ``floor``, |alpha| < 90 deg,
+    both leg angles in (0, 180) deg."""
+    half = 0.5 * math.pi
+    return y[1] - floor, half - y[2], y[2] + half, y[3], math.pi - y[3], y[4], math.pi - y[4]
+
+
+def foot_position(y: State, leg: int, l0: float) -> float:
+    """x of the foot of leg ``leg`` (LEFT, RIGHT) at full length: x - l0 cos(phi_i)."""
+    return y[0] - l0 * math.cos(y[leg])
+
+
+def impact_rates(y: State, leg: int, foot_x: float, p: Constants) -> tuple[float, float, float, float, float]:
+    """Plastic touchdown of leg ``leg`` (LEFT, RIGHT) at (foot_x, 0): q_dot+ = q_dot- + M^-1 J^T lambda
+    with J q_dot+ = 0 (LAPACK's solve on M)."""
+    jac = contact_jacobian(y, leg, foot_x)
+    w = np.linalg.solve(mass_matrix(y, p), jac)
+    qd = np.array([y[5], y[6], y[7], y[8], y[9]])
+    lam = -np.dot(jac, qd) / np.dot(jac, w)
+    return y[5] + lam * w[0], y[6] + lam * w[1], y[7] + lam * w[2], y[8] + lam * w[3], y[9] + lam * w[4]
+
+
+def touchdown_state(section: State, l0: float) -> State:
+    """The 10-state just after a left touchdown (x = 0, y = l0 sin phi_l) from the first 7 entries of P."""
+    v, delta, pl, pr, prd, a, ad = section[:7]
+    xd, yd = v * math.cos(delta), -v * math.sin(delta)
+    pld = -(xd * math.sin(pl) - yd * math.cos(pl)) / l0  # J q_dot = 0 (5.22)
+    return 0.0, l0 * math.sin(pl), a, pl, pr, xd, yd, ad, pld, prd
+
+
+def section_values(state: State, norm: Norm = math.hypot) -> tuple[float, float, float, float, float, float, float]:
+    """The 7 physical entries of P from a (post-impact, left-stance) state."""
+    xd, yd = state[5], state[6]
+    return norm(xd, yd), math.atan2(-yd, xd), state[3], state[4], state[9], state[2], state[7]
+
+
+# ------------------------------------------------------------------------------------------------
+# the same on state vectors
+# ------------------------------------------------------------------------------------------------
+
+
+def constraint_jacobian(state: Vector, leg: str, foot_x: float) -> Vector:
+    """J_i of 5.9/5.15 in q order for the foot of ``leg`` at (foot_x, 0)."""
+    return contact_jacobian(state, LEG_INDEX[leg], foot_x)
+
+
 def rhs(y: Vector, u_l: float, u_r: float, stance: int, foot_x: float, p: Constants) -> Vector:
     """Right-hand side of the 12-state [q, q_dot, hip work, damper dissipation]."""
-    xdd, ydd, add, pldd, prdd, _, _, ld = dynamics(y, u_l, u_r, stance, foot_x, p)
-    xd, yd, ad, pld, prd = y[5:10].tolist()
-    power = -u_l * (ad + pld) - u_r * (ad + prd)
-    return np.array([xd, yd, ad, pld, prd, xdd, ydd, add, pldd, prdd, power, p[9] * ld * ld])
+    return np.array(derivatives(as_state(y), u_l, u_r, stance, foot_x, p)[0])
 
 
 def vertical_ground_force(y: Vector, u_l: float, u_r: float, stance: int, foot_x: float, p: Constants) -> float:
     """f_s sin(phi_i) - f_i cos(phi_i): the liftoff function (5.23)."""
-    _, _, _, _, _, fs, f, _ = dynamics(y, u_l, u_r, stance, foot_x, p)
-    phi = y[stance]
-    return fs * math.sin(phi) - f * math.cos(phi)
+    return derivatives(as_state(y), u_l, u_r, stance, foot_x, p)[1]
 
 
 def hip_power(state: Vector, command: Vector) -> float:
@@ -256,17 +324,13 @@ def mechanical_energy(
 
 def impact(state: Vector, leg: str, p: Constants, foot_x: float | None = None) -> Vector:
     """Plastic touchdown of ``leg``: q_dot+ = q_dot- + M^-1 J^T lambda with J q_dot+ = 0."""
+    y = as_state(state[:10])
     if foot_x is None:
-        foot_x = float(state[0]) - p[5] * math.cos(float(state[LEG_INDEX[leg]]))
-    out = np.array(state[:10], dtype=float)
-    jac = constraint_jacobian(out, leg, foot_x)
-    w = np.linalg.solve(mass_matrix(out[:5], p), jac)
-    lam = -float(jac @ out[5:10]) / float(jac @ w)
-    out[5:10] += lam * w
-    return out
+        foot_x = foot_position(y, LEG_INDEX[leg], p[5])
+    return np.array(y[:5] + impact_rates(y, LEG_INDEX[leg], foot_x, p))
 
 
-# conserved quantities of the impact (5.18-5.21 as corrected in conventions.md) --------------------
+# conserved quantities of the impact (5.18-5.21 as corrected in docs/conventions.md) --------------------
 
 
 def swing_thigh_momentum(state: Vector, swing_leg: str, p: Constants) -> float:
@@ -322,9 +386,7 @@ def leg_axial_momentum(state: Vector, stance_leg: str, p: Constants) -> float:
 
 def observe(stance_leg: str | None, y: Vector) -> BipedObservation:
     """What the real-time layer sees of the state ``y`` (stance leg None in flight)."""
-    return BipedObservation(
-        stance_leg, float(y[2]), float(y[7]), float(y[3]), float(y[8]), float(y[4]), float(y[9]), float(y[5])
-    )
+    return BipedObservation(stance_leg, *observation(as_state(y)))
 
 
 class _Observer:
@@ -372,20 +434,12 @@ class Biped:
 
     def initial_state(self, section: Vector) -> Vector:
         """State just after a left touchdown (x = 0, y = l0 sin phi_l) from the first 7 entries of P."""
-        v, delta, pl, pr, prd, a, ad = (float(s) for s in section[:7])
-        l0 = self.params.leg_length
-        xd, yd = v * math.cos(delta), -v * math.sin(delta)
-        pld = -(xd * math.sin(pl) - yd * math.cos(pl)) / l0  # J q_dot = 0 (5.22)
-        return np.array([0.0, l0 * math.sin(pl), a, pl, pr, xd, yd, ad, pld, prd])
+        return np.array(touchdown_state(as_state(section[:7]), self.params.leg_length))
 
     @staticmethod
     def section_of(state: Vector) -> Vector:
         """The 7 physical entries of P from a (post-impact, left-stance) state."""
-        xd, yd = float(state[5]), float(state[6])
-        return np.array(
-            [math.hypot(xd, yd), math.atan2(-yd, xd), state[3], state[4], state[9], state[2], state[7]],
-            dtype=float,
-        )
+        return np.array(section_values(as_state(state[:10])))
 
     # physics helpers -------------------------------------------------------------------------
     def mechanical_energy(self, state: Vector, stance_leg: str | None, foot_x: float | None = None) -> float:
@@ -408,39 +462,33 @@ class Biped:
 
         return law
 
-    def _fall_events(self) -> tuple[EventFunction, ...]:
-        floor = self.hip_floor * self.params.leg_length
-        half = 0.5 * math.pi
-        return (
-            EventFunction("hip too low", lambda t, y, u: y[1] - floor),
-            EventFunction("trunk beyond 90 deg", lambda t, y, u: half - y[2]),
-            EventFunction("trunk beyond 90 deg", lambda t, y, u: y[2] + half),
-            EventFunction("left leg angle out of range", lambda t, y, u: y[3]),
-            EventFunction("left leg angle out of range", lambda t, y, u: math.pi - y[3]),
-            EventFunction("right leg angle out of range", lambda t, y, u: y[4]),
-            EventFunction("right leg angle out of range", lambda t, y, u: math.pi - y[4]),
-        )
-
     def stance_phase(self, leg: str, foot_x: float) -> Phase:
         p = self._p
         code = LEG_INDEX[leg]
-        return Phase(
-            f"{leg}_stance",
-            lambda t, y, u: rhs(y, u[0], u[1], code, foot_x, p),
-            (
-                EventFunction("liftoff", lambda t, y, u: vertical_ground_force(y, u[0], u[1], code, foot_x, p)),
-                *self._fall_events(),
-            ),
+        floor = self.hip_floor * self.params.leg_length
+
+        def values(t: float, y: Vector, u: Vector) -> State:
+            state = as_state(y)
+            force = derivatives(state, float(u[0]), float(u[1]), code, foot_x, p)[1]
+            return (force, *fall_margins(state, floor))
+
+        return event_phase(
+            f"{leg}_stance", lambda t, y, u: rhs(y, float(u[0]), float(u[1]), code, foot_x, p),
+            ("liftoff", *FALL_EVENTS), values,
         )
 
     def flight_phase(self, swing_leg: str) -> Phase:
         p = self._p
         l0 = self.params.leg_length
         i = LEG_INDEX[swing_leg]
-        return Phase(
-            "flight",
-            lambda t, y, u: rhs(y, u[0], u[1], 0, 0.0, p),
-            (EventFunction("touchdown", lambda t, y, u: y[1] - l0 * math.sin(y[i])), *self._fall_events()),
+        floor = self.hip_floor * l0
+
+        def values(t: float, y: Vector, u: Vector) -> State:
+            state = as_state(y)
+            return (touchdown_height(state, i, l0), *fall_margins(state, floor))
+
+        return event_phase(
+            "flight", lambda t, y, u: rhs(y, float(u[0]), float(u[1]), 0, 0.0, p), ("touchdown", *FALL_EVENTS), values
         )
 
     def stride(self, section: Vector, trajectory: Trajectory | None = None) -> StrideResult:
@@ -464,7 +512,7 @@ class Biped:
             return StrideResult(nan, True, reason, t_end, float(y_end[0]), float(y_end[10]), events)
 
         leg = "left"
-        foot_x = float(state[0]) - l0 * math.cos(float(state[3]))
+        foot_x = foot_position(as_state(state), LEFT, l0)
         # One control signal for the whole stride: in sampled mode the ticks are t = n T from the
         # section instant, and a held command carries across touchdown and liftoff until the next
         # tick, as in the lockstep ROS runtime.
@@ -492,7 +540,7 @@ class Biped:
                 reason = f"flight: {res.event if res.event != 'timeout' else 'phase timeout'}"
                 return fail(reason, res.t, res.y)
             t, y = res.t, res.y
-            foot_x = float(y[0]) - l0 * math.cos(float(y[LEG_INDEX[swing]]))
+            foot_x = foot_position(as_state(y), LEG_INDEX[swing], l0)
             y = np.concatenate([impact(y, swing, self._p, foot_x), y[10:]])
             events.append(GaitEvent("touchdown", t, y[:10].copy(), swing))
             leg = swing

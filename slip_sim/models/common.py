@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
 Vector = NDArray[np.float64]
+#: A state, derivative or set of event values as the models' scalar functions take and return it.
+State = tuple[float, ...]
+#: The Euclidean norm of a plane vector, hypot(a, b): math.hypot in the models' own use (the fast
+#: engine passes compiled ones).
+Norm = Callable[[float, float], float]
 
 
 @dataclass
@@ -41,6 +47,13 @@ class StrideResult:
     @property
     def mean_speed(self) -> float:
         return self.stride_length / self.stride_time if self.stride_time > 0 else float("nan")
+
+
+def as_state(y: Vector | Sequence[float]) -> State:
+    """``y`` as the scalar functions take it: a tuple of Python floats."""
+    if isinstance(y, np.ndarray) and y.dtype == np.float64:
+        return tuple(y.tolist())
+    return tuple(np.asarray(y, dtype=np.float64).tolist())
 
 
 class Trajectory:

@@ -1,7 +1,8 @@
 """The one hybrid integrator every model uses.
 
 A hybrid system is a sequence of *phases* (flight, stance, ...). Each phase is a smooth ODE
-``y' = f(t, y, u)`` plus event functions ``g(t, y, u)`` whose zero crossings end the phase. The
+``y' = f(t, y, u)`` plus event functions ``g(t, y, u)`` whose zero crossings end the phase (a phase
+may give all of them as one function returning their values, :func:`event_phase`). The
 integrator is a fixed-step classical Runge-Kutta (RK4) scheme; an event is located on the
 integrator's own step map by Brent's method to ``event_time_tolerance`` (default 1e-12, well inside
 the 1e-9 s the project requires), so the section maps are smooth functions of the initial state, as
@@ -21,7 +22,7 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +32,7 @@ from scipy.optimize import brentq
 Vector = NDArray[np.float64]
 RightHandSide = Callable[[float, Vector, Vector], Vector]
 EventValue = Callable[[float, Vector, Vector], float]
+EventValues = Callable[[float, Vector, Vector], Sequence[float]]
 Law = Callable[[float, Vector], Vector]
 Observer = Callable[[float, Vector, Vector], None]
 
@@ -57,11 +59,35 @@ class EventFunction:
 
 @dataclass(frozen=True)
 class Phase:
-    """One smooth mode of a hybrid system."""
+    """One smooth mode of a hybrid system.
+
+    ``values``, when given, returns the values of all of ``events`` at once (entry i is
+    ``events[i].value``); the integrator then calls it once per point instead of every event function.
+    """
 
     name: str
     rhs: RightHandSide
     events: tuple[EventFunction, ...]
+    values: EventValues | None = None
+
+    def event_values(self, t: float, y: Vector, u: Vector) -> Sequence[float]:
+        """The value of every event function at ``(t, y, u)``."""
+        if self.values is not None:
+            return self.values(t, y, u)
+        return [ev.value(t, y, u) for ev in self.events]
+
+
+def event_phase(
+    name: str, rhs: RightHandSide, names: Sequence[str], values: EventValues, direction: int = -1
+) -> Phase:
+    """A phase whose event functions are the entries of ``values(t, y, u)``, named ``names``, all
+    firing in ``direction``."""
+
+    def entry(index: int) -> EventValue:
+        return lambda t, y, u: values(t, y, u)[index]
+
+    events = tuple(EventFunction(event, entry(i), direction) for i, event in enumerate(names))
+    return Phase(name, rhs, events, values)
 
 
 @dataclass(frozen=True)
@@ -165,7 +191,7 @@ def integrate_phase(
 
     control.tick_if_due(t, y)
     u = control(t, y)
-    values = [ev.value(t, y, u) for ev in phase.events]
+    values = phase.event_values(t, y, u)
     t_end = t0 + settings.max_phase_time
     sampled = control.mode is ControlMode.SAMPLED
     while t < t_end:
@@ -181,7 +207,7 @@ def integrate_phase(
                 continue
         y_new = rk4_step(closed_loop, t, y, h)
         u_new = control(t + h, y_new)
-        new_values = [ev.value(t + h, y_new, u_new) for ev in phase.events]
+        new_values = phase.event_values(t + h, y_new, u_new)
         fired: list[tuple[float, int]] = []
         for index, ev in enumerate(phase.events):
             if _crossed(ev.direction, values[index], new_values[index]):

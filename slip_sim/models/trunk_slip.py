@@ -27,12 +27,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from slip_control.laws.trunk_slip import StanceObservation, TrunkSlipController
-from slip_sim.models.common import GaitEvent, StrideResult, Trajectory, Vector
-from slip_sim.models.hybrid import ControlSignal, EventFunction, IntegratorSettings, Phase, integrate_phase
+from slip_sim.models.common import GaitEvent, Norm, State, StrideResult, Trajectory, Vector, as_state
+from slip_sim.models.hybrid import ControlSignal, IntegratorSettings, Phase, event_phase, integrate_phase
 from slip_sim.params import Validated, param
 
 SECTION_NAMES = ("speed_mps", "velocity_angle_deg", "trunk_angle_deg", "trunk_rate_deg_s")
 SECTION_IN_DEGREES = (False, True, True, True)
+STANCE_EVENTS = ("liftoff", "hip_on_ground", "trunk_limit")
+FLIGHT_EVENTS = ("touchdown", "hip_on_ground", "trunk_limit")
+
+Constants = tuple[float, float, float, float, float, float, float]
+#: (l, l_dot, cos theta, sin theta, theta_dot, hip height) of the stance leg
+Geometry = tuple[float, float, float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -51,49 +57,117 @@ class TrunkSlipParameters(Validated):
         "damping", 50.0, unit="N s/m", low=0.0, high=1e6, low_inclusive=True, doc="c, leg damping"
     )
 
+    def constants(self) -> Constants:
+        """(g, m, I, l0, r0, k, c): what the scalar functions take."""
+        return (
+            self.gravity, self.mass, self.inertia, self.leg_length, self.hip_to_com, self.stiffness, self.damping
+        )
 
-def leg_geometry(y: Vector, foot_x: float, r0: float) -> tuple[float, float, float, float, float, float]:
-    """(l, l_dot, cos theta, sin theta, theta_dot, hip height) of the stance leg."""
+
+# ------------------------------------------------------------------------------------------------
+# the model as scalar functions (tuples of floats; the fast engine compiles them)
+# ------------------------------------------------------------------------------------------------
+
+
+def leg_geometry(y: State | Vector, foot_x: float, r0: float, norm: Norm = math.hypot) -> Geometry:
+    """(l, l_dot, cos theta, sin theta, theta_dot, hip height) of the stance leg (4.4); ``norm`` is
+    the leg length's hypot."""
     sa, ca = math.sin(y[2]), math.cos(y[2])
     xh = y[0] - r0 * sa
     yh = y[1] - r0 * ca
     xh_dot = y[3] - r0 * y[5] * ca
     yh_dot = y[4] + r0 * y[5] * sa
     ahead = foot_x - xh
-    l = math.hypot(ahead, yh)
+    l = norm(ahead, yh)
     l_dot = (-ahead * xh_dot + yh * yh_dot) / l
     theta_dot = (ahead * yh_dot + yh * xh_dot) / (l * l)
     return l, l_dot, ahead / l, yh / l, theta_dot, yh
 
 
-def stance_rhs(y: Vector, torque: float, foot_x: float, p: TrunkSlipParameters) -> Vector:
-    """Stance right-hand side including the hip-work integrand (power = -tau phi_dot)."""
-    l, l_dot, cth, sth, theta_dot, _ = leg_geometry(y, foot_x, p.hip_to_com)
-    f_r = p.stiffness * (p.leg_length - l) - p.damping * l_dot
+def stance_angles(y: State, geometry: Geometry) -> tuple[float, float, float, float]:
+    """What a stance law measures: (alpha, alpha_dot, phi, phi_dot), phi = alpha - theta + 90 deg the
+    trunk relative to the leg."""
+    _, _, cth, sth, theta_dot, _ = geometry
+    theta = math.atan2(sth, cth)
+    return y[2], y[5], y[2] - theta + 0.5 * math.pi, y[5] - theta_dot
+
+
+def stance_derivatives(y: State, torque: float, geometry: Geometry, p: Constants) -> tuple[State, float]:
+    """Stance (4.5-4.7) with the hip-work integrand (power = -tau phi_dot): ``y'``, and the vertical
+    ground force F_y (4.13, the liftoff function). ``geometry`` is :func:`leg_geometry` at ``y``."""
+    g, m, inertia, l0, r0, k, c = p
+    l, l_dot, cth, sth, theta_dot, _ = geometry
+    f_r = k * (l0 - l) - c * l_dot
     f_tau = torque / l
     fx = -f_r * cth + f_tau * sth
     fy = f_r * sth + f_tau * cth
-    r0 = p.hip_to_com
-    alpha_dd = (-torque + fy * r0 * math.sin(y[2]) - fx * r0 * math.cos(y[2])) / p.inertia
+    alpha_dd = (-torque + fy * r0 * math.sin(y[2]) - fx * r0 * math.cos(y[2])) / inertia
     power = torque * (theta_dot - y[5])
-    return np.array([y[3], y[4], y[5], fx / p.mass, fy / p.mass - p.gravity, alpha_dd, power])
+    derivative = (y[3], y[4], y[5], fx / m, fy / m - g, alpha_dd, power)
+    return derivative, f_r * sth + (torque / l) * cth
+
+
+def flight_derivatives(y: State, g: float) -> State:
+    """Flight: ballistic CoM, constant trunk rate, no hip work."""
+    return (y[3], y[4], y[5], 0.0, -g, 0.0, 0.0)
+
+
+def hip_height(y: State | Vector, r0: float) -> float:
+    """Height of the hip, r0 below the CoM along the trunk."""
+    return y[1] - r0 * math.cos(y[2])
+
+
+def stance_events(y: State, vertical_force: float, l0: float, r0: float) -> tuple[float, float, float]:
+    """The STANCE_EVENTS functions: F_y, the hip above 0.05 l0, |alpha| below 90 deg."""
+    return vertical_force, hip_height(y, r0) - 0.05 * l0, 0.5 * math.pi - abs(y[2])
+
+
+def flight_events(y: State, landing_angle: float, l0: float, r0: float) -> tuple[float, float, float]:
+    """The FLIGHT_EVENTS functions: touchdown when the hip height is l0 sin(beta), the hip above the
+    ground, |alpha| below 90 deg."""
+    height = hip_height(y, r0)
+    return height - l0 * math.sin(landing_angle), height, 0.5 * math.pi - abs(y[2])
+
+
+def touchdown_state(
+    speed: float, velocity_angle: float, alpha: float, alpha_dot: float, landing_angle: float, l0: float, r0: float
+) -> State:
+    """The state at touchdown (foot at the origin, leg at ``beta``, no hip work yet) from the section."""
+    xh, yh = -l0 * math.cos(landing_angle), l0 * math.sin(landing_angle)
+    x = xh + r0 * math.sin(alpha)
+    y = yh + r0 * math.cos(alpha)
+    return x, y, alpha, speed * math.cos(velocity_angle), -speed * math.sin(velocity_angle), alpha_dot, 0.0
+
+
+def section_values(y: State, norm: Norm = math.hypot) -> tuple[float, float, float, float]:
+    """The section ``[v, delta, alpha, alpha_dot]`` of a touchdown state."""
+    return norm(y[3], y[4]), math.atan2(-y[4], y[3]), y[2], y[5]
+
+
+# ------------------------------------------------------------------------------------------------
+# the same on state vectors
+# ------------------------------------------------------------------------------------------------
+
+
+def stance_rhs(y: Vector, torque: float, foot_x: float, p: TrunkSlipParameters) -> Vector:
+    """Stance right-hand side including the hip-work integrand."""
+    state = as_state(y)
+    return np.array(stance_derivatives(state, torque, leg_geometry(state, foot_x, p.hip_to_com), p.constants())[0])
 
 
 def vertical_ground_force(y: Vector, torque: float, foot_x: float, p: TrunkSlipParameters) -> float:
-    l, l_dot, cth, sth, _, _ = leg_geometry(y, foot_x, p.hip_to_com)
-    f_r = p.stiffness * (p.leg_length - l) - p.damping * l_dot
-    return f_r * sth + (torque / l) * cth
+    state = as_state(y)
+    return stance_derivatives(state, torque, leg_geometry(state, foot_x, p.hip_to_com), p.constants())[1]
 
 
 def stance_observation(y: Vector, foot_x: float, r0: float) -> StanceObservation:
     """Trunk angle/rate and the proprioceptive angle phi = alpha - theta + 90 deg and its rate."""
-    _l, _, cth, sth, theta_dot, _ = leg_geometry(y, foot_x, r0)
-    theta = math.atan2(sth, cth)
-    return StanceObservation(float(y[2]), float(y[5]), float(y[2] - theta + 0.5 * math.pi), float(y[5] - theta_dot))
+    state = as_state(y)
+    return StanceObservation(*stance_angles(state, leg_geometry(state, foot_x, r0)))
 
 
 def flight_rhs(y: Vector, g: float) -> Vector:
-    return np.array([y[3], y[4], y[5], 0.0, -g, 0.0, 0.0])
+    return np.array(flight_derivatives(as_state(y), g))
 
 
 def mechanical_energy(y: Vector, p: TrunkSlipParameters, foot_x: float | None) -> float:
@@ -129,50 +203,44 @@ class TrunkSlip:
         v, delta, alpha, alpha_dot = (float(s) for s in section)
         p = self.params
         beta = self.controller.landing_angle(alpha) if landing_angle is None else landing_angle
-        xh, yh = -p.leg_length * math.cos(beta), p.leg_length * math.sin(beta)
-        x = xh + p.hip_to_com * math.sin(alpha)
-        y = yh + p.hip_to_com * math.cos(alpha)
-        return np.array([x, y, alpha, v * math.cos(delta), -v * math.sin(delta), alpha_dot, 0.0]), beta
+        return np.array(touchdown_state(v, delta, alpha, alpha_dot, beta, p.leg_length, p.hip_to_com)), beta
 
     @staticmethod
     def section_of(y: Vector) -> Vector:
         """The section state ``[v, delta, alpha, alpha_dot]`` of a touchdown state."""
-        return np.array([math.hypot(y[3], y[4]), math.atan2(-y[4], y[3]), y[2], y[5]])
+        return np.array(section_values(as_state(y)))
 
     def hip_height(self, y: Vector) -> float:
-        return float(y[1] - self.params.hip_to_com * math.cos(y[2]))
+        return float(hip_height(y, self.params.hip_to_com))
 
     def stance_phase(self, foot_x: float) -> Phase:
         """Stance on the foot at ``(foot_x, 0)``; the command ``u[0]`` is the hip torque."""
-        p, hip_height = self.params, self.hip_height
-        return Phase(
-            "stance",
-            lambda t, y, u: stance_rhs(y, u[0], foot_x, p),
-            (
-                EventFunction("liftoff", lambda t, y, u: vertical_ground_force(y, u[0], foot_x, p)),
-                EventFunction("hip_on_ground", lambda t, y, u: hip_height(y) - 0.05 * p.leg_length),
-                EventFunction("trunk_limit", lambda t, y, u: 0.5 * math.pi - abs(y[2])),
-            ),
-        )
+        p = self.params
+        constants = p.constants()
+
+        def rhs(t: float, y: Vector, u: Vector) -> Vector:
+            state = as_state(y)
+            geometry = leg_geometry(state, foot_x, p.hip_to_com)
+            return np.array(stance_derivatives(state, float(u[0]), geometry, constants)[0])
+
+        def values(t: float, y: Vector, u: Vector) -> tuple[float, float, float]:
+            state = as_state(y)
+            force = stance_derivatives(state, float(u[0]), leg_geometry(state, foot_x, p.hip_to_com), constants)[1]
+            return stance_events(state, force, p.leg_length, p.hip_to_com)
+
+        return event_phase("stance", rhs, STANCE_EVENTS, values)
 
     def flight_phase(self, landing_angle: float | None = None) -> Phase:
         """Ballistic flight with the leg at ``landing_angle`` (default: the controller's leg reset, a
         function of the trunk angle); touchdown when the hip height is ``l0 sin(landing angle)``."""
-        p, ctrl, hip_height = self.params, self.controller, self.hip_height
+        p, ctrl = self.params, self.controller
 
-        def touchdown_value(t: float, y: Vector, u: Vector) -> float:
-            beta = ctrl.landing_angle(float(y[2])) if landing_angle is None else landing_angle
-            return hip_height(y) - p.leg_length * math.sin(beta)
+        def values(t: float, y: Vector, u: Vector) -> tuple[float, float, float]:
+            state = as_state(y)
+            beta = ctrl.landing_angle(state[2]) if landing_angle is None else landing_angle
+            return flight_events(state, beta, p.leg_length, p.hip_to_com)
 
-        return Phase(
-            "flight",
-            lambda t, y, u: flight_rhs(y, p.gravity),
-            (
-                EventFunction("touchdown", touchdown_value),
-                EventFunction("hip_on_ground", lambda t, y, u: hip_height(y)),
-                EventFunction("trunk_limit", lambda t, y, u: 0.5 * math.pi - abs(y[2])),
-            ),
-        )
+        return event_phase("flight", lambda t, y, u: flight_rhs(y, p.gravity), FLIGHT_EVENTS, values)
 
     def stride(self, section: Vector, trajectory: Trajectory | None = None) -> StrideResult:
         p, ctrl, settings = self.params, self.controller, self.settings
