@@ -81,7 +81,7 @@ def quantity(name: str, sim: Any, x: Vector, stride: StrideResult) -> float:
     if name == "mean_speed":
         return stride.mean_speed
     if name == "cost_of_transport":
-        return float(stride.hip_work / (sim.weight * stride.stride_length))
+        return float(stride.cost_of_transport(sim.weight))
     if name == "stride_time":
         return stride.stride_time
     if name == "stride_length":
@@ -230,7 +230,7 @@ def summary(solution: PointSolution) -> dict[str, float]:
     stride = fp.stride
     out: dict[str, float] = {
         "max_abs_eigenvalue": fp.max_abs_eigenvalue,
-        "cost_of_transport": float(stride.hip_work / (sim.weight * stride.stride_length)),
+        "cost_of_transport": float(stride.cost_of_transport(sim.weight)),
         "mean_speed": stride.mean_speed,
         "stride_time": stride.stride_time,
         "stride_length": stride.stride_length,

@@ -11,7 +11,6 @@ from slip_sim.models import registry
 def fixed_point_report(config: Any, sim: Any, fp: FixedPoint) -> dict[str, Any]:
     """The JSON-ready summary of a fixed point."""
     stride = fp.stride
-    weight = sim.weight
     report: dict[str, Any] = {
         "model": config.model,
         "config": config.source,
@@ -21,7 +20,7 @@ def fixed_point_report(config: Any, sim: Any, fp: FixedPoint) -> dict[str, Any]:
         "fixed_point": registry.to_user(sim, fp.section),
         "eigenvalues": [[float(e.real), float(e.imag)] for e in fp.eigenvalues],
         "max_abs_eigenvalue": fp.max_abs_eigenvalue,
-        "cost_of_transport": stride.hip_work / (weight * stride.stride_length),
+        "cost_of_transport": stride.cost_of_transport(sim.weight),
         "mean_speed": stride.mean_speed,
         "stride_time": stride.stride_time,
         "stride_length": stride.stride_length,

@@ -1,6 +1,6 @@
 """The thesis's checked numbers: for each, the thesis's printed value, an independent implementation's
 value (the reference), the tolerance we hold ours to, and how ours is computed (a fixed point of a shipped
-configuration). :func:`run_checks` evaluates them; ``slip-check`` prints the table. The numbers and their
+configuration). :func:`check_case` evaluates one; ``slip-check`` prints the table. The numbers and their
 sources are listed in docs/conventions.md.
 """
 
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -219,15 +219,14 @@ def select(only: str | None = None) -> list[Case]:
     return [c for c in CASES if only is None or only.lower() in c.title.lower()]
 
 
-def run_checks(cases: Sequence[Case]) -> Iterator[tuple[Case, list[CheckRow]]]:
-    """Evaluate the cases one by one, yielding each case with its rows (a failed case: NaN, not raised)."""
-    for case in cases:
-        start = time.perf_counter()
-        report, reason = evaluate(case)
-        elapsed = time.perf_counter() - start
-        rows = []
-        for check in case.checks:
-            ours = check.extract(report) if report is not None else math.nan
-            rows.append(CheckRow(case.title, check.quantity, check.thesis, check.reference, ours, check.tolerance,
-                                 check.relative, check.kind, check.passed(ours), reason, elapsed))
-        yield case, rows
+def check_case(case: Case) -> list[CheckRow]:
+    """Evaluate one case: a row per check (a case without a fixed point: NaN rows with the reason, not raised)."""
+    start = time.perf_counter()
+    report, reason = evaluate(case)
+    elapsed = time.perf_counter() - start
+    rows = []
+    for check in case.checks:
+        ours = check.extract(report) if report is not None else math.nan
+        rows.append(CheckRow(case.title, check.quantity, check.thesis, check.reference, ours, check.tolerance,
+                             check.relative, check.kind, check.passed(ours), reason, elapsed))
+    return rows

@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from slip_sim.analysis.thesis_checks import run_checks, select
+from slip_sim.analysis.thesis_checks import check_case, select
 from slip_sim.cli.common import OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.config import ConfigError
 
@@ -35,11 +35,9 @@ def main(argv: Sequence[str] | None = None, prog: str = PROG) -> int:
         fail(prog, f"no case title contains {args.only!r}")
     rows: list[dict[str, Any]] = []
     try:
-        checks = run_checks(cases)
         for number, case in enumerate(cases, 1):
             print(f"[{number}/{len(cases)}] {case.title} ...", file=sys.stderr, flush=True)
-            _, case_rows = next(checks)
-            rows.extend(dataclasses.asdict(row) for row in case_rows)
+            rows.extend(dataclasses.asdict(row) for row in check_case(case))
     except ConfigError as exc:
         fail(prog, str(exc))
     except KeyboardInterrupt:

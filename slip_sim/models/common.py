@@ -48,6 +48,10 @@ class StrideResult:
     def mean_speed(self) -> float:
         return self.stride_length / self.stride_time if self.stride_time > 0 else float("nan")
 
+    def cost_of_transport(self, weight: float) -> float:
+        """Mechanical cost of transport ``c_t = W / (m g L)``: hip work per weight and distance."""
+        return self.hip_work / (weight * self.stride_length)
+
 
 def as_state(y: Vector | Sequence[float]) -> State:
     """``y`` as the scalar functions take it: a tuple of Python floats."""

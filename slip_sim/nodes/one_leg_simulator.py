@@ -49,7 +49,6 @@ from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, LayerSwitcher, SwitchE
 from slip_sim.runtime.biped_plant import PlantEvent
 from slip_sim.runtime.one_leg_plant import SlipPlant
 
-MODELS = ONE_LEG_MODELS
 #: the simulator's ``layers`` default: only a real-time layer
 SLIP_LAYERS = [f"real_time:{DEFAULT_LAYER_NODES['real_time']}"]
 
@@ -116,8 +115,8 @@ class SlipSimulatorNode(SimulatorBase):
         self.declare_parameter("wait_for_recorder", False, ParameterDescriptor(
             description="before the first tick, wait until a recorder is matched on /clock, the state and events"))
         self.declare_parameter("layers", SLIP_LAYERS)
-        self.config = self._load_config("a model YAML, e.g. config/trunk_slip_case_d.yaml", MODELS,
-                                        f"this simulator node runs {', '.join(MODELS)}")
+        self.config = self._load_config("a model YAML, e.g. config/trunk_slip_case_d.yaml", ONE_LEG_MODELS,
+                                        f"this simulator node runs {', '.join(ONE_LEG_MODELS)}")
         self.model = self.config.model
         self._read_common_parameters()
         if not (math.isfinite(self.watchdog) and self.watchdog > 0):

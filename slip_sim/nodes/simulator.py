@@ -296,7 +296,7 @@ SPIN_MARGIN = 2e-4
 def main(argv: Sequence[str] | None = None) -> int:
     from slip_sim.nodes import one_leg_simulator  # Trunk-SLIP / actuated-SLIP configs: the one-leg simulator node
 
-    if one_leg_simulator.configured_model(sys.argv if argv is None else argv) in one_leg_simulator.MODELS:
+    if one_leg_simulator.configured_model(sys.argv if argv is None else argv) in registry.ONE_LEG_MODELS:
         return one_leg_simulator.main(argv)
     return run_node("slip-sim", SimulatorNode, spin_simulator, (ConfigError, SwitchError), argv,
                     destroy_switcher)
