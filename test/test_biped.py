@@ -29,7 +29,8 @@ def degrees_section(section: np.ndarray) -> list[float]:
                      marks=pytest.mark.slow),
         pytest.param("biped_speed_feedback.yaml", (3.8395, 13.225, 111.361, 99.979, 171.54, 9.547, 36.72), 0.758,
                      marks=pytest.mark.slow),
-        ("biped_transition.yaml", (3.8395, 13.225, 111.361, 99.979, 171.54, 9.547, 36.72), 0.391),
+        pytest.param("biped_transition.yaml", (3.8395, 13.225, 111.361, 99.979, 171.54, 9.547, 36.72), 0.391,
+                     marks=pytest.mark.slow),
     ],
 )
 def test_checked_orbits(config: str, expected: tuple[float, ...], max_eig: float) -> None:

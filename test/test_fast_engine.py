@@ -66,7 +66,9 @@ def fast_fixed_point(name: str, exact: bool) -> tuple[FixedPoint, FixedPoint, An
 # ------------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", ONE_LEG + BIPEDS)
+@pytest.mark.parametrize(
+    "name", [*ONE_LEG, "biped.yaml", pytest.param("biped_transition.yaml", marks=pytest.mark.slow)]
+)
 def test_replica_fixed_point_and_eigenvalues(name: str) -> None:
     accurate, fast, _, engine_ = fast_fixed_point(name, exact=True)
     assert getattr(engine_, "scheme", "") == "replica"
@@ -125,7 +127,7 @@ BOUNDARIES = (
     ("actuated_slip.yaml", 0, (-0.070, -0.060), 2),  # speed: too slow
     ("actuated_slip.yaml", 1, (0.055, 0.060), 2),  # velocity angle: too steep
     ("trunk_slip_case_d.yaml", 0, (1.230, 1.240), 2),  # speed: too fast
-    ("trunk_slip_case_d.yaml", 1, (-0.745, -0.740), 2),  # velocity angle: too shallow
+    pytest.param("trunk_slip_case_d.yaml", 1, (-0.745, -0.740), 2, marks=pytest.mark.slow),  # too shallow
     ("biped.yaml", 0, (0.690, 0.700), 2),  # speed: too fast
     ("biped.yaml", 2, (-0.040, -0.035), 2),  # left leg angle at touchdown
 )
@@ -203,8 +205,8 @@ def perturbed(center: np.ndarray, scale: np.ndarray, count: int, seed: int) -> n
 ITERATE_CASES = (
     ("actuated_slip.yaml", np.array([0.08, 0.06]), np.array([0.01, 0.01]), 24, 60),
     ("trunk_slip_case_d.yaml", np.array([0.9, 0.3, 0.4, 0.8]), NEIGHBOURHOOD, 24, 300),
-    ("biped_transition.yaml", np.array([0.4, 0.1, 0.05, 0.05, 0.5, 0.1, 0.5, 0.02]),
-     np.array([0.05, 0.035, 0.035, 0.035, 0.1, 0.018, 0.018, 0.035]), 4, 20),
+    pytest.param("biped_transition.yaml", np.array([0.4, 0.1, 0.05, 0.05, 0.5, 0.1, 0.5, 0.02]),
+                 np.array([0.05, 0.035, 0.035, 0.035, 0.1, 0.018, 0.018, 0.035]), 4, 20, marks=pytest.mark.slow),
 )
 
 
@@ -288,6 +290,7 @@ def test_biped_impact_bit_for_bit() -> None:
         np.testing.assert_array_equal(got, want)
 
 
+@pytest.mark.slow
 def test_the_compiled_model_functions_are_the_python_ones_bit_for_bit() -> None:
     """The kernels compile the models' and laws' own scalar functions: on 20,000 random flight and
     stance states each, compiled and interpreted give the same numbers to the last bit (the replica's
@@ -443,6 +446,7 @@ def kernel(x):
 """
 
 
+@pytest.mark.ros
 def test_an_edit_to_a_compiled_function_in_another_file_recompiles(tmp_path: Path) -> None:
     """End to end, in fresh processes: a cached kernel compiling a function of another file loads the
     cache while nothing changed, and recompiles after an edit to that file (numba's own stamp, the

@@ -88,6 +88,7 @@ def test_sweep_equals_single_point_analysis(serial_sweep: Path) -> None:
         assert row["stable"] == ("1" if fp.max_abs_eigenvalue < 1 else "0")
 
 
+@pytest.mark.slow
 def test_pool_and_dask_give_identical_results(serial_sweep: Path, serial_basin: Path, dask_address: str,
                                               tmp_path: Path) -> None:
     expected_sweep = (serial_sweep / "results.csv").read_bytes()
@@ -119,6 +120,7 @@ class Counter:
         monkeypatch.setattr(sweep, "evaluate_point", counted)
 
 
+@pytest.mark.slow
 def test_resume_skips_finished_points(serial_sweep: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                       capsys: pytest.CaptureFixture[str]) -> None:
     expected = (serial_sweep / "results.csv").read_bytes()
@@ -151,6 +153,7 @@ def test_resume_skips_finished_points(serial_sweep: Path, tmp_path: Path, monkey
     assert len(err) == 1 and "different study" in err[0] and "axes" in err[0]
 
 
+@pytest.mark.slow
 def test_min_cot_fig_2_3(tmp_path: Path) -> None:
     """Fig 2.3 (beta 69 deg, mean speed 1.1): the minimum CoT over stable (tau, zeta) against k_rel has its
     minimum between k_rel 15 and 25, with CoT between 0.09 and 0.2, on the stability edge."""

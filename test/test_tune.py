@@ -45,6 +45,7 @@ def test_tuning_the_flight_speed_gain_improves_max_eig_and_leaves_the_rest(tmp_p
     assert fp.max_abs_eigenvalue == pytest.approx(report["after"]["objective"], abs=1e-4)
 
 
+@pytest.mark.slow
 def test_rebasing_keeps_the_orbit_when_the_transition_gains_change() -> None:
     tuner = Tuner(CONFIG / "biped_transition.yaml", [Bound("trunk_regulator_gain_deg", 0.0, 3.0)], "max-eig")
     base = tuner.base_fp.section
@@ -81,7 +82,7 @@ def test_cli_user_mistakes_are_one_line() -> None:
 
 @pytest.mark.parametrize("name, max_eig", [
     ("biped_transition_tuned.yaml", 0.5095),  # slip-tune --objective speed-drop on the transition gains
-    ("biped_speed_regulator_tuned.yaml", 0.6141),  # slip-tune --objective max-eig on k_i
+    pytest.param("biped_speed_regulator_tuned.yaml", 0.6141, marks=pytest.mark.slow),  # --objective max-eig on k_i
 ])
 def test_shipped_tuned_configurations_are_periodic_at_their_numbers(name: str, max_eig: float) -> None:
     config = load_config(CONFIG / name)
@@ -91,6 +92,7 @@ def test_shipped_tuned_configurations_are_periodic_at_their_numbers(name: str, m
     assert fp.max_abs_eigenvalue == pytest.approx(max_eig, abs=2e-4)
 
 
+@pytest.mark.slow
 def test_story_row_of_the_real_time_layer() -> None:
     """`slip-analyze story` on config/biped.yaml: the README row (max|eig| 0.915, -0.2 m/s
     back for good in 23 strides, largest speed drop 0.62 m/s) and a non-empty (v, delta) basin slice."""
