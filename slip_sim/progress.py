@@ -21,6 +21,12 @@ class ProgressSink(Protocol):
     def update(self, count: int = 1) -> None: ...
 
 
+class CountedProgressSink(ProgressSink, Protocol):
+    """A reporter whose total the library sets once it knows it (a bag's message count, on opening)."""
+
+    total: int
+
+
 class Progress:
     """``done/total`` with rate and ETA, throttled; see the module docstring."""
 

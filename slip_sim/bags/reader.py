@@ -28,7 +28,7 @@ from slip_sim.bags.topics import (
     STRIDE_REFERENCES_TOPIC,
     STRIDE_TOPIC,
 )
-from slip_sim.progress import ProgressSink
+from slip_sim.progress import CountedProgressSink
 
 if TYPE_CHECKING:
     from rosbags.highlevel import AnyReader
@@ -58,15 +58,6 @@ def open_bag(path: str) -> AnyReader:
         reader.close()
         raise BagError(f"{bag}: has no /slip/ topics (not a slip_biped run)")
     return reader
-
-
-def message_count(path: str, *topics: str) -> int:
-    """How many messages ``topics`` have in the bag (0 if none); :class:`BagError` as :func:`open_bag`."""
-    reader = open_bag(path)
-    try:
-        return sum(c.msgcount for c in reader.connections if c.topic in topics)
-    finally:
-        reader.close()
 
 
 def stored_config(path: str) -> dict[str, str]:
@@ -155,11 +146,11 @@ class RunMessages:
     desired_speed_updates: dict[int, float]  # the stride layer's desired-speed updates by stamp (ns)
 
 
-def read_run(path: str, progress: ProgressSink | None = None) -> RunMessages:
+def read_run(path: str, progress: CountedProgressSink | None = None) -> RunMessages:
     """The stride events, joint states and stride-layer desired-speed updates of a bag. Raises
     :class:`BagError` for a bag that cannot be read to the end or has no complete stride, and
     :class:`~slip_msgs_py.biped_wire.WireError` when the joint states are not the biped's.
-    ``progress`` (anything with ``update``) is told of every 10,000 messages read."""
+    ``progress`` gets the number of messages to read as its ``total`` and is told of every 10,000 read."""
     from slip_msgs_py import biped_wire as wire
 
     reader = open_bag(path)
@@ -171,6 +162,8 @@ def read_run(path: str, progress: ProgressSink | None = None) -> RunMessages:
     read = 0
     try:
         wanted = [c for c in reader.connections if c.topic in wanted_topics]
+        if progress is not None:
+            progress.total = sum(c.msgcount for c in wanted)
         state_type = next((c.msgtype for c in wanted if c.topic == STATES_TOPIC), STATE_TYPE)
         states = ChunkDecoder(lambda raw: reader.deserialize(raw, state_type), wire.STATE_NAMES)
         for connection, _, raw in reader.messages(connections=wanted):

@@ -28,7 +28,7 @@ from slip_sim.bags.analysis import (
 )
 from slip_sim.bags.reader import read_run, stored_config, stored_model
 from slip_sim.models import registry
-from slip_sim.progress import ProgressSink
+from slip_sim.progress import CountedProgressSink
 
 if TYPE_CHECKING:
     from slip_sim.config import ModelConfig
@@ -82,9 +82,9 @@ class BagAnalysis:
         return [self.rows[r.stride].index for r in self.stability.recoveries]
 
 
-def analyze_bag(path: str, bootstrap: int = 400, progress: ProgressSink | None = None) -> BagAnalysis:
+def analyze_bag(path: str, bootstrap: int = 400, progress: CountedProgressSink | None = None) -> BagAnalysis:
     """Analyse the run recorded in ``path`` (see the module doc); ``bootstrap`` resamples for the
-    eigenvalue uncertainty, ``progress`` (anything with ``update``) counts the messages read.
+    eigenvalue uncertainty, ``progress`` counts the messages read (:func:`~slip_sim.bags.reader.read_run`).
     Raises :class:`~slip_sim.bags.errors.BagError` for a bag that cannot be read and
     :class:`~slip_msgs_py.biped_wire.WireError` for one that is not a biped run."""
     run = read_run(path, progress)

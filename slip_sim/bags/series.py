@@ -22,7 +22,7 @@ from slip_sim.bags.decode import ChunkDecoder, JointStateLayoutError, JointState
 from slip_sim.bags.errors import BagError
 from slip_sim.bags.reader import open_bag
 from slip_sim.bags.topics import EVENT_TOPICS, FALL_TOPIC, LIFTOFF_TOPIC, STATES_TOPIC, STRIDE_TOPIC, TOUCHDOWN_TOPIC
-from slip_sim.progress import ProgressSink
+from slip_sim.progress import CountedProgressSink
 
 MAX_POINTS_PER_LINE = 20_000
 DETAIL_SECONDS = 5.0  # sim s of the start of a long run kept at full resolution
@@ -189,16 +189,19 @@ class StateReducer:
         return self._series(self.ticks, self.bucket, self.values), self._series(self.head_ticks, 1, self.head)
 
 
-def read_run_record(bag: str, max_points: int = MAX_POINTS_PER_LINE, progress: ProgressSink | None = None) -> RunRecord:
+def read_run_record(bag: str, max_points: int = MAX_POINTS_PER_LINE,
+                    progress: CountedProgressSink | None = None) -> RunRecord:
     """Everything the run figures draw, in one pass over the bag. Raises :class:`BagError` for a missing
-    or foreign bag, or one without ``/slip/joint_states``. ``progress`` (anything with ``update``) counts
-    the state messages read."""
+    or foreign bag, or one without ``/slip/joint_states``. ``progress`` gets the number of state
+    messages as its ``total`` and counts those read."""
     reader = open_bag(bag)
     try:
         by_topic = {c.topic: c for c in reader.connections}
         states = by_topic.get(STATES_TOPIC)
         if states is None or states.msgcount < 2:
             raise BagError(f"{bag}: no {STATES_TOPIC} recorded (nothing to plot)")
+        if progress is not None:
+            progress.total = states.msgcount
         reducer = StateReducer(bag, reader, states.msgtype, states.msgcount, max_points)
         events: dict[str, list[Any]] = {topic: [] for topic in EVENT_TOPICS}
         wanted = [c for c in reader.connections if c.topic == STATES_TOPIC or c.topic in EVENT_TOPICS]

@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from slip_sim.bags.errors import BagError
-from slip_sim.bags.reader import bag_info, message_count
-from slip_sim.bags.topics import STATES_TOPIC, STRIDE_REFERENCES_TOPIC, STRIDE_TOPIC
+from slip_sim.bags.reader import bag_info
+from slip_sim.bags.topics import STATES_TOPIC
 from slip_sim.cli.common import OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.progress import Progress
 
@@ -42,9 +42,9 @@ def info(path: str) -> None:
             print(f"  t={timestamp * 1e-9:8.3f} s  {message}")
 
 
-def reading_progress(what: str, total: int) -> Progress:
-    """The progress line of a long read: after 3 s, every 5 s, on stderr."""
-    return Progress(f"{PROG}: reading {what}", total, unit="messages", delay=3.0, interval=5.0)
+def reading_progress(what: str) -> Progress:
+    """The progress line of a long read (the reader sets its total): after 3 s, every 5 s, on stderr."""
+    return Progress(f"{PROG}: reading {what}", 0, unit="messages", delay=3.0, interval=5.0)
 
 
 def analyze(path: str, as_json: bool, plots: str | None = None, bootstrap: int = 400) -> None:
@@ -54,8 +54,7 @@ def analyze(path: str, as_json: bool, plots: str | None = None, bootstrap: int =
 
     from slip_sim.bags.report import analyze_bag
 
-    progress = reading_progress(f"{STATES_TOPIC} and the stride events",
-                                message_count(path, STATES_TOPIC, STRIDE_TOPIC, STRIDE_REFERENCES_TOPIC))
+    progress = reading_progress(f"{STATES_TOPIC} and the stride events")
     try:
         result = analyze_bag(path, bootstrap, progress)
     finally:
@@ -81,7 +80,7 @@ def plot(path: str, out: str | None) -> None:
     """Write the run figures and print their paths."""
     from slip_sim.figures.bags import plot_bag
 
-    progress = reading_progress(STATES_TOPIC, message_count(path, STATES_TOPIC))
+    progress = reading_progress(STATES_TOPIC)
     try:
         written = plot_bag(path, out, progress)
     finally:

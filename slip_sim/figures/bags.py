@@ -46,7 +46,7 @@ from slip_sim.bags.reader import open_bag
 from slip_sim.bags.series import RunEvents, RunRecord, read_run_record
 from slip_sim.bags.topics import MARKERS_TOPIC, STATES_TOPIC
 from slip_sim.bags.writer import first_marker_stamp
-from slip_sim.progress import ProgressSink
+from slip_sim.progress import CountedProgressSink
 
 DPI = 120
 MAX_EVENT_LINES = 600  # touchdown + liftoff lines per axis beyond which the overview leaves them out
@@ -236,7 +236,7 @@ def is_reduced(run: RunRecord) -> bool:
     return run.series.bucket > 1 or run.events.step_count() > MAX_EVENT_LINES
 
 
-def plot_bag(bag: str, out: str | None, progress: ProgressSink | None = None) -> list[Path]:
+def plot_bag(bag: str, out: str | None, progress: CountedProgressSink | None = None) -> list[Path]:
     """Write ``time_series.png``, for a long run also ``time_series_start.png`` (its first
     :data:`~slip_sim.bags.series.DETAIL_SECONDS` at full resolution, every event drawn) and, when a
     stride was recorded, ``strides.png`` to ``out`` (default ``BAG/plots``); return the paths written.
