@@ -153,6 +153,11 @@ def observation_from(msg: JointState) -> tuple[BipedObservation, BipedReferences
     return obs, refs
 
 
+def applied_torques(msg: JointState) -> tuple[float, float]:
+    """The hip torques (N m) applied over the tick before a state message's stamp (its hips' ``effort``)."""
+    return float(msg.effort[INDEX["left_hip"]]), float(msg.effort[INDEX["right_hip"]])
+
+
 def state_from(msg: JointState) -> list[float]:
     """The model's 10-state from a state or event message."""
     _check_layout(msg, STATE_NAMES, "state")

@@ -45,6 +45,8 @@ class Topic:
     name: str
     type_name: str  # ROS 2 type, e.g. "sensor_msgs/msg/JointState"
     description: str
+    #: published TRANSIENT_LOCAL: recorded and replayed with LATCHED_HISTORY, so late joiners get the samples
+    latched: bool = False
 
 
 CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "simulation time, published every control tick")
@@ -75,17 +77,35 @@ STRIDE_LAYER_REFERENCES = Topic(
 )
 ACTIVE_LAYERS = Topic(
     "/slip/active_layers", "diagnostic_msgs/msg/DiagnosticStatus",
-    "latched: the active layer of each role (values: real_time, event, stride -> node name or '')",
+    "latched: the active layer of each role (values: real_time, event, stride -> node name or ''; "
+    "tick, time, stride: where the last switch landed)", latched=True,
+)
+CONTROLLERS = Topic(
+    "/slip/controllers", "diagnostic_msgs/msg/DiagnosticArray",
+    "latched: every layer node the simulator knows, one status each (name = node; values role, state, "
+    "active, model); republished when a node appears, changes state, is switched or disappears", latched=True,
 )
 COMMAND_AGE = Topic(
     "/slip/command_age", "std_msgs/msg/Float64",
     "real-time mode only: age (sim s) of the hip-torque command in use, -1 if none, every tick",
 )
 MARKERS = Topic("/slip/markers", "visualization_msgs/msg/MarkerArray", "stick figure, every marker_period")
-DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "watchdog, rejected commands, falls")
+DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
+                    "watchdog, rejected commands, falls, and each layer switch with its command jump "
+                    "(slip_biped/switch)")
+
+#: the name of the /diagnostics status that reports a layer switch and its command jump
+SWITCH_STATUS = "slip_biped/switch"
 
 #: Recorded beside ALL_TOPICS (every node publishes it): parameter changes.
 PARAMETER_EVENTS = Topic("/parameter_events", "rcl_interfaces/msg/ParameterEvent", "parameter changes")
+
+#: Not recorded: each layer node's own announcement (one latched sample per node: name = node, values role,
+#: state, model); the simulator's controller manager reads them and publishes CONTROLLERS.
+LAYER_ANNOUNCEMENTS = Topic(
+    "/slip/layer_announcements", "diagnostic_msgs/msg/DiagnosticStatus",
+    "latched, one publisher per layer node: its name, role, lifecycle state and model", latched=True,
+)
 
 #: Not recorded: the recorder's own report of how many publishers each of its subscriptions has matched.
 RECORDER_STATUS = Topic(
@@ -95,7 +115,7 @@ RECORDER_STATUS = Topic(
 
 ALL_TOPICS = (
     CLOCK, JOINT_STATES, ODOM, HIP_TORQUE_CMD, TOUCHDOWN, LIFTOFF, STRIDE, FALL, SAFETY,
-    EVENT_LAYER_REFERENCES, STRIDE_LAYER_REFERENCES, ACTIVE_LAYERS, COMMAND_AGE, MARKERS, DIAGNOSTICS,
+    EVENT_LAYER_REFERENCES, STRIDE_LAYER_REFERENCES, ACTIVE_LAYERS, CONTROLLERS, COMMAND_AGE, MARKERS, DIAGNOSTICS,
 )
 EVENT_TOPICS = {"touchdown": TOUCHDOWN, "liftoff": LIFTOFF, "stride": STRIDE, "fall": FALL}
 

@@ -15,7 +15,6 @@ slip_simulator:
     safe_hip_damping: 5.0        # N m s/rad
     marker_period: 0.02          # sim s, 0 = no markers
     start_paused: true
-    layers: ["real_time:slip_real_time", "event:slip_event_layer", "stride:slip_stride_layer"]
 slip_real_time:
   ros__parameters:
     config: config/biped_speed_regulator.yaml

@@ -17,6 +17,7 @@ from slip_msgs_py import topics
 
 
 class EventLayerNode(LayerNode):
+    ROLE = "event"
     KEYS = ("trunk_regulator_gain_deg", "trunk_base_deg", "leg_regulator_gain_deg", "leg_base_deg")
 
     def __init__(self, name: str = "slip_event_layer") -> None:

@@ -13,6 +13,11 @@ served by ``rclpy.experimental.EventsExecutor`` in these wheels, and the EventsE
 Subscriptions and publishers are created with the node (before it is configured), so an inactive
 node is already matched with the simulator and answers the very next message once activated
 (bumpless switching); callbacks do nothing unless the node is active.
+
+Role: every layer node has a read-only ``role`` parameter (``real_time``, ``event`` or ``stride``, fixed
+by its class) and announces itself, latched, on ``/slip/layer_announcements`` (name, role, lifecycle
+state, model) at start and after every transition. The simulator's controller manager learns every
+layer node from these, whatever its name and whenever it was started.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -29,6 +35,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from slip_control.laws.biped import BipedControlParameters
+from slip_msgs_py import topics
 from slip_sim.config import ConfigError, ModelConfig, load_config
 from slip_sim.nodes.node_main import run_node, spin_with
 from slip_sim.params import ParameterError, from_mapping, specs, to_mapping
@@ -57,6 +64,8 @@ class LayerNode(Node):
     ``KEYS``, ``gains_class`` and declare more parameters, checked by :meth:`check_parameter`)."""
 
     KEYS: tuple[str, ...] = ()
+    #: the layer's role (a switch activates at most one node per role)
+    ROLE = ""
     #: the dataclass whose parameter specs declare and validate ``KEYS``
     gains_class: type[Any] = BipedControlParameters
     #: the ``config`` parameter's description
@@ -65,6 +74,10 @@ class LayerNode(Node):
     def __init__(self, name: str) -> None:
         super().__init__(name)
         self.lifecycle_state = State.PRIMARY_STATE_UNCONFIGURED
+        role = self.declare_parameter("role", self.ROLE, ParameterDescriptor(
+            description="this node's layer role (read-only: fixed by the executable)", read_only=True)).value
+        if role != self.ROLE:
+            raise ConfigError(f"role:={role}: this executable's role is {self.ROLE} (the parameter is read-only)")
         self.declare_parameter("config", "", ParameterDescriptor(description=self.CONFIG_DESCRIPTION))
         self.declare_parameter("autostart", False, ParameterDescriptor(
             description="configure and activate at start (running a node alone)"))
@@ -83,9 +96,23 @@ class LayerNode(Node):
         self.make_interfaces()
         self.create_service(ChangeState, f"{self.get_name()}/change_state", self._on_change_state)
         self.create_service(GetState, f"{self.get_name()}/get_state", self._on_get_state)
+        self.pub_announce = self.create_publisher(DiagnosticStatus, topics.LAYER_ANNOUNCEMENTS.name, topics.LATCHED)
+        self.announce()
         if self.get_parameter("autostart").value:
             for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
                 self.apply_transition(transition)
+
+    def wire_model(self) -> str:
+        """The model whose wire schema the node speaks (the biped's unless a subclass says otherwise)."""
+        return "biped"
+
+    def announce(self) -> None:
+        """Publish (latched) who this node is: name, role, lifecycle state, model."""
+        label = STATE_LABELS[self.lifecycle_state]
+        self.pub_announce.publish(DiagnosticStatus(
+            name=self.get_name(), message=label, hardware_id=self.ROLE,
+            values=[KeyValue(key="role", value=self.ROLE), KeyValue(key="state", value=label),
+                    KeyValue(key="model", value=self.wire_model())]))
 
     def load_defaults(self, path: str) -> Mapping[str, float]:
         """Load ``path`` (the ``config`` parameter; optional here: a biped YAML) into ``model_config``
@@ -137,7 +164,12 @@ class LayerNode(Node):
         self.get_logger().info(
             f"{STATE_LABELS[self.lifecycle_state]} -> {STATE_LABELS[target]}")
         self.lifecycle_state = target
+        self.on_transition(target)
+        self.announce()
         return True
+
+    def on_transition(self, state: int) -> None:
+        """Called after each transition with the new state (the real-time node restarts its ramp)."""
 
     def _on_change_state(self, request: ChangeState.Request, response: ChangeState.Response) -> ChangeState.Response:
         response.success = self.apply_transition(int(request.transition.id))

@@ -42,6 +42,7 @@ ACTUATED_KEYS = ("hip_torque", "landing_angle_deg")
 class SlipRealTimeNode(LayerNode):
     """The one-leg real-time layer as a managed node."""
 
+    ROLE = "real_time"
     CONFIG_DESCRIPTION = "trunk-slip or actuated-slip model YAML: the law and its default gains"
 
     def __init__(self, name: str = "slip_real_time") -> None:
@@ -68,6 +69,9 @@ class SlipRealTimeNode(LayerNode):
             defaults = {k: v for k, v in to_mapping(self.slip_config.physical).items() if k in ACTUATED_KEYS}
         self.KEYS = tuple(defaults)
         return defaults
+
+    def wire_model(self) -> str:
+        return self.model
 
     def check_parameter(self, p: Parameter) -> None:
         if p.name == "feedback_case" and p.value not in FEEDBACK_CASES:

@@ -1,32 +1,60 @@
 """``slip-real-time``: the real-time layer node. Answers every ``/slip/joint_states`` with the hip
 torques of :class:`slip_control.laws.biped.RealTimeLaw` on ``/slip/hip_torque_cmd``, stamped with
 the state it answers. Run several under different names (``--ros-args -r __node:=NAME``) to swap laws
-at runtime (e.g. without / with speed feedback)."""
+at runtime (e.g. without / with speed feedback).
+
+``activation_ramp_ticks`` (default 0): after each activation, blend from the torque the robot applied
+(the state's hip ``effort``) to the law's over this many ticks (:mod:`slip_control.laws.bumpless`)."""
 
 from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
 
+from lifecycle_msgs.msg import State
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from slip_control.laws.biped import RealTimeLaw
+from slip_control.laws.bumpless import MAX_RAMP_TICKS, ActivationRamp
 from slip_control.nodes.layer_node import LayerNode, run_layer
 from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import topics
+from slip_sim.params import ParameterError
 
 
 class RealTimeNode(LayerNode):
+    ROLE = "real_time"
     KEYS = ("trunk_kp", "trunk_kd", "leg_kp", "leg_kd", "stance_speed_gain", "flight_speed_gain")
 
     def __init__(self, name: str = "slip_real_time") -> None:
         self.law = RealTimeLaw()
+        self.ramp = ActivationRamp(0)
         self.command: JointState | None = None
         super().__init__(name)
+        self.declare_parameter("activation_ramp_ticks", 0, ParameterDescriptor(
+            description="after each activation, blend from the applied hip torque to the law's over this many "
+            "control ticks (0: switch at once)",
+            integer_range=[IntegerRange(from_value=0, to_value=MAX_RAMP_TICKS, step=1)]))
+        self.rebuild()
+
+    def check_parameter(self, p: Parameter) -> None:
+        if p.name == "activation_ramp_ticks":
+            try:
+                ActivationRamp(p.value)
+            except ValueError as exc:
+                raise ParameterError(str(exc)) from None
 
     def rebuild(self) -> None:
         g = self.gains()
         self.law = RealTimeLaw(g.trunk_kp, g.trunk_kd, g.leg_kp, g.leg_kd, g.stance_speed_gain, g.flight_speed_gain)
+        if self.has_parameter("activation_ramp_ticks"):
+            self.ramp = ActivationRamp(int(self.get_parameter("activation_ramp_ticks").value))
+
+    def on_transition(self, state: int) -> None:
+        if state == State.PRIMARY_STATE_ACTIVE:
+            self.ramp.restart()
 
     def make_interfaces(self) -> None:
         self.pub = self.create_publisher(JointState, topics.HIP_TORQUE_CMD.name, topics.RELIABLE)
@@ -40,7 +68,8 @@ class RealTimeNode(LayerNode):
         except wire.WireError as exc:
             self.get_logger().error(str(exc))
             return
-        self.command = wire.command_message(msg.header.stamp, self.law.torques(obs, refs), self.command)
+        torques = self.ramp.apply(wire.applied_torques(msg), self.law.torques(obs, refs))
+        self.command = wire.command_message(msg.header.stamp, torques, self.command)
         self.pub.publish(self.command)
 
 

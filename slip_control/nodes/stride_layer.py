@@ -17,6 +17,7 @@ from slip_msgs_py import topics
 
 
 class StrideLayerNode(LayerNode):
+    ROLE = "stride"
     KEYS = ("commanded_speed", "speed_integral_gain", "speed_reset_window")
 
     def __init__(self, name: str = "slip_stride_layer") -> None:

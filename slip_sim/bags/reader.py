@@ -23,10 +23,12 @@ from slip_sim.bags.topics import (
     ACTIVE_LAYERS_TOPIC,
     CONFIG_KEY,
     CONFIG_PATH_KEY,
+    DIAGNOSTICS_TOPIC,
     STATE_TYPE,
     STATES_TOPIC,
     STRIDE_REFERENCES_TOPIC,
     STRIDE_TOPIC,
+    SWITCH_STATUS,
 )
 from slip_sim.progress import CountedProgressSink
 
@@ -100,6 +102,19 @@ class TopicInfo:
 
 
 @dataclass(frozen=True)
+class LayerSwitch:
+    """One layer switch as the simulator reported it (``slip_biped/switch`` on /diagnostics)."""
+
+    tick: int  # the first control tick commanded by the new active set
+    time: float  # its sim time (s, or the model's time unit)
+    stride_index: int  # strides completed before it
+    source: str  # "service" (a /slip/switch_controller call) or "scheduled at stride N"
+    active: dict[str, str]  # role -> node name ('' = none)
+    jump: dict[str, float]  # command field -> this tick's command minus the last one
+    typical_change: float  # median change per tick (largest field) over the ticks before it; nan if none
+
+
+@dataclass(frozen=True)
 class BagInfo:
     """What ``slip-bag info`` shows (times in ns of sim time)."""
 
@@ -112,6 +127,8 @@ class BagInfo:
     topics: list[TopicInfo]  # sorted by topic
     #: (bag time, the /slip/active_layers status message) of every layer switch; None: no such topic
     active_layers: list[tuple[int, str]] | None
+    #: every switch with the tick it landed on and the command's jump (empty: none reported)
+    switches: list[LayerSwitch]
 
 
 def bag_info(path: str) -> BagInfo:
@@ -120,16 +137,31 @@ def bag_info(path: str) -> BagInfo:
     try:
         topics = [TopicInfo(c.topic, c.msgtype, c.msgcount) for c in sorted(reader.connections, key=lambda c: c.topic)]
         layers = [c for c in reader.connections if c.topic == ACTIVE_LAYERS_TOPIC]
+        diagnostics = [c for c in reader.connections if c.topic == DIAGNOSTICS_TOPIC]
         try:
-            switches = [(timestamp, _status_text(reader.deserialize(raw, connection.msgtype)))
-                        for connection, timestamp, raw in reader.messages(connections=layers)] if layers else None
+            active = [(timestamp, _status_text(reader.deserialize(raw, connection.msgtype)))
+                      for connection, timestamp, raw in reader.messages(connections=layers)] if layers else None
+            switches = [_layer_switch(status)
+                        for connection, _, raw in reader.messages(connections=diagnostics)
+                        for status in reader.deserialize(raw, connection.msgtype).status  # type: ignore[attr-defined]
+                        if status.name == SWITCH_STATUS and any(kv.key == "tick" for kv in status.values)]
         except Exception as exc:  # a truncated file surfaces mid-iteration
-            raise BagError(f"{path}: {ACTIVE_LAYERS_TOPIC} unreadable ({type(exc).__name__}: {str(exc)[:80]}); "
-                           f"try slip-bag repair") from None
+            raise BagError(f"{path}: {ACTIVE_LAYERS_TOPIC} or {DIAGNOSTICS_TOPIC} unreadable "
+                           f"({type(exc).__name__}: {str(exc)[:80]}); try slip-bag repair") from None
         return BagInfo(path, reader.duration, reader.start_time, reader.end_time, reader.message_count,
-                       stored_config(path).get(CONFIG_PATH_KEY), topics, switches)
+                       stored_config(path).get(CONFIG_PATH_KEY), topics, active, switches)
     finally:
         reader.close()
+
+
+def _layer_switch(status: Any) -> LayerSwitch:
+    """A ``slip_biped/switch`` diagnostic status as a :class:`LayerSwitch`."""
+    values = {str(kv.key): str(kv.value) for kv in status.values}
+    return LayerSwitch(
+        int(values["tick"]), float(values["time"]), int(values["stride_index"]), values.get("source", ""),
+        {k.removeprefix("active_"): v for k, v in values.items() if k.startswith("active_")},
+        {k.removeprefix("jump_"): float(v) for k, v in values.items() if k.startswith("jump_")},
+        float(values.get("typical_tick_change", "nan")))
 
 
 def _status_text(status: Any) -> str:

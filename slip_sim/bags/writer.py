@@ -3,7 +3,8 @@
 Bags are rosbag2 version 9, mcap by default (sqlite3 on request), with the full message definitions
 (from rosbags' Jazzy typestore), so they open in off-the-shelf tools without our code. The run's
 configuration is stored in the bag metadata (``custom_data``: ``slip_biped.config`` = the model YAML
-text, ``slip_biped.config_path``); layer switches are recorded as ``/slip/active_layers`` messages and
+text, ``slip_biped.config_path``); layer switches are recorded as ``/slip/active_layers`` messages (and
+``slip_biped/switch`` statuses on ``/diagnostics``, with the tick and the command jump) and
 parameter changes as ``/parameter_events``.
 
 Message timestamps are sim time: the header stamp of the message itself when its type starts with a

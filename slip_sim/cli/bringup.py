@@ -12,16 +12,16 @@ from __future__ import annotations
 import argparse
 import math
 import signal
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from slip_sim.cli.common import OneLineParser, fail
 from slip_sim.config import ConfigError, config_dir, load_config
 from slip_sim.models.registry import MODEL_SPECS
-from slip_sim.ros.bringup import PROG, ROLES, Bringup, default_layers
+from slip_sim.ros.bringup import PROG, ROLES, Bringup, ExtraLayer, default_layers, outside_the_run
+from slip_sim.ros.launch import MAX_DOMAIN_ID
 from slip_sim.ros.one_leg_bringup import ONE_LEG_ROLES, SlipBringup
-
-MAX_DOMAIN_ID = 232
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -57,10 +57,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--layers", default=None,
                         help="comma list of layers to activate: real_time,event,stride (default: those the "
                         "configuration switches on)")
+    parser.add_argument("--layer", action="append", default=[], metavar="ROLE:NAME[:PARAMS_FILE]",
+                        help="also start a layer node of ROLE named NAME, inactive, with the configuration's "
+                        "defaults and the ROS parameter file PARAMS_FILE (a 'NAME:' or '/**:' section with "
+                        "ros__parameters); repeatable. Swap it in with --switch-at or slip-switch")
+    parser.add_argument("--switch-at", action="append", default=[], metavar="STRIDE:ACTIVATE[,DEACTIVATE]",
+                        help="switch layers at the section ending stride STRIDE (0: before the first tick), made "
+                        "by the simulator at that exact tick (reproducible); several nodes joined by +, either "
+                        "side may be empty; repeatable. E.g. 10:slip_real_time_stiff,slip_real_time")
     parser.add_argument("--bag", default=None, help="record to this new bag directory (default: runs/<time>)")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
     parser.add_argument("--no-record", action="store_true", help="do not record a bag")
-    parser.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: a free one per run)")
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help="ROS domain id (default: ROS_DOMAIN_ID if set, else a fresh one for this run; printed)")
     parser.add_argument("--network", action="store_true", help="allow discovery beyond localhost")
     parser.add_argument("--log-dir", default=None, help="where node logs go (default: a temporary directory)")
     parser.add_argument("--timeout", type=float, default=30.0, help="wall seconds to wait for the nodes to come up")
@@ -89,19 +98,55 @@ def main(argv: Sequence[str] | None = None) -> int:
     for flag in ("perturb_speed", "perturb_trunk_deg", "perturb_trunk_rate_deg"):
         if not math.isfinite(getattr(args, flag)):
             fail(PROG, f"--{flag.replace('_', '-')} must be a finite number")
-    if args.domain_id is not None and not 0 <= args.domain_id <= MAX_DOMAIN_ID:
+    if args.domain_id is not None and not 0 <= args.domain_id <= MAX_DOMAIN_ID:  # (ROS_DOMAIN_ID: checked at start)
         fail(PROG, f"--domain-id {args.domain_id}: must be in [0, {MAX_DOMAIN_ID}]")
-    if MODEL_SPECS[config.model].legs == 1:  # Trunk-SLIP / actuated-SLIP: simulator + the one-leg real-time layer
+    one_leg = MODEL_SPECS[config.model].legs == 1  # Trunk-SLIP / actuated-SLIP: only a real-time layer
+    roles = ONE_LEG_ROLES if one_leg else ROLES
+    if one_leg:
         layers = ["real_time"] if args.layers is None else [x.strip() for x in args.layers.split(",") if x.strip()]
         bad = [x for x in layers if x not in ONE_LEG_ROLES]
         if bad:
             fail(PROG, f"--layers: {config.model} has only the real_time layer; got {bad}")
-        return SlipBringup(args, path, config, layers).main()
-    layers = default_layers(config) if args.layers is None else [x.strip() for x in args.layers.split(",") if x]
-    bad = [x for x in layers if x not in ROLES]
-    if bad:
-        fail(PROG, f"--layers: unknown layer(s) {bad}; allowed: {', '.join(ROLES)}")
-    return Bringup(args, path, config, layers).main()
+    else:
+        layers = default_layers(config) if args.layers is None else [x.strip() for x in args.layers.split(",") if x]
+        bad = [x for x in layers if x not in ROLES]
+        if bad:
+            fail(PROG, f"--layers: unknown layer(s) {bad}; allowed: {', '.join(ROLES)}")
+    extra, schedule = _extra_layers_and_schedule(args, roles, layers)
+    for warning in outside_the_run(args, schedule):
+        print(f"{PROG}: warning: {warning}", file=sys.stderr)
+    bringup = SlipBringup if one_leg else Bringup
+    return bringup(args, path, config, layers, extra, args.switch_at).main()
+
+
+def _extra_layers_and_schedule(args: argparse.Namespace, roles: Sequence[str], layers: Sequence[str]) -> tuple[
+        list[ExtraLayer], list[object]]:
+    """The --layer nodes and the --switch-at entries, checked (one-line errors, exit 2)."""
+    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ScheduledSwitch, SwitchError
+
+    extra: list[ExtraLayer] = []
+    started = {DEFAULT_LAYER_NODES[role] for role in layers}
+    for text in args.layer:
+        try:
+            layer = ExtraLayer.parse(text, roles)
+        except ValueError as exc:
+            fail(PROG, str(exc))
+        if layer.name in started or layer.name == "slip_simulator":
+            fail(PROG, f"--layer {text}: a node named {layer.name} is already started; choose another NAME")
+        started.add(layer.name)
+        extra.append(layer)
+    schedule: list[object] = []
+    for text in args.switch_at:
+        try:
+            entry = ScheduledSwitch.parse(text)
+        except SwitchError as exc:
+            fail(PROG, f"--switch-at: {exc}")
+        unknown = sorted(set(entry.activate + entry.deactivate) - started)
+        if unknown:
+            fail(PROG, f"--switch-at {text}: {', '.join(unknown)} not started by this run "
+                 f"(started: {', '.join(sorted(started))}; add it with --layer ROLE:NAME)")
+        schedule.append(entry)
+    return extra, schedule
 
 
 

@@ -45,12 +45,9 @@ from slip_sim.models.registry import ONE_LEG_MODELS
 from slip_sim.nodes.node_main import run_node
 from slip_sim.nodes.sim_common import NODE_NAME as NODE_NAME  # the same node name for every model
 from slip_sim.nodes.sim_common import SimulatorBase, destroy_switcher, spin_simulator, stride_extras
-from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, LayerSwitcher, SwitchError
+from slip_sim.nodes.switching import SwitchError
 from slip_sim.runtime.biped_plant import PlantEvent
 from slip_sim.runtime.one_leg_plant import SlipPlant
-
-#: the simulator's ``layers`` default: only a real-time layer
-SLIP_LAYERS = [f"real_time:{DEFAULT_LAYER_NODES['real_time']}"]
 
 
 def _ros_arguments(argv: Sequence[str]) -> tuple[list[str], list[str]]:
@@ -103,6 +100,8 @@ class SlipSimulatorNode(SimulatorBase):
     """The Trunk-SLIP / actuated-SLIP plant behind ROS topics and services (lockstep with a real-time layer)."""
 
     TIME_UNIT = ""  # the model's unit (s for Trunk-SLIP, sqrt(l0 / g) for actuated-SLIP)
+    COMMAND_FIELDS = ("hip_torque", "landing_angle")
+    COMMAND_UNIT = "(model units: torque, rad)"
 
     def __init__(self) -> None:
         super().__init__()
@@ -114,7 +113,6 @@ class SlipSimulatorNode(SimulatorBase):
         self.declare_parameter("start_paused", True)
         self.declare_parameter("wait_for_recorder", False, ParameterDescriptor(
             description="before the first tick, wait until a recorder is matched on /clock, the state and events"))
-        self.declare_parameter("layers", SLIP_LAYERS)
         self.config = self._load_config("a model YAML, e.g. config/trunk_slip_case_d.yaml", ONE_LEG_MODELS,
                                         f"this simulator node runs {', '.join(ONE_LEG_MODELS)}")
         self.model = self.config.model
@@ -124,10 +122,7 @@ class SlipSimulatorNode(SimulatorBase):
         self.sim = registry.build(self.config)
         self.initial_section = registry.to_internal(self.sim, self.config.guess)
         self.safe = registry.safe_law(self.model, self.config.physical, self.config.control)
-        try:
-            self.switcher = LayerSwitcher(self, [str(v) for v in self.get_parameter("layers").value])
-        except SwitchError as exc:
-            raise ConfigError(str(exc)) from None
+        self._create_switcher(self.model)
         self._create_common_interfaces()
         self._reset_plant()
         self.publish_active_layers()
@@ -135,6 +130,7 @@ class SlipSimulatorNode(SimulatorBase):
     # ---------------------------------------------------------------------------------- state
     def _start_plant(self) -> None:
         self.plant = SlipPlant(self.sim, self.initial_section, self.period)
+        self.last_torques = self.plant.last_command
 
     # ------------------------------------------------------------------------------ callbacks
     def _on_command(self, msg: JointState) -> None:

@@ -55,7 +55,7 @@ class RecorderNode(Node):
         for topic in (*topics.ALL_TOPICS, topics.PARAMETER_EVENTS):
             self.recorder.add_topic(topic.name, topic.type_name)
             msg_type = get_message(topic.type_name)
-            qos = topics.LATCHED_HISTORY if topic is topics.ACTIVE_LAYERS else RECORD_QOS
+            qos = topics.LATCHED_HISTORY if topic.latched else RECORD_QOS
             self.subscriptions_by_topic[topic.name] = self.create_subscription(
                 msg_type, topic.name, self._writer_for(topic.name), qos, raw=True)
         # The simulator holds its first tick until every publisher it can see is matched here (volatile

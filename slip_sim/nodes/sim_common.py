@@ -12,17 +12,22 @@ the lockstep wait for a command, the recorder wait and the run loop (:meth:`Simu
 from __future__ import annotations
 
 import math
+import statistics
 import time
-from collections.abc import Callable, Mapping
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterType, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rcl_interfaces.srv import SetParameters
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
@@ -31,7 +36,7 @@ from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import topics
 from slip_sim.config import ConfigError, ModelConfig, load_config
 from slip_sim.nodes.recorder_watch import RecorderWatch
-from slip_sim.nodes.switching import ROLES, LayerSwitcher, SwitchError, parse_switch_request
+from slip_sim.nodes.switching import LayerSwitcher, ScheduledSwitch, SwitchError, active_text, parse_switch_request
 from slip_sim.runtime.biped_plant import PlantEvent
 
 NODE_NAME = "slip_simulator"
@@ -57,6 +62,21 @@ def destroy_switcher(node: SimulatorBase) -> None:
     node.switcher.destroy()
 
 
+#: ticks of command history behind a switch report's "typical change per tick"
+TICK_CHANGE_HISTORY = 200
+
+
+@dataclass
+class PendingSwitch:
+    """A switch that landed before tick ``tick``; reported once that tick's command is known."""
+
+    tick: int
+    time: float  # sim time of that tick
+    stride_index: int  # strides completed
+    active: dict[str, str]
+    source: str  # "service" or "scheduled at stride N"
+
+
 class SimulatorBase(Node):
     """A plant behind the simulator's ROS topics and services (lockstep with the control layers)."""
 
@@ -66,6 +86,11 @@ class SimulatorBase(Node):
     INITIAL_LEG = ""
     #: ``/slip/perturb``: the largest ``|value|`` per field (None: no limit here; the plant checks)
     PERTURB_LIMITS: ClassVar[Mapping[str, float] | None] = None
+    #: the layer roles this simulator runs
+    LAYER_ROLES: ClassVar[tuple[str, ...]] = ("real_time",)
+    #: the command's fields (in the switch report's jump) and their unit
+    COMMAND_FIELDS: ClassVar[tuple[str, ...]] = ("left_hip", "right_hip")
+    COMMAND_UNIT = "N m"
 
     plant: Any  # BipedPlant or SlipPlant: t, tick, state, stride_index, fallen, step(), perturb()
     switcher: LayerSwitcher
@@ -98,6 +123,25 @@ class SimulatorBase(Node):
             raise ConfigError(f"watchdog_timeout={self.watchdog}: must be in [1e-4, 60] wall s")
         self.paused = bool(self.get_parameter("start_paused").value)
         self.wait_for_recorder = bool(self.get_parameter("wait_for_recorder").value)
+        self.declare_parameter("switch_schedule", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description="switches made at stride boundaries: STRIDE:ACTIVATE[,DEACTIVATE] (nodes joined by +), "
+            "e.g. ['10:slip_real_time_stiff,slip_real_time']"))
+        try:
+            entries = self.get_parameter("switch_schedule").value or []
+        except ParameterUninitializedException:  # not given: nothing scheduled
+            entries = []
+        try:
+            self.schedule = sorted((ScheduledSwitch.parse(str(e)) for e in entries), key=lambda s: s.stride)
+        except SwitchError as exc:
+            raise ConfigError(f"switch_schedule: {exc}") from None
+
+    def _create_switcher(self, model: str) -> None:
+        """The controller manager for the layer nodes of ``model``'s wire schema."""
+        self.switcher = LayerSwitcher(self, self.LAYER_ROLES, model)
+        self.pending_switch: PendingSwitch | None = None
+        self.last_switch: PendingSwitch | None = None
+        self.switches = 0
+        self.tick_changes: deque[float] = deque(maxlen=TICK_CHANGE_HISTORY)
 
     def _create_common_interfaces(self) -> None:
         """The publishers, subscriptions and services both simulators have, and the command bookkeeping."""
@@ -153,14 +197,48 @@ class SimulatorBase(Node):
     # --------------------------------------------------------------------------- reporting
     def publish_active_layers(self) -> None:
         status = DiagnosticStatus(name="slip_biped/active_layers", hardware_id=NODE_NAME)
-        status.values = [KeyValue(key=role, value=self.switcher.active[role]) for role in ROLES]
-        status.message = ", ".join(f"{r}={self.switcher.active[r] or '-'}" for r in ROLES)
+        status.values = [KeyValue(key=role, value=name) for role, name in self.switcher.active.items()]
+        last = self.last_switch
+        if last is not None:
+            status.values += [KeyValue(key="tick", value=str(last.tick)), KeyValue(key="time", value=repr(last.time)),
+                              KeyValue(key="stride_index", value=str(last.stride_index))]
+        status.message = active_text(self.switcher.active)
         self.pub_active.publish(status)
 
-    def _diagnostic(self, level: bytes, message: str, **values: object) -> None:
+    def _switch(self, activate: Sequence[str], deactivate: Sequence[str], strict: bool, source: str) -> str:
+        """Apply a switch before the next tick (raises :class:`SwitchError`); it is reported on
+        ``/diagnostics`` with the command's jump once that tick's command is known."""
+        report = self.switcher.switch(activate, deactivate, strict)
+        tick = self.plant.tick
+        self.pending_switch = PendingSwitch(tick, tick * self.period, self.plant.stride_index,
+                                            dict(self.switcher.active), source)
+        self.last_switch = self.pending_switch
+        self.switches += 1
+        self.publish_active_layers()
+        self.get_logger().info(f"switch ({source}) before tick {tick} (t={tick * self.period:.4f}{self.TIME_UNIT}, "
+                               f"stride {self.plant.stride_index}): {report}")
+        return report
+
+    def _report_switch(self, switch: PendingSwitch, command: Sequence[float]) -> None:
+        """``slip_biped/switch`` on /diagnostics: the new active set and the command's jump at the switch tick
+        (this tick's command minus the last one), beside the median change per tick before it."""
+        jump = [float(c) - float(p) for c, p in zip(command, self.last_torques, strict=True)]
+        typical = statistics.median(self.tick_changes) if self.tick_changes else math.nan
+        values: dict[str, object] = {"tick": switch.tick, "time": repr(switch.time),
+                                     "stride_index": switch.stride_index, "source": switch.source,
+                                     "typical_tick_change": repr(typical)}
+        values.update({f"active_{role}": name for role, name in switch.active.items()})
+        values.update({f"jump_{name}": repr(j) for name, j in zip(self.COMMAND_FIELDS, jump, strict=True)})
+        jumps = ", ".join(f"{name} {j:+.4g}" for name, j in zip(self.COMMAND_FIELDS, jump, strict=True))
+        self._diagnostic(DiagnosticStatus.OK, f"switch at tick {switch.tick}: {active_text(switch.active)}; "
+                         f"command jump {jumps} {self.COMMAND_UNIT} (typical change per tick {typical:.3g})",
+                         status_name=topics.SWITCH_STATUS, **values)
+
+    def _diagnostic(self, level: bytes, message: str, status_name: str = "slip_biped/simulator",
+                    **values: object) -> None:
         array = DiagnosticArray()
         array.header.stamp = wire.to_time(wire.seconds_to_ns(self.plant.t))
-        status = DiagnosticStatus(level=level, name="slip_biped/simulator", message=message, hardware_id=NODE_NAME)
+        status = DiagnosticStatus(level=level, name=status_name, message=message, hardware_id=NODE_NAME)
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         array.status = [status]
         self.pub_diag.publish(array)
@@ -173,10 +251,8 @@ class SimulatorBase(Node):
     def _on_switch(self, request: SetParameters.Request, response: SetParameters.Response) -> SetParameters.Response:
         try:
             activate, deactivate, strict = parse_switch_request(request.parameters)
-            report = self.switcher.switch(activate, deactivate, strict)
-            self.publish_active_layers()
+            report = self._switch(activate, deactivate, strict, "service")
             response.results = [SetParametersResult(successful=True, reason=report)]
-            self.get_logger().info(f"switch at t={self.plant.t:.4f}{self.TIME_UNIT} (tick {self.plant.tick}): {report}")
         except SwitchError as exc:
             response.results = [SetParametersResult(successful=False, reason=str(exc))]
         return response
@@ -240,8 +316,21 @@ class SimulatorBase(Node):
         self.watchdog_trips += 1
         return None
 
+    def _scheduled_switches(self) -> None:
+        """Make the scheduled switches that are due (at the section ending their stride)."""
+        while self.schedule and self.plant.stride_index >= self.schedule[0].stride:
+            entry = self.schedule.pop(0)
+            try:
+                self._switch(entry.activate, entry.deactivate, True, f"scheduled at stride {entry.stride}")
+            except SwitchError as exc:
+                self.get_logger().error(f"scheduled switch at stride {entry.stride} refused: {exc}")
+                self._diagnostic(DiagnosticStatus.ERROR, f"scheduled switch at stride {entry.stride} refused: {exc}",
+                                 status_name=topics.SWITCH_STATUS)
+
     def tick(self) -> None:
         """One lockstep control tick."""
+        if self.schedule:
+            self._scheduled_switches()
         if self.initial_event_pending:
             self.initial_event_pending = False
             start = PlantEvent("touchdown", self.plant.t, self.plant.state, self.INITIAL_LEG, self.plant.stride_index)
@@ -249,6 +338,12 @@ class SimulatorBase(Node):
         stamp = wire.seconds_to_ns(self.plant.tick * self.period)
         self._publish_state(stamp)
         torques = self._command_for(stamp)
+        if self.pending_switch is not None:
+            self._report_switch(self.pending_switch, torques)
+            self.pending_switch = None
+        else:
+            self.tick_changes.append(max(abs(float(c) - float(p)) for c, p in zip(torques, self.last_torques,
+                                                                                  strict=True)))
         self.last_torques = torques
         for event in self.plant.step(torques):
             self._handle_event(event)
@@ -268,7 +363,12 @@ class SimulatorBase(Node):
 
     def run(self, executor: Executor) -> None:
         self.executor_ = executor
+        refreshed = 0.0
         while rclpy.ok():
+            now = time.monotonic()
+            if now - refreshed > 0.25:  # the layer nodes' announcements, and which are still on the graph
+                refreshed = now
+                self.switcher.refresh()
             if self.paused or self.plant.fallen:
                 self.wall_start = None
                 executor.spin_once(timeout_sec=0.02)

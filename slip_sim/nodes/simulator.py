@@ -38,7 +38,7 @@ from slip_sim.models import registry
 from slip_sim.nodes.node_main import run_node
 from slip_sim.nodes.sim_common import NODE_NAME as NODE_NAME  # the same node name for every model
 from slip_sim.nodes.sim_common import SimulatorBase, destroy_switcher, spin_simulator, stride_extras
-from slip_sim.nodes.switching import LayerSwitcher, SwitchError, layer_specs
+from slip_sim.nodes.switching import ROLES, SwitchError
 from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
 
 
@@ -46,6 +46,7 @@ class SimulatorNode(SimulatorBase):
     """The biped plant behind ROS topics and services (lockstep with the control layers)."""
 
     INITIAL_LEG = "left"
+    LAYER_ROLES = ROLES
     #: /slip/perturb limits: m/s, deg, deg/s
     PERTURB_LIMITS: ClassVar[Mapping[str, float] | None] = {
         "d_speed": 10.0, "d_trunk_angle_deg": 90.0, "d_trunk_rate_deg_s": 1000.0}
@@ -65,7 +66,6 @@ class SimulatorNode(SimulatorBase):
             description="before the first tick, wait until a recorder is matched on /clock, the state and events"))
         self.declare_parameter("mode", "lockstep", ParameterDescriptor(
             description="lockstep (wait for each command) | real_time (paced to the wall clock, hold the latest)"))
-        self.declare_parameter("layers", layer_specs())
         self.config = self._load_config("a biped model YAML, e.g. config/biped.yaml", ("biped",),
                                         "the simulator node runs the biped")
         self._read_common_parameters()
@@ -86,7 +86,7 @@ class SimulatorNode(SimulatorBase):
         self.biped = registry.build(self.config)
         self.geometry = BipedGeometry.from_parameters(self.biped.params)
         self.initial_section = registry.to_internal(self.biped, self.config.guess)
-        self.switcher = LayerSwitcher(self, [str(v) for v in self.get_parameter("layers").value])
+        self._create_switcher("biped")
 
         self._create_common_interfaces()
         self.pub_odom = self.create_publisher(Odometry, topics.ODOM.name, topics.RELIABLE)

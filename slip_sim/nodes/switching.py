@@ -1,44 +1,58 @@
-"""Runtime layer switching, after ros2_control's ``switch_controller``.
+"""The simulator's controller manager: which layer node is active in each role, switched at runtime
+after ros2_control's ``switch_controller``.
 
-The request is an ``rcl_interfaces/srv/SetParameters`` call on ``/slip/switch_controller`` (common
+**Knowing the layer nodes.** Every layer node announces itself, latched, on
+``/slip/layer_announcements`` (name, role, lifecycle state, model; :mod:`slip_control.nodes.layer_node`),
+so the manager knows every layer node on the graph whatever its name and whenever it was started. It
+republishes what it knows, latched, on ``/slip/controllers`` (one status per node: role, lifecycle
+state, active, still on the graph), which ``slip-switch --list`` prints.
+
+**The request** is an ``rcl_interfaces/srv/SetParameters`` call on ``/slip/switch_controller`` (common
 interfaces only) with the parameters
 
 * ``activate_controllers`` (string array): layer nodes to activate,
 * ``deactivate_controllers`` (string array): layer nodes to deactivate,
 * ``strictness`` (integer): 1 = BEST_EFFORT (skip what cannot be done), 2 = STRICT (all or nothing).
 
-Each layer node has a role (``real_time``, ``event``, ``stride``; at most one active per role) given
-by the simulator's ``layers`` parameter (``"role:node_name"``). The simulator applies a switch inside
-its service callback, which runs between two control ticks, so the switch is atomic at one tick
-boundary: the lifecycle transitions of the nodes (configure if needed, activate / deactivate) are
-made, then the simulator's active set changes, then the next tick's state is published. A newly
-activated real-time layer is already subscribed (nodes subscribe at configure), so it answers that
-very state: the first command after a switch is the new law's command at the current state (bumpless
-in the sense that there is never a stale or zero command; a law with different gains may still
-command a different torque).
+ros2_control's semantics: activating X and deactivating Y of the same role in one request is one
+atomic swap; activating X while another node of its role stays active fails under STRICT (with the
+reason) and is skipped under BEST_EFFORT; an unknown node, one no longer on the graph, one whose role
+or model this simulator does not run, or deactivating a node that is not active, fails the same way.
+Activating a node that is already active is a no-op.
+
+**Atomic at a tick boundary.** The simulator applies a switch between two control ticks (in its
+service callback, or in its loop for a scheduled switch): the lifecycle transitions (configure if
+needed, deactivate, activate) are made, then the active set changes, then the next tick's state is
+published. A newly activated real-time node is already subscribed, so it answers that very state;
+the simulator reports the command's jump at that tick (:mod:`slip_sim.nodes.sim_common`).
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import Parameter, ParameterType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+from slip_msgs_py import topics
+
 ROLES = ("real_time", "event", "stride")
-#: the node name of each role in a standard bring-up (tests, bench, slip-bringup, the simulator default)
+#: the node name of each role in a standard bring-up (tests, bench, slip-bringup)
 DEFAULT_LAYER_NODES = {"real_time": "slip_real_time", "event": "slip_event_layer", "stride": "slip_stride_layer"}
-
-
-def layer_specs(nodes: dict[str, str] | None = None) -> list[str]:
-    """The simulator's ``layers`` parameter (``"role:node_name"``) for ``nodes`` (default: the standard set)."""
-    return [f"{role}:{name}" for role, name in (nodes or DEFAULT_LAYER_NODES).items()]
 BEST_EFFORT, STRICT = 1, 2
+#: wall seconds to wait for a layer node's lifecycle service to appear, and for its answer
 SERVICE_TIMEOUT = 3.0
+#: wall seconds a switch waits for the announcement of a node it does not know yet (one just started)
+ANNOUNCE_WAIT = 2.0
+#: wall seconds between checks of which known nodes are still on the graph
+GRAPH_CHECK_PERIOD = 0.5
 
 
 class SwitchError(RuntimeError):
@@ -46,6 +60,7 @@ class SwitchError(RuntimeError):
 
 
 def parse_switch_request(parameters: Sequence[Parameter]) -> tuple[list[str], list[str], bool]:
+    """(activate, deactivate, strict) of a ``/slip/switch_controller`` request."""
     activate: list[str] = []
     deactivate: list[str] = []
     strictness = STRICT
@@ -68,38 +83,195 @@ def parse_switch_request(parameters: Sequence[Parameter]) -> tuple[list[str], li
     return activate, deactivate, strictness == STRICT
 
 
-class LayerSwitcher:
-    """The simulator's controller manager: which layer node is active in each role."""
+@dataclass(frozen=True)
+class ScheduledSwitch:
+    """A switch the simulator makes at the section ending stride ``stride`` (``--switch-at``)."""
 
-    def __init__(self, owner: Node, layer_specs: Sequence[str]) -> None:
-        self.roles: dict[str, str] = {}
-        for spec in layer_specs:
-            role, sep, name = spec.partition(":")
-            if not sep or role not in ROLES or not name:
-                raise SwitchError(f"layers entry {spec!r}: expected ROLE:NODE_NAME with ROLE in {ROLES}")
-            self.roles[name] = role
-        self.active: dict[str, str] = dict.fromkeys(ROLES, "")
+    stride: int  # after this many strides (0: before the first tick)
+    activate: tuple[str, ...]
+    deactivate: tuple[str, ...]
+
+    @classmethod
+    def parse(cls, text: str) -> ScheduledSwitch:
+        """``STRIDE:ACTIVATE[,DEACTIVATE]``; several nodes in one place joined by ``+``, either side may be
+        empty (``12:,slip_event_layer`` only deactivates)."""
+        stride, sep, rest = text.partition(":")
+        activate, _, deactivate = rest.partition(",")
+        try:
+            at = int(stride)
+        except ValueError:
+            at = -1
+        names = ([n for n in activate.split("+") if n], [n for n in deactivate.split("+") if n])
+        if not sep or at < 0 or not (names[0] or names[1]) or "," in deactivate:
+            raise SwitchError(f"switch {text!r}: expected STRIDE:ACTIVATE[,DEACTIVATE] with STRIDE >= 0 and node "
+                              "names (several joined by +), e.g. 10:slip_real_time_stiff,slip_real_time")
+        overlap = set(names[0]) & set(names[1])
+        if overlap:
+            raise SwitchError(f"switch {text!r}: both activated and deactivated: {sorted(overlap)}")
+        return cls(at, tuple(names[0]), tuple(names[1]))
+
+
+@dataclass
+class LayerNodeInfo:
+    """A layer node as the manager knows it (from its announcement and the graph)."""
+
+    name: str
+    role: str
+    state: str  # lifecycle state, as last announced
+    model: str
+    alive: bool = True  # still on the ROS graph
+
+
+def switch_problem(known: dict[str, LayerNodeInfo], name: str, roles: Sequence[str], model: str) -> str:
+    """Why ``name`` cannot be activated ('' if it can)."""
+    info = known.get(name)
+    if info is None:
+        return f"unknown layer node {name!r}: no such node has announced itself (known: {sorted(known) or 'none'})"
+    if not info.alive:
+        return f"layer node {name!r} is not running (it announced itself, and is no longer on the ROS graph)"
+    if info.role not in roles:
+        return f"layer node {name!r} has role {info.role!r}; this simulator runs {', '.join(roles)}"
+    if info.model != model:
+        return f"layer node {name!r} speaks the {info.model} wire schema; this simulator runs {model}"
+    return ""
+
+
+def plan_switch(known: dict[str, LayerNodeInfo], active: dict[str, str], roles: Sequence[str], model: str,
+                activate: Sequence[str], deactivate: Sequence[str]) -> tuple[dict[str, str], list[str], list[str],
+                                                                             list[str]]:
+    """(new active set, nodes to deactivate, nodes to activate, problems) of a request under ros2_control's
+    rules (module doc); nothing is done. Under STRICT any problem refuses the whole request."""
+    problems: list[str] = []
+    new = dict(active)
+    down: list[str] = []
+    up: list[str] = []
+    for name in deactivate:
+        role = next((r for r, holder in new.items() if holder == name), None)
+        if role is None:  # (an active node may be deactivated even when it is gone)
+            problems.append(switch_problem(known, name, roles, model)
+                            or f"{name!r} is not active (cannot deactivate it)")
+            continue
+        new[role] = ""
+        down.append(name)
+    for name in activate:
+        reason = switch_problem(known, name, roles, model)
+        if reason:
+            problems.append(reason)
+            continue
+        role = known[name].role
+        if new[role] == name:
+            continue  # already active: nothing to do
+        if new[role]:
+            holder = new[role]
+            why = "activated in the same request" if holder in up else "active"
+            problems.append(f"{name!r}: {holder!r} is {why} as {role}; deactivate it in the same request to swap")
+            continue
+        new[role] = name
+        up.append(name)
+    return new, down, up, problems
+
+
+def active_text(active: dict[str, str]) -> str:
+    """``real_time=slip_real_time, event=-, stride=...``"""
+    return ", ".join(f"{role}={name or '-'}" for role, name in active.items())
+
+
+class LayerSwitcher:
+    """The controller manager of one simulator: the known layer nodes and the active one per role.
+
+    ``roles``: the roles this simulator runs (the one-leg models: only ``real_time``); ``model``: the
+    wire schema its layer nodes must speak."""
+
+    def __init__(self, owner: Node, roles: Sequence[str], model: str) -> None:
+        self.roles = tuple(roles)
+        self.model = model
+        self.known: dict[str, LayerNodeInfo] = {}
+        self.active: dict[str, str] = dict.fromkeys(self.roles, "")
         self.node = rclpy.create_node(f"{owner.get_name()}_switcher", context=owner.context)
         self.executor = SingleThreadedExecutor(context=owner.context)
         self.executor.add_node(self.node)
         self._clients: dict[tuple[str, str], object] = {}
+        self._announcements = 0
+        self._changed = True
+        self._graph_checked = 0.0
+        self.node.create_subscription(DiagnosticStatus, topics.LAYER_ANNOUNCEMENTS.name, self._on_announcement,
+                                      topics.LATCHED_HISTORY)
+        self.pub_list = self.node.create_publisher(DiagnosticArray, topics.CONTROLLERS.name, topics.LATCHED)
+        self.publish_list()
 
     def destroy(self) -> None:
         self.executor.shutdown(timeout_sec=0.1)
         self.node.destroy_node()
 
-    def _call(self, name: str, service: str, request: object) -> object:
+    # ------------------------------------------------------------------------ what is known
+    def _on_announcement(self, msg: DiagnosticStatus) -> None:
+        values = {kv.key: kv.value for kv in msg.values}
+        name = str(msg.name)
+        info = LayerNodeInfo(name, values.get("role", ""), values.get("state", ""), values.get("model", ""))
+        if self.known.get(name) != info:
+            self.known[name] = info
+            self._changed = True
+        self._announcements += 1
+        for service in ("get_state", "change_state"):  # matched by the time a switch needs them
+            self._client(name, service)
+
+    def refresh(self, force_graph_check: bool = False) -> None:
+        """Take the announcements that arrived, check (every ``GRAPH_CHECK_PERIOD`` s) which known nodes
+        are still on the graph, and republish ``/slip/controllers`` if anything changed."""
+        for _ in range(100):
+            seen = self._announcements
+            self.executor.spin_once(timeout_sec=0)
+            if self._announcements == seen:
+                break
+        now = time.monotonic()
+        if force_graph_check or now - self._graph_checked > GRAPH_CHECK_PERIOD:
+            self._graph_checked = now
+            on_graph = {name for name, _ in self.node.get_node_names_and_namespaces()}
+            for info in self.known.values():
+                if info.alive != (info.name in on_graph):
+                    info.alive = info.name in on_graph
+                    self._changed = True
+        if self._changed:
+            self.publish_list()
+
+    def _wait_for_announcements(self, names: Sequence[str]) -> None:
+        """Spin until every one of ``names`` has announced itself, or ``ANNOUNCE_WAIT`` s pass."""
+        deadline = time.monotonic() + ANNOUNCE_WAIT
+        while any(n not in self.known for n in names) and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def publish_list(self) -> None:
+        array = DiagnosticArray()
+        array.header.stamp = self.node.get_clock().now().to_msg()
+        for name in sorted(self.known):
+            info = self.known[name]
+            active = self.active.get(info.role) == name
+            status = DiagnosticStatus(
+                level=DiagnosticStatus.OK if info.alive else DiagnosticStatus.WARN, name=name, hardware_id=info.role,
+                message=("active" if active else info.state) + ("" if info.alive else " (not on the graph)"))
+            status.values = [KeyValue(key="role", value=info.role), KeyValue(key="state", value=info.state),
+                             KeyValue(key="active", value=str(active).lower()), KeyValue(key="model", value=info.model),
+                             KeyValue(key="alive", value=str(info.alive).lower())]
+            array.status.append(status)
+        self.pub_list.publish(array)
+        self._changed = False
+
+    # ------------------------------------------------------------------------ lifecycle calls
+    def _client(self, name: str, service: str) -> object:
         key = (name, service)
         if key not in self._clients:
             srv_type = ChangeState if service == "change_state" else GetState
             self._clients[key] = self.node.create_client(srv_type, f"/{name}/{service}")
-        client = self._clients[key]
+        return self._clients[key]
+
+    def _call(self, name: str, service: str, request: object) -> object:
+        client = self._client(name, service)
         if not client.wait_for_service(timeout_sec=SERVICE_TIMEOUT):  # type: ignore[attr-defined]
             raise SwitchError(f"layer node {name!r} is not running (no /{name}/{service})")
         future = client.call_async(request)  # type: ignore[attr-defined]
         self.executor.spin_until_future_complete(future, timeout_sec=SERVICE_TIMEOUT)
         if not future.done() or future.result() is None:
-            raise SwitchError(f"layer node {name!r} did not answer /{name}/{service}")
+            raise SwitchError(f"layer node {name!r} did not answer /{name}/{service} within {SERVICE_TIMEOUT:g} s")
         return future.result()
 
     def lifecycle_state(self, name: str) -> int:
@@ -122,41 +294,28 @@ class LayerSwitcher:
             raise SwitchError(f"layer node {name!r} is in lifecycle state {state}, cannot activate")
 
     def _deactivate(self, name: str) -> None:
+        info = self.known.get(name)
+        if info is not None and not info.alive:
+            return  # gone: nothing to transition
         if self.lifecycle_state(name) == State.PRIMARY_STATE_ACTIVE:
             self._transition(name, Transition.TRANSITION_DEACTIVATE)
 
+    # ------------------------------------------------------------------------------ switching
     def switch(self, activate: Sequence[str], deactivate: Sequence[str], strict: bool) -> str:
-        """Apply a switch; return a one-line report. Raises :class:`SwitchError` (strict) on problems."""
-        skipped: list[str] = []
-        unknown = [n for n in [*activate, *deactivate] if n not in self.roles]
-        if unknown and strict:
-            raise SwitchError(f"unknown layer node(s) {unknown}; known: {sorted(self.roles)}")
-        skipped += unknown
-        activate = [n for n in activate if n in self.roles]
-        deactivate = [n for n in deactivate if n in self.roles]
-        new = dict(self.active)
-        for name in deactivate:
-            if new[self.roles[name]] == name:
-                new[self.roles[name]] = ""
-            elif strict:
-                raise SwitchError(f"{name!r} is not active")
-        for name in activate:
-            role = self.roles[name]
-            if new[role] and new[role] != name:
-                if strict:
-                    raise SwitchError(f"{new[role]!r} is active as {role}; deactivate it in the same request")
-                deactivate = [*deactivate, new[role]]
-            new[role] = name
-        roles_taken = [self.roles[n] for n in activate]
-        if len(roles_taken) != len(set(roles_taken)):
-            raise SwitchError("two layer nodes of the same role cannot be active together")
+        """Apply a switch; return a one-line report. Raises :class:`SwitchError` (strict) on problems,
+        with every reason; nothing is changed then."""
+        self.refresh(force_graph_check=True)
+        self._wait_for_announcements([*activate, *deactivate])
+        new, down, up, problems = plan_switch(self.known, self.active, self.roles, self.model, activate, deactivate)
+        if problems and strict:
+            raise SwitchError("; ".join(problems))
         done_down: list[str] = []
         done_up: list[str] = []
         try:
-            for name in deactivate:
+            for name in down:
                 self._deactivate(name)
                 done_down.append(name)
-            for name in activate:
+            for name in up:
                 self._activate(name)
                 done_up.append(name)
         except SwitchError as exc:
@@ -166,10 +325,12 @@ class LayerSwitcher:
                 for name in done_down:
                     self._activate(name)
                 raise
-            skipped.append(str(exc))
-            for name in activate:
+            problems.append(str(exc))
+            for name in up:
                 if name not in done_up:
-                    new[self.roles[name]] = self.active[self.roles[name]]
+                    new[self.known[name].role] = ""
         self.active = new
-        report = "active: " + ", ".join(f"{r}={new[r] or '-'}" for r in ROLES)
-        return report + (f"; skipped: {skipped}" if skipped else "")
+        self._changed = True
+        self.publish_list()
+        report = "active: " + active_text(new)
+        return report + (f"; skipped: {'; '.join(problems)}" if problems else "")

@@ -4,7 +4,10 @@ separate OS processes, run, and shut everything down cleanly.
 Default: the biped with all three layers (config/biped_speed_regulator.yaml: real-time layer with
 flight speed feedback, transition regulator, speed regulator), starting on its orbit; 30 strides,
 a -0.2 m/s speed perturbation at the section ending stride 10; a per-stride table and a summary.
-Discovery is localhost-only and the run uses its own ROS domain id unless told otherwise.
+Discovery is localhost-only; the domain is ``--domain-id``, else ``ROS_DOMAIN_ID``, else a fresh one
+(printed either way). Extra layer nodes (``--layer``) start inactive beside the default ones, and
+scheduled switches (``--switch-at``) are made by the simulator at stride boundaries; every switch is
+printed as it happens.
 """
 
 from __future__ import annotations
@@ -12,17 +15,59 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
-from slip_sim.errors import EXIT_FAILED
+from slip_sim.errors import EXIT_FAILED, EXIT_USAGE
 
 PROG = "slip-bringup"
 ROLES = ("real_time", "event", "stride")
+#: a ROS node name (no namespace)
+NODE_NAME_PATTERN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+@dataclass(frozen=True)
+class ExtraLayer:
+    """``--layer ROLE:NAME[:PARAMS_FILE]``: a layer node started inactive beside the default ones."""
+
+    role: str
+    name: str
+    params_file: str | None = None
+
+    @classmethod
+    def parse(cls, text: str, roles: Sequence[str]) -> ExtraLayer:
+        """Raises ValueError (one line) for a bad role, node name or parameter file."""
+        role, _, rest = text.partition(":")
+        name, _, params = rest.partition(":")
+        if role not in roles:
+            raise ValueError(f"--layer {text}: ROLE must be one of {', '.join(roles)} (ROLE:NAME[:PARAMS_FILE])")
+        if not NODE_NAME_PATTERN.fullmatch(name):
+            raise ValueError(f"--layer {text}: {name!r} is not a ROS node name (letters, digits, _)")
+        if params:
+            check_params_file(params, name)
+        return cls(role, name, str(Path(params).resolve()) if params else None)
+
+
+def check_params_file(path: str, node: str) -> None:
+    """A ROS 2 parameter file with a ``ros__parameters`` section for ``node`` (or ``/**``); ValueError if not."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f"--layer parameter file {path}: {type(exc).__name__}: {str(exc).splitlines()[0]}") from None
+    keys = [k for k in (node, f"/{node}", "/**") if isinstance(data, dict) and isinstance(data.get(k), dict)
+            and "ros__parameters" in data[k]]
+    if not keys:
+        found = sorted(data) if isinstance(data, dict) else []
+        raise ValueError(f"--layer parameter file {path}: no '{node}:' (or '/**:') section with ros__parameters "
+                         f"(it has {found or 'none'})")
 
 
 @dataclass
@@ -46,6 +91,7 @@ class RunSummary(Generic[Row]):
     fall: str = ""
     falls: int = 0
     wall: float = 0.0
+    switches: int = 0  # switch reports seen (the initial activation included)
 
 
 HEADER = (f"{'stride':>6} {'t[s]':>8} {'v[m/s]':>7} {'delta':>7} {'alpha':>7} {'adot':>8} {'T[s]':>6} "
@@ -80,15 +126,27 @@ class Bringup:
     TIME_UNIT = " s"
     SPEED_UNIT = " m/s"
 
-    def __init__(self, args: argparse.Namespace, path: Path, config: Any, layers: list[str]) -> None:
+    def __init__(self, args: argparse.Namespace, path: Path, config: Any, layers: list[str],
+                 extra_layers: Sequence[ExtraLayer] = (), schedule: Sequence[str] = ()) -> None:
         self.args = args
         self.path = path.resolve()
         self.config = config
         self.layers = layers
+        self.extra_layers = list(extra_layers)
+        self.schedule = list(schedule)
 
     def main(self) -> int:
+        from slip_sim.ros.launch import DomainError, choose_domain
+
         args = self.args
-        domain = args.domain_id if args.domain_id is not None else 100 + os.getpid() % 100
+        try:
+            domain, origin = choose_domain(args.domain_id)
+        except DomainError as exc:
+            print(f"{PROG}: error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        if not args.quiet:
+            print(f"{PROG}: ROS domain id {domain} ({origin}); from another shell: "
+                  f"ROS_DOMAIN_ID={domain} slip-switch --list", flush=True)
         try:
             summary = self.run(domain)
         except KeyboardInterrupt:
@@ -107,9 +165,29 @@ class Bringup:
 
         args = self.args
         sim_params = {"control_period": float(args.period), "wait_for_recorder": not args.no_record,
-                      "mode": args.mode}
+                      "mode": args.mode, **self.schedule_parameter()}
         start_system(group, self.path, self.layers, sim_params)
+        self.start_extra_layers(group)
         group.stop_first = ("recorder",)
+
+    def layer_module(self, role: str) -> str:
+        """The module of a layer node of ``role`` for this model."""
+        from slip_sim.ros.launch import NODE_MODULES
+
+        return NODE_MODULES[role]
+
+    def schedule_parameter(self) -> dict[str, object]:
+        """The simulator's ``switch_schedule`` parameter (none when nothing is scheduled)."""
+        return {"switch_schedule": self.schedule} if self.schedule else {}
+
+    def start_extra_layers(self, group: Any) -> None:
+        """The ``--layer`` nodes, inactive, with the configuration's defaults and their parameter file."""
+        from slip_sim.ros.launch import node_command
+
+        for layer in self.extra_layers:
+            group.start(layer.name, node_command(self.layer_module(layer.role), name=layer.name,
+                                                 parameters={"config": str(self.path)},
+                                                 params_file=layer.params_file))
 
     def banner(self, reason: str, log_dir: Path) -> None:
         """What is printed once the layers are active (not with --quiet)."""
@@ -186,6 +264,7 @@ class Bringup:
 
     def drive(self, group: Any, log_dir: Path) -> RunSummary[Any]:
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
 
@@ -227,8 +306,22 @@ class Bringup:
                 summary.fall = f"fell at t={wire.stamp_ns(msg.header.stamp) * 1e-9:.3f}{self.TIME_UNIT}"
                 summary.falls += 1
 
+            own_activation = [True]  # the first switch report answers the activation above (in the banner)
+
+            def on_diagnostics(msg: DiagnosticArray) -> None:
+                for status in msg.status:
+                    if status.name != topics.SWITCH_STATUS:
+                        continue
+                    summary.switches += 1
+                    if own_activation[0]:
+                        own_activation[0] = False
+                        continue
+                    if not args.quiet:
+                        print(self.switch_line(status), flush=True)
+
             node.create_subscription(JointState, topics.STRIDE.name, on_stride, topics.RELIABLE)
             node.create_subscription(JointState, topics.FALL.name, on_fall, topics.RELIABLE)
+            node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, on_diagnostics, topics.RELIABLE)
             ros_client.pause(node, False)
             started = time.monotonic()
             schedule = perturbation_schedule(args)
@@ -258,6 +351,14 @@ class Bringup:
             node.destroy_node()
             rclpy.try_shutdown()
         return summary
+
+    def switch_line(self, status: Any) -> str:
+        """The line printed for a switch (a ``slip_biped/switch`` status on /diagnostics)."""
+        values = {kv.key: kv.value for kv in status.values}
+        if "tick" not in values:  # a refused scheduled switch
+            return f"{PROG}: {status.message}"
+        return (f"{PROG}: switch at stride {values['stride_index']}, t={float(values['time']):.3f}{self.TIME_UNIT} "
+                f"({values['source']}): {status.message.partition(': ')[2]}")
 
     def print_summary(self, summary: RunSummary[Any]) -> None:
         args = self.args
@@ -293,6 +394,16 @@ def perturbation_schedule(args: argparse.Namespace) -> list[tuple[int, tuple[flo
     return [(args.perturb_at + i * args.perturb_every,
              tuple(b * s for b, s in zip(base, SERIES_SIGNS[i % 4], strict=True)))
             for i in range(args.perturb_count)]
+
+
+def outside_the_run(args: argparse.Namespace, schedule: Sequence[Any]) -> list[str]:
+    """Warnings for requested perturbations and switches that would land after the last stride."""
+    warnings = [f"the perturbation requested at stride {at} is outside the {args.strides}-stride run (it would "
+                f"come after the last stride); it is not applied (use --strides {at + 1} or more)"
+                for at, _ in perturbation_schedule(args) if at >= args.strides]
+    warnings += [f"the switch scheduled at stride {s.stride} is outside the {args.strides}-stride run; it is not made"
+                 for s in schedule if s.stride >= args.strides]
+    return warnings
 
 
 def _check_alive(group: object, deadline: float) -> None:

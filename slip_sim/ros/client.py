@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue, SetParametersResult
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
@@ -46,7 +48,7 @@ def double(name: str, value: float) -> Parameter:
 
 
 def switch(node: Node, activate: Sequence[str] = (), deactivate: Sequence[str] = (),
-           strict: bool = True) -> SetParametersResult:
+           strict: bool = True, timeout: float = 10.0) -> SetParametersResult:
     request = SetParameters.Request()
     request.parameters = [
         string_array("activate_controllers", activate),
@@ -54,8 +56,24 @@ def switch(node: Node, activate: Sequence[str] = (), deactivate: Sequence[str] =
         Parameter(name="strictness", value=ParameterValue(
             type=ParameterType.PARAMETER_INTEGER, integer_value=STRICT if strict else BEST_EFFORT)),
     ]
-    response = call(node, SetParameters, topics.SWITCH_CONTROLLER, request)
+    response = call(node, SetParameters, topics.SWITCH_CONTROLLER, request, timeout)
     return response.results[0]  # type: ignore[attr-defined]
+
+
+def controllers(node: Node, timeout: float = 10.0) -> list[DiagnosticStatus]:
+    """The simulator's list of layer nodes (the latched ``/slip/controllers``; one status per node)."""
+    received: list[DiagnosticArray] = []
+    subscription = node.create_subscription(DiagnosticArray, topics.CONTROLLERS.name, received.append, topics.LATCHED)
+    executor = node.executor or SingleThreadedExecutor(context=node.context)
+    deadline = time.monotonic() + timeout
+    try:
+        while not received and time.monotonic() < deadline:
+            rclpy.spin_once(node, executor=executor, timeout_sec=0.05)
+    finally:
+        node.destroy_subscription(subscription)
+    if not received:
+        raise ServiceError(f"no {topics.CONTROLLERS.name} within {timeout:g} s")
+    return list(received[-1].status)
 
 
 def reset(node: Node) -> None:

@@ -17,6 +17,48 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
 
+#: the largest ROS domain id (rmw_fastrtps on Linux)
+MAX_DOMAIN_ID = 232
+
+
+class DomainError(ValueError):
+    """A ROS domain id outside [0, MAX_DOMAIN_ID] (or not a number)."""
+
+
+def check_domain_id(value: object, where: str = "--domain-id") -> int:
+    """``value`` as a domain id; :class:`DomainError` (one line) if it is not one."""
+    try:
+        domain = int(str(value).strip())
+    except ValueError:
+        raise DomainError(f"{where} {value!r}: must be an integer in [0, {MAX_DOMAIN_ID}]") from None
+    if not 0 <= domain <= MAX_DOMAIN_ID:
+        raise DomainError(f"{where} {domain}: must be in [0, {MAX_DOMAIN_ID}]")
+    return domain
+
+
+def choose_domain(explicit: int | None) -> tuple[int, str]:
+    """The domain a bring-up uses and where it came from: ``explicit`` (``--domain-id``), else
+    ``ROS_DOMAIN_ID`` when it is set, else a fresh one for this run (100 + pid % 100)."""
+    if explicit is not None:
+        return check_domain_id(explicit), "--domain-id"
+    from_env = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if from_env:
+        return check_domain_id(from_env, "ROS_DOMAIN_ID"), "ROS_DOMAIN_ID"
+    return 100 + os.getpid() % 100, "chosen for this run: ROS_DOMAIN_ID is not set"
+
+
+def client_environment(domain_id: int | None, network: bool = False) -> int | None:
+    """Prepare this process to join a running system as a client (``slip-switch``, ``slip-bag play``):
+    localhost-only discovery unless ``network`` (or ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise), as
+    bring-up's nodes use; returns the domain id to pass to ``rclpy.init`` (None: ROS_DOMAIN_ID, else 0)."""
+    if not network:
+        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if domain_id is not None:
+        return check_domain_id(domain_id)
+    from_env = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    return check_domain_id(from_env, "ROS_DOMAIN_ID") if from_env else None
+
+
 NODE_MODULES = {
     "simulator": "slip_sim.nodes.simulator",
     "real_time": "slip_control.nodes.real_time",
@@ -55,9 +97,9 @@ def start_system(
 ) -> None:
     """Start the simulator and the layer nodes of ``roles`` (default: all), each with its default node
     name (:data:`slip_sim.nodes.switching.DEFAULT_LAYER_NODES`) and ``config`` for its defaults."""
-    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ROLES, layer_specs
+    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ROLES
 
-    parameters: dict[str, object] = {"config": str(config), "layers": layer_specs()}
+    parameters: dict[str, object] = {"config": str(config)}
     parameters.update(simulator_parameters or {})
     group.start("simulator", node_command(NODE_MODULES["simulator"], parameters=parameters))
     for role in roles if roles is not None else ROLES:

@@ -12,6 +12,7 @@ actuated-SLIP, like ``--period``).
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,7 +20,7 @@ from typing import Any
 from slip_sim.config import ModelConfig
 from slip_sim.models import registry
 from slip_sim.models.registry import MODEL_SPECS
-from slip_sim.ros.bringup import PROG, Bringup
+from slip_sim.ros.bringup import PROG, Bringup, ExtraLayer
 
 
 @dataclass
@@ -57,23 +58,27 @@ class SlipBringup(Bringup):
     """slip-bringup for the one-leg models: their simulator and real-time layer, their stride table.
     Times and speeds are printed in the model's units (said once, before the table); a fall ends the run."""
 
-    def __init__(self, args: argparse.Namespace, path: Path, config: ModelConfig, layers: list[str]) -> None:
-        super().__init__(args, path, config, layers)
+    def __init__(self, args: argparse.Namespace, path: Path, config: ModelConfig, layers: list[str],
+                 extra_layers: Sequence[ExtraLayer] = (), schedule: Sequence[str] = ()) -> None:
+        super().__init__(args, path, config, layers, extra_layers, schedule)
         dimensionless = MODEL_SPECS[config.model].dimensionless
         self.TIME_UNIT = " sqrt(l0/g)" if dimensionless else " s"
         self.SPEED_UNIT = " sqrt(g l0)" if dimensionless else " m/s"
 
     def start_nodes(self, group: Any) -> None:
-        from slip_sim.nodes.one_leg_simulator import SLIP_LAYERS
         from slip_sim.ros.launch import node_command
 
         group.start("simulator", node_command("slip_sim.nodes.simulator", parameters={
-            "config": str(self.path), "layers": SLIP_LAYERS, "control_period": float(self.args.period),
-            "wait_for_recorder": not self.args.no_record}))
+            "config": str(self.path), "control_period": float(self.args.period),
+            "wait_for_recorder": not self.args.no_record, **self.schedule_parameter()}))
         group.stop_first = ("recorder",)
         if self.layers:
-            group.start("real_time", node_command("slip_control.nodes.one_leg_real_time", name="slip_real_time",
+            group.start("real_time", node_command(self.layer_module("real_time"), name="slip_real_time",
                                                   parameters={"config": str(self.path)}))
+        self.start_extra_layers(group)
+
+    def layer_module(self, role: str) -> str:
+        return "slip_control.nodes.one_leg_real_time"
 
     def banner(self, reason: str, log_dir: Path) -> None:
         print(f"{PROG}: {self.config.model}, {reason}; logs in {log_dir}")

@@ -2,8 +2,9 @@
 
 One rclpy node, ``slip_player``, with one publisher per bag connection (same topic, same type); it
 publishes the recorded *serialized* bytes as they are, so payloads and header stamps are exactly the
-originals. QoS: ``/slip/active_layers`` latched with history (:data:`slip_msgs_py.topics.LATCHED_HISTORY`),
-every other topic reliable keep-last with a deep queue (:data:`PLAY_QOS`).
+originals. QoS: ``/slip/active_layers`` and ``/slip/controllers`` latched with history
+(:data:`slip_msgs_py.topics.LATCHED_HISTORY`), every other topic reliable keep-last with a deep queue
+(:data:`PLAY_QOS`).
 
 Timing: message i goes out at wall time ``t0 + (t_i - bag_start) / rate`` (monotonic clock); a late
 burst goes out at once, and messages are never reordered (the reader's timestamp order).
@@ -53,6 +54,7 @@ from slip_sim.bags.reader import open_bag
 from slip_sim.nodes.recorder import get_message
 from slip_sim.nodes.recorder_watch import RECORDER_NODE, RecorderWatch
 from slip_sim.progress import Progress
+from slip_sim.ros.launch import DomainError, client_environment
 
 PROG = "slip-bag play"
 NODE_NAME = "slip_player"
@@ -63,7 +65,6 @@ PLAY_QOS = QoSProfile(
 )
 CLOCK_TOPIC = topics.CLOCK.name
 CLOCK_TYPE = topics.CLOCK.type_name
-MAX_DOMAIN_ID = 232
 PROGRESS_PERIOD = 1.0  # wall s between progress lines
 DISCOVERY_WAIT = 6.0  # wall s to wait for any other node (one missed discovery exchange: ~2.5 s, measured)
 MATCH_STABLE = 0.25  # wall s the matched state must hold (the subscriber ends match our publishers too)
@@ -112,12 +113,15 @@ class PlayCounts:
                 f"{played:.3f} s of bag time in {wall:.3f} s wall (rate {rate:g}{stop})")
 
 
-def validate(rate: float, domain_id: int | None) -> None:
-    """Raise :class:`BagError` for a rate that is not a finite positive number or a bad domain id."""
+def prepare(rate: float, domain_id: int | None) -> int | None:
+    """Check the rate (a finite positive number) and the domain, and set this process up as a client
+    (:func:`slip_sim.ros.launch.client_environment`); the domain to use. Raises :class:`BagError`."""
     if not (math.isfinite(rate) and rate > 0):
         raise BagError(f"--rate {rate}: must be a finite number > 0")
-    if domain_id is not None and not 0 <= domain_id <= MAX_DOMAIN_ID:
-        raise BagError(f"--domain-id {domain_id}: must be in [0, {MAX_DOMAIN_ID}]")
+    try:
+        return client_environment(domain_id)
+    except DomainError as exc:
+        raise BagError(str(exc)) from None
 
 
 def select(reader: Any, clock: bool, wanted: list[str] | None) -> Selection:
@@ -133,9 +137,13 @@ def select(reader: Any, clock: bool, wanted: list[str] | None) -> Selection:
     return Selection(chosen, clock and not has_clock, sum(c.msgcount for c in chosen))
 
 
+LATCHED_TOPICS = frozenset(t.name for t in topics.ALL_TOPICS if t.latched)
+
+
 def qos_for(topic: str) -> QoSProfile:
-    """Latched for /slip/active_layers (as the simulator publishes it), :data:`PLAY_QOS` otherwise."""
-    return topics.LATCHED_HISTORY if topic == topics.ACTIVE_LAYERS.name else PLAY_QOS
+    """Latched for the latched topics (/slip/active_layers, /slip/controllers: as the simulator publishes
+    them), :data:`PLAY_QOS` otherwise."""
+    return topics.LATCHED_HISTORY if topic in LATCHED_TOPICS else PLAY_QOS
 
 
 def create_publishers(node: Node, selection: Selection) -> dict[int, Publisher]:
@@ -313,9 +321,10 @@ def play(bag: str, rate: float = 1.0, clock: bool = False, topics: list[str] | N
          domain_id: int | None = None, wait_for_subscribers: float = 10.0, settle: float = 0.5) -> None:
     """Republish the messages of ``bag`` (see the module doc). ``topics``: the topics to play (None or
     empty: all); ``domain_id``: the ROS domain (None: ROS_DOMAIN_ID); ``wait_for_subscribers``,
-    ``settle``: the wait for subscribers before the first message (s). A user mistake raises
+    ``settle``: the wait for subscribers before the first message (s); discovery is localhost-only unless
+    ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise. A user mistake raises
     :class:`BagError`; Ctrl-C (or SIGTERM) stops the playback cleanly. Prints a summary line."""
-    validate(rate, domain_id)
+    domain_id = prepare(rate, domain_id)
     reader = open_bag(bag)
     try:
         selection = select(reader, clock, topics)

@@ -9,7 +9,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from slip_control.laws.biped import LayeredController
+from slip_control.laws.biped import BipedObservation, LayeredController, RealTimeLaw
+from slip_control.laws.bumpless import ActivationRamp
 from slip_sim.models.biped import Biped
 from slip_sim.models.common import Vector
 from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
@@ -48,6 +49,43 @@ def dispatch(controller: LayeredController, event: PlantEvent) -> None:
         controller.on_liftoff(event.leg, float(event.state[5]))
 
 
+@dataclass(frozen=True)
+class LawChange:
+    """A real-time law switched in at a tick (what a swap on ``/slip/switch_controller`` does)."""
+
+    law: RealTimeLaw
+    ramp_ticks: int = 0  # the incoming node's ``activation_ramp_ticks`` (slip_control.laws.bumpless)
+
+
+class SwitchedRealTime:
+    """The real-time layer of a run whose law changes at given ticks: ``changes[k]`` commands tick ``k``
+    on (the ramp starting from the torque applied over tick ``k - 1``), as the lockstep simulator does
+    when a switch lands between ticks ``k - 1`` and ``k``. ``switch_ticks`` lists the ticks it switched at;
+    ``record`` (if given) gets every tick's command."""
+
+    def __init__(self, controller: LayeredController, plant: BipedPlant, changes: Mapping[int, LawChange],
+                 record: list[tuple[float, ...]] | None = None) -> None:
+        self.controller = controller
+        self.plant = plant
+        self.changes = dict(changes)
+        self.ramp = ActivationRamp(0)
+        self.applied: tuple[float, ...] = (0.0, 0.0)
+        self.switch_ticks: list[int] = []
+        self.record = record
+
+    def __call__(self, obs: BipedObservation) -> tuple[float, ...]:
+        change = self.changes.pop(self.plant.tick, None)
+        if change is not None:
+            self.controller.real_time = change.law
+            self.ramp = ActivationRamp(change.ramp_ticks)
+            self.ramp.restart()
+            self.switch_ticks.append(self.plant.tick)
+        self.applied = self.ramp.apply(self.applied, self.controller.torques(obs))
+        if self.record is not None:
+            self.record.append(self.applied)
+        return self.applied
+
+
 def run_layered(
     biped: Biped,
     controller: LayeredController,
@@ -55,14 +93,19 @@ def run_layered(
     period: float,
     strides: int,
     perturbations: Mapping[int, tuple[float, float, float]] | None = None,
+    law_changes: Mapping[int, LawChange] | None = None,
+    record: list[tuple[float, ...]] | None = None,
 ) -> RunResult:
     """Run ``strides`` strides in sampled mode (hold per ``period``) from ``section``.
 
     ``perturbations[n] = (d_speed, d_trunk_angle, d_trunk_rate)`` is applied at the section that
-    ends stride ``n`` (0-based)."""
+    ends stride ``n`` (0-based). ``law_changes[k]``: the real-time law from tick ``k`` on
+    (:class:`SwitchedRealTime`); ``controller.real_time`` is replaced. ``record``: gets every tick's command."""
     plant = BipedPlant(biped, section, period)
     start_layers(controller, plant, np.asarray(section, dtype=float)[7:])
-    return run_ticks(plant, controller.torques, strides, perturbations, lambda event: dispatch(controller, event))
+    command = (SwitchedRealTime(controller, plant, law_changes or {}, record)
+               if law_changes or record is not None else controller.torques)
+    return run_ticks(plant, command, strides, perturbations, lambda event: dispatch(controller, event))
 
 
 class TickPlant(Protocol):
