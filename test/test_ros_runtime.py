@@ -1,13 +1,15 @@
 """The ROS 2 runtime with real processes talking over DDS on this machine (own domain id).
 
 One system (simulator + real-time, event-to-event and stride-to-stride layer nodes, each its own OS
-process) serves the tests of this module in order: lockstep vs offline exactness, switching the event
-layer off and on, parameter validation, and finally deactivating the real-time layer (safe policy,
-fall) and resetting.
+process) serves the tests of this module in order: lockstep vs offline exactness, a second real-time
+node started later and swapped in and out while the biped runs (exact against the offline run with the
+same law changes), switching the event layer off and on, parameter validation, and finally
+deactivating the real-time layer (safe policy, fall) and resetting.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import os
@@ -21,6 +23,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -32,7 +35,7 @@ from slip_sim.models import registry  # noqa: E402
 from slip_sim.nodes.switching import DEFAULT_LAYER_NODES  # noqa: E402
 from slip_sim.ros import client as ros_client  # noqa: E402
 from slip_sim.ros.launch import NODE_MODULES, ProcessGroup, child_environment, node_command, start_system  # noqa: E402
-from slip_sim.runtime.offline import run_layered  # noqa: E402
+from slip_sim.runtime.offline import LawChange, run_layered  # noqa: E402
 
 from support import CONFIG, build  # noqa: E402
 
@@ -45,13 +48,19 @@ LAYERS = DEFAULT_LAYER_NODES
 class Harness:
     """A client node that records every event and state message."""
 
-    def __init__(self) -> None:
+    def __init__(self, group: ProcessGroup) -> None:
+        self.group = group
         self.node = rclpy.create_node("slip_test_client")
         self.messages: dict[str, list[JointState]] = {"touchdown": [], "liftoff": [], "stride": [], "fall": []}
         self.states: list[JointState] = []
+        self.switches: list[dict[str, str]] = []  # the values of every slip_biped/switch report
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, self._on_diagnostics, topics.RELIABLE)
         for kind, topic in topics.EVENT_TOPICS.items():
             self.node.create_subscription(JointState, topic.name, self.messages[kind].append, topics.RELIABLE)
         self.node.create_subscription(JointState, topics.JOINT_STATES.name, self.states.append, topics.RELIABLE)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        self.switches += [{kv.key: kv.value for kv in s.values} for s in msg.status if s.name == topics.SWITCH_STATUS]
 
     def spin_until(self, ready: Callable[[], bool], timeout: float = 60.0) -> None:
         deadline = time.monotonic() + timeout
@@ -86,7 +95,7 @@ def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Harness]:
     with ProcessGroup(env, log_dir) as group:
         start_system(group, CONFIG_FILE, simulator_parameters={"watchdog_timeout": 0.5})
         rclpy.init()
-        harness = Harness()
+        harness = Harness(group)
         try:
             client = harness.node.create_client(SetParameters, topics.SWITCH_CONTROLLER)
             assert client.wait_for_service(timeout_sec=30), group.tail("simulator")
@@ -113,6 +122,76 @@ def test_lockstep_run_equals_offline_sampled_run(system: Harness) -> None:
     # the speed regulator is at work: the desired speed moved off v_cmd by k_i * integral
     _, refs = wire.observation_from(system.states[-1])
     assert refs.desired_speed == pytest.approx(3.70 + 0.15 * -4.017, abs=0.01)
+
+
+STIFF = "slip_real_time_stiff"
+
+
+def _controllers(system: Harness) -> dict[str, dict[str, str]]:
+    return {s.name: {kv.key: kv.value for kv in s.values} for s in ros_client.controllers(system.node)}
+
+
+def _wait_for_controller(system: Harness, name: str, key: str, value: str, timeout: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout
+    while _controllers(system).get(name, {}).get(key) != value:
+        assert time.monotonic() < deadline, (name, key, value, _controllers(system))
+        system.drain(0.2)
+
+
+def test_a_real_time_node_started_later_is_swapped_in_and_out_while_running(system: Harness) -> None:
+    """A third party starts a second real-time node (30 % stiffer legs, 20-tick ramp) into the running
+    system, swaps it in and back out while the biped runs; the run equals the offline run with the same
+    law changes at the reported ticks (to 1e-9), the reported jumps are the offline ones, nobody falls."""
+    strides_before = len(system.messages["stride"])
+    assert strides_before == 4  # the exactness test ran first: 4 strides from the initial state
+    stiff = system.group.start(STIFF, node_command(
+        NODE_MODULES["real_time"], name=STIFF, parameters={"config": str(CONFIG_FILE)},
+        params_file=str(CONFIG / "ros" / "real_time_stiff.params.yaml")))
+    _wait_for_controller(system, STIFF, "state", "unconfigured")
+    listed = _controllers(system)
+    assert listed[STIFF]["role"] == "real_time" and listed[STIFF]["active"] == "false"
+    assert listed["slip_real_time"]["active"] == "true"
+    refused = ros_client.switch(system.node, activate=[STIFF])  # strict: its role is taken
+    assert not refused.successful and "slip_real_time" in refused.reason and "same request" in refused.reason
+    skipped = ros_client.switch(system.node, activate=[STIFF], strict=False)
+    assert skipped.successful and "skipped" in skipped.reason and "real_time=slip_real_time," in skipped.reason
+
+    reports = len(system.switches)
+    ros_client.pause(system.node, False)  # the swaps land while the biped runs
+    system.spin_until(lambda: len(system.messages["stride"]) >= strides_before + 1)
+    swap_in = ros_client.switch(system.node, activate=[STIFF], deactivate=["slip_real_time"])
+    system.spin_until(lambda: len(system.messages["stride"]) >= strides_before + 3)
+    swap_out = ros_client.switch(system.node, activate=["slip_real_time"], deactivate=[STIFF])
+    system.spin_until(lambda: len(system.messages["stride"]) >= strides_before + 5)
+    ros_client.pause(system.node, True)
+    system.drain()
+    assert swap_in.successful and swap_out.successful, (swap_in.reason, swap_out.reason)
+    assert not system.messages["fall"]
+    swaps = system.switches[reports:]
+    assert [s["active_real_time"] for s in swaps] == [STIFF, "slip_real_time"]
+
+    config, sim = build(CONFIG_FILE.name)
+    published = config.control.controller().real_time
+    stiffer = dataclasses.replace(published, leg_kp=364.0, leg_kd=39.0)
+    tick_in, tick_out = (int(s["tick"]) for s in swaps)
+    commands: list[tuple[float, ...]] = []
+    offline = run_layered(sim, config.control.controller(), registry.to_internal(sim, config.guess), 1e-3,
+                          len(system.messages["stride"]), record=commands,
+                          law_changes={tick_in: LawChange(stiffer, 20), tick_out: LawChange(published, 0)})
+    for message, event in zip(system.messages["stride"], offline.strides, strict=True):
+        assert wire.stamp_ns(message.header.stamp) * 1e-9 == pytest.approx(event.time, abs=1e-9)
+        np.testing.assert_allclose(wire.state_from(message), event.state, rtol=0, atol=1e-9)
+    for report, tick in zip(swaps, (tick_in, tick_out), strict=True):
+        expected = np.subtract(commands[tick], commands[tick - 1])
+        measured = [float(report["jump_left_hip"]), float(report["jump_right_hip"])]
+        np.testing.assert_allclose(measured, expected, rtol=0, atol=1e-9)
+    assert 0 < max(abs(float(swaps[0]["jump_left_hip"])), abs(float(swaps[0]["jump_right_hip"]))) < 10.0  # ramped
+
+    system.group.stop([stiff])  # killed by PID; it leaves the graph, and a switch to it is refused with why
+    _wait_for_controller(system, STIFF, "alive", "false")
+    gone = ros_client.switch(system.node, activate=[STIFF], deactivate=["slip_real_time"])
+    assert not gone.successful and "not running" in gone.reason
+    assert _controllers(system)["slip_real_time"]["active"] == "true"
 
 
 def _touchdown_liftoff_pairs(messages: dict[str, list[JointState]], since: float) -> list[tuple[Any, Any]]:

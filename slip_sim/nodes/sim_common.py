@@ -36,7 +36,7 @@ from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import topics
 from slip_sim.config import ConfigError, ModelConfig, load_config
 from slip_sim.nodes.recorder_watch import RecorderWatch
-from slip_sim.nodes.switching import LayerSwitcher, ScheduledSwitch, SwitchError, active_text, parse_switch_request
+from slip_sim.nodes.switching import POLL_TICKS, LayerSwitcher, ScheduledSwitch, SwitchError, active_text, parse_switch_request
 from slip_sim.runtime.biped_plant import PlantEvent
 
 NODE_NAME = "slip_simulator"
@@ -138,6 +138,7 @@ class SimulatorBase(Node):
     def _create_switcher(self, model: str) -> None:
         """The controller manager for the layer nodes of ``model``'s wire schema."""
         self.switcher = LayerSwitcher(self, self.LAYER_ROLES, model)
+        self.switcher.serve(SetParameters, topics.SWITCH_CONTROLLER, self._on_switch)
         self.pending_switch: PendingSwitch | None = None
         self.last_switch: PendingSwitch | None = None
         self.switches = 0
@@ -156,7 +157,6 @@ class SimulatorBase(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.RELIABLE)
         self.pub_active = self.create_publisher(DiagnosticStatus, topics.ACTIVE_LAYERS.name, topics.LATCHED)
         self.create_subscription(JointState, topics.HIP_TORQUE_CMD.name, self._on_command, topics.RELIABLE)
-        self.create_service(SetParameters, topics.SWITCH_CONTROLLER, self._on_switch)
         self.create_service(SetBool, topics.PAUSE, self._on_pause)
         self.create_service(Trigger, topics.RESET, self._on_reset)
         self.create_service(SetParameters, topics.PERTURB, self._on_perturb)
@@ -207,8 +207,11 @@ class SimulatorBase(Node):
 
     def _switch(self, activate: Sequence[str], deactivate: Sequence[str], strict: bool, source: str) -> str:
         """Apply a switch before the next tick (raises :class:`SwitchError`); it is reported on
-        ``/diagnostics`` with the command's jump once that tick's command is known."""
+        ``/diagnostics`` with the command's jump once that tick's command is known (when it changed anything)."""
+        before = dict(self.switcher.active)
         report = self.switcher.switch(activate, deactivate, strict)
+        if self.switcher.active == before:
+            return report
         tick = self.plant.tick
         self.pending_switch = PendingSwitch(tick, tick * self.period, self.plant.stride_index,
                                             dict(self.switcher.active), source)
@@ -363,12 +366,9 @@ class SimulatorBase(Node):
 
     def run(self, executor: Executor) -> None:
         self.executor_ = executor
-        refreshed = 0.0
         while rclpy.ok():
-            now = time.monotonic()
-            if now - refreshed > 0.25:  # the layer nodes' announcements, and which are still on the graph
-                refreshed = now
-                self.switcher.refresh()
+            if self.paused or self.plant.fallen or self.plant.tick % POLL_TICKS == 0:
+                self.switcher.poll()  # switch requests and announcements: only here, between two ticks
             if self.paused or self.plant.fallen:
                 self.wall_start = None
                 executor.spin_once(timeout_sec=0.02)

@@ -20,8 +20,10 @@ reason) and is skipped under BEST_EFFORT; an unknown node, one no longer on the 
 or model this simulator does not run, or deactivating a node that is not active, fails the same way.
 Activating a node that is already active is a no-op.
 
-**Atomic at a tick boundary.** The simulator applies a switch between two control ticks (in its
-service callback, or in its loop for a scheduled switch): the lifecycle transitions (configure if
+**Atomic at a tick boundary.** The switch service lives on a node of its own with its own executor,
+which the simulator spins only between two control ticks (every ``POLL_TICKS`` ticks while running,
+continuously while paused), never while it waits for a tick's command; a scheduled switch is made at
+the same place. So a request is applied at a tick boundary: the lifecycle transitions (configure if
 needed, deactivate, activate) are made, then the active set changes, then the next tick's state is
 published. A newly activated real-time node is already subscribed, so it answers that very state;
 the simulator reports the command's jump at that tick (:mod:`slip_sim.nodes.sim_common`).
@@ -32,6 +34,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -53,6 +56,9 @@ SERVICE_TIMEOUT = 3.0
 ANNOUNCE_WAIT = 2.0
 #: wall seconds between checks of which known nodes are still on the graph
 GRAPH_CHECK_PERIOD = 0.5
+#: while running, switch requests and announcements are taken every this many control ticks (a spin of
+#: the manager's executors costs ~0.15 ms, measured; every 10 ticks is ~15 us a tick, a 10 ms latency at 1 kHz)
+POLL_TICKS = 10
 
 
 class SwitchError(RuntimeError):
@@ -187,9 +193,16 @@ class LayerSwitcher:
         self.model = model
         self.known: dict[str, LayerNodeInfo] = {}
         self.active: dict[str, str] = dict.fromkeys(self.roles, "")
-        self.node = rclpy.create_node(f"{owner.get_name()}_switcher", context=owner.context)
+        # the lifecycle clients and the announcements (spun inside a switch), and the switch service (spun
+        # between ticks only; its callback spins the other executor, never its own)
+        self.node = rclpy.create_node(f"{owner.get_name()}_switcher", context=owner.context,
+                                      start_parameter_services=False)
         self.executor = SingleThreadedExecutor(context=owner.context)
         self.executor.add_node(self.node)
+        self.front = rclpy.create_node(f"{owner.get_name()}_manager", context=owner.context,
+                                       start_parameter_services=False)
+        self.front_executor = SingleThreadedExecutor(context=owner.context)
+        self.front_executor.add_node(self.front)
         self._clients: dict[tuple[str, str], object] = {}
         self._announcements = 0
         self._changed = True
@@ -199,9 +212,14 @@ class LayerSwitcher:
         self.pub_list = self.node.create_publisher(DiagnosticArray, topics.CONTROLLERS.name, topics.LATCHED)
         self.publish_list()
 
+    def serve(self, service_type: type, name: str, callback: Any) -> None:
+        """A service answered between ticks only (:meth:`poll`): ``/slip/switch_controller``."""
+        self.front.create_service(service_type, name, callback)
+
     def destroy(self) -> None:
-        self.executor.shutdown(timeout_sec=0.1)
-        self.node.destroy_node()
+        for executor, node in ((self.front_executor, self.front), (self.executor, self.node)):
+            executor.shutdown(timeout_sec=0.1)
+            node.destroy_node()
 
     # ------------------------------------------------------------------------ what is known
     def _on_announcement(self, msg: DiagnosticStatus) -> None:
@@ -214,6 +232,12 @@ class LayerSwitcher:
         self._announcements += 1
         for service in ("get_state", "change_state"):  # matched by the time a switch needs them
             self._client(name, service)
+
+    def poll(self) -> None:
+        """Between two ticks: take the announcements and switch requests that arrived (a request is
+        applied here, by its callback), and :meth:`refresh`."""
+        self.refresh()
+        self.front_executor.spin_once(timeout_sec=0)
 
     def refresh(self, force_graph_check: bool = False) -> None:
         """Take the announcements that arrived, check (every ``GRAPH_CHECK_PERIOD`` s) which known nodes

@@ -157,10 +157,11 @@ class ProcessGroup:
         ``stop_first`` children first."""
         first = [p for p in self.processes if p.name in self.stop_first]
         if first:
-            self._stop(first, self.stop_first_timeout)
-        self._stop(self.processes, timeout)
+            self.stop(first, self.stop_first_timeout)
+        self.stop(self.processes, timeout)
 
-    def _stop(self, processes: list[ManagedProcess], timeout: float) -> None:
+    def stop(self, processes: list[ManagedProcess], timeout: float = 5.0) -> None:
+        """Stop these children: SIGINT (a clean shutdown), then SIGTERM, then SIGKILL, to each by PID."""
         for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
             alive = [p for p in processes if p.process.poll() is None]
             if not alive:
