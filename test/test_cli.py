@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -90,10 +91,37 @@ def test_help_explains() -> None:
         (("--layers", "real_time,warp"), "warp"),
         (("--period", "5"), "--period"),
         (("/no/such.yaml",), "no such file"),
+        (("--layer", "kalman:x"), "ROLE must be one of"),
+        (("--layer", "real_time:slip_real_time"), "already started"),
+        (("--layer", "real_time:x:/no/such.params.yaml"), "parameter file"),
+        (("--switch-at", "5:slip_real_time_stiff,slip_real_time"), "not started by this run"),
+        (("--switch-at", "five:slip_real_time"), "STRIDE:ACTIVATE"),
+        (("--domain-id", "400"), "--domain-id"),
     ],
 )
 def test_bringup_user_mistakes(args: tuple[str, ...], fragment: str) -> None:
     proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bringup", *args], capture_output=True, text=True,
+                          cwd=ROOT, timeout=60)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert fragment in proc.stderr.strip().splitlines()[-1]
+
+
+def test_bringup_refuses_a_bad_ros_domain_id_from_the_environment() -> None:
+    env = {**os.environ, "ROS_DOMAIN_ID": "lots"}
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bringup", "--strides", "1"], capture_output=True,
+                          text=True, cwd=ROOT, timeout=60, env=env)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == ("slip-bringup: error: ROS_DOMAIN_ID 'lots': must be an integer "
+                                                    "in [0, 232]")
+
+
+@pytest.mark.parametrize(("args", "fragment"), [
+    ((), "nothing to do"),
+    (("--list", "--domain-id", "999"), "--domain-id 999"),
+])
+def test_switch_user_mistakes(args: tuple[str, ...], fragment: str) -> None:
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.switch", *args], capture_output=True, text=True,
                           cwd=ROOT, timeout=60)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr

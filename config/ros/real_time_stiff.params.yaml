@@ -6,7 +6,7 @@
 # or by hand beside a running system, then swap with slip-switch (docs/runtime.md, "Switching layers"):
 #   slip-real-time --ros-args -r __node:=slip_real_time_stiff -p config:=config/biped_speed_regulator.yaml \
 #                  --params-file config/ros/real_time_stiff.params.yaml
-# (A 30 % stiffer trunk gain trunk_kp = -520 makes this gait fall within 6 strides, switched or not.)
+# (A 30 % stiffer trunk gain, trunk_kp = -520, makes this gait fall within 4 strides, switched or not.)
 # Gains left out default to the control section of `config`.
 slip_real_time_stiff:
   ros__parameters:

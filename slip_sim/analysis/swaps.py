@@ -11,6 +11,7 @@ and a 30 % stiffer set.
 
 from __future__ import annotations
 
+import math
 import statistics
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -92,11 +93,13 @@ def stride_ticks_before(period: float) -> int:
 def measure_swaps(biped: Biped, controller: Callable[[], LayeredController], section: Vector, period: float,
                   new_law: RealTimeLaw, ramps: Sequence[int] = (0, 20), first_tick: int | None = None,
                   switches: int = 12, strides: int = 12) -> list[SwapSummary]:
-    """Swap to ``new_law`` at ``switches`` ticks spread over one stride (the stride after ``first_tick``,
-    default the third), once per ramp length; every run goes on to ``strides`` strides."""
-    if first_tick is None:
-        first_tick = round(2 * biped.stride(np.asarray(section, dtype=float)).stride_time / period)
+    """Swap to ``new_law`` at ``switches`` ticks spread over one stride (from ``first_tick``, default the
+    first tick after the section ending stride 2, where the swing leg's error is largest), once per ramp
+    length; every run goes on to ``strides`` strides."""
     stride_ticks = round(biped.stride(np.asarray(section, dtype=float)).stride_time / period)
+    if first_tick is None:
+        second = run_layered(biped, controller(), section, period, 2).strides[-1]
+        first_tick = math.ceil(second.time / period - 1e-9)
     ticks = [first_tick + i * stride_ticks // switches for i in range(switches)]
     return [SwapSummary(ramp, [swap_run(biped, controller, section, period, tick, new_law, ramp, strides)
                                for tick in ticks]) for ramp in ramps]

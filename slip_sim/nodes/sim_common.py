@@ -36,7 +36,14 @@ from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import topics
 from slip_sim.config import ConfigError, ModelConfig, load_config
 from slip_sim.nodes.recorder_watch import RecorderWatch
-from slip_sim.nodes.switching import POLL_TICKS, LayerSwitcher, ScheduledSwitch, SwitchError, active_text, parse_switch_request
+from slip_sim.nodes.switching import (
+    POLL_TICKS,
+    LayerSwitcher,
+    ScheduledSwitch,
+    SwitchError,
+    active_text,
+    parse_switch_request,
+)
 from slip_sim.runtime.biped_plant import PlantEvent
 
 NODE_NAME = "slip_simulator"
