@@ -42,7 +42,9 @@ def test_tuning_the_flight_speed_gain_improves_max_eig_and_leaves_the_rest(tmp_p
     sim = registry.build(config)
     fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
     assert fp.history[0] < 1e-6  # residual of the written guess (10 significant digits)
-    assert fp.max_abs_eigenvalue == pytest.approx(report["after"]["objective"], abs=1e-4)
+    # max|eig| of this orbit moves by ~1e-4 with Newton's starting point (0.39792-0.39803 from guesses 1e-7
+    # apart, measured): the finite-difference Jacobian's noise here, so 5e-4, not the 1e-4 it once had
+    assert fp.max_abs_eigenvalue == pytest.approx(report["after"]["objective"], abs=5e-4)
 
 
 @pytest.mark.slow

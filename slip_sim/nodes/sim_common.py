@@ -144,7 +144,8 @@ class SimulatorBase(Node):
 
     def _create_switcher(self, model: str) -> None:
         """The controller manager for the layer nodes of ``model``'s wire schema."""
-        self.switcher = LayerSwitcher(self, self.LAYER_ROLES, model)
+        self.switcher = LayerSwitcher(self, self.LAYER_ROLES, model,
+                                      lambda: wire.seconds_to_ns(self.plant.t) if hasattr(self, "plant") else 0)
         self.switcher.serve(SetParameters, topics.SWITCH_CONTROLLER, self._on_switch)
         self.pending_switch: PendingSwitch | None = None
         self.last_switch: PendingSwitch | None = None

@@ -32,7 +32,7 @@ the simulator reports the command's jump at that tick (:mod:`slip_sim.nodes.sim_
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -125,7 +125,8 @@ class LayerNodeInfo:
     role: str
     state: str  # lifecycle state, as last announced
     model: str
-    alive: bool = True  # still on the ROS graph
+    alive: bool = True  # not known to have left the ROS graph
+    seen_on_graph: bool = False  # the graph has listed it (node names come after the announcement)
 
 
 def switch_problem(known: dict[str, LayerNodeInfo], name: str, roles: Sequence[str], model: str) -> str:
@@ -166,6 +167,8 @@ def plan_switch(known: dict[str, LayerNodeInfo], active: dict[str, str], roles: 
             continue
         role = known[name].role
         if new[role] == name:
+            if known[name].state != "active":  # restarted under the same name (or reset): bring it up again
+                up.append(name)
             continue  # already active: nothing to do
         if new[role]:
             holder = new[role]
@@ -186,11 +189,13 @@ class LayerSwitcher:
     """The controller manager of one simulator: the known layer nodes and the active one per role.
 
     ``roles``: the roles this simulator runs (the one-leg models: only ``real_time``); ``model``: the
-    wire schema its layer nodes must speak."""
+    wire schema its layer nodes must speak; ``sim_time_ns``: the stamp of ``/slip/controllers`` (sim
+    time, as every stamped slip message: a bag orders its messages by it)."""
 
-    def __init__(self, owner: Node, roles: Sequence[str], model: str) -> None:
+    def __init__(self, owner: Node, roles: Sequence[str], model: str, sim_time_ns: Callable[[], int]) -> None:
         self.roles = tuple(roles)
         self.model = model
+        self.sim_time_ns = sim_time_ns
         self.known: dict[str, LayerNodeInfo] = {}
         self.active: dict[str, str] = dict.fromkeys(self.roles, "")
         # the lifecycle clients and the announcements (spun inside a switch), and the switch service (spun
@@ -226,7 +231,9 @@ class LayerSwitcher:
         values = {kv.key: kv.value for kv in msg.values}
         name = str(msg.name)
         info = LayerNodeInfo(name, values.get("role", ""), values.get("state", ""), values.get("model", ""))
-        if self.known.get(name) != info:
+        old = self.known.get(name)
+        if old is None or (old.role, old.state, old.model, old.alive) != (info.role, info.state, info.model, True):
+            info.seen_on_graph = old is not None and old.seen_on_graph and old.alive
             self.known[name] = info
             self._changed = True
         self._announcements += 1
@@ -251,9 +258,11 @@ class LayerSwitcher:
         if force_graph_check or now - self._graph_checked > GRAPH_CHECK_PERIOD:
             self._graph_checked = now
             on_graph = {name for name, _ in self.node.get_node_names_and_namespaces()}
-            for info in self.known.values():
-                if info.alive != (info.name in on_graph):
-                    info.alive = info.name in on_graph
+            for info in self.known.values():  # gone: listed once, and no longer
+                info.seen_on_graph = info.seen_on_graph or info.name in on_graph
+                alive = info.name in on_graph or not info.seen_on_graph
+                if info.alive != alive:
+                    info.alive = alive
                     self._changed = True
         if self._changed:
             self.publish_list()
@@ -266,7 +275,8 @@ class LayerSwitcher:
 
     def publish_list(self) -> None:
         array = DiagnosticArray()
-        array.header.stamp = self.node.get_clock().now().to_msg()
+        stamp = self.sim_time_ns()
+        array.header.stamp.sec, array.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
         for name in sorted(self.known):
             info = self.known[name]
             active = self.active.get(info.role) == name
@@ -333,9 +343,14 @@ class LayerSwitcher:
         new, down, up, problems = plan_switch(self.known, self.active, self.roles, self.model, activate, deactivate)
         if problems and strict:
             raise SwitchError("; ".join(problems))
+        # "already active" is the manager's belief: a node restarted under the same name is not, so ask it
+        confirm = [n for n in activate if n not in up and n in self.known and new.get(self.known[n].role) == n
+                   and self.active.get(self.known[n].role) == n]
         done_down: list[str] = []
         done_up: list[str] = []
         try:
+            for name in confirm:
+                self._activate(name)
             for name in down:
                 self._deactivate(name)
                 done_down.append(name)
