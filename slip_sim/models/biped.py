@@ -368,12 +368,20 @@ def contact_angular_momentum(state: Vector, foot_x: float, p: Constants) -> floa
     return total
 
 
+def body_horizontal_momentum(a: float, ad: float, pl: float, pld: float, pr: float, prd: float,
+                             p: Constants) -> float:
+    """The trunk's and thighs' horizontal momentum relative to the hip (kg m/s): the whole body's is
+    ``(m_b + 2 m_l) x_dot`` plus this."""
+    _, mb, ml, _, _, _, r0, rl, _, _ = p
+    return mb * r0 * math.cos(a) * ad + ml * rl * (math.sin(pl) * pld + math.sin(pr) * prd)
+
+
 def leg_axial_momentum(state: Vector, stance_leg: str, p: Constants) -> float:
     """5.21 (corrected): whole-body linear momentum along the stance leg (cos phi_i, sin phi_i)."""
     _, mb, ml, _, _, _, r0, rl, _, _ = p
     _x, _yy, a, pl, pr, xd, yd, ad, pld, prd = (float(v) for v in state[:10])
     mt = mb + 2.0 * ml
-    px = mt * xd + mb * r0 * math.cos(a) * ad + ml * rl * (math.sin(pl) * pld + math.sin(pr) * prd)
+    px = mt * xd + body_horizontal_momentum(a, ad, pl, pld, pr, prd, p)
     py = mt * yd - mb * r0 * math.sin(a) * ad - ml * rl * (math.cos(pl) * pld + math.cos(pr) * prd)
     phi = pl if stance_leg == "left" else pr
     return px * math.cos(phi) + py * math.sin(phi)

@@ -9,11 +9,13 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from slip_control.estimation import BipedEstimator, BipedEstimatorParameters, EstimatedEvent
 from slip_control.laws.biped import BipedObservation, LayeredController, RealTimeLaw
 from slip_control.laws.bumpless import ActivationRamp
 from slip_sim.models.biped import Biped
 from slip_sim.models.common import Vector
 from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
+from slip_sim.runtime.sensors import BipedSensorParameters, BipedSensors
 
 
 @dataclass
@@ -106,6 +108,61 @@ def run_layered(
     command = (SwitchedRealTime(controller, plant, law_changes or {}, record)
                if law_changes or record is not None else controller.torques)
     return run_ticks(plant, command, strides, perturbations, lambda event: dispatch(controller, event))
+
+
+def dispatch_estimated(controller: LayeredController, event: EstimatedEvent) -> None:
+    """The upper layers' reaction to an event the estimator detected (its estimated speeds)."""
+    if event.kind == "stride":
+        controller.on_stride(event.mean_speed)
+    elif event.kind == "touchdown":
+        controller.on_touchdown(event.leg, event.x_dot)
+    elif event.kind == "liftoff":
+        controller.on_liftoff(event.leg, event.x_dot)
+
+
+@dataclass
+class SensedRun:
+    """A run from sensors: the plant's events (truth), and per tick the estimator's observation next to
+    the truth's (``observations``: (tick, estimated, true)) when recorded."""
+
+    result: RunResult
+    estimated_events: list[EstimatedEvent] = field(default_factory=list)
+    observations: list[tuple[int, BipedObservation, BipedObservation]] = field(default_factory=list)
+
+
+def run_sensed(
+    biped: Biped,
+    controller: LayeredController,
+    section: Vector,
+    period: float,
+    strides: int,
+    sensors: BipedSensorParameters,
+    estimator: BipedEstimatorParameters,
+    perturbations: Mapping[int, tuple[float, float, float]] | None = None,
+    keep_observations: bool = False,
+) -> SensedRun:
+    """:func:`run_layered` with the layers fed by the estimator from the sensor models instead of the
+    truth: every tick the sensors read the plant, the estimator updates, its events go to the upper
+    layers and its observation to the real-time law."""
+    plant = BipedPlant(biped, section, period)
+    start_layers(controller, plant, np.asarray(section, dtype=float)[7:])
+    suite = BipedSensors(sensors, period, biped.params.gravity)
+    state_estimator = BipedEstimator(estimator, biped.params, period)
+    run = SensedRun(RunResult())
+
+    def command(truth: BipedObservation) -> tuple[float, float]:
+        lengths, rates, forces = plant.leg_readings()
+        readings = suite.read(plant.tick, plant.y, lengths, rates, forces)
+        obs, events = state_estimator.update(readings, plant.tick)
+        for event in events:
+            dispatch_estimated(controller, event)
+        run.estimated_events += events
+        if keep_observations:
+            run.observations.append((plant.tick, obs, truth))
+        return controller.torques(obs)
+
+    run.result = run_ticks(plant, command, strides, perturbations)
+    return run
 
 
 class TickPlant(Protocol):

@@ -1,0 +1,154 @@
+"""The biped's state estimator: from what the robot measures (:mod:`slip_sim.runtime.sensors`) to
+exactly what the control layers consume today: the real-time layer's observation (stance leg, trunk
+pitch and rate, leg angles and rates from the ground, forward hip speed) and the gait events
+(touchdown, liftoff, stride with its mean speed), stamped with the tick they are detected at.
+
+* **Trunk pitch and rate**: a complementary filter of the IMU's attitude (pitch) and its gyro,
+  ``alpha <- w (alpha + T gyro) + (1 - w) pitch`` with ``w = tau / (tau + T)`` (``tau =
+  pitch_filter_tau``, 0: the attitude output alone). The gyro carries the fast motion, the attitude
+  output removes the gyro's drift; a robot's IMU computes that attitude on board (accelerometer
+  tilt alone is useless while running: the hip accelerates by several g at every touchdown). The
+  rate is the gyro's.
+* **Leg angles from the ground**: ``phi = pi/2 - q - alpha`` (hip encoder + estimated pitch), rates
+  ``-q_dot - alpha_dot``.
+* **Contact** per foot from the force reading with hysteresis: on above ``contact_on``, off below
+  ``contact_off`` (N); a touchdown or liftoff is the tick the contact flag changes, a stride each
+  left touchdown (the Poincare section).
+* **Forward speed**: in stance, the stance foot is fixed, so the hip moves as the leg's end:
+  ``x_dot = L_dot cos phi - L phi_dot sin phi`` (leg length sensing); in flight the whole body's
+  horizontal momentum is conserved, so the last stance tick's momentum, plus the leg force's impulse
+  until liftoff (the force falling linearly to zero, its slope from the last two stance ticks), is held
+  and the hip speed follows from the trunk's and thighs' motion relative to the hip
+  (:func:`slip_sim.models.biped.body_horizontal_momentum`).
+* **Mean speed of a stride**: the estimated hip speed integrated over the stride's ticks, divided by
+  its duration.
+
+With ideal sensors (no noise, no latency, thresholds 0) the observation at every tick equals the
+truth's to rounding; the events come at the first tick after the true event (the truth's are at
+their exact times), which is where the residual difference of a sensed run comes from.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from slip_control.laws.biped import BipedObservation
+from slip_sim.models.biped import BipedParameters, body_horizontal_momentum
+from slip_sim.params import Validated, param
+from slip_sim.runtime.sensors import BipedReadings
+
+LEGS = ("left", "right")
+
+
+@dataclass(frozen=True)
+class BipedEstimatorParameters(Validated):
+    """The ``estimator`` section of a biped configuration."""
+
+    pitch_filter_tau: float = param("pitch_filter_tau", 0.0, unit="s", low=0.0, high=100.0, low_inclusive=True,
+                                    doc="complementary filter time constant (0: the IMU attitude alone)")
+    contact_on: float = param("contact_on", 0.0, unit="N", low=0.0, high=1e5, low_inclusive=True,
+                              doc="a foot is on the ground above this force")
+    contact_off: float = param("contact_off", 0.0, unit="N", low=0.0, high=1e5, low_inclusive=True,
+                               doc="and off it below this one (<= contact_on)")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.contact_off > self.contact_on:
+            raise ValueError(f"contact_off={self.contact_off:g} N must be <= contact_on={self.contact_on:g} N")
+
+
+@dataclass(frozen=True)
+class EstimatedEvent:
+    """A gait event as the estimator detects it (at a tick, not at the true time)."""
+
+    kind: str  # "touchdown" | "liftoff" | "stride"
+    tick: int
+    leg: str
+    x_dot: float  # estimated forward speed at detection
+    mean_speed: float = math.nan  # "stride": the estimated mean speed of the stride
+
+
+@dataclass
+class BipedEstimator:
+    """One run's estimator: :meth:`update` once per tick with that tick's readings."""
+
+    parameters: BipedEstimatorParameters
+    model: BipedParameters
+    period: float
+    initial_stance: str | None = "left"  # the run starts just after a left touchdown
+    contact: list[bool] = field(init=False)
+    alpha: float | None = field(init=False, default=None)
+    x_dot: float = field(init=False, default=0.0)
+    momentum: float = field(init=False, default=0.0)  # horizontal, last stance tick
+    stride_distance: float = field(init=False, default=0.0)
+    stride_ticks: int = field(init=False, default=0)
+    stance_leg: str | None = field(init=False, default=None)
+    alpha_seen: bool = field(init=False, default=False)
+    #: the stance leg's last two horizontal force readings (N): the impulse after the last stance tick
+    stance_forces: tuple[float, float] = field(init=False, default=(0.0, 0.0))
+
+    def __post_init__(self) -> None:
+        self.contact = [self.initial_stance == leg for leg in LEGS]
+        self.stance_leg = self.initial_stance
+
+    def _contacts(self, forces: tuple[float, float]) -> list[bool]:
+        on, off = self.parameters.contact_on, self.parameters.contact_off
+        return [force > on or (was and force > off) if on > 0 else force > 0.0
+                for force, was in zip(forces, self.contact, strict=True)]
+
+    def update(self, r: BipedReadings, tick: int) -> tuple[BipedObservation, list[EstimatedEvent]]:
+        """The observation at ``tick`` from its readings, and the events detected at it."""
+        p = self.parameters
+        if self.alpha is None or p.pitch_filter_tau <= 0:
+            alpha = r.pitch
+        else:
+            w = p.pitch_filter_tau / (p.pitch_filter_tau + self.period)
+            alpha = w * (self.alpha + self.period * r.pitch_rate) + (1.0 - w) * r.pitch
+        self.alpha = alpha
+        alpha_dot = r.pitch_rate
+        half = 0.5 * math.pi
+        phi = [half - r.hip_angles[i] - alpha for i in range(2)]
+        phi_dot = [-r.hip_rates[i] - alpha_dot for i in range(2)]
+        # the first tick keeps the initial contact: just after the touchdown the spring is at rest (no force)
+        contacts = self._contacts(r.foot_forces) if self.alpha_seen else list(self.contact)
+        self.alpha_seen = True
+        events: list[EstimatedEvent] = []
+        lifted = [leg for i, leg in enumerate(LEGS) if self.contact[i] and not contacts[i]]
+        landed = [leg for i, leg in enumerate(LEGS) if contacts[i] and not self.contact[i]]
+        self.contact = contacts
+        if landed:
+            self.stance_leg = landed[-1]
+        elif self.stance_leg is not None and not contacts[LEGS.index(self.stance_leg)]:
+            self.stance_leg = next((leg for i, leg in enumerate(LEGS) if contacts[i]), None)
+        constants = self.model.constants()
+        if self.stance_leg is not None:
+            i = LEGS.index(self.stance_leg)
+            length, rate = r.leg_lengths[i], r.leg_rates[i]
+            self.x_dot = rate * math.cos(phi[i]) - length * phi_dot[i] * math.sin(phi[i])
+            total = self.model.body_mass + 2.0 * self.model.leg_mass
+            self.momentum = total * self.x_dot + body_horizontal_momentum(alpha, alpha_dot, phi[0], phi_dot[0],
+                                                                          phi[1], phi_dot[1], constants)
+            self.stance_forces = (self.stance_forces[1], r.foot_forces[i] * math.cos(phi[i]))
+        else:
+            if lifted:  # the impulse between the last stance tick and liftoff
+                before, last = self.stance_forces
+                falling = before - last
+                remaining = min(1.0, max(0.0, last / falling)) if falling * last > 0 else 0.0
+                self.momentum += 0.5 * last * remaining * self.period
+            total = self.model.body_mass + 2.0 * self.model.leg_mass
+            self.x_dot = (self.momentum - body_horizontal_momentum(alpha, alpha_dot, phi[0], phi_dot[0], phi[1],
+                                                                   phi_dot[1], constants)) / total
+        for leg in lifted:
+            events.append(EstimatedEvent("liftoff", tick, leg, self.x_dot))
+        for leg in landed:
+            if leg == "left":
+                duration = self.stride_ticks * self.period
+                mean = self.stride_distance / duration if duration > 0 else math.nan
+                events.append(EstimatedEvent("stride", tick, leg, self.x_dot, mean))
+                self.stride_distance, self.stride_ticks = 0.0, 0
+            events.append(EstimatedEvent("touchdown", tick, leg, self.x_dot))
+        self.stride_distance += self.x_dot * self.period
+        self.stride_ticks += 1
+        return BipedObservation(self.stance_leg, alpha, alpha_dot, phi[0], phi_dot[0], phi[1], phi_dot[1],
+                                self.x_dot), events

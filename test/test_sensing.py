@@ -1,0 +1,101 @@
+"""The biped from sensors, offline: sensor models (noise, bias, quantisation, latency; seeded) and the
+state estimator feeding the unchanged control layers (slip_sim/runtime/sensors.py,
+slip_control/estimation.py, run_sensed)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from slip_control.estimation import BipedEstimatorParameters
+from slip_sim.models import registry
+from slip_sim.params import from_mapping
+from slip_sim.runtime.offline import run_layered, run_sensed
+from slip_sim.runtime.sensors import BipedSensorParameters, BipedSensors
+
+from support import build
+
+#: datasheet-class figures (docs/sensing.md): a 14-bit hip encoder, an AHRS-class IMU, a load cell
+NOMINAL = {"encoder_counts": 16384, "encoder_rate_noise_deg_s": 0.5, "imu_pitch_noise_deg": 0.1,
+           "imu_pitch_bias_deg": 0.2, "gyro_noise_deg_s": 0.3, "gyro_bias_deg_s": 0.1,
+           "gyro_bias_walk_deg_s_sqrt_s": 0.01, "accel_noise": 0.05, "force_noise": 5.0,
+           "leg_length_noise": 0.0005, "leg_rate_noise": 0.01, "latency_ticks": 1, "seed": 1}
+NOMINAL_ESTIMATOR = {"pitch_filter_tau": 0.05, "contact_on": 50.0, "contact_off": 20.0}
+FIELDS = ("alpha", "alpha_dot", "phi_l", "phi_l_dot", "phi_r", "phi_r_dot", "x_dot")
+
+
+def _run(name: str, strides: int, sensors: dict[str, float] | None = None,
+         estimator: dict[str, float] | None = None, keep: bool = False) -> tuple[Any, Any, np.ndarray]:
+    config, sim = build(name)
+    section = registry.to_internal(sim, config.guess)
+    run = run_sensed(sim, config.control.controller(), section, 1e-3, strides,
+                     from_mapping(BipedSensorParameters, sensors or {}),
+                     from_mapping(BipedEstimatorParameters, estimator or {}), keep_observations=keep)
+    return config, run, section
+
+
+def test_with_ideal_sensors_the_estimate_is_the_truth_but_for_the_flight_speed() -> None:
+    _, run, _ = _run("biped_speed_regulator.yaml", 3, keep=True)
+    errors = np.array([[getattr(e, f) - getattr(t, f) for f in FIELDS] for _, e, t in run.observations])
+    stance = np.array([t.stance_leg is not None for _, _, t in run.observations])
+    assert all(e.stance_leg == t.stance_leg for _, e, t in run.observations)
+    assert np.max(np.abs(errors[:, :6])) < 1e-12  # pitch, leg angles and their rates: exact
+    assert np.max(np.abs(errors[stance, 6])) < 1e-9  # stance speed from the leg kinematics: exact
+    # flight speed from the held momentum: off by the leg-force impulse between the last stance tick
+    # and liftoff (2.6e-4 m/s measured)
+    assert 1e-5 < np.max(np.abs(errors[~stance, 6])) < 5e-4
+
+
+def test_with_ideal_sensors_the_run_follows_the_truth_run() -> None:
+    """Events are detected at the first tick after the true event, so the upper layers see speeds up to
+    a tick late; after 10 strides the sections differ by < 0.1 (rad/s) and the speed by < 3e-3 m/s."""
+    config, run, section = _run("biped_speed_regulator.yaml", 10)
+    _, sim = build("biped_speed_regulator.yaml")
+    truth = run_layered(sim, config.control.controller(), section, 1e-3, 10)
+    assert not run.result.fallen and len(run.result.strides) == 10
+    difference = np.abs(truth.sections - run.result.sections)
+    assert np.max(difference[0]) < 5e-3
+    assert np.max(difference) < 0.1
+    assert abs(truth.strides[-1].mean_speed - run.result.strides[-1].mean_speed) < 3e-3
+    detected = [e.tick for e in run.estimated_events if e.kind == "touchdown"]
+    true_ticks = [math.ceil(e.time / 1e-3) for e in run.result.events if e.kind == "touchdown"]
+    assert detected == true_ticks[:len(detected)]
+
+
+def test_noisy_sensing_is_seeded_and_deterministic() -> None:
+    _, first, _ = _run("biped_speed_regulator.yaml", 3, NOMINAL, NOMINAL_ESTIMATOR)
+    _, again, _ = _run("biped_speed_regulator.yaml", 3, NOMINAL, NOMINAL_ESTIMATOR)
+    _, other, _ = _run("biped_speed_regulator.yaml", 3, {**NOMINAL, "seed": 2}, NOMINAL_ESTIMATOR)
+    np.testing.assert_array_equal(first.result.sections, again.result.sections)
+    assert np.max(np.abs(first.result.sections - other.result.sections)) > 1e-6
+
+
+def test_the_layered_biped_runs_from_nominal_sensors() -> None:
+    """Nominal sensing (NOMINAL): 20 strides, and the speed regulator holds the commanded speed."""
+    _, run, _ = _run("biped_speed_regulator.yaml", 20, NOMINAL, NOMINAL_ESTIMATOR)
+    assert not run.result.fallen and len(run.result.strides) == 20
+    assert run.result.strides[-1].mean_speed == pytest.approx(3.70, abs=0.03)
+
+
+def test_latency_delivers_old_readings_and_quantisation_rounds_to_counts() -> None:
+    sensors = BipedSensors(from_mapping(BipedSensorParameters, {"latency_ticks": 2, "encoder_counts": 360}), 1e-3)
+    y = np.array([0.0, 1.0, 0.1, 1.9, 1.2, 3.7, 0.0, 0.5, 1.0, -2.0])
+    stamps = [sensors.read(k, y, (0.9, 0.9), (0.0, 0.0), (0.0, 0.0)).stamp for k in range(5)]
+    assert stamps == [0, 0, 0, 1, 2]
+    reading = sensors.measure(5, y, (0.9, 0.9), (0.0, 0.0), (0.0, 0.0))
+    step = math.radians(1.0)
+    assert reading.hip_angles[0] / step == pytest.approx(round(reading.hip_angles[0] / step), abs=1e-9)
+    assert abs(reading.hip_angles[0] - (math.pi / 2 - 1.9 - 0.1)) <= step / 2
+
+
+@pytest.mark.parametrize(("cls", "values", "fragment"), [
+    (BipedSensorParameters, {"encoder_counts": 100.5}, "whole number"),
+    (BipedSensorParameters, {"gyro_noise_deg_s": -1.0}, "outside the allowed range"),
+    (BipedEstimatorParameters, {"contact_on": 10.0, "contact_off": 20.0}, "must be <= contact_on"),
+])
+def test_sensor_and_estimator_parameters_are_validated(cls: type, values: dict[str, float], fragment: str) -> None:
+    with pytest.raises(ValueError, match=fragment):
+        from_mapping(cls, values)
