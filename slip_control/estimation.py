@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 from slip_control.laws.biped import BipedObservation
 from slip_sim.models.biped import BipedParameters, body_horizontal_momentum
-from slip_sim.params import Validated, param
+from slip_sim.params import ParameterError, Validated, param
 from slip_sim.runtime.sensors import BipedReadings
 
 LEGS = ("left", "right")
@@ -55,7 +55,7 @@ class BipedEstimatorParameters(Validated):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.contact_off > self.contact_on:
-            raise ValueError(f"contact_off={self.contact_off:g} N must be <= contact_on={self.contact_on:g} N")
+            raise ParameterError(f"contact_off={self.contact_off:g} N must be <= contact_on={self.contact_on:g} N")
 
 
 @dataclass(frozen=True)

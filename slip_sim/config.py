@@ -7,6 +7,8 @@ A configuration file has a ``model`` key and sections::
     control: {...}               # gains and references of the control laws
     guess: {...}                 # a fixed-point guess, named section components
     integrator: {step: ..., control_mode: continuous|sampled, control_period: ...}
+    sensors: {...}               # biped only, optional: the sensor models (docs/sensing.md)
+    estimator: {...}             # biped only, optional: the state estimator's settings
 
 Angles are degrees in files (keys end in ``_deg``), radians in code. ``--set KEY=VALUE`` overrides a key
 in whichever section holds it (keys are unique across sections). Every problem raises
@@ -31,7 +33,9 @@ from slip_sim.params import ParameterError, from_mapping, specs
 
 MODELS = tuple(MODEL_SPECS)
 DEFAULT_CONFIG = {name: spec.default_config for name, spec in MODEL_SPECS.items()}
-SECTIONS = ("physical", "control", "guess", "integrator")
+SECTIONS = ("physical", "control", "guess", "integrator", "sensors", "estimator")
+#: the optional sections of a run from sensors (the registry's ``sensors`` / ``estimator`` dataclasses)
+SENSING_SECTIONS = ("sensors", "estimator")
 INTEGRATOR_KEYS = ("step", "control_mode", "control_period", "max_phase_time")
 
 
@@ -57,6 +61,10 @@ class ModelConfig:
     integrator: IntegratorSettings
     source: str
     raw: dict[str, Any] = field(default_factory=dict)
+    #: the sensor models and the estimator when the file has a ``sensors`` or ``estimator`` section
+    #: (both are built then, missing keys at their defaults), else None: the layers read the truth
+    sensors: Any = None
+    estimator: Any = None
 
 
 def _parse_value(text: str) -> object:
@@ -136,6 +144,14 @@ def load_config(
         owners.update({key: "control" for key in specs(control_cls)})
         owners.update({key: "control" for key in getattr(control_cls, "TEXT_KEYS", ())})
     owners.update({key: "integrator" for key in INTEGRATOR_KEYS})
+    spec = MODEL_SPECS[file_model]
+    for sensing_section in SENSING_SECTIONS:
+        cls = getattr(spec, sensing_section)
+        if cls is not None:
+            owners.update({key: sensing_section for key in specs(cls)})
+        elif sections[sensing_section]:
+            raise ConfigError(f"{where}: {file_model} has no {sensing_section!r} section "
+                              "(sensing is modelled for the biped)")
     for key, value in (overrides or {}).items():
         section = key.split(".", 1)[0] if "." in key else owners.get(key)
         bare = key.split(".", 1)[1] if "." in key else key
@@ -159,10 +175,14 @@ def load_config(
         else:
             control = None
         integrator = _integrator(sections["integrator"], where)
+        sensing: list[Any] = [None, None]
+        if spec.sensors is not None and spec.estimator is not None and any(sections[s] for s in SENSING_SECTIONS):
+            sensing = [from_mapping(spec.sensors, sections["sensors"], f"{where} [sensors]"),
+                       from_mapping(spec.estimator, sections["estimator"], f"{where} [estimator]")]
     except ParameterError as exc:
         raise ConfigError(str(exc)) from None
     raw = {"model": file_model, **{name: sections[name] for name in SECTIONS}}
-    return ModelConfig(file_model, physical, control, guess, integrator, where, raw)
+    return ModelConfig(file_model, physical, control, guess, integrator, where, raw, *sensing)
 
 
 def _integrator(section: Mapping[str, object], where: str) -> IntegratorSettings:

@@ -5,18 +5,22 @@ slip_control/estimation.py, run_sensed)."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
 from slip_control.estimation import BipedEstimatorParameters
+from slip_sim.config import ConfigError, load_config
 from slip_sim.models import registry
 from slip_sim.params import from_mapping
 from slip_sim.runtime.offline import run_layered, run_sensed
 from slip_sim.runtime.sensors import BipedSensorParameters, BipedSensors
 
-from support import build
+from support import CONFIG, ROOT, build
 
 #: datasheet-class figures (docs/sensing.md): a 14-bit hip encoder, an AHRS-class IMU, a load cell
 NOMINAL = {"encoder_counts": 16384, "encoder_rate_noise_deg_s": 0.5, "imu_pitch_noise_deg": 0.1,
@@ -99,3 +103,31 @@ def test_latency_delivers_old_readings_and_quantisation_rounds_to_counts() -> No
 def test_sensor_and_estimator_parameters_are_validated(cls: type, values: dict[str, float], fragment: str) -> None:
     with pytest.raises(ValueError, match=fragment):
         from_mapping(cls, values)
+
+
+def test_the_sensors_and_estimator_sections_load_and_are_checked(tmp_path: Path) -> None:
+    config = load_config(CONFIG / "biped_sensed.yaml")
+    assert config.sensors.latency_ticks == 1 and config.estimator.contact_on == 50.0
+    assert math.radians(0.2) == pytest.approx(config.sensors.pitch_bias)  # degrees in the file
+    assert load_config(CONFIG / "biped_speed_regulator.yaml").sensors is None  # no section: the truth
+    with pytest.raises(ConfigError, match="unknown key 'gyro_noise'"):
+        load_config(CONFIG / "biped_sensed.yaml", overrides={"sensors.gyro_noise": 1.0})
+    with pytest.raises(ConfigError, match=r"encoder_counts=10\.5: must be a whole number"):
+        load_config(CONFIG / "biped_sensed.yaml", overrides={"encoder_counts": 10.5})
+    one_leg = tmp_path / "trunk.yaml"
+    one_leg.write_text((CONFIG / "trunk_slip_case_d.yaml").read_text() + "sensors:\n  force_noise: 1.0\n")
+    with pytest.raises(ConfigError, match="has no 'sensors' section"):
+        load_config(one_leg)
+
+
+def test_slip_analyze_sensed_runs_the_shipped_configuration() -> None:
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "sensed", "--strides", "4"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "from sensors: 4 strides; from the truth: 4 strides" in proc.stdout
+    x_dot = next(line for line in proc.stdout.splitlines() if line.strip().startswith("x_dot")).split()
+    assert 0.001 < float(x_dot[1]) < 0.05  # RMS speed error, m/s, with nominal sensors
+    bad = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "sensed", "--config",
+                          str(CONFIG / "biped.yaml")], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert bad.returncode == 2 and "needs a biped configuration with a 'sensors' section" in bad.stderr
+    assert "Traceback" not in bad.stderr

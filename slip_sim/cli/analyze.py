@@ -259,6 +259,25 @@ def build_parser() -> argparse.ArgumentParser:
     fg.add_argument("--workers", type=int, metavar="N", help="local worker processes per study (default: every core)")
     fg.add_argument("--fresh", action="store_true", help="recompute the studies instead of resuming them")
 
+    se = sub.add_parser(
+        "sensed",
+        help="the biped run from sensors through the state estimator, next to the same run from the truth",
+        description="Run a biped configuration with a 'sensors' section (default config/biped_sensed.yaml: the "
+        "three layers with nominal sensors) offline, tick by tick at 1 kHz: the sensor models (noise, bias, "
+        "quantisation, latency; seeded) feed the state estimator, whose observation and events feed the "
+        "unchanged control layers. Prints a row per stride (true and estimated mean speed), whether it fell, "
+        "the same run from the truth, and the estimation error per observed quantity (docs/sensing.md).",
+        epilog="Example: slip-analyze sensed --set imu_pitch_bias_deg=1.0 --strides 50",
+    )
+    se.add_argument("--config", default=None, metavar="FILE",
+                    help="biped YAML with a sensors section (default config/biped_sensed.yaml)")
+    se.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a key of any section (e.g. gyro_bias_deg_s=0.5, latency_ticks=5)")
+    se.add_argument("--strides", type=int, default=30, metavar="N", help="strides to run (default 30)")
+    se.add_argument("--perturb-at", type=int, default=-1, metavar="K",
+                    help="perturb the speed at the section ending stride K (default: no perturbation)")
+    se.add_argument("--perturb-speed", type=float, default=-0.2, help="the speed change, m/s (default -0.2)")
+
     sy = sub.add_parser(
         "story",
         help="does each control layer help? the layered biped configurations measured (thesis ch. 5)",
@@ -552,9 +571,35 @@ def run_story(args: argparse.Namespace) -> int:
     return 0 if rows else EXIT_FAILED
 
 
+def run_sensed_command(args: argparse.Namespace) -> int:
+    """``sensed``: a run from sensors next to the run from the truth."""
+    from slip_sim.analysis.sensing import sensed_run
+
+    if args.strides < 1 or not math.isfinite(args.perturb_speed):
+        fail(f"{PROG} sensed", "--strides must be >= 1 and --perturb-speed a finite number")
+    path = Path(args.config) if args.config else config_dir() / "biped_sensed.yaml"
+    config = load_config(path, overrides=parse_assignments(args.set, "--set"))
+    perturbations = {args.perturb_at: (args.perturb_speed, 0.0, 0.0)} if args.perturb_at >= 0 else None
+    outcome = sensed_run(config, args.strides, perturbations)
+    print(f"{'stride':>6} {'t[s]':>8} {'vavg[m/s]':>10} {'estimated':>10}")
+    for row in outcome.strides:
+        estimated = "-" if math.isnan(row.estimated_mean_speed) else f"{row.estimated_mean_speed:.4f}"
+        print(f"{row.index:6d} {row.time:8.3f} {row.mean_speed:10.4f} {estimated:>10s}")
+    ran = f"{len(outcome.strides)} strides" + (f", FELL: {outcome.fallen}" if outcome.fallen else "")
+    truth = f"{outcome.truth_strides} strides" + (f", fell: {outcome.truth_fallen}" if outcome.truth_fallen
+                                                   else f", final speed {outcome.truth_final_speed:.4f} m/s")
+    print(f"from sensors: {ran}; from the truth: {truth}")
+    print(f"estimation error over {outcome.ticks} ticks (RMS / largest; deg, deg/s, m/s), stance leg wrong on "
+          f"{outcome.stance_mismatch_ticks} ticks:")
+    for name, (rms, worst) in outcome.errors.items():
+        print(f"  {name:10s} {rms:10.4g} {worst:10.4g}")
+    return EXIT_FAILED if outcome.fallen else 0
+
+
 COMMANDS = {
     "sweep": run_sweep_command, "min-cot": run_sweep_command, "stability": run_sweep_command, "basin": run_basin,
     "perturb": run_perturb, "figures": run_figures, "reproduce": run_figures, "story": run_story,
+    "sensed": run_sensed_command,
 }
 
 

@@ -11,6 +11,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from slip_control.estimation import BipedEstimatorParameters
 from slip_control.laws.actuated_slip import ConstantStanceTorque
 from slip_control.laws.biped import BipedControlParameters
 from slip_control.laws.one_leg import (
@@ -27,6 +28,7 @@ from slip_sim.models.biped import Biped, BipedParameters
 from slip_sim.models.common import StrideResult, Trajectory, Vector
 from slip_sim.models.hybrid import IntegratorSettings
 from slip_sim.models.trunk_slip import TrunkSlip, TrunkSlipParameters
+from slip_sim.runtime.sensors import BipedSensorParameters
 
 
 class Simulator(Protocol):
@@ -62,6 +64,9 @@ class ModelSpec:
     simulator: Callable[[Any, Any, IntegratorSettings], Any]  # (physical, control, settings) -> stride map
     real_time_law: Callable[[Any, Any], SlipRealTimeLaw] | None = None  # one-leg runtime: (physical, control)
     safe_law: Callable[[Any, Any], SafeLaw] | None = None  # one-leg runtime: the simulator's safe policy
+    #: the ``sensors`` and ``estimator`` sections' dataclasses (the run from sensors), None: truth only
+    sensors: type | None = None
+    estimator: type | None = None
 
     @property
     def time_unit(self) -> str:
@@ -92,6 +97,7 @@ MODEL_SPECS: dict[str, ModelSpec] = {
             "biped", "biped", "biped.yaml", BipedParameters, BipedControlParameters,
             dimensionless=False, legs=2, has_trunk=True,
             simulator=lambda physical, control, settings: Biped(physical, control.controller(), settings),
+            sensors=BipedSensorParameters, estimator=BipedEstimatorParameters,
         ),
     )
 }

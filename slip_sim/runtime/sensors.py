@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slip_sim.params import Validated, param
+from slip_sim.params import ParameterError, Validated, param, specs
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,12 @@ class BipedSensorParameters(Validated):
         super().__post_init__()
         for name in ("encoder_counts", "latency_ticks", "seed"):
             if float(getattr(self, name)) != int(getattr(self, name)):
-                raise ValueError(f"{name}={getattr(self, name)}: must be a whole number")
+                raise ParameterError(f"{specs_key(name)}={getattr(self, name):g}: must be a whole number")
+
+
+def specs_key(attribute: str) -> str:
+    """The YAML key of a :class:`BipedSensorParameters` attribute."""
+    return next(key for key, (name, _) in specs(BipedSensorParameters).items() if name == attribute)
 
 
 @dataclass(frozen=True)
