@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from slip_control.estimation import BipedEstimatorParameters
+from slip_sim.analysis.sensing import recovery_strides
 from slip_sim.config import ConfigError, load_config
 from slip_sim.models import registry
 from slip_sim.params import from_mapping
@@ -131,3 +132,15 @@ def test_slip_analyze_sensed_runs_the_shipped_configuration() -> None:
                           str(CONFIG / "biped.yaml")], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert bad.returncode == 2 and "needs a biped configuration with a 'sensors' section" in bad.stderr
     assert "Traceback" not in bad.stderr
+
+
+@pytest.mark.slow
+def test_ideal_sensing_recovers_like_the_truth() -> None:
+    """Recovery from -0.2 m/s through the ideal-sensor estimator within 3 strides of the truth run's (the
+    shipped speed regulator: 10 and 10 strides measured, back within 2 x the ch. 4 neighbourhood; the
+    stride layer is told a mean speed integrated over ticks, and the events come up to a tick late)."""
+    config = load_config(CONFIG / "biped_speed_regulator.yaml", overrides={"sensors.seed": 0})
+    truth = recovery_strides(config, -0.2, sensed=False, horizon=30)
+    sensed = recovery_strides(config, -0.2, sensed=True, horizon=30)
+    assert truth is not None and sensed is not None
+    assert abs(truth - sensed) <= 3

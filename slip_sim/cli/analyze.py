@@ -277,6 +277,9 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--perturb-at", type=int, default=-1, metavar="K",
                     help="perturb the speed at the section ending stride K (default: no perturbation)")
     se.add_argument("--perturb-speed", type=float, default=-0.2, help="the speed change, m/s (default -0.2)")
+    se.add_argument("--robustness", action="store_true",
+                    help="instead: strides to recover from --perturb-speed (at stride 5) and the largest survivable "
+                    "speed drop (bisection to 0.02 m/s), from sensors and from the truth (about a minute)")
 
     sy = sub.add_parser(
         "story",
@@ -579,6 +582,19 @@ def run_sensed_command(args: argparse.Namespace) -> int:
         fail(f"{PROG} sensed", "--strides must be >= 1 and --perturb-speed a finite number")
     path = Path(args.config) if args.config else config_dir() / "biped_sensed.yaml"
     config = load_config(path, overrides=parse_assignments(args.set, "--set"))
+    if args.robustness:
+        from slip_sim.analysis.sensing import robustness
+
+        measured = robustness(config, args.perturb_speed)
+
+        def strides(n: int | None) -> str:
+            return "does not recover" if n is None else f"{n} strides"
+
+        print(f"{path.name}: after {args.perturb_speed:+g} m/s: from the truth {strides(measured.truth_recovery)}, "
+              f"from sensors {strides(measured.sensed_recovery)}")
+        print(f"{path.name}: largest survivable speed drop: from the truth {measured.truth_drop:.2f} m/s, "
+              f"from sensors {measured.sensed_drop:.2f} m/s")
+        return 0
     perturbations = {args.perturb_at: (args.perturb_speed, 0.0, 0.0)} if args.perturb_at >= 0 else None
     outcome = sensed_run(config, args.strides, perturbations)
     print(f"{'stride':>6} {'t[s]':>8} {'vavg[m/s]':>10} {'estimated':>10}")
