@@ -23,6 +23,10 @@ pitch and rate, leg angles and rates from the ground, forward hip speed) and the
 * **Mean speed of a stride**: the estimated hip speed integrated over the stride's ticks, divided by
   its duration.
 
+**Bad readings** (a NaN or infinite value, or a stamp not newer than the last accepted one: stale or out
+of order) are rejected and counted per reason in ``rejected``; the estimate of the last good tick is held
+and no event is detected from them.
+
 With ideal sensors (no noise, no latency, thresholds 0) the observation at every tick equals the
 truth's to rounding; the events come at the first tick after the true event (the truth's are at
 their exact times), which is where the residual difference of a sensed run comes from.
@@ -87,6 +91,10 @@ class BipedEstimator:
     alpha_seen: bool = field(init=False, default=False)
     #: the stance leg's last two horizontal force readings (N): the impulse after the last stance tick
     stance_forces: tuple[float, float] = field(init=False, default=(0.0, 0.0))
+    #: rejected readings per reason ("not finite", "stale"); the last good observation is held for them
+    rejected: dict[str, int] = field(init=False, default_factory=dict)
+    last_stamp: int | None = field(init=False, default=None)
+    last_observation: BipedObservation | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
         self.contact = [self.initial_stance == leg for leg in LEGS]
@@ -97,8 +105,31 @@ class BipedEstimator:
         return [force > on or (was and force > off) if on > 0 else force > 0.0
                 for force, was in zip(forces, self.contact, strict=True)]
 
+    def problem(self, r: BipedReadings) -> str:
+        """Why a reading is rejected ('' if it is not)."""
+        values = (*r.hip_angles, *r.hip_rates, r.pitch, r.pitch_rate, *r.specific_force, *r.foot_forces,
+                  *r.leg_lengths, *r.leg_rates)
+        if not all(math.isfinite(v) for v in values):
+            return "not finite"
+        if self.last_stamp is not None and r.stamp <= self.last_stamp:
+            return "stale"
+        return ""
+
     def update(self, r: BipedReadings, tick: int) -> tuple[BipedObservation, list[EstimatedEvent]]:
-        """The observation at ``tick`` from its readings, and the events detected at it."""
+        """The observation at ``tick`` from its readings, and the events detected at it (a rejected reading:
+        the last good observation, no events; before any good one, a ValueError)."""
+        reason = self.problem(r)
+        if reason:
+            self.rejected[reason] = self.rejected.get(reason, 0) + 1
+            if self.last_observation is None:
+                raise ValueError(f"the first sensor reading is unusable ({reason})")
+            return self.last_observation, []
+        self.last_stamp = r.stamp
+        observation, events = self._update(r, tick)
+        self.last_observation = observation
+        return observation, events
+
+    def _update(self, r: BipedReadings, tick: int) -> tuple[BipedObservation, list[EstimatedEvent]]:
         p = self.parameters
         if self.alpha is None or p.pitch_filter_tau <= 0:
             alpha = r.pitch

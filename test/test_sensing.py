@@ -144,3 +144,57 @@ def test_ideal_sensing_recovers_like_the_truth() -> None:
     sensed = recovery_strides(config, -0.2, sensed=True, horizon=30)
     assert truth is not None and sensed is not None
     assert abs(truth - sensed) <= 3
+
+
+def test_bad_readings_are_rejected_counted_and_the_last_estimate_held() -> None:
+    import dataclasses
+
+    from slip_control.estimation import BipedEstimator
+    from slip_sim.models.biped import BipedParameters
+
+    sensors = BipedSensors(BipedSensorParameters(), 1e-3)
+    estimator = BipedEstimator(BipedEstimatorParameters(), BipedParameters(), 1e-3)
+    y = np.array([0.0, 0.85, 0.17, 1.94, 1.78, 3.75, -0.9, 0.5, -1.0, 2.0])
+    good = sensors.measure(0, y, (0.85, 0.9), (-0.4, 0.0), (900.0, 0.0))
+    with pytest.raises(ValueError, match="first sensor reading is unusable"):
+        estimator.update(dataclasses.replace(good, pitch=math.nan), 0)
+    first, _ = estimator.update(good, 0)
+    held, events = estimator.update(dataclasses.replace(good, stamp=1, foot_forces=(math.inf, 0.0)), 1)
+    assert held == first and events == []
+    stale, _ = estimator.update(dataclasses.replace(good, pitch=0.3), 2)  # stamp 0 again: stale
+    assert stale == first
+    assert estimator.rejected == {"not finite": 2, "stale": 1}
+    fresh, _ = estimator.update(dataclasses.replace(good, stamp=3, pitch=0.3), 3)
+    assert fresh.alpha == 0.3
+
+
+def _trunk_slip(name: str, strides: int, sensors: dict[str, float] | None = None) -> tuple[Any, Any]:
+    from slip_sim.runtime.offline import run_sensed_trunk_slip, run_ticks
+    from slip_sim.runtime.one_leg_plant import SlipPlant
+
+    config, sim = build(name)
+    section = registry.to_internal(sim, config.guess)
+    law = registry.real_time_law(config.model, config.physical, config.control)
+    truth = run_ticks(SlipPlant(sim, section, 1e-3), law.command, strides)
+    sensed = run_sensed_trunk_slip(SlipPlant(sim, section, 1e-3), law, strides,
+                                   from_mapping(BipedSensorParameters, sensors or {}))
+    return truth, sensed
+
+
+def test_trunk_slip_from_ideal_sensors_is_the_truth_run() -> None:
+    truth, sensed = _trunk_slip("trunk_slip_case_c.yaml", 5)
+    np.testing.assert_allclose(sensed.sections, truth.sections, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize(("name", "sensors", "survives"), [
+    ("trunk_slip_case_c.yaml", {"imu_pitch_bias_deg": 1.0}, False),  # its exproprioceptive leg reset
+    ("trunk_slip_case_d.yaml", {"imu_pitch_bias_deg": 1.0}, True),
+    ("trunk_slip_case_c.yaml", {"encoder_noise_deg": 2.0, "seed": 3}, True),
+    ("trunk_slip_case_d.yaml", {"encoder_noise_deg": 2.0, "seed": 3}, True),
+])
+def test_trunk_slip_cases_under_imu_bias_and_encoder_noise(name: str, sensors: dict[str, float],
+                                                           survives: bool) -> None:
+    """docs/sensing.md's ch. 4 answer: an IMU bias of 1 deg fells case (c) (proprioceptive stance,
+    exproprioceptive reset) within 20 strides while (d) runs on; 2 deg of encoder noise fells neither."""
+    _, sensed = _trunk_slip(name, 20, sensors)
+    assert (not sensed.fallen and len(sensed.strides) == 20) == survives, sensed.fallen

@@ -3,6 +3,8 @@ without ROS (the reference for the ROS-vs-offline exactness test)."""
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -163,6 +165,44 @@ def run_sensed(
 
     run.result = run_ticks(plant, command, strides, perturbations)
     return run
+
+
+def run_sensed_trunk_slip(plant: Any, law: Any, strides: int, sensors: BipedSensorParameters) -> RunResult:
+    """A Trunk-SLIP run (``plant``: a ``one_leg_plant.SlipPlant``) whose real-time ``law`` sees the trunk
+    through an IMU and the leg through the hip encoder, as a robot would.
+
+    Of ``sensors`` the IMU keys (``imu_pitch_*``, ``gyro_*``) and the hip encoder's
+    (``encoder_counts``, ``encoder_noise_deg``, ``encoder_rate_noise_deg_s``) apply, and ``seed``;
+    contact is the plant's. The estimate: trunk angle and rate from the IMU; the leg's angle from the
+    ground ``theta = alpha_imu - phi_encoder + 90 deg`` (phi, the trunk relative to the leg, is the hip
+    joint). So a proprioceptive stance law (on phi) does not see an IMU bias, an exproprioceptive one (on
+    alpha) does. The landing angle the law commands (from the ground) is placed by the hip joint, relative
+    to the trunk it believes in: ``beta_applied = beta + (alpha - alpha_imu)``."""
+    rng = np.random.default_rng(int(sensors.seed))
+    gyro_bias = [sensors.gyro_bias]
+
+    def command(truth: Any) -> tuple[float, float]:
+        noise = sensors.pitch_noise * rng.standard_normal(), sensors.gyro_noise * rng.standard_normal()
+        enc = sensors.encoder_noise * rng.standard_normal(), sensors.encoder_rate_noise * rng.standard_normal()
+        gyro_bias[0] += sensors.gyro_bias_walk * math.sqrt(plant.period) * rng.standard_normal()
+        alpha = truth.trunk_angle + sensors.pitch_bias + noise[0]
+        alpha_dot = truth.trunk_rate + gyro_bias[0] + noise[1]
+        observation = truth
+        if truth.in_stance:
+            hip = truth.trunk_angle - truth.leg_angle + 0.5 * math.pi
+            if sensors.encoder_counts > 0:
+                step = 2.0 * math.pi / sensors.encoder_counts
+                hip = round(hip / step) * step
+            hip += enc[0]
+            hip_rate = truth.trunk_rate - truth.leg_rate + enc[1]
+            observation = dataclasses.replace(truth, trunk_angle=alpha, trunk_rate=alpha_dot,
+                                              leg_angle=alpha - hip + 0.5 * math.pi, leg_rate=alpha_dot - hip_rate)
+        else:
+            observation = dataclasses.replace(truth, trunk_angle=alpha, trunk_rate=alpha_dot)
+        torque, beta = law.command(observation)
+        return torque, beta + (truth.trunk_angle - alpha)
+
+    return run_ticks(plant, command, strides)
 
 
 class TickPlant(Protocol):
