@@ -151,3 +151,34 @@ def test_a_ramp_divides_the_swap_jump_and_the_stiffer_legs_keep_running() -> Non
     assert 200.0 < at_once.max_jump < 300.0
     assert 0.5 < at_once.typical_change < 3.0
     assert ramped.max_jump == pytest.approx(at_once.max_jump / 20, rel=0.05)
+
+
+def test_a_layer_node_role_is_read_only_and_the_ramp_length_is_checked() -> None:
+    """In this process, on its own context (no traffic): the role comes from the executable; a wrong
+    ``role:=`` is a one-line configuration error; ``activation_ramp_ticks`` takes 0..10000 only."""
+    import os
+
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from slip_control.nodes.real_time import RealTimeNode
+    from slip_sim.config import ConfigError
+
+    os.environ["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + 210) % 230)
+    rclpy.init(args=["--ros-args", "-p", "role:=event"])
+    try:
+        with pytest.raises(ConfigError, match="role:=event: this executable's role is real_time"):
+            RealTimeNode("slip_real_time_role_test")
+    finally:
+        rclpy.try_shutdown()
+    rclpy.init()
+    try:
+        node = RealTimeNode("slip_real_time_ramp_test")
+        assert node.get_parameter("role").value == "real_time"
+        assert not node.set_parameters([Parameter("role", value="stride")])[0].successful
+        assert not node.set_parameters([Parameter("activation_ramp_ticks", value=-1)])[0].successful
+        assert node.set_parameters([Parameter("activation_ramp_ticks", value=20)])[0].successful
+        assert node.ramp.ticks == 20 and not node.ramp.ramping  # armed at the next activation only
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()

@@ -149,7 +149,6 @@ class SimulatorBase(Node):
         self.switcher.serve(SetParameters, topics.SWITCH_CONTROLLER, self._on_switch)
         self.pending_switch: PendingSwitch | None = None
         self.last_switch: PendingSwitch | None = None
-        self.switches = 0
         self.tick_changes: deque[float] = deque(maxlen=TICK_CHANGE_HISTORY)
 
     def _create_common_interfaces(self) -> None:
@@ -224,7 +223,6 @@ class SimulatorBase(Node):
         self.pending_switch = PendingSwitch(tick, tick * self.period, self.plant.stride_index,
                                             dict(self.switcher.active), source)
         self.last_switch = self.pending_switch
-        self.switches += 1
         self.publish_active_layers()
         self.get_logger().info(f"switch ({source}) before tick {tick} (t={tick * self.period:.4f}{self.TIME_UNIT}, "
                                f"stride {self.plant.stride_index}): {report}")
