@@ -56,9 +56,11 @@ SERVICE_TIMEOUT = 3.0
 ANNOUNCE_WAIT = 2.0
 #: wall seconds between checks of which known nodes are still on the graph
 GRAPH_CHECK_PERIOD = 0.5
-#: while running, switch requests and announcements are taken every this many control ticks (a spin of
-#: the manager's executors costs ~0.15 ms, measured; every 10 ticks is ~15 us a tick, a 10 ms latency at 1 kHz)
-POLL_TICKS = 10
+#: while running, switch requests are taken every this many control ticks (a spin of the manager's
+#: executor costs ~0.15 ms, measured: every 20 ticks is ~8 us a tick, a 20 ms latency at 1 kHz)
+POLL_TICKS = 20
+#: wall seconds between takes of the announcements (and graph checks) while running
+REFRESH_PERIOD = 0.2
 
 
 class SwitchError(RuntimeError):
@@ -212,6 +214,7 @@ class LayerSwitcher:
         self._announcements = 0
         self._changed = True
         self._graph_checked = 0.0
+        self._refreshed = 0.0
         self.node.create_subscription(DiagnosticStatus, topics.LAYER_ANNOUNCEMENTS.name, self._on_announcement,
                                       topics.LATCHED_HISTORY)
         self.pub_list = self.node.create_publisher(DiagnosticArray, topics.CONTROLLERS.name, topics.LATCHED)
@@ -241,14 +244,16 @@ class LayerSwitcher:
             self._client(name, service)
 
     def poll(self) -> None:
-        """Between two ticks: take the announcements and switch requests that arrived (a request is
-        applied here, by its callback), and :meth:`refresh`."""
-        self.refresh()
+        """Between two ticks: take the switch requests that arrived (a request is applied here, by its
+        callback) and, every ``REFRESH_PERIOD`` s, :meth:`refresh`."""
+        if time.monotonic() - self._refreshed > REFRESH_PERIOD:
+            self.refresh()
         self.front_executor.spin_once(timeout_sec=0)
 
     def refresh(self, force_graph_check: bool = False) -> None:
         """Take the announcements that arrived, check (every ``GRAPH_CHECK_PERIOD`` s) which known nodes
         are still on the graph, and republish ``/slip/controllers`` if anything changed."""
+        self._refreshed = time.monotonic()
         for _ in range(100):
             seen = self._announcements
             self.executor.spin_once(timeout_sec=0)
