@@ -180,6 +180,7 @@ class SimulatorBase(Node):
         self._start_plant()
         self.initial_event_pending = True
         self.commands.clear()
+        self.tick_changes.clear()  # the "typical change per tick" of a switch report: this run's ticks only
 
     # ------------------------------------------------------------------- the model's parts
     def _start_plant(self) -> None:
