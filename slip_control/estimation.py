@@ -38,7 +38,7 @@ import math
 from dataclasses import dataclass, field
 
 from slip_control.laws.biped import BipedObservation
-from slip_sim.models.biped import BipedParameters, body_horizontal_momentum
+from slip_sim.models.biped import BipedParameters, Constants, body_horizontal_momentum, hip_joint_angle
 from slip_sim.params import ParameterError, Validated, param
 from slip_sim.runtime.sensors import BipedReadings
 
@@ -88,17 +88,20 @@ class BipedEstimator:
     stride_distance: float = field(init=False, default=0.0)
     stride_ticks: int = field(init=False, default=0)
     stance_leg: str | None = field(init=False, default=None)
-    alpha_seen: bool = field(init=False, default=False)
     #: the stance leg's last two horizontal force readings (N): the impulse after the last stance tick
     stance_forces: tuple[float, float] = field(init=False, default=(0.0, 0.0))
     #: rejected readings per reason ("not finite", "stale"); the last good observation is held for them
     rejected: dict[str, int] = field(init=False, default_factory=dict)
     last_stamp: int | None = field(init=False, default=None)
     last_observation: BipedObservation | None = field(init=False, default=None)
+    constants: Constants = field(init=False)  # the model's, for the momentum
+    total_mass: float = field(init=False, default=0.0)  # kg
 
     def __post_init__(self) -> None:
         self.contact = [self.initial_stance == leg for leg in LEGS]
         self.stance_leg = self.initial_stance
+        self.constants = self.model.constants()
+        self.total_mass = self.model.body_mass + 2.0 * self.model.leg_mass
 
     def _contacts(self, forces: tuple[float, float]) -> list[bool]:
         on, off = self.parameters.contact_on, self.parameters.contact_off
@@ -131,6 +134,7 @@ class BipedEstimator:
 
     def _update(self, r: BipedReadings, tick: int) -> tuple[BipedObservation, list[EstimatedEvent]]:
         p = self.parameters
+        first = self.alpha is None
         if self.alpha is None or p.pitch_filter_tau <= 0:
             alpha = r.pitch
         else:
@@ -138,12 +142,10 @@ class BipedEstimator:
             alpha = w * (self.alpha + self.period * r.pitch_rate) + (1.0 - w) * r.pitch
         self.alpha = alpha
         alpha_dot = r.pitch_rate
-        half = 0.5 * math.pi
-        phi = [half - r.hip_angles[i] - alpha for i in range(2)]
+        phi = [hip_joint_angle(r.hip_angles[i], alpha) for i in range(2)]
         phi_dot = [-r.hip_rates[i] - alpha_dot for i in range(2)]
         # the first tick keeps the initial contact: just after the touchdown the spring is at rest (no force)
-        contacts = self._contacts(r.foot_forces) if self.alpha_seen else list(self.contact)
-        self.alpha_seen = True
+        contacts = list(self.contact) if first else self._contacts(r.foot_forces)
         events: list[EstimatedEvent] = []
         lifted = [leg for i, leg in enumerate(LEGS) if self.contact[i] and not contacts[i]]
         landed = [leg for i, leg in enumerate(LEGS) if contacts[i] and not self.contact[i]]
@@ -152,14 +154,12 @@ class BipedEstimator:
             self.stance_leg = landed[-1]
         elif self.stance_leg is not None and not contacts[LEGS.index(self.stance_leg)]:
             self.stance_leg = next((leg for i, leg in enumerate(LEGS) if contacts[i]), None)
-        constants = self.model.constants()
+        relative = body_horizontal_momentum(alpha, alpha_dot, phi[0], phi_dot[0], phi[1], phi_dot[1], self.constants)
         if self.stance_leg is not None:
             i = LEGS.index(self.stance_leg)
             length, rate = r.leg_lengths[i], r.leg_rates[i]
             self.x_dot = rate * math.cos(phi[i]) - length * phi_dot[i] * math.sin(phi[i])
-            total = self.model.body_mass + 2.0 * self.model.leg_mass
-            self.momentum = total * self.x_dot + body_horizontal_momentum(alpha, alpha_dot, phi[0], phi_dot[0],
-                                                                          phi[1], phi_dot[1], constants)
+            self.momentum = self.total_mass * self.x_dot + relative
             self.stance_forces = (self.stance_forces[1], r.foot_forces[i] * math.cos(phi[i]))
         else:
             if lifted:  # the impulse between the last stance tick and liftoff
@@ -167,9 +167,7 @@ class BipedEstimator:
                 falling = before - last
                 remaining = min(1.0, max(0.0, last / falling)) if falling * last > 0 else 0.0
                 self.momentum += 0.5 * last * remaining * self.period
-            total = self.model.body_mass + 2.0 * self.model.leg_mass
-            self.x_dot = (self.momentum - body_horizontal_momentum(alpha, alpha_dot, phi[0], phi_dot[0], phi[1],
-                                                                   phi_dot[1], constants)) / total
+            self.x_dot = (self.momentum - relative) / self.total_mass
         for leg in lifted:
             events.append(EstimatedEvent("liftoff", tick, leg, self.x_dot))
         for leg in landed:

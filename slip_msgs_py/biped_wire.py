@@ -47,6 +47,7 @@ from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 
 from slip_control.laws.biped import BipedObservation, BipedReferences
+from slip_sim.models.biped import hip_joint_angle
 
 STATE_NAMES = (
     "base_x", "base_z", "trunk_pitch", "left_hip", "right_hip", "left_leg", "right_leg",
@@ -118,9 +119,8 @@ def state_message(
     x, y, a, pl, pr, xd, yd, ad, pld, prd = (float(v) for v in state[:10])
     msg = out if out is not None else new_message(STATE_NAMES, "world")
     msg.header.stamp = to_time(stamp)
-    half = 0.5 * math.pi
     msg.position = [
-        x, y, a, half - pl - a, half - pr - a, pl, pr, legs.lengths[0], legs.lengths[1],
+        x, y, a, hip_joint_angle(pl, a), hip_joint_angle(pr, a), pl, pr, legs.lengths[0], legs.lengths[1],
         1.0 if stance_leg == "left" else 0.0, 1.0 if stance_leg == "right" else 0.0,
         refs.trunk_reference, refs.landing_angle, refs.desired_speed,
     ]

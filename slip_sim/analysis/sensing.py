@@ -61,7 +61,7 @@ def sensed_run(config: ModelConfig, strides: int, perturbations: dict[int, tuple
     section = registry.to_internal(sim, config.guess)
     run = run_sensed(sim, config.control.controller(), section, period, strides, config.sensors, config.estimator,
                      perturbations, keep_observations=True)
-    truth = run_layered(sim, config.control.controller(), section, period, strides, perturbations)
+    truth = _run(config, strides, perturbations, False, period)
     estimated = [e.mean_speed for e in run.estimated_events if e.kind == "stride"]
     rows = [SensedStride(e.stride_index, e.time, e.mean_speed, estimated[i] if i < len(estimated) else math.nan)
             for i, e in enumerate(run.result.strides)]

@@ -122,6 +122,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _extra_layers_and_schedule(args: argparse.Namespace, roles: Sequence[str], layers: Sequence[str]) -> tuple[
         list[ExtraLayer], list[object]]:
     """The --layer nodes and the --switch-at entries, checked (one-line errors, exit 2)."""
+    from slip_sim.nodes.sim_common import NODE_NAME
     from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ScheduledSwitch, SwitchError
 
     extra: list[ExtraLayer] = []
@@ -131,7 +132,7 @@ def _extra_layers_and_schedule(args: argparse.Namespace, roles: Sequence[str], l
             layer = ExtraLayer.parse(text, roles)
         except ValueError as exc:
             fail(PROG, str(exc))
-        if layer.name in started or layer.name == "slip_simulator":
+        if layer.name in started or layer.name == NODE_NAME:
             fail(PROG, f"--layer {text}: a node named {layer.name} is already started; choose another NAME")
         started.add(layer.name)
         extra.append(layer)

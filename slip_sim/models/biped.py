@@ -368,6 +368,13 @@ def contact_angular_momentum(state: Vector, foot_x: float, p: Constants) -> floa
     return total
 
 
+def hip_joint_angle(leg_angle: float, trunk_angle: float) -> float:
+    """q = pi/2 - phi - alpha: the thigh from the trunk axis (+ = leg back), the hip encoder's angle. The
+    relation is its own inverse: ``hip_joint_angle(q, alpha)`` is phi (and the same for the rates, with
+    the pi/2 dropped)."""
+    return 0.5 * math.pi - leg_angle - trunk_angle
+
+
 def body_horizontal_momentum(a: float, ad: float, pl: float, pld: float, pr: float, prd: float,
                              p: Constants) -> float:
     """The trunk's and thighs' horizontal momentum relative to the hip (kg m/s): the whole body's is

@@ -44,6 +44,7 @@ from rcl_interfaces.msg import Parameter, ParameterType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import topics
 
 ROLES = ("real_time", "event", "stride")
@@ -280,8 +281,7 @@ class LayerSwitcher:
 
     def publish_list(self) -> None:
         array = DiagnosticArray()
-        stamp = self.sim_time_ns()
-        array.header.stamp.sec, array.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        array.header.stamp = wire.to_time(self.sim_time_ns())
         for name in sorted(self.known):
             info = self.known[name]
             active = self.active.get(info.role) == name

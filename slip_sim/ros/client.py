@@ -9,7 +9,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue, SetParametersResult
 from rcl_interfaces.srv import SetParameters
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 
@@ -21,16 +21,19 @@ class ServiceError(RuntimeError):
     pass
 
 
+def _executor(node: Node) -> Executor:
+    """The node's own executor if it has one (adding it to another would take it away from that one),
+    else one of the node's context (works for a node of any context)."""
+    return node.executor or SingleThreadedExecutor(context=node.context)
+
+
 def call(node: Node, srv_type: type, name: str, request: object, timeout: float = 10.0) -> object:
     client = node.create_client(srv_type, name)
     try:
         if not client.wait_for_service(timeout_sec=timeout):
             raise ServiceError(f"service {name} is not available")
         future = client.call_async(request)
-        # the node's own executor if it has one (adding it to another would take it away from that one),
-        # else one of the node's context (works for a node of any context)
-        executor = node.executor or SingleThreadedExecutor(context=node.context)
-        rclpy.spin_until_future_complete(node, future, executor=executor, timeout_sec=timeout)
+        rclpy.spin_until_future_complete(node, future, executor=_executor(node), timeout_sec=timeout)
         if not future.done() or future.result() is None:
             raise ServiceError(f"service {name} did not answer within {timeout} s")
         return future.result()
@@ -64,7 +67,7 @@ def controllers(node: Node, timeout: float = 10.0) -> list[DiagnosticStatus]:
     """The simulator's list of layer nodes (the latched ``/slip/controllers``; one status per node)."""
     received: list[DiagnosticArray] = []
     subscription = node.create_subscription(DiagnosticArray, topics.CONTROLLERS.name, received.append, topics.LATCHED)
-    executor = node.executor or SingleThreadedExecutor(context=node.context)
+    executor = _executor(node)
     deadline = time.monotonic() + timeout
     try:
         while not received and time.monotonic() < deadline:

@@ -36,14 +36,20 @@ def check_domain_id(value: object, where: str = "--domain-id") -> int:
     return domain
 
 
+def environment_domain() -> int | None:
+    """``ROS_DOMAIN_ID`` checked (:class:`DomainError` if it is not a domain id), or None when it is unset."""
+    from_env = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    return check_domain_id(from_env, "ROS_DOMAIN_ID") if from_env else None
+
+
 def choose_domain(explicit: int | None) -> tuple[int, str]:
     """The domain a bring-up uses and where it came from: ``explicit`` (``--domain-id``), else
     ``ROS_DOMAIN_ID`` when it is set, else a fresh one for this run (100 + pid % 100)."""
     if explicit is not None:
         return check_domain_id(explicit), "--domain-id"
-    from_env = os.environ.get("ROS_DOMAIN_ID", "").strip()
-    if from_env:
-        return check_domain_id(from_env, "ROS_DOMAIN_ID"), "ROS_DOMAIN_ID"
+    from_env = environment_domain()
+    if from_env is not None:
+        return from_env, "ROS_DOMAIN_ID"
     return 100 + os.getpid() % 100, "chosen for this run: ROS_DOMAIN_ID is not set"
 
 
@@ -55,8 +61,7 @@ def client_environment(domain_id: int | None, network: bool = False) -> int | No
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if domain_id is not None:
         return check_domain_id(domain_id)
-    from_env = os.environ.get("ROS_DOMAIN_ID", "").strip()
-    return check_domain_id(from_env, "ROS_DOMAIN_ID") if from_env else None
+    return environment_domain()
 
 
 NODE_MODULES = {

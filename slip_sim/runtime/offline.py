@@ -17,7 +17,7 @@ from slip_control.laws.bumpless import ActivationRamp
 from slip_sim.models.biped import Biped
 from slip_sim.models.common import Vector
 from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
-from slip_sim.runtime.sensors import BipedSensorParameters, BipedSensors
+from slip_sim.runtime.sensors import BipedSensorParameters, BipedSensors, quantised
 
 
 @dataclass
@@ -189,11 +189,7 @@ def run_sensed_trunk_slip(plant: Any, law: Any, strides: int, sensors: BipedSens
         alpha_dot = truth.trunk_rate + gyro_bias[0] + noise[1]
         observation = truth
         if truth.in_stance:
-            hip = truth.trunk_angle - truth.leg_angle + 0.5 * math.pi
-            if sensors.encoder_counts > 0:
-                step = 2.0 * math.pi / sensors.encoder_counts
-                hip = round(hip / step) * step
-            hip += enc[0]
+            hip = quantised(truth.trunk_angle - truth.leg_angle + 0.5 * math.pi, sensors.encoder_counts) + enc[0]
             hip_rate = truth.trunk_rate - truth.leg_rate + enc[1]
             observation = dataclasses.replace(truth, trunk_angle=alpha, trunk_rate=alpha_dot,
                                               leg_angle=alpha - hip + 0.5 * math.pi, leg_rate=alpha_dot - hip_rate)

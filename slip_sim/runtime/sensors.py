@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from slip_sim.models.biped import hip_joint_angle
 from slip_sim.params import ParameterError, Validated, param, specs
 
 
@@ -68,6 +69,14 @@ class BipedSensorParameters(Validated):
         for name in ("encoder_counts", "latency_ticks", "seed"):
             if float(getattr(self, name)) != int(getattr(self, name)):
                 raise ParameterError(f"{specs_key(name)}={getattr(self, name):g}: must be a whole number")
+
+
+def quantised(angle: float, counts_per_revolution: float) -> float:
+    """An encoder's reading of ``angle`` (rad): rounded to its counts (0 counts: continuous)."""
+    if counts_per_revolution <= 0:
+        return angle
+    step = 2.0 * math.pi / counts_per_revolution
+    return round(angle / step) * step
 
 
 def specs_key(attribute: str) -> str:
@@ -116,12 +125,9 @@ class BipedSensors:
         """The readings of the state ``y`` (10-state) and the legs' (lengths, rates, spring forces) at ``tick``."""
         p = self.parameters
         alpha, alpha_dot = float(y[2]), float(y[7])
-        half = 0.5 * math.pi
-        q = [half - float(y[3]) - alpha, half - float(y[4]) - alpha]
+        q = [quantised(hip_joint_angle(float(y[3]), alpha), p.encoder_counts),
+             quantised(hip_joint_angle(float(y[4]), alpha), p.encoder_counts)]
         q_dot = [-float(y[8]) - alpha_dot, -float(y[9]) - alpha_dot]
-        if p.encoder_counts > 0:
-            step = 2.0 * math.pi / p.encoder_counts
-            q = [round(v / step) * step for v in q]
         enc, enc_rate = self._noise(p.encoder_noise, 2), self._noise(p.encoder_rate_noise, 2)
         self._bias += p.gyro_bias_walk * math.sqrt(self.period) * float(self._noise(1.0)[0])
         gyro = alpha_dot + self._bias + float(self._noise(p.gyro_noise)[0])
