@@ -99,6 +99,7 @@ def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Harness]:
         try:
             client = harness.node.create_client(SetParameters, topics.SWITCH_CONTROLLER)
             assert client.wait_for_service(timeout_sec=30), group.tail("simulator")
+            harness.spin_until(lambda: not ros_client.unannounced(harness.node, list(LAYERS.values())), 60)
             result = ros_client.switch(harness.node, list(LAYERS.values()))
             assert result.successful, result.reason
             yield harness

@@ -290,6 +290,9 @@ class Bringup:
             while not args.no_record and node.count_subscribers(topics.CLOCK.name) < 1:  # the recorder is listening
                 _check_alive(group, deadline)
                 time.sleep(0.1)
+            layer_nodes = [DEFAULT_LAYER_NODES[r] for r in self.layers] + [x.name for x in self.extra_layers]
+            while ros_client.unannounced(node, layer_nodes):  # a loaded machine starts a node in seconds
+                _check_alive(group, deadline)
             result = ros_client.switch(node, [DEFAULT_LAYER_NODES[r] for r in self.layers])
             if not result.successful:
                 raise RuntimeError(f"could not activate the layers: {result.reason}")

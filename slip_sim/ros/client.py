@@ -79,6 +79,16 @@ def controllers(node: Node, timeout: float = 10.0) -> list[DiagnosticStatus]:
     return list(received[-1].status)
 
 
+def unannounced(node: Node, names: Sequence[str], timeout: float = 0.5) -> list[str]:
+    """Those of the layer nodes ``names`` that the simulator does not list on ``/slip/controllers`` yet
+    (all of them while there is no list): a node just started is switchable once it is listed."""
+    try:
+        listed = {status.name for status in controllers(node, timeout)}
+    except ServiceError:
+        return list(names)
+    return [name for name in names if name not in listed]
+
+
 def reset(node: Node) -> None:
     call(node, Trigger, topics.RESET, Trigger.Request())
 
