@@ -99,7 +99,9 @@ def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Harness]:
         try:
             client = harness.node.create_client(SetParameters, topics.SWITCH_CONTROLLER)
             assert client.wait_for_service(timeout_sec=30), group.tail("simulator")
-            harness.spin_until(lambda: not ros_client.unannounced(harness.node, list(LAYERS.values())), 60)
+            listing = ros_client.ControllerList(harness.node)
+            assert not listing.wait_listed(list(LAYERS.values()), 60), listing.latest
+            listing.close()
             result = ros_client.switch(harness.node, list(LAYERS.values()))
             assert result.successful, result.reason
             yield harness

@@ -291,8 +291,12 @@ class Bringup:
                 _check_alive(group, deadline)
                 time.sleep(0.1)
             layer_nodes = [DEFAULT_LAYER_NODES[r] for r in self.layers] + [x.name for x in self.extra_layers]
-            while ros_client.unannounced(node, layer_nodes):  # a loaded machine starts a node in seconds
-                _check_alive(group, deadline)
+            listing = ros_client.ControllerList(node)  # a loaded machine starts a node in seconds
+            missing = listing.wait_listed(layer_nodes, max(0.0, deadline - time.monotonic()),
+                                          lambda: _check_alive(group, deadline))
+            listing.close()
+            if missing:
+                raise RuntimeError(f"the simulator does not list the layer node(s) {missing} within {args.timeout:g} s")
             result = ros_client.switch(node, [DEFAULT_LAYER_NODES[r] for r in self.layers])
             if not result.successful:
                 raise RuntimeError(f"could not activate the layers: {result.reason}")

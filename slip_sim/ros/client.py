@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -79,14 +79,38 @@ def controllers(node: Node, timeout: float = 10.0) -> list[DiagnosticStatus]:
     return list(received[-1].status)
 
 
-def unannounced(node: Node, names: Sequence[str], timeout: float = 0.5) -> list[str]:
-    """Those of the layer nodes ``names`` that the simulator does not list on ``/slip/controllers`` yet
-    (all of them while there is no list): a node just started is switchable once it is listed."""
-    try:
-        listed = {status.name for status in controllers(node, timeout)}
-    except ServiceError:
-        return list(names)
-    return [name for name in names if name not in listed]
+class ControllerList:
+    """The simulator's latest ``/slip/controllers`` list, from one subscription held open (a new
+    latched subscription per question has to be matched anew each time: on a loaded machine that can
+    take longer than any short wait, every time). Spin ``node`` for it to fill."""
+
+    def __init__(self, node: Node) -> None:
+        self.node = node
+        self.latest: list[DiagnosticStatus] | None = None
+        self.subscription = node.create_subscription(
+            DiagnosticArray, topics.CONTROLLERS.name, self._on_list, topics.LATCHED)
+
+    def _on_list(self, msg: DiagnosticArray) -> None:
+        self.latest = list(msg.status)
+
+    def unlisted(self, names: Sequence[str]) -> list[str]:
+        """Those of the layer nodes ``names`` not on the list yet (all of them while there is none):
+        a node just started is switchable once it is listed."""
+        listed = {status.name for status in self.latest or ()}
+        return [name for name in names if name not in listed]
+
+    def wait_listed(self, names: Sequence[str], timeout: float, check: Callable[[], None] = lambda: None) -> list[str]:
+        """Spin until every one of ``names`` is listed or ``timeout`` s pass (calling ``check`` between
+        spins, e.g. to notice a child that died); the ones still missing."""
+        executor = _executor(self.node)
+        deadline = time.monotonic() + timeout
+        while (missing := self.unlisted(names)) and time.monotonic() < deadline:
+            check()
+            rclpy.spin_once(self.node, executor=executor, timeout_sec=0.05)
+        return missing
+
+    def close(self) -> None:
+        self.node.destroy_subscription(self.subscription)
 
 
 def reset(node: Node) -> None:
