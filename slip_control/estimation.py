@@ -21,7 +21,13 @@ pitch and rate, leg angles and rates from the ground, forward hip speed) and the
   and the hip speed follows from the trunk's and thighs' motion relative to the hip
   (:func:`slip_sim.models.biped.body_horizontal_momentum`).
 * **Mean speed of a stride**: the estimated hip speed integrated over the stride's ticks, divided by
-  its duration.
+  its duration; its length that integral, its hip work the sum of hip torque times encoder rate.
+* **Floating base** (for the state message the layers read, and the section analysis of a bag): the
+  hip's forward position is the speed's integral from 0 at start (odometry); its height and vertical
+  speed in stance from the stance leg (``z = L sin phi``, ``z_dot = L_dot sin phi + L phi_dot cos
+  phi``, flat ground), in flight ballistic from the last stance tick.
+* **Start**: the run starts just after a touchdown of ``initial_stance``: the first update reports that
+  touchdown (the upper layers react to it as to any other).
 
 **Bad readings** (a NaN or infinite value, or a stamp not newer than the last accepted one: stale or out
 of order) are rejected and counted per reason in ``rejected``; the estimate of the last good tick is held
@@ -70,7 +76,10 @@ class EstimatedEvent:
     tick: int
     leg: str
     x_dot: float  # estimated forward speed at detection
-    mean_speed: float = math.nan  # "stride": the estimated mean speed of the stride
+    mean_speed: float = math.nan  # "stride": the estimated mean speed of the stride (m/s)
+    stride_time: float = math.nan  # "stride": its duration (s)
+    stride_length: float = math.nan  # "stride": the distance the hip moved (m)
+    hip_work: float = math.nan  # "stride": the hips' work (J)
 
 
 @dataclass
@@ -87,6 +96,12 @@ class BipedEstimator:
     momentum: float = field(init=False, default=0.0)  # horizontal, last stance tick
     stride_distance: float = field(init=False, default=0.0)
     stride_ticks: int = field(init=False, default=0)
+    stride_work: float = field(init=False, default=0.0)
+    x: float = field(init=False, default=0.0)  # hip forward position (m, odometry from the start)
+    z: float = field(init=False, default=0.0)  # hip height (m)
+    z_dot: float = field(init=False, default=0.0)  # (m/s)
+    #: the last estimate: alpha, phi_l, phi_r and their rates (rad, rad/s)
+    angles: tuple[float, float, float, float, float, float] = field(init=False, default=(0.0,) * 6)
     stance_leg: str | None = field(init=False, default=None)
     #: the stance leg's last two horizontal force readings (N): the impulse after the last stance tick
     stance_forces: tuple[float, float] = field(init=False, default=(0.0, 0.0))
@@ -110,8 +125,8 @@ class BipedEstimator:
 
     def problem(self, r: BipedReadings) -> str:
         """Why a reading is rejected ('' if it is not)."""
-        values = (*r.hip_angles, *r.hip_rates, r.pitch, r.pitch_rate, *r.specific_force, *r.foot_forces,
-                  *r.leg_lengths, *r.leg_rates)
+        values = (*r.hip_angles, *r.hip_rates, *r.orientation, r.pitch_rate, *r.specific_force, *r.foot_forces,
+                  *r.leg_lengths, *r.leg_rates, *r.hip_efforts)
         if not all(math.isfinite(v) for v in values):
             return "not finite"
         if self.last_stamp is not None and r.stamp <= self.last_stamp:
@@ -159,6 +174,8 @@ class BipedEstimator:
             i = LEGS.index(self.stance_leg)
             length, rate = r.leg_lengths[i], r.leg_rates[i]
             self.x_dot = rate * math.cos(phi[i]) - length * phi_dot[i] * math.sin(phi[i])
+            self.z = length * math.sin(phi[i])
+            self.z_dot = rate * math.sin(phi[i]) + length * phi_dot[i] * math.cos(phi[i])
             self.momentum = self.total_mass * self.x_dot + relative
             self.stance_forces = (self.stance_forces[1], r.foot_forces[i] * math.cos(phi[i]))
         else:
@@ -168,16 +185,32 @@ class BipedEstimator:
                 remaining = min(1.0, max(0.0, last / falling)) if falling * last > 0 else 0.0
                 self.momentum += 0.5 * last * remaining * self.period
             self.x_dot = (self.momentum - relative) / self.total_mass
+            self.z_dot -= self.model.gravity * self.period
+            self.z += self.z_dot * self.period
+        if not first:
+            self.x += self.x_dot * self.period
+        self.angles = (alpha, phi[0], phi[1], alpha_dot, phi_dot[0], phi_dot[1])
+        if first and self.initial_stance is not None:
+            events.append(EstimatedEvent("touchdown", tick, self.initial_stance, self.x_dot))
         for leg in lifted:
             events.append(EstimatedEvent("liftoff", tick, leg, self.x_dot))
         for leg in landed:
             if leg == "left":
                 duration = self.stride_ticks * self.period
                 mean = self.stride_distance / duration if duration > 0 else math.nan
-                events.append(EstimatedEvent("stride", tick, leg, self.x_dot, mean))
-                self.stride_distance, self.stride_ticks = 0.0, 0
+                events.append(EstimatedEvent("stride", tick, leg, self.x_dot, mean, duration, self.stride_distance,
+                                             self.stride_work))
+                self.stride_distance, self.stride_ticks, self.stride_work = 0.0, 0, 0.0
             events.append(EstimatedEvent("touchdown", tick, leg, self.x_dot))
         self.stride_distance += self.x_dot * self.period
         self.stride_ticks += 1
+        # the torque applied over the last tick times the joint rate now (the plant's power u q_dot)
+        self.stride_work += self.period * (r.hip_efforts[0] * r.hip_rates[0] + r.hip_efforts[1] * r.hip_rates[1])
         return BipedObservation(self.stance_leg, alpha, alpha_dot, phi[0], phi_dot[0], phi[1], phi_dot[1],
                                 self.x_dot), events
+
+    def state(self) -> tuple[float, ...]:
+        """The last estimate as the model's 10-state [x, z, alpha, phi_l, phi_r, x_dot, z_dot, alpha_dot,
+        phi_l_dot, phi_r_dot] (x from the start of the run)."""
+        a, pl, pr, ad, pld, prd = self.angles
+        return (self.x, self.z, a, pl, pr, self.x_dot, self.z_dot, ad, pld, prd)

@@ -119,6 +119,30 @@ ALL_TOPICS = (
 )
 EVENT_TOPICS = {"touchdown": TOUCHDOWN, "liftoff": LIFTOFF, "stride": STRIDE, "fall": FALL}
 
+# ---------------------------------------------------------------- interface: hardware (biped)
+# What a ros2_control robot offers (slip_msgs_py.hardware_wire), and the truth beside it for evaluation.
+HW_JOINT_STATES = Topic("/joint_states", "sensor_msgs/msg/JointState",
+                        "hardware: hip encoders (angle, rate, applied torque) and leg length sensors")
+IMU = Topic("/imu/data", "sensor_msgs/msg/Imu", "hardware: trunk IMU (frame imu_link, REP-103)")
+FOOT_WRENCHES = (
+    Topic("/left_foot/wrench", "geometry_msgs/msg/WrenchStamped", "hardware: left foot force along the leg"),
+    Topic("/right_foot/wrench", "geometry_msgs/msg/WrenchStamped", "hardware: right foot force along the leg"),
+)
+EFFORT_COMMANDS = Topic("/effort_controller/commands", "std_msgs/msg/Float64MultiArray",
+                        "hardware: hip torques [left_hip, right_hip] (N m) from the real-time layer")
+TRUTH_NAMESPACE = "/slip/truth"
+TRUTH_JOINT_STATES = Topic(TRUTH_NAMESPACE + "/joint_states", "sensor_msgs/msg/JointState",
+                           "hardware: the simulator's true state (layout of /slip/joint_states), for evaluation only")
+TRUTH_EVENT_TOPICS = {
+    kind: Topic(TRUTH_NAMESPACE + topic.name.removeprefix("/slip"), topic.type_name,
+                f"hardware: the simulator's exact {kind} events, for evaluation only")
+    for kind, topic in EVENT_TOPICS.items()
+}
+TRUTH_ODOM = Topic(TRUTH_NAMESPACE + "/odom", "nav_msgs/msg/Odometry", "hardware: the true hip pose and velocity")
+SENSOR_TOPICS = (HW_JOINT_STATES, IMU, *FOOT_WRENCHES)
+HARDWARE_TOPICS = (*SENSOR_TOPICS, EFFORT_COMMANDS, TRUTH_JOINT_STATES, *TRUTH_EVENT_TOPICS.values(), TRUTH_ODOM)
+
+
 # services (all on the simulator node)
 SWITCH_CONTROLLER = "/slip/switch_controller"  # rcl_interfaces/srv/SetParameters (see switch.py)
 RESET = "/slip/reset"  # std_srvs/srv/Trigger

@@ -9,6 +9,7 @@ A configuration file has a ``model`` key and sections::
     integrator: {step: ..., control_mode: continuous|sampled, control_period: ...}
     sensors: {...}               # biped only, optional: the sensor models (docs/sensing.md)
     estimator: {...}             # biped only, optional: the state estimator's settings
+    interface: truth             # biped only: truth (default) | hardware (docs/hardware.md)
 
 Angles are degrees in files (keys end in ``_deg``), radians in code. ``--set KEY=VALUE`` overrides a key
 in whichever section holds it (keys are unique across sections). Every problem raises
@@ -37,6 +38,9 @@ SECTIONS = ("physical", "control", "guess", "integrator", "sensors", "estimator"
 #: the optional sections of a run from sensors (the registry's ``sensors`` / ``estimator`` dataclasses)
 SENSING_SECTIONS = ("sensors", "estimator")
 INTEGRATOR_KEYS = ("step", "control_mode", "control_period", "max_phase_time")
+#: what the simulator node publishes to the control layers: the model's state (``truth``), or what a
+#: ros2_control robot's sensors give, through the state estimator (``hardware``; the biped)
+INTERFACES = ("truth", "hardware")
 
 
 def config_dir() -> Path:
@@ -65,6 +69,7 @@ class ModelConfig:
     #: (both are built then, missing keys at their defaults), else None: the layers read the truth
     sensors: Any = None
     estimator: Any = None
+    interface: str = "truth"  # one of INTERFACES
 
 
 def _parse_value(text: str) -> object:
@@ -130,8 +135,11 @@ def load_config(
     if model is not None and file_model != model:
         raise ConfigError(f"{where}: is a {file_model} configuration, not {model}")
     for key in data:
-        if key != "model" and key not in SECTIONS:
-            raise ConfigError(f"{where}: unknown section {key!r}; allowed: model, {', '.join(SECTIONS)}")
+        if key not in ("model", "interface") and key not in SECTIONS:
+            raise ConfigError(f"{where}: unknown section {key!r}; allowed: model, interface, {', '.join(SECTIONS)}")
+    interface = data.get("interface", "truth")
+    if interface not in INTERFACES:
+        raise ConfigError(f"{where}: interface={interface!r}; allowed: {', '.join(INTERFACES)}")
     sections: dict[str, dict[str, object]] = {}
     for name in SECTIONS:
         value = data.get(name) or {}
@@ -176,13 +184,16 @@ def load_config(
             control = None
         integrator = _integrator(sections["integrator"], where)
         sensing: list[Any] = [None, None]
-        if spec.sensors is not None and spec.estimator is not None and any(sections[s] for s in SENSING_SECTIONS):
+        if interface == "hardware" and spec.sensors is None:
+            raise ConfigError(f"{where}: interface=hardware: {file_model} has no sensor models (the biped has)")
+        if spec.sensors is not None and spec.estimator is not None and (
+                interface == "hardware" or any(sections[s] for s in SENSING_SECTIONS)):
             sensing = [from_mapping(spec.sensors, sections["sensors"], f"{where} [sensors]"),
                        from_mapping(spec.estimator, sections["estimator"], f"{where} [estimator]")]
     except ParameterError as exc:
         raise ConfigError(str(exc)) from None
-    raw = {"model": file_model, **{name: sections[name] for name in SECTIONS}}
-    return ModelConfig(file_model, physical, control, guess, integrator, where, raw, *sensing)
+    raw = {"model": file_model, "interface": interface, **{name: sections[name] for name in SECTIONS}}
+    return ModelConfig(file_model, physical, control, guess, integrator, where, raw, sensing[0], sensing[1], interface)
 
 
 def _integrator(section: Mapping[str, object], where: str) -> IntegratorSettings:

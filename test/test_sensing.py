@@ -19,7 +19,7 @@ from slip_sim.config import ConfigError, load_config
 from slip_sim.models import registry
 from slip_sim.params import from_mapping
 from slip_sim.runtime.offline import run_layered, run_sensed
-from slip_sim.runtime.sensors import BipedSensorParameters, BipedSensors
+from slip_sim.runtime.sensors import BipedSensorParameters, BipedSensors, pitch_quaternion
 
 from support import CONFIG, ROOT, build
 
@@ -67,7 +67,14 @@ def test_with_ideal_sensors_the_run_follows_the_truth_run() -> None:
     assert abs(truth.strides[-1].mean_speed - run.result.strides[-1].mean_speed) < 3e-3
     detected = [e.tick for e in run.estimated_events if e.kind == "touchdown"]
     true_ticks = [math.ceil(e.time / 1e-3) for e in run.result.events if e.kind == "touchdown"]
-    assert detected == true_ticks[:len(detected)]
+    assert detected[0] == 0  # the touchdown the run starts at, reported by the first update
+    assert detected[1:] == true_ticks[:len(detected) - 1]
+    strides = [e for e in run.estimated_events if e.kind == "stride"]
+    assert len(strides) == 9  # the run ends at the 10th true section, before the tick that detects it
+    for estimated, true in zip(strides, run.result.strides, strict=False):
+        assert abs(estimated.stride_time - true.stride_time) <= 1e-3 + 1e-12  # detected on the tick grid
+        assert abs(estimated.stride_length - true.stride_length) < 5e-3
+        assert abs(estimated.hip_work - true.hip_work) < 0.05 * abs(true.hip_work) + 1.0
 
 
 def test_noisy_sensing_is_seeded_and_deterministic() -> None:
@@ -157,14 +164,14 @@ def test_bad_readings_are_rejected_counted_and_the_last_estimate_held() -> None:
     y = np.array([0.0, 0.85, 0.17, 1.94, 1.78, 3.75, -0.9, 0.5, -1.0, 2.0])
     good = sensors.measure(0, y, (0.85, 0.9), (-0.4, 0.0), (900.0, 0.0))
     with pytest.raises(ValueError, match="first sensor reading is unusable"):
-        estimator.update(dataclasses.replace(good, pitch=math.nan), 0)
+        estimator.update(dataclasses.replace(good, orientation=(0.0, math.nan, 0.0, 1.0)), 0)
     first, _ = estimator.update(good, 0)
     held, events = estimator.update(dataclasses.replace(good, stamp=1, foot_forces=(math.inf, 0.0)), 1)
     assert held == first and events == []
-    stale, _ = estimator.update(dataclasses.replace(good, pitch=0.3), 2)  # stamp 0 again: stale
+    stale, _ = estimator.update(dataclasses.replace(good, orientation=pitch_quaternion(0.3)), 2)  # stamp 0: stale
     assert stale == first
     assert estimator.rejected == {"not finite": 2, "stale": 1}
-    fresh, _ = estimator.update(dataclasses.replace(good, stamp=3, pitch=0.3), 3)
+    fresh, _ = estimator.update(dataclasses.replace(good, stamp=3, orientation=pitch_quaternion(0.3)), 3)
     assert fresh.alpha == 0.3
 
 

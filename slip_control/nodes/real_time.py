@@ -4,7 +4,11 @@ the state it answers. Run several under different names (``--ros-args -r __node:
 at runtime (e.g. without / with speed feedback).
 
 ``activation_ramp_ticks`` (default 0): after each activation, blend from the torque the robot applied
-(the state's hip ``effort``) to the law's over this many ticks (:mod:`slip_control.laws.bumpless`)."""
+(the state's hip ``effort``) to the law's over this many ticks (:mod:`slip_control.laws.bumpless`).
+
+``command_interface`` (read-only, default ``slip``): ``effort_controller`` sends the torques the way a
+ros2_control robot takes them, std_msgs/Float64MultiArray ``[left_hip, right_hip]`` on
+``/effort_controller/commands`` (a forward_command_controller; ``interface: hardware``)."""
 
 from __future__ import annotations
 
@@ -15,13 +19,19 @@ from lifecycle_msgs.msg import State
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 from slip_control.laws.biped import RealTimeLaw
 from slip_control.laws.bumpless import MAX_RAMP_TICKS, ActivationRamp
 from slip_control.nodes.layer_node import LayerNode, run_layer
 from slip_msgs_py import biped_wire as wire
+from slip_msgs_py import hardware_wire as hw
 from slip_msgs_py import topics
+from slip_sim.config import ConfigError
 from slip_sim.params import ParameterError
+
+#: ``command_interface``: where the torques go
+COMMAND_INTERFACES = ("slip", "effort_controller")
 
 
 class RealTimeNode(LayerNode):
@@ -32,6 +42,7 @@ class RealTimeNode(LayerNode):
         self.law = RealTimeLaw()
         self.ramp = ActivationRamp(0)
         self.command: JointState | None = None
+        self.effort: Float64MultiArray | None = None
         super().__init__(name)
         self.declare_parameter("activation_ramp_ticks", 0, ParameterDescriptor(
             description="after each activation, blend from the applied hip torque to the law's over this many "
@@ -57,7 +68,16 @@ class RealTimeNode(LayerNode):
             self.ramp.restart()
 
     def make_interfaces(self) -> None:
-        self.pub = self.create_publisher(JointState, topics.HIP_TORQUE_CMD.name, topics.RELIABLE)
+        interface = self.declare_parameter("command_interface", "slip", ParameterDescriptor(
+            description="slip: stamped JointState on /slip/hip_torque_cmd; effort_controller: Float64MultiArray "
+            "[left_hip, right_hip] on /effort_controller/commands (a ros2_control robot)", read_only=True)).value
+        if interface not in COMMAND_INTERFACES:
+            raise ConfigError(f"command_interface:={interface}: allowed {', '.join(COMMAND_INTERFACES)}")
+        self.to_effort_controller = interface == "effort_controller"
+        if self.to_effort_controller:
+            self.pub_effort = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS.name, topics.RELIABLE)
+        else:
+            self.pub = self.create_publisher(JointState, topics.HIP_TORQUE_CMD.name, topics.RELIABLE)
         self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_state, topics.NEWEST_ONLY)
 
     def _on_state(self, msg: JointState) -> None:
@@ -69,6 +89,10 @@ class RealTimeNode(LayerNode):
             self.get_logger().error(str(exc))
             return
         torques = self.ramp.apply(wire.applied_torques(msg), self.law.torques(obs, refs))
+        if self.to_effort_controller:
+            self.effort = hw.effort_command(torques, self.effort)
+            self.pub_effort.publish(self.effort)
+            return
         self.command = wire.command_message(msg.header.stamp, torques, self.command)
         self.pub.publish(self.command)
 

@@ -19,7 +19,7 @@ from pathlib import Path
 from slip_sim.cli.common import OneLineParser, fail
 from slip_sim.config import ConfigError, config_dir, load_config
 from slip_sim.models.registry import MODEL_SPECS
-from slip_sim.ros.bringup import PROG, ROLES, Bringup, ExtraLayer, default_layers, outside_the_run
+from slip_sim.ros.bringup import PROG, Bringup, ExtraLayer, default_layers, outside_the_run, roles_of
 from slip_sim.ros.launch import MAX_DOMAIN_ID
 from slip_sim.ros.one_leg_bringup import ONE_LEG_ROLES, SlipBringup
 
@@ -101,7 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.domain_id is not None and not 0 <= args.domain_id <= MAX_DOMAIN_ID:  # (ROS_DOMAIN_ID: checked at start)
         fail(PROG, f"--domain-id {args.domain_id}: must be in [0, {MAX_DOMAIN_ID}]")
     one_leg = MODEL_SPECS[config.model].legs == 1  # Trunk-SLIP / actuated-SLIP: only a real-time layer
-    roles = ONE_LEG_ROLES if one_leg else ROLES
+    roles = ONE_LEG_ROLES if one_leg else roles_of(config)
     if one_leg:
         layers = ["real_time"] if args.layers is None else [x.strip() for x in args.layers.split(",") if x.strip()]
         bad = [x for x in layers if x not in ONE_LEG_ROLES]
@@ -109,9 +109,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             fail(PROG, f"--layers: {config.model} has only the real_time layer; got {bad}")
     else:
         layers = default_layers(config) if args.layers is None else [x.strip() for x in args.layers.split(",") if x]
-        bad = [x for x in layers if x not in ROLES]
+        bad = [x for x in layers if x not in roles]
         if bad:
-            fail(PROG, f"--layers: unknown layer(s) {bad}; allowed: {', '.join(ROLES)}")
+            fail(PROG, f"--layers: unknown layer(s) {bad}; allowed: {', '.join(roles)}")
     extra, schedule = _extra_layers_and_schedule(args, roles, layers)
     for warning in outside_the_run(args, schedule):
         print(f"{PROG}: warning: {warning}", file=sys.stderr)

@@ -1,5 +1,6 @@
 """``slip-record``: the recorder node. Raw (serialized) subscriptions to every slip topic, ``/clock``
-and ``/parameter_events``, written byte for byte to a rosbag2 bag by :class:`slip_sim.bags.writer.BagRecorder`
+and ``/parameter_events`` (and the sensor, command and truth topics when the ``config`` has
+``interface: hardware``), written byte for byte to a rosbag2 bag by :class:`slip_sim.bags.writer.BagRecorder`
 (``rclpy.serialization.serialize_message`` would add trailing bytes to JointState that rosbags rejects).
 On shutdown (SIGINT/SIGTERM) the bag is closed and the per-topic counts are logged."""
 
@@ -22,6 +23,7 @@ from rclpy.subscription import Subscription
 from slip_msgs_py import topics
 from slip_sim.bags.errors import RecordingError
 from slip_sim.bags.writer import BagRecorder
+from slip_sim.config import ConfigError, load_config
 from slip_sim.nodes.node_main import run_node, stop_requested
 from slip_sim.nodes.recorder_watch import RECORDER_NODE
 
@@ -52,7 +54,9 @@ class RecorderNode(Node):
             custom = {"slip_biped.config_path": config, "slip_biped.config": Path(config).read_text()}
         self.recorder = BagRecorder(output, str(self.get_parameter("storage").value), custom).__enter__()
         self.subscriptions_by_topic: dict[str, Subscription] = {}
-        for topic in (*topics.ALL_TOPICS, topics.PARAMETER_EVENTS):
+        hardware = bool(config) and load_config(config).interface == "hardware"
+        recorded = (*topics.ALL_TOPICS, *(topics.HARDWARE_TOPICS if hardware else ()), topics.PARAMETER_EVENTS)
+        for topic in recorded:
             self.recorder.add_topic(topic.name, topic.type_name)
             msg_type = get_message(topic.type_name)
             qos = topics.LATCHED_HISTORY if topic.latched else RECORD_QOS
@@ -129,7 +133,7 @@ def spin_then_drain(node: RecorderNode, quiet: float = 0.5, limit: float = 60.0)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return run_node("slip-record", RecorderNode, spin_then_drain, (RecordingError, OSError), argv,
+    return run_node("slip-record", RecorderNode, spin_then_drain, (RecordingError, ConfigError, OSError), argv,
                     RecorderNode.finish, own_signals=True)
 
 

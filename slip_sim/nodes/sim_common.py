@@ -28,6 +28,7 @@ from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
@@ -142,24 +143,29 @@ class SimulatorBase(Node):
         except SwitchError as exc:
             raise ConfigError(f"switch_schedule: {exc}") from None
 
-    def _create_switcher(self, model: str) -> None:
-        """The controller manager for the layer nodes of ``model``'s wire schema."""
-        self.switcher = LayerSwitcher(self, self.LAYER_ROLES, model,
+    def _create_switcher(self, model: str, roles: tuple[str, ...] | None = None) -> None:
+        """The controller manager for the layer nodes of ``model``'s wire schema (``roles``: default
+        ``LAYER_ROLES``)."""
+        self.switcher = LayerSwitcher(self, roles or self.LAYER_ROLES, model,
                                       lambda: wire.seconds_to_ns(self.plant.t) if hasattr(self, "plant") else 0)
         self.switcher.serve(SetParameters, topics.SWITCH_CONTROLLER, self._on_switch)
         self.pending_switch: PendingSwitch | None = None
         self.last_switch: PendingSwitch | None = None
         self.tick_changes: deque[float] = deque(maxlen=TICK_CHANGE_HISTORY)
 
-    def _create_common_interfaces(self) -> None:
-        """The publishers, subscriptions and services both simulators have, and the command bookkeeping."""
+    def _create_common_interfaces(self, truth_only: bool = False) -> None:
+        """The publishers, subscriptions and services both simulators have, and the command bookkeeping.
+        ``truth_only`` (``interface: hardware``): the state and events go to ``/slip/truth/...``, for
+        evaluation; the control layers get the estimator's instead."""
         self.clock_msg = Clock()
         self.state_msg: JointState | None = None
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK.name, topics.CLOCK_QOS)
-        self.pub_state = self.create_publisher(JointState, topics.JOINT_STATES.name, topics.RELIABLE)
+        state_topic = topics.TRUTH_JOINT_STATES if truth_only else topics.JOINT_STATES
+        event_topics = topics.TRUTH_EVENT_TOPICS if truth_only else topics.EVENT_TOPICS
+        self.pub_state = self.create_publisher(JointState, state_topic.name, topics.RELIABLE)
         self.pub_events = {
             kind: self.create_publisher(JointState, topic.name, topics.RELIABLE)
-            for kind, topic in topics.EVENT_TOPICS.items()
+            for kind, topic in event_topics.items()
         }
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.RELIABLE)
         self.pub_active = self.create_publisher(DiagnosticStatus, topics.ACTIVE_LAYERS.name, topics.LATCHED)
@@ -364,12 +370,15 @@ class SimulatorBase(Node):
         what is published before matching, so the first tick waits for it). Our own publishers are
         checked here; the other nodes' ones (the layers' commands and references) by the recorder's
         report of its matched publishers against the publishers this node sees in the graph."""
-        need_rt = 2 if self.switcher.active["real_time"] else 1
-        if not (self.pub_clock.get_subscription_count() >= 1
-                and self.pub_state.get_subscription_count() >= need_rt
-                and all(p.get_subscription_count() >= 1 for p in self.pub_events.values())):
+        if not all(p.get_subscription_count() >= n for p, n in self._recorded_publishers()):
             return False
         return self.recorder.has_matched(self)
+
+    def _recorded_publishers(self) -> list[tuple[Publisher, int]]:
+        """Our publishers the first tick waits for, each with the subscriptions it needs (the recorder's;
+        the state's also the active real-time layer's)."""
+        need_rt = 2 if self.switcher.active["real_time"] else 1
+        return [(self.pub_clock, 1), (self.pub_state, need_rt), *((p, 1) for p in self.pub_events.values())]
 
     def run(self, executor: Executor) -> None:
         self.executor_ = executor

@@ -9,6 +9,13 @@ applies it at the tick boundary. With no active real-time layer, or when its com
 within ``watchdog_timeout`` (wall seconds), the safe policy holds: hip torques ``u = -b q_hip_dot``
 (a passive joint damper, ``b = safe_hip_damping``), reported on ``/diagnostics``.
 
+With ``interface: hardware`` in the config it is a ros2_control robot instead: it publishes only what
+the sensor models (``sensors`` section) give, on ``/joint_states``, ``/imu/data`` and the feet's
+``/*_foot/wrench`` (:mod:`slip_msgs_py.hardware_wire`), takes the hip efforts on
+``/effort_controller/commands`` (unstamped: in lockstep the first command after a tick's sensors is
+that tick's), and puts its state and exact events under ``/slip/truth/`` for evaluation only. The state
+estimator (``slip-estimator``) then publishes the control layers' topics and holds the references.
+
 Services: ``/slip/switch_controller`` (see :mod:`slip_sim.nodes.switching`), ``/slip/pause``
 (std_srvs/SetBool), ``/slip/reset`` (std_srvs/Trigger), ``/slip/perturb`` (rcl_interfaces/SetParameters:
 ``d_speed`` m/s, ``d_trunk_angle_deg``, ``d_trunk_rate_deg_s``, applied at the next Poincare section).
@@ -23,14 +30,17 @@ from collections.abc import Mapping, Sequence
 from typing import ClassVar
 
 from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from rclpy.publisher import Publisher
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64, Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from slip_control.laws.biped import BipedReferences, LayeredController
 from slip_msgs_py import biped_wire as wire
+from slip_msgs_py import hardware_wire as hw
 from slip_msgs_py import topics
 from slip_msgs_py.markers import BipedGeometry, biped_markers
 from slip_sim.config import ConfigError
@@ -38,8 +48,9 @@ from slip_sim.models import registry
 from slip_sim.nodes.node_main import run_node
 from slip_sim.nodes.sim_common import NODE_NAME as NODE_NAME  # the same node name for every model
 from slip_sim.nodes.sim_common import SimulatorBase, destroy_switcher, spin_simulator, stride_extras
-from slip_sim.nodes.switching import ROLES, SwitchError
+from slip_sim.nodes.switching import ESTIMATOR_ROLE, ROLES, SwitchError
 from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
+from slip_sim.runtime.sensors import BipedSensors
 
 
 class SimulatorNode(SimulatorBase):
@@ -86,10 +97,14 @@ class SimulatorNode(SimulatorBase):
         self.biped = registry.build(self.config)
         self.geometry = BipedGeometry.from_parameters(self.biped.params)
         self.initial_section = registry.to_internal(self.biped, self.config.guess)
-        self._create_switcher("biped")
+        self.hardware = self.config.interface == "hardware"
+        self._create_switcher("biped", (*ROLES, ESTIMATOR_ROLE) if self.hardware else None)
 
-        self._create_common_interfaces()
-        self.pub_odom = self.create_publisher(Odometry, topics.ODOM.name, topics.RELIABLE)
+        self._create_common_interfaces(truth_only=self.hardware)
+        if self.hardware:
+            self._create_hardware_interfaces()
+        odom = topics.TRUTH_ODOM if self.hardware else topics.ODOM
+        self.pub_odom = self.create_publisher(Odometry, odom.name, topics.RELIABLE)
         self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS.name, topics.RELIABLE)
         self.pub_safety = self.create_publisher(JointState, topics.SAFETY.name, topics.RELIABLE)
         self.safe_mode = False
@@ -109,9 +124,24 @@ class SimulatorNode(SimulatorBase):
         self._reset_plant()
         self.publish_active_layers()
 
+    def _create_hardware_interfaces(self) -> None:
+        """``interface: hardware``: the sensor topics and the effort command of a ros2_control robot."""
+        self.pub_joints = self.create_publisher(JointState, topics.HW_JOINT_STATES.name, topics.RELIABLE)
+        self.pub_imu = self.create_publisher(Imu, topics.IMU.name, topics.RELIABLE)
+        self.pub_wrenches = [self.create_publisher(WrenchStamped, t.name, topics.RELIABLE)
+                             for t in topics.FOOT_WRENCHES]
+        self.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS.name, self._on_effort, topics.RELIABLE)
+        p = self.config.sensors
+        self.imu_variances = (p.pitch_noise ** 2, p.gyro_noise ** 2, p.accel_noise ** 2)
+        self.sensor_msgs: tuple[JointState | None, Imu | None, WrenchStamped | None, WrenchStamped | None] = (
+            None, None, None, None)
+        self.sensor_stamp = 0  # the tick whose sensors went out last: an effort command arriving now answers it
+
     # ---------------------------------------------------------------------------------- state
     def _start_plant(self) -> None:
         self.plant = BipedPlant(self.biped, self.initial_section, self.period)
+        if self.config.interface == "hardware":  # a new, seeded sensor suite per run (deterministic)
+            self.sensors = BipedSensors(self.config.sensors, self.period, self.biped.params.gravity)
         controller: LayeredController = self.config.control.controller()
         controller.set_memory([float(v) for v in self.initial_section[7:]])
         self.refs = BipedReferences(
@@ -125,10 +155,25 @@ class SimulatorNode(SimulatorBase):
         try:
             stamp, u_l, u_r = wire.command_from(msg)
         except wire.WireError as exc:
-            self.rejected_commands += 1
-            if self.rejected_commands == 1 or self.rejected_commands % 1000 == 0:  # at most ~1/s at 1 kHz
-                self._diagnostic(DiagnosticStatus.WARN, f"rejected command: {exc}", rejected=self.rejected_commands)
+            self._reject_command(exc)
             return
+        self._accept_command(stamp, u_l, u_r)
+
+    def _on_effort(self, msg: Float64MultiArray) -> None:
+        """``interface: hardware``: an effort command answers the tick whose sensors went out last."""
+        try:
+            u_l, u_r = hw.effort_from(msg)
+        except wire.WireError as exc:
+            self._reject_command(exc)
+            return
+        self._accept_command(self.sensor_stamp, u_l, u_r)
+
+    def _reject_command(self, exc: Exception) -> None:
+        self.rejected_commands += 1
+        if self.rejected_commands == 1 or self.rejected_commands % 1000 == 0:  # at most ~1/s at 1 kHz
+            self._diagnostic(DiagnosticStatus.WARN, f"rejected command: {exc}", rejected=self.rejected_commands)
+
+    def _accept_command(self, stamp: int, u_l: float, u_r: float) -> None:
         limit = self.max_torque
         if abs(u_l) > limit or abs(u_r) > limit:
             self.saturated_commands += 1
@@ -148,8 +193,28 @@ class SimulatorNode(SimulatorBase):
         self.reference_updates[layer][wire.stamp_ns(msg.header.stamp)] = values
 
     # ------------------------------------------------------------------------------- the loop
+    def _publish_sensors(self, stamp: int, lengths: tuple[float, float], rates: tuple[float, float],
+                         forces: tuple[float, float]) -> None:
+        """``interface: hardware``: the tick's sensor readings (stamped with the time they were taken)."""
+        readings = self.sensors.read(self.plant.tick, self.plant.y, lengths, rates, forces, self.last_torques)
+        taken = wire.seconds_to_ns(readings.stamp * self.period)
+        joints, imu, left, right = self.sensor_msgs
+        joints = hw.joint_states_message(taken, readings, joints)
+        imu = hw.imu_message(taken, readings, self.imu_variances, imu)
+        left = hw.wrench_message(taken, readings.foot_forces[0], 0, left)
+        right = hw.wrench_message(taken, readings.foot_forces[1], 1, right)
+        self.sensor_msgs = (joints, imu, left, right)
+        self.sensor_stamp = stamp
+        self.pub_joints.publish(joints)
+        self.pub_imu.publish(imu)
+        self.pub_wrenches[0].publish(left)
+        self.pub_wrenches[1].publish(right)
+
     def _publish_state(self, stamp: int) -> None:
         lengths, rates, forces = self.plant.leg_readings()
+        if self.hardware:  # the estimator holds the references; ours follow its updates, for the record
+            self._apply_arrived_updates()
+            self._publish_sensors(stamp, lengths, rates, forces)
         msg = wire.state_message(stamp, self.plant.y, self.plant.stance_leg,
                                  wire.LegReadings(lengths, rates, forces), self.last_torques, self.refs,
                                  self.state_msg)
@@ -245,8 +310,9 @@ class SimulatorNode(SimulatorBase):
 
     def _await_layer(self, layer: str, stamp: int) -> None:
         """Wait for the active ``layer``'s update answering the event ``stamp``; apply it.
-        (Real-time mode does not wait: updates are applied at the tick they arrive.)"""
-        if not self.switcher.active[layer] or self.mode == "real_time":
+        (Real-time mode does not wait: updates are applied at the tick they arrive; neither does the
+        hardware interface: the estimator waits for the layers, answering its own events.)"""
+        if not self.switcher.active[layer] or self.mode == "real_time" or self.hardware:
             return
         updates = self.reference_updates[layer]
         if not self.spin_until(lambda: stamp in updates, self.watchdog * 20):
@@ -264,12 +330,23 @@ class SimulatorNode(SimulatorBase):
         elif event.kind == "fall":
             self._report_fall(event)
 
-    def _pace(self) -> None:
-        """Real-time mode: apply arrived reference updates, then wait for the tick's wall-clock time."""
+    def _apply_arrived_updates(self) -> None:
         for layer in ("stride", "event"):
             updates = self.reference_updates[layer]
             for stamp in sorted(updates):
                 self._apply_updates(updates.pop(stamp))
+
+    def _recorded_publishers(self) -> list[tuple[Publisher, int]]:
+        if not self.hardware:
+            return super()._recorded_publishers()
+        sensors = [self.pub_joints, self.pub_imu, *self.pub_wrenches]  # the recorder, and the estimator if active
+        need = 2 if self.switcher.active[ESTIMATOR_ROLE] else 1
+        return [(self.pub_clock, need), (self.pub_state, 1), *((p, 1) for p in self.pub_events.values()),
+                *((p, need) for p in sensors)]
+
+    def _pace(self) -> None:
+        """Real-time mode: apply arrived reference updates, then wait for the tick's wall-clock time."""
+        self._apply_arrived_updates()
         now = time.monotonic()
         if self.wall_start is None or now - (self.wall_start + self.plant.tick * self.period) > 10 * self.period:
             if self.wall_start is not None:  # more than 10 ticks late: re-anchor instead of a catch-up burst

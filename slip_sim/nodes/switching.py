@@ -48,8 +48,11 @@ from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import topics
 
 ROLES = ("real_time", "event", "stride")
+#: the role of the state estimator (``interface: hardware``): one more layer the manager switches
+ESTIMATOR_ROLE = "estimator"
 #: the node name of each role in a standard bring-up (tests, bench, slip-bringup)
-DEFAULT_LAYER_NODES = {"real_time": "slip_real_time", "event": "slip_event_layer", "stride": "slip_stride_layer"}
+DEFAULT_LAYER_NODES = {"real_time": "slip_real_time", "event": "slip_event_layer", "stride": "slip_stride_layer",
+                       ESTIMATOR_ROLE: "slip_estimator"}
 BEST_EFFORT, STRICT = 1, 2
 #: wall seconds to wait for a layer node's lifecycle service to appear, and for its answer
 SERVICE_TIMEOUT = 3.0

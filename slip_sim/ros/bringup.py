@@ -28,6 +28,8 @@ from slip_sim.errors import EXIT_FAILED, EXIT_USAGE
 
 PROG = "slip-bringup"
 ROLES = ("real_time", "event", "stride")
+#: ``interface: hardware`` adds the state estimator
+HARDWARE_ROLES = (*ROLES, "estimator")
 #: a ROS node name (no namespace)
 NODE_NAME_PATTERN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -106,9 +108,14 @@ def format_row(r: StrideRow) -> str:
             f"{d(r.refs[0]):7.3f} {d(r.refs[1]):7.3f} {r.refs[2]:6.3f}")
 
 
+def roles_of(config: object) -> tuple[str, ...]:
+    """The layer roles of a biped configuration (``interface: hardware``: with the estimator)."""
+    return HARDWARE_ROLES if getattr(config, "interface", "truth") == "hardware" else ROLES
+
+
 def default_layers(config: object) -> list[str]:
     control = config.control  # type: ignore[attr-defined]
-    layers = ["real_time"]
+    layers = ["estimator", "real_time"] if roles_of(config) == HARDWARE_ROLES else ["real_time"]
     if control.transition_regulator:
         layers.append("event")
     if control.speed_regulator:
@@ -185,8 +192,11 @@ class Bringup:
         from slip_sim.ros.launch import node_command
 
         for layer in self.extra_layers:
+            parameters: dict[str, object] = {"config": str(self.path)}
+            if layer.role == "real_time" and roles_of(self.config) == HARDWARE_ROLES:
+                parameters["command_interface"] = "effort_controller"
             group.start(layer.name, node_command(self.layer_module(layer.role), name=layer.name,
-                                                 parameters={"config": str(self.path)},
+                                                 parameters=parameters,
                                                  params_file=layer.params_file))
 
     def banner(self, reason: str, log_dir: Path) -> None:
@@ -327,7 +337,8 @@ class Bringup:
                         print(self.switch_line(status), flush=True)
 
             node.create_subscription(JointState, topics.STRIDE.name, on_stride, topics.RELIABLE)
-            node.create_subscription(JointState, topics.FALL.name, on_fall, topics.RELIABLE)
+            for fall in (topics.FALL, topics.TRUTH_EVENT_TOPICS["fall"]):  # a robot's estimator reports none
+                node.create_subscription(JointState, fall.name, on_fall, topics.RELIABLE)
             node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, on_diagnostics, topics.RELIABLE)
             ros_client.pause(node, False)
             started = time.monotonic()

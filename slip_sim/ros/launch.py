@@ -69,6 +69,7 @@ NODE_MODULES = {
     "real_time": "slip_control.nodes.real_time",
     "event": "slip_control.nodes.event_layer",
     "stride": "slip_control.nodes.stride_layer",
+    "estimator": "slip_control.nodes.estimator",
 }
 
 
@@ -101,15 +102,24 @@ def start_system(
     simulator_parameters: Mapping[str, object] | None = None,
 ) -> None:
     """Start the simulator and the layer nodes of ``roles`` (default: all), each with its default node
-    name (:data:`slip_sim.nodes.switching.DEFAULT_LAYER_NODES`) and ``config`` for its defaults."""
-    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ROLES
+    name (:data:`slip_sim.nodes.switching.DEFAULT_LAYER_NODES`) and ``config`` for its defaults.
+
+    With ``interface: hardware`` in ``config`` all roles include the estimator (given the simulator's
+    ``control_period`` and ``mode``), and the real-time layer sends to ``/effort_controller/commands``."""
+    from slip_sim.config import load_config
+    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ESTIMATOR_ROLE, ROLES
 
     parameters: dict[str, object] = {"config": str(config)}
     parameters.update(simulator_parameters or {})
+    hardware = load_config(config).interface == "hardware"
+    layer_parameters: dict[str, dict[str, object]] = {}
+    if hardware:
+        layer_parameters = {"real_time": {"command_interface": "effort_controller"}, ESTIMATOR_ROLE: {
+            key: parameters[key] for key in ("control_period", "mode") if key in parameters}}
     group.start("simulator", node_command(NODE_MODULES["simulator"], parameters=parameters))
-    for role in roles if roles is not None else ROLES:
+    for role in roles if roles is not None else (*ROLES, *((ESTIMATOR_ROLE,) if hardware else ())):
         group.start(role, node_command(NODE_MODULES[role], name=DEFAULT_LAYER_NODES[role],
-                                       parameters={"config": str(config)}))
+                                       parameters={"config": str(config), **layer_parameters.get(role, {})}))
 
 
 def _ros_value(value: object) -> str:

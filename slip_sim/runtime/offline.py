@@ -147,21 +147,23 @@ def run_sensed(
     truth: every tick the sensors read the plant, the estimator updates, its events go to the upper
     layers and its observation to the real-time law."""
     plant = BipedPlant(biped, section, period)
-    start_layers(controller, plant, np.asarray(section, dtype=float)[7:])
-    suite = BipedSensors(sensors, period, biped.params.gravity)
+    controller.set_memory([float(v) for v in np.asarray(section, dtype=float)[7:]])  # the estimator reports the
+    suite = BipedSensors(sensors, period, biped.params.gravity)  # touchdown the run starts at (its first update)
     state_estimator = BipedEstimator(estimator, biped.params, period)
     run = SensedRun(RunResult())
+    applied = [(0.0, 0.0)]  # the hip torques over the last tick (what the drives report)
 
     def command(truth: BipedObservation) -> tuple[float, float]:
         lengths, rates, forces = plant.leg_readings()
-        readings = suite.read(plant.tick, plant.y, lengths, rates, forces)
+        readings = suite.read(plant.tick, plant.y, lengths, rates, forces, applied[0])
         obs, events = state_estimator.update(readings, plant.tick)
         for event in events:
             dispatch_estimated(controller, event)
         run.estimated_events += events
         if keep_observations:
             run.observations.append((plant.tick, obs, truth))
-        return controller.torques(obs)
+        applied[0] = controller.torques(obs)
+        return applied[0]
 
     run.result = run_ticks(plant, command, strides, perturbations)
     return run

@@ -16,6 +16,8 @@ message conventions (REP-103 quaternions, ros2_control topics) belong to the ROS
 * **Foot force** per leg: the shank's spring force along the leg (0 off the ground) plus white noise.
 * **Leg length** per leg (a series-elastic deflection encoder): the hip-foot distance and its rate
   plus white noise (the rest length and 0 off the ground).
+* **Hip effort**: the torque the drives applied over the last tick (a drive reports its commanded
+  current; no noise modelled).
 
 Zero noise, bias and latency (the defaults) give the truth exactly.
 """
@@ -79,6 +81,19 @@ def quantised(angle: float, counts_per_revolution: float) -> float:
     return round(angle / step) * step
 
 
+def pitch_quaternion(pitch: float) -> tuple[float, float, float, float]:
+    """The orientation (x, y, z, w) of a rotation by ``pitch`` about +y (REP-103: x forward, z up;
+    leaning forward is positive), as an IMU reports its attitude."""
+    return (0.0, math.sin(0.5 * pitch), 0.0, math.cos(0.5 * pitch))
+
+
+def quaternion_pitch(q: tuple[float, float, float, float]) -> float:
+    """The pitch about +y of an orientation (x, y, z, w): exact for a pure pitch (to rounding, and
+    beyond 90 deg), the Tait-Bryan pitch otherwise."""
+    x, y, z, w = q
+    return math.atan2(2.0 * (w * y - x * z), 1.0 - 2.0 * (y * y + x * x))
+
+
 def specs_key(attribute: str) -> str:
     """The YAML key of a :class:`BipedSensorParameters` attribute."""
     return next(key for key, (name, _) in specs(BipedSensorParameters).items() if name == attribute)
@@ -91,12 +106,19 @@ class BipedReadings:
     stamp: int  # the tick the readings describe (latency: older than the tick they arrive at)
     hip_angles: tuple[float, float]  # q_l, q_r (rad)
     hip_rates: tuple[float, float]  # (rad/s)
-    pitch: float  # alpha from the IMU's attitude output (rad)
+    orientation: tuple[float, float, float, float]  # the IMU's attitude output, quaternion (x, y, z, w)
     pitch_rate: float  # gyro (rad/s)
     specific_force: tuple[float, float]  # accelerometer, trunk frame (forward, up), m/s^2
     foot_forces: tuple[float, float]  # N along each leg, 0 off the ground
     leg_lengths: tuple[float, float]  # m
     leg_rates: tuple[float, float]  # m/s
+    hip_efforts: tuple[float, float] = (0.0, 0.0)  # N m, applied over the tick before ``stamp``
+
+    @property
+    def pitch(self) -> float:
+        """alpha from the IMU's attitude output (rad): computed from the quaternion the IMU sends, so a
+        reading that went through a ROS message is the same bit for bit."""
+        return quaternion_pitch(self.orientation)
 
 
 @dataclass
@@ -121,8 +143,9 @@ class BipedSensors:
         return std * self._rng.standard_normal(n)
 
     def measure(self, tick: int, y: np.ndarray, lengths: tuple[float, float], rates: tuple[float, float],
-                forces: tuple[float, float]) -> BipedReadings:
-        """The readings of the state ``y`` (10-state) and the legs' (lengths, rates, spring forces) at ``tick``."""
+                forces: tuple[float, float], torques: tuple[float, float] = (0.0, 0.0)) -> BipedReadings:
+        """The readings of the state ``y`` (10-state), the legs' (lengths, rates, spring forces) and the
+        hip torques applied over the last tick, at ``tick``."""
         p = self.parameters
         alpha, alpha_dot = float(y[2]), float(y[7])
         q = [quantised(hip_joint_angle(float(y[3]), alpha), p.encoder_counts),
@@ -145,18 +168,19 @@ class BipedSensors:
         length_noise, rate_noise = self._noise(p.leg_length_noise, 2), self._noise(p.leg_rate_noise, 2)
         return BipedReadings(
             tick, (q[0] + float(enc[0]), q[1] + float(enc[1])),
-            (q_dot[0] + float(enc_rate[0]), q_dot[1] + float(enc_rate[1])), pitch, gyro,
+            (q_dot[0] + float(enc_rate[0]), q_dot[1] + float(enc_rate[1])), pitch_quaternion(pitch), gyro,
             (fx * math.cos(alpha) - fz * math.sin(alpha) + float(accel[0]),
              fx * math.sin(alpha) + fz * math.cos(alpha) + float(accel[1])),
             (forces[0] + float(force_noise[0]), forces[1] + float(force_noise[1])),
             (lengths[0] + float(length_noise[0]), lengths[1] + float(length_noise[1])),
-            (rates[0] + float(rate_noise[0]), rates[1] + float(rate_noise[1])))
+            (rates[0] + float(rate_noise[0]), rates[1] + float(rate_noise[1])),
+            (float(torques[0]), float(torques[1])))
 
     def read(self, tick: int, y: np.ndarray, lengths: tuple[float, float], rates: tuple[float, float],
-             forces: tuple[float, float]) -> BipedReadings:
+             forces: tuple[float, float], torques: tuple[float, float] = (0.0, 0.0)) -> BipedReadings:
         """Measure at ``tick`` and return what arrives now: the readings ``latency_ticks`` old (the oldest
         there is while the pipeline fills)."""
-        self._queue.append(self.measure(tick, y, lengths, rates, forces))
+        self._queue.append(self.measure(tick, y, lengths, rates, forces, torques))
         while len(self._queue) > int(self.parameters.latency_ticks) + 1:
             self._queue.popleft()
         return self._queue[0]
