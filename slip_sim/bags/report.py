@@ -26,6 +26,7 @@ from slip_sim.bags.analysis import (
     stability,
     stride_table,
 )
+from slip_sim.bags.estimation import bag_estimation_error
 from slip_sim.bags.reader import read_run, stored_config, stored_model
 from slip_sim.models import registry
 from slip_sim.progress import CountedProgressSink
@@ -106,4 +107,7 @@ def analyze_bag(path: str, bootstrap: int = 400, progress: CountedProgressSink |
         {"stride": rows[r.stride].index, "perturbation": dict(zip(MAP_NAMES, r.perturbation, strict=True)),
          "recovery_strides": r.recovery_strides, "recovery_time_s": r.recovery_time, "overshoot": r.overshoot}
         for r in found.recoveries]
+    error = bag_estimation_error(path)
+    if error is not None:
+        report["estimation"] = error.summary()
     return BagAnalysis(rows, found, report)

@@ -160,10 +160,30 @@ def print_report(rows: list[StrideRecord], report: dict[str, Any]) -> None:
         else:
             print(f"perturbation at stride {r['stride']} ({what}): recovered in {r['recovery_strides']} strides "
                   f"({r['recovery_time_s']:.2f} s); overshoot {over or 'none'}")
+    if "estimation" in report:
+        print_estimation(report["estimation"])
     for problem in report["problems"]:
         print(f"note: {problem}")
     for plot in report.get("plots", []):
         print(f"plot: {plot}")
+
+
+def print_estimation(est: dict[str, Any]) -> None:
+    """The estimator against the truth (a hardware-interface bag from the simulator)."""
+    from slip_sim.bags.estimation import MAX_DELAY
+
+    print(f"estimation error (the estimator's events above against the simulator's truth, {est['strides']} strides; "
+          "estimated - true: mean / rms / max|.|):")
+    units = {"speed_mps": "m/s", "velocity_angle_deg": "deg", "trunk_angle_deg": "deg", "trunk_rate_deg_s": "deg/s",
+             "left_leg_angle_deg": "deg", "right_leg_angle_deg": "deg", "right_leg_rate_deg_s": "deg/s"}
+    rows = [(key, est["section"][key], units[key]) for key in units] + [("mean_speed", est["mean_speed"], "m/s")]
+    for key, s, unit in rows:
+        print(f"  {key:22s} {s['mean']:+10.4g} / {s['rms']:9.4g} / {s['max_abs']:9.4g} {unit}")
+    delays = ", ".join(f"{kind} {s['mean']:.2f} (max {s['max_abs']:.2f})" for kind, s in est["delay_ms"].items())
+    print(f"  detection delay, ms: {delays}")
+    missing = {k: n for k, n in est["unpaired"].items() if n}
+    if missing:
+        print(f"  estimated events with no true one within {MAX_DELAY:g} s: {missing}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

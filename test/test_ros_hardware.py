@@ -1,0 +1,296 @@
+"""``interface: hardware`` with real processes over DDS: the simulator as a ros2_control robot (sensor
+topics in, effort commands out, truth under /slip/truth/), slip-estimator feeding the unchanged control
+layers. In order: the lockstep run equals the offline run from sensors bit for bit; no control node
+reads a truth topic; malformed sensor messages are rejected and reported while the run goes on; a
+deactivated estimator trips the watchdog and the safe policy. And, in this process: NaN and stale
+readings are held and reported by the estimator node."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from slip_msgs_py import biped_wire as wire  # noqa: E402
+from slip_msgs_py import hardware_wire as hw  # noqa: E402
+from slip_msgs_py import topics  # noqa: E402
+from slip_sim.bags.reader import bag_info  # noqa: E402
+from slip_sim.models import registry  # noqa: E402
+from slip_sim.nodes.switching import DEFAULT_LAYER_NODES  # noqa: E402
+from slip_sim.ros import client as ros_client  # noqa: E402
+from slip_sim.ros.launch import ProcessGroup, child_environment, start_system  # noqa: E402
+from slip_sim.runtime.biped_plant import BipedPlant  # noqa: E402
+from slip_sim.runtime.offline import run_sensed  # noqa: E402
+from slip_sim.runtime.sensors import BipedSensors, pitch_quaternion  # noqa: E402
+
+from support import CONFIG, ROOT, build  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+CONFIG_FILE = CONFIG / "biped_hardware.yaml"
+LAYERS = [DEFAULT_LAYER_NODES[role] for role in ("estimator", "real_time", "event", "stride")]
+STRIDES = 4
+SENSOR_KINDS = ("joints", "imu", "left", "right")
+
+
+class Harness:
+    """A client node that records the estimator's and the truth's events and every /diagnostics status."""
+
+    def __init__(self, group: ProcessGroup) -> None:
+        self.group = group
+        self.node = rclpy.create_node("hardware_test_client")
+        self.estimated: list[JointState] = []
+        self.truth: list[JointState] = []
+        self.safety: list[JointState] = []
+        self.statuses: list[dict[str, str]] = []
+        self.node.create_subscription(JointState, topics.STRIDE.name, self.estimated.append, topics.RELIABLE)
+        self.node.create_subscription(JointState, topics.TRUTH_EVENT_TOPICS["stride"].name, self.truth.append,
+                                      topics.RELIABLE)
+        self.node.create_subscription(JointState, topics.SAFETY.name, self.safety.append, topics.RELIABLE)
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, self._on_diagnostics, topics.RELIABLE)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        self.statuses += [{"name": s.name, "message": s.message, **{kv.key: kv.value for kv in s.values}}
+                          for s in msg.status]
+
+    def spin_until(self, ready: object, timeout: float = 90.0) -> None:
+        deadline = time.monotonic() + timeout
+        while not ready():  # type: ignore[operator]
+            assert time.monotonic() < deadline, "timed out waiting for the ROS system"
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def drain(self, quiet: float = 0.5) -> None:
+        end = time.monotonic() + quiet
+        while time.monotonic() < end:
+            rclpy.spin_once(self.node, timeout_sec=0.02)
+
+
+def test_the_estimator_node_holds_and_reports_nan_and_stale_readings() -> None:
+    """In this process (before the system starts): ticks handed to the node's inputs; a NaN IMU reading
+    and a repeated stamp are rejected (counted per reason), the last good estimate goes out for them,
+    never a NaN."""
+    from lifecycle_msgs.msg import Transition
+
+    from slip_control.nodes.estimator import EstimatorNode
+
+    rclpy.init(args=["--ros-args", "-p", f"config:={CONFIG_FILE}", "-p", "mode:=real_time"])
+    try:
+        node = EstimatorNode()
+        for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+            node.apply_transition(transition)
+        published: list[JointState] = []
+        node.pub_state.publish = published.append  # type: ignore[method-assign,assignment]
+        config, sim = build(CONFIG_FILE.name)
+        y = BipedPlant(sim, registry.to_internal(sim, config.guess), 1e-3).state
+        sensors = BipedSensors(config.sensors, 1e-3)
+        ticks = [(0, False), (1, True), (2, False), (2, False)]  # (reading's tick, NaN); tick 2 twice: stale
+        for clock_tick, (tick, nan) in enumerate(ticks):
+            r = sensors.measure(tick, y, (0.9, 0.9), (0.0, 0.0), (0.0, 0.0))
+            if nan:
+                r = dataclasses.replace(r, orientation=(0.0, math.nan, 0.0, 1.0))
+            node._arrive("clock", Clock(clock=wire.to_time(wire.seconds_to_ns(clock_tick * 1e-3))))
+            for kind, msg in zip(SENSOR_KINDS, _sensor_messages(wire.seconds_to_ns(tick * 1e-3), r), strict=True):
+                node._arrive(kind, msg)
+            node.process_ready()
+        assert node.estimator is not None
+        assert node.estimator.rejected == {"not finite": 1, "stale": 1}
+        assert len(published) == 4
+        for msg in published:
+            assert all(math.isfinite(v) for v in (*msg.position, *msg.velocity, *msg.effort))
+        assert list(published[1].position) == list(published[0].position)  # the good estimate, held
+        assert list(published[3].position) == list(published[2].position)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
+@pytest.fixture(scope="module")
+def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Harness]:
+    domain = int(os.environ["ROS_DOMAIN_ID"])
+    log_dir: Path = tmp_path_factory.mktemp("ros_logs")
+    env = child_environment(domain, str(log_dir / "ros"))
+    with ProcessGroup(env, log_dir) as group:
+        # a generous watchdog: on a loaded machine a tick's chain (estimator, upper layer, real-time layer)
+        # must not trip it, or the run is no longer the offline one
+        start_system(group, CONFIG_FILE, simulator_parameters={"watchdog_timeout": 2.0})
+        rclpy.init()
+        harness = Harness(group)
+        try:
+            listing = ros_client.ControllerList(harness.node)
+            assert not listing.wait_listed(LAYERS, 90), listing.latest
+            listing.close()
+            result = ros_client.switch(harness.node, LAYERS)
+            assert result.successful, result.reason
+            yield harness
+        finally:
+            harness.node.destroy_node()
+            rclpy.try_shutdown()
+
+
+def test_hardware_lockstep_run_equals_the_offline_run_from_sensors(system: Harness) -> None:
+    """The truth's sections and the estimator's stride events (stamp, mean speed) are the offline
+    ``run_sensed`` ones with the same seeded sensors: bit for bit but for the ns stamps."""
+    ros_client.pause(system.node, False)
+    system.spin_until(lambda: len(system.truth) >= STRIDES and len(system.estimated) >= STRIDES)
+    ros_client.pause(system.node, True)
+    system.drain()
+    config, sim = build(CONFIG_FILE.name)
+    offline = run_sensed(sim, config.control.controller(), registry.to_internal(sim, config.guess), 1e-3, STRIDES,
+                         config.sensors, config.estimator)
+    assert not offline.result.fallen and len(offline.result.strides) == STRIDES
+    for message, event in zip(system.truth[:STRIDES], offline.result.strides, strict=True):
+        assert wire.stamp_ns(message.header.stamp) * 1e-9 == pytest.approx(event.time, abs=1e-9)
+        np.testing.assert_array_equal(wire.state_from(message), event.state)
+    estimated = [e for e in offline.estimated_events if e.kind == "stride"]
+    for index, (message, detected) in enumerate(zip(system.estimated, estimated, strict=False)):
+        assert wire.stamp_ns(message.header.stamp) == wire.seconds_to_ns(detected.tick * 1e-3)
+        fields = wire.event_fields(message, required=("mean_speed", "stride_time", "hip_work"))
+        assert fields["mean_speed"] == detected.mean_speed
+        assert fields["stride_index"] == index
+    assert len(system.estimated) >= STRIDES - 1
+
+
+def test_no_control_node_reads_a_truth_topic(system: Harness) -> None:
+    """From the ROS graph: the layers read only the estimator's topics, the estimator only sensors."""
+    truth_prefix = topics.TRUTH_NAMESPACE + "/"
+    for name in LAYERS:
+        subscribed = [topic for topic, _ in system.node.get_subscriber_names_and_types_by_node(name, "/")]
+        assert subscribed, name
+        assert not [t for t in subscribed if t.startswith(truth_prefix)], (name, subscribed)
+    estimator_reads = {t for t, _ in system.node.get_subscriber_names_and_types_by_node("slip_estimator", "/")}
+    assert {t.name for t in topics.SENSOR_TOPICS} <= estimator_reads
+    assert topics.JOINT_STATES.name not in estimator_reads
+    publishers = {info.node_name for info in system.node.get_publishers_info_by_topic(topics.JOINT_STATES.name)}
+    assert publishers == {"slip_estimator"}
+    commanders = {info.node_name for info in system.node.get_publishers_info_by_topic(topics.EFFORT_COMMANDS.name)}
+    assert commanders == {"slip_real_time"}
+
+
+def test_malformed_sensor_messages_are_rejected_and_reported(system: Harness) -> None:
+    """A wrong-frame IMU message and a /joint_states with wrong names: counted and reported on
+    /diagnostics by the estimator, and the run goes on undisturbed (no safe policy, no fall)."""
+    imu_pub = system.node.create_publisher(Imu, topics.IMU.name, topics.RELIABLE)
+    joints_pub = system.node.create_publisher(JointState, topics.HW_JOINT_STATES.name, topics.RELIABLE)
+    system.spin_until(lambda: imu_pub.get_subscription_count() >= 1 and joints_pub.get_subscription_count() >= 1)
+    system.drain(1.0)  # the estimator's end of the pairs matches too
+    bad_imu = Imu()
+    bad_imu.header.frame_id = "base_link"
+    bad_joints = JointState(name=["hip"], position=[0.0], velocity=[0.0], effort=[0.0])
+    imu_pub.publish(bad_imu)
+    joints_pub.publish(bad_joints)
+    def reported() -> dict[str, dict[str, str]]:
+        return {s["reason"].split(":")[0]: s for s in system.statuses if s["name"] == "slip_biped/estimator"}
+
+    system.spin_until(lambda: {"imu", "joints"} <= set(reported()), 30)
+    # the first reading repeats while the one-tick latency fills the pipeline: stale, as offline
+    statuses = reported()
+    assert statuses["stale"]["count"] == "1"
+    assert statuses["imu"]["reason"] == "imu: imu: frame 'base_link', expected 'imu_link'"
+    assert statuses["imu"]["count"] == "1" and "rejected sensor message" in statuses["imu"]["message"]
+    assert statuses["joints"]["reason"].startswith("joints: joint_states: expected joints"), statuses
+    strides = len(system.truth)
+    ros_client.pause(system.node, False)
+    system.spin_until(lambda: len(system.truth) >= strides + 1)
+    ros_client.pause(system.node, True)
+    system.drain()
+    assert not system.safety
+
+
+def test_a_deactivated_estimator_trips_the_watchdog_and_the_safe_policy(system: Harness) -> None:
+    """Exactly as a dead real-time layer: no estimate, no command, the simulator's safe policy."""
+    result = ros_client.switch(system.node, deactivate=["slip_estimator"])
+    assert result.successful, result.reason
+    ros_client.pause(system.node, False)
+    system.spin_until(lambda: bool(system.safety), 60)
+    ros_client.pause(system.node, True)
+    fields = wire.event_fields(system.safety[0])
+    assert fields["safe_policy"] == 1.0 and fields["cause"] == 2.0  # the watchdog
+
+
+def _sensor_messages(stamp: int, r: object) -> tuple[JointState, Imu, WrenchStamped, WrenchStamped]:
+    return (hw.joint_states_message(stamp, r), hw.imu_message(stamp, r),  # type: ignore[arg-type]
+            hw.wrench_message(stamp, r.foot_forces[0], 0), hw.wrench_message(stamp, r.foot_forces[1], 1))  # type: ignore[attr-defined]
+
+
+def test_sensor_messages_round_trip_to_the_readings() -> None:
+    config, _ = build(CONFIG_FILE.name)
+    sensors = BipedSensors(config.sensors, 1e-3)
+    y = np.array([0.0, 0.87, 0.17, 1.94, 1.78, 3.6, -0.9, 0.5, -1.0, 2.6])
+    r = sensors.measure(7, y, (0.88, 0.9), (-0.3, 0.0), (1200.0, 0.0), (35.0, -12.0))
+    joints, imu, left, right = _sensor_messages(7_000_000, r)
+    back = hw.readings_from(7, joints, imu, left, right)
+    assert back == r
+    assert back.pitch == r.pitch and abs(r.pitch - 0.17) < math.radians(1.0)
+    assert (imu.orientation.y, imu.orientation.w) == pitch_quaternion(r.pitch)[1::2] or abs(
+        imu.orientation.y - math.sin(0.5 * r.pitch)) < 1e-15
+    with pytest.raises(wire.WireError, match="frame"):
+        bad = hw.imu_message(0, r)
+        bad.header.frame_id = "trunk"
+        hw.check_imu(bad)
+    with pytest.raises(wire.WireError, match="2 values"):
+        hw.effort_from(Float64MultiArray(data=[1.0]))
+    with pytest.raises(wire.WireError, match="non-finite"):
+        hw.effort_from(hw.effort_command([1.0, math.nan]))
+    assert hw.effort_from(hw.effort_command([1.5, -2.0])) == (1.5, -2.0)
+
+
+def _bringup(tmp_path: Path, name: str, *extra: str) -> tuple[subprocess.CompletedProcess[str], Path]:
+    bag = tmp_path / name
+    env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
+    env["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + 70) % 230)
+    proc = subprocess.run(
+        [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG_FILE), "--bag", str(bag),
+         "--log-dir", str(tmp_path / f"{name}_logs"), "--quiet", *extra],
+        capture_output=True, text=True, cwd=ROOT, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return proc, bag
+
+
+def test_bringup_runs_the_hardware_config_recorded_and_the_bag_is_analysed_from_the_estimator(
+        tmp_path: Path) -> None:
+    """The shipped config/biped_hardware.yaml through slip-bringup (estimator started and activated with
+    the layers), recorded; slip-bag analyze reads the estimator's events and reports the estimation
+    error against the truth in the same bag."""
+    _, bag = _bringup(tmp_path, "lockstep", "--strides", "4", "--perturb-at", "9")
+    counts = {t.topic: t.count for t in bag_info(str(bag)).topics}
+    for topic in (*topics.SENSOR_TOPICS, topics.EFFORT_COMMANDS, topics.TRUTH_JOINT_STATES):
+        assert counts[topic.name] == counts[topics.CLOCK.name] > 2500, topic.name
+    assert counts[topics.HIP_TORQUE_CMD.name] == 0  # the real-time layer sends efforts, as to ros2_control
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "analyze", str(bag), "--json"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert len(report["strides"]) == 4
+    error = report["estimation"]
+    assert error["strides"] == 4 and error["unpaired"] == {"touchdown": 0, "liftoff": 0, "stride": 0}
+    # nominal sensors: the IMU's 0.2 deg pitch bias shows, detection comes 1-2 ticks (ms) after the event
+    assert 0.1 < error["section"]["trunk_angle_deg"]["mean"] < 0.3
+    assert abs(error["mean_speed"]["mean"]) < 0.02
+    assert 1.0 <= error["delay_ms"]["touchdown"]["mean"] <= 2.5
+
+
+def test_bringup_runs_the_hardware_config_in_real_time(tmp_path: Path) -> None:
+    """Paced to the wall clock at 500 Hz (1 kHz is beyond this 2-core machine with the estimator in
+    the loop; docs/hardware.md), recorded, no fall: the estimator keeps up."""
+    proc, bag = _bringup(tmp_path, "real_time", "--strides", "6", "--perturb-at", "9", "--mode", "real_time",
+                         "--period", "2e-3")
+    assert "FALL" not in proc.stdout
+    counts = {t.topic: t.count for t in bag_info(str(bag)).topics}
+    assert counts[topics.EFFORT_COMMANDS.name] > 0.9 * counts[topics.CLOCK.name]
