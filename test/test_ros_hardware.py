@@ -82,21 +82,28 @@ class Harness:
             rclpy.spin_once(self.node, timeout_sec=0.02)
 
 
-def test_the_estimator_node_holds_and_reports_nan_and_stale_readings() -> None:
+@pytest.mark.parametrize("tick_time", ["clock", "sensor_stamp"])
+def test_the_estimator_node_holds_and_reports_nan_and_stale_readings(tick_time: str) -> None:
     """In this process (before the system starts): ticks handed to the node's inputs; a NaN IMU reading
     and a repeated stamp are rejected (counted per reason), the last good estimate goes out for them,
-    never a NaN."""
+    never a NaN. The tick's time from /clock (simulation) or from the sensors' stamp (a robot)."""
     from lifecycle_msgs.msg import Transition
 
     from slip_control.nodes.estimator import EstimatorNode
 
-    rclpy.init(args=["--ros-args", "-p", f"config:={CONFIG_FILE}", "-p", "mode:=real_time"])
+    rclpy.init(args=["--ros-args", "-p", f"config:={CONFIG_FILE}", "-p", "mode:=real_time",
+                     "-p", f"tick_time:={tick_time}"])
     try:
         node = EstimatorNode()
         for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
             node.apply_transition(transition)
-        published: list[JointState] = []
-        node.pub_state.publish = published.append  # type: ignore[method-assign,assignment]
+        published: list[tuple[int, list[float], list[float], list[float]]] = []  # copies: the node refills one msg
+
+        def publish(msg: JointState) -> None:
+            published.append((wire.stamp_ns(msg.header.stamp), list(msg.position), list(msg.velocity),
+                              list(msg.effort)))
+
+        node.pub_state.publish = publish  # type: ignore[method-assign,assignment]
         config, sim = build(CONFIG_FILE.name)
         y = BipedPlant(sim, registry.to_internal(sim, config.guess), 1e-3).state
         sensors = BipedSensors(config.sensors, 1e-3)
@@ -112,10 +119,14 @@ def test_the_estimator_node_holds_and_reports_nan_and_stale_readings() -> None:
         assert node.estimator is not None
         assert node.estimator.rejected == {"not finite": 1, "stale": 1}
         assert len(published) == 4
-        for msg in published:
-            assert all(math.isfinite(v) for v in (*msg.position, *msg.velocity, *msg.effort))
-        assert list(published[1].position) == list(published[0].position)  # the good estimate, held
-        assert list(published[3].position) == list(published[2].position)
+        for _, position, velocity, effort in published:
+            assert all(math.isfinite(v) for v in (*position, *velocity, *effort))
+        assert published[1][1:] == published[0][1:]  # the good estimate, held
+        assert published[3][1:] == published[2][1:]
+        assert published[2][1:] != published[1][1:]  # a new good reading: a new estimate
+        stamps = [stamp for stamp, *_ in published]
+        assert stamps == ([0, 1_000_000, 2_000_000, 3_000_000] if tick_time == "clock" else
+                          [0, 1_000_000, 2_000_000, 2_000_000])
         node.destroy_node()
     finally:
         rclpy.try_shutdown()

@@ -14,13 +14,14 @@ the offline :func:`slip_sim.runtime.offline.run_sensed` to rounding. In ``mode:=
 not wait: updates apply at the tick they arrive. Which layers are active it reads from the simulator's
 ``/slip/active_layers``.
 
-One tick = one message on each sensor topic and one ``/clock`` (the tick's time; on a robot, its
-control loop's). The four sensor messages of a tick carry the same stamp (when their readings were
-taken); messages are paired in arrival order per topic, and a message whose stamp differs from the
-others' is dropped (``unpaired``). Bad input is rejected, counted and reported on ``/diagnostics``
-(status ``slip_biped/estimator``): wrong joint names or lengths and wrong frames on arrival; NaN or
-infinite values and stale or out-of-order stamps by the estimator, which holds its last good estimate
-for them. A clock that goes back (``/slip/reset``) restarts the estimate.
+One tick = one message on each sensor topic and one ``/clock`` (the tick's time, ``tick_time:=clock``,
+the default: the simulator's); on a robot without ``/clock``, ``tick_time:=sensor_stamp`` takes the
+tick's time from its ``/joint_states`` stamp. The four sensor messages of a tick carry the same stamp
+(when their readings were taken); messages are paired in arrival order per topic, and a message
+whose stamp differs from the others' is dropped (``unpaired``). Bad input is rejected, counted and
+reported on ``/diagnostics`` (status ``slip_biped/estimator``): wrong joint names or lengths and
+wrong frames on arrival; NaN or infinite values and stale or out-of-order stamps by the estimator,
+which holds its last good estimate for them. A clock that goes back (``/slip/reset``) restarts the estimate.
 
 A managed node (role ``estimator``), switched through ``/slip/switch_controller`` like the other
 layers: inactive, it keeps estimating but publishes nothing, so the simulator's watchdog and safe
@@ -55,6 +56,7 @@ from slip_sim.config import ConfigError, load_config
 from slip_sim.models import registry
 from slip_sim.nodes.node_main import run_node
 from slip_sim.params import from_mapping, to_mapping
+from slip_sim.runtime.sensors import BipedReadings
 
 #: the per-tick inputs, paired in arrival order
 INPUTS = ("clock", "joints", "imu", "left", "right")
@@ -78,6 +80,8 @@ class EstimatorNode(LayerNode):
             description="lockstep (wait for the upper layers' answer to each event) | real_time (do not wait)"))
         self.declare_parameter("reference_timeout", 1.0, ParameterDescriptor(
             description="lockstep: wall s to wait for an upper layer's answer to an event"))
+        self.declare_parameter("tick_time", "clock", ParameterDescriptor(
+            description="clock: a tick's time from /clock (simulation) | sensor_stamp: from its /joint_states stamp"))
         self.period = float(self.get_parameter("control_period").value)
         if not (math.isfinite(self.period) and 1e-5 <= self.period <= 0.1):
             raise ConfigError(f"control_period={self.period}: must be in [1e-5, 0.1] s")
@@ -85,6 +89,10 @@ class EstimatorNode(LayerNode):
         if self.mode not in ("lockstep", "real_time"):
             raise ConfigError(f"mode={self.mode!r}: allowed lockstep, real_time")
         self.reference_timeout = float(self.get_parameter("reference_timeout").value)
+        tick_time = str(self.get_parameter("tick_time").value)
+        if tick_time not in ("clock", "sensor_stamp"):
+            raise ConfigError(f"tick_time={tick_time!r}: allowed clock, sensor_stamp")
+        self.inputs = INPUTS if tick_time == "clock" else SENSORS
         self.executor_: Executor | None = None
         self.restart()
 
@@ -113,6 +121,7 @@ class EstimatorNode(LayerNode):
         r = controller.references
         self.refs = BipedReferences(r.trunk_reference, r.landing_angle, r.desired_speed)
         self.queues: dict[str, deque[Any]] = {kind: deque() for kind in INPUTS}
+        self.good_readings: BipedReadings | None = None
         self.updates: dict[str, dict[int, dict[str, float]]] = {"event": {}, "stride": {}}
         self.last_clock: int | None = None
         self.reported_rejections: dict[str, int] = {}
@@ -155,7 +164,8 @@ class EstimatorNode(LayerNode):
         return on_message
 
     def _arrive(self, kind: str, msg: Any) -> None:
-        self.queues[kind].append(msg)
+        if kind in self.inputs:  # not /clock with tick_time:=sensor_stamp
+            self.queues[kind].append(msg)
 
     def _reject(self, reason: str, detail: str) -> None:
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
@@ -185,11 +195,12 @@ class EstimatorNode(LayerNode):
     def next_tick(self) -> tuple[Any, ...] | None:
         """The oldest complete tick (clock and four sensor messages of one stamp), or None; sensor
         messages older than the others at the head of their queue are dropped as ``unpaired``."""
-        while all(self.queues[kind] for kind in INPUTS):
+        while all(self.queues[kind] for kind in self.inputs):
             heads = {kind: hw.stamp_of(self.queues[kind][0]) for kind in SENSORS}
             newest = max(heads.values())
             if all(stamp == newest for stamp in heads.values()):
-                return tuple(self.queues[kind].popleft() for kind in INPUTS)
+                ticked = tuple(self.queues[kind].popleft() for kind in self.inputs)
+                return ticked if self.inputs is INPUTS else (None, *ticked)
             for kind, stamp in heads.items():
                 if stamp < newest:
                     self.queues[kind].popleft()
@@ -200,9 +211,11 @@ class EstimatorNode(LayerNode):
         while (inputs := self.next_tick()) is not None:
             self.process(*inputs)
 
-    def process(self, clock: Clock, joints: JointState, imu: Imu, left: WrenchStamped, right: WrenchStamped) -> None:
-        """One tick: estimate, publish and answer its events, publish the state."""
-        now = wire.stamp_ns(clock.clock)
+    def process(self, clock: Clock | None, joints: JointState, imu: Imu, left: WrenchStamped,
+                right: WrenchStamped) -> None:
+        """One tick: estimate, publish and answer its events, publish the state (``clock`` None:
+        ``tick_time:=sensor_stamp``)."""
+        now = wire.stamp_ns(clock.clock) if clock is not None else hw.stamp_of(joints)
         if self.last_clock is not None and now < self.last_clock:  # the simulator was reset
             self.get_logger().info(f"clock went back to {now * 1e-9:.4f} s: estimate restarted")
             queued = self.queues
@@ -213,11 +226,16 @@ class EstimatorNode(LayerNode):
         assert self.estimator is not None
         tick = round(now * 1e-9 / self.period)
         readings = hw.readings_from(round(hw.stamp_of(joints) * 1e-9 / self.period), joints, imu, left, right)
+        rejected_before = sum(self.estimator.rejected.values())
         try:
             _, events = self.estimator.update(readings, tick)
         except ValueError as exc:  # no good reading yet: nothing to publish
             self._reject("no estimate", str(exc))
             return
+        if sum(self.estimator.rejected.values()) == rejected_before:
+            self.good_readings = readings
+        assert self.good_readings is not None  # the first reading was good, or update() raised
+        readings = self.good_readings  # a rejected reading: the last good one's legs and efforts go out too
         for reason, count in self.estimator.rejected.items():
             if count != self.reported_rejections.get(reason, 0) and (count == 1 or count % 1000 == 0):
                 self._diagnostic(DiagnosticStatus.WARN, f"rejected sensor reading ({count}x): {reason}; "
