@@ -103,7 +103,7 @@ def test_the_estimator_node_holds_and_reports_nan_and_stale_readings(tick_time: 
             published.append((wire.stamp_ns(msg.header.stamp), list(msg.position), list(msg.velocity),
                               list(msg.effort)))
 
-        node.pub_state.publish = publish  # type: ignore[method-assign,assignment]
+        node.pub_state.publish = publish  # type: ignore[method-assign]
         config, sim = build(CONFIG_FILE.name)
         y = BipedPlant(sim, registry.to_internal(sim, config.guess), 1e-3).state
         sensors = BipedSensors(config.sensors, 1e-3)
