@@ -218,6 +218,13 @@ def reference_update(stamp: Time, values: Mapping[str, float]) -> JointState:
     return msg
 
 
+def apply_references(refs: BipedReferences, values: Mapping[str, float]) -> None:
+    """Set the references an update (:func:`references_from`) names; the others are kept."""
+    refs.trunk_reference = values.get("trunk_reference", refs.trunk_reference)
+    refs.landing_angle = values.get("landing_angle_reference", refs.landing_angle)
+    refs.desired_speed = values.get("desired_speed", refs.desired_speed)
+
+
 def references_from(msg: JointState) -> dict[str, float]:
     """Validated reference values from an update message."""
     if len(msg.name) != len(msg.position):

@@ -291,9 +291,7 @@ class EstimatorNode(LayerNode):
                 self._apply(updates.pop(stamp))
 
     def _apply(self, values: dict[str, float]) -> None:
-        self.refs.trunk_reference = values.get("trunk_reference", self.refs.trunk_reference)
-        self.refs.landing_angle = values.get("landing_angle_reference", self.refs.landing_angle)
-        self.refs.desired_speed = values.get("desired_speed", self.refs.desired_speed)
+        wire.apply_references(self.refs, values)
 
 
 def event_extras(event: EstimatedEvent) -> dict[str, float]:

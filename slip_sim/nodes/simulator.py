@@ -304,9 +304,7 @@ class SimulatorNode(SimulatorBase):
         return self._commanded(stamp, self.held_command[1])
 
     def _apply_updates(self, values: dict[str, float]) -> None:
-        self.refs.trunk_reference = values.get("trunk_reference", self.refs.trunk_reference)
-        self.refs.landing_angle = values.get("landing_angle_reference", self.refs.landing_angle)
-        self.refs.desired_speed = values.get("desired_speed", self.refs.desired_speed)
+        wire.apply_references(self.refs, values)
 
     def _await_layer(self, layer: str, stamp: int) -> None:
         """Wait for the active ``layer``'s update answering the event ``stamp``; apply it.
