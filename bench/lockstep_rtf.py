@@ -41,7 +41,7 @@ def ros_rtf(config_path: Path, strides: int, domain: int, record: bool = False) 
 
     from slip_msgs_py import biped_wire as wire
     from slip_msgs_py import topics
-    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
+    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ROLES
     from slip_sim.ros import client as ros_client
     from slip_sim.ros.launch import ProcessGroup, child_environment, node_command, start_system
 
@@ -62,7 +62,7 @@ def ros_rtf(config_path: Path, strides: int, domain: int, record: bool = False) 
             node.create_subscription(JointState, topics.STRIDE.name, done.append, topics.RELIABLE)
             client = node.create_client(ros_client.SetParameters, topics.SWITCH_CONTROLLER)
             client.wait_for_service(timeout_sec=30)
-            assert ros_client.switch(node, list(DEFAULT_LAYER_NODES.values())).successful
+            assert ros_client.switch(node, [DEFAULT_LAYER_NODES[role] for role in ROLES]).successful
             ros_client.pause(node, False)
             start = time.perf_counter()
             while len(done) < strides:

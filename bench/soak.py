@@ -45,7 +45,7 @@ def main() -> None:
     from slip_msgs_py import biped_wire as wire
     from slip_msgs_py import topics
     from slip_sim.config import config_dir
-    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
+    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ROLES
     from slip_sim.ros import client as ros_client
     from slip_sim.ros.launch import ProcessGroup, child_environment, node_command, start_system
 
@@ -85,7 +85,7 @@ def main() -> None:
             if group.dead() or time.monotonic() > deadline:
                 raise SystemExit(f"the recorder did not come up; logs in {work / 'logs'}")
             time.sleep(0.1)
-        assert ros_client.switch(node, list(DEFAULT_LAYER_NODES.values())).successful
+        assert ros_client.switch(node, [DEFAULT_LAYER_NODES[role] for role in ROLES]).successful
         ros_client.pause(node, False)
         memory: dict[str, list[float]] = {p.name: [] for p in group.processes}
         timeline: list[dict[str, float]] = []  # one row per window: stride, times, RSS per process

@@ -145,7 +145,7 @@ def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Harness]:
         harness = Harness(group)
         try:
             listing = ros_client.ControllerList(harness.node)
-            assert not listing.wait_listed(LAYERS, 90), listing.latest
+            assert not listing.wait_listed(LAYERS, 90), [(x.name, x.message) for x in listing.latest or ()]
             listing.close()
             result = ros_client.switch(harness.node, LAYERS)
             assert result.successful, result.reason

@@ -13,6 +13,8 @@ import dataclasses
 import itertools
 import math
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -32,7 +34,7 @@ from std_srvs.srv import Trigger  # noqa: E402
 from slip_msgs_py import biped_wire as wire  # noqa: E402
 from slip_msgs_py import topics  # noqa: E402
 from slip_sim.models import registry  # noqa: E402
-from slip_sim.nodes.switching import DEFAULT_LAYER_NODES  # noqa: E402
+from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ROLES  # noqa: E402
 from slip_sim.ros import client as ros_client  # noqa: E402
 from slip_sim.ros.launch import NODE_MODULES, ProcessGroup, child_environment, node_command, start_system  # noqa: E402
 from slip_sim.runtime.offline import LawChange, run_layered  # noqa: E402
@@ -42,7 +44,7 @@ from support import CONFIG, build  # noqa: E402
 pytestmark = pytest.mark.ros
 
 CONFIG_FILE = CONFIG / "biped_speed_regulator.yaml"
-LAYERS = DEFAULT_LAYER_NODES
+LAYERS = {role: DEFAULT_LAYER_NODES[role] for role in ROLES}  # the truth interface: no estimator
 
 
 class Harness:
@@ -54,6 +56,7 @@ class Harness:
         self.messages: dict[str, list[JointState]] = {"touchdown": [], "liftoff": [], "stride": [], "fall": []}
         self.states: list[JointState] = []
         self.switches: list[dict[str, str]] = []  # the values of every slip_biped/switch report
+        self.late: list[dict[str, str]] = []  # the simulator's late-command reports
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, self._on_diagnostics, topics.RELIABLE)
         for kind, topic in topics.EVENT_TOPICS.items():
             self.node.create_subscription(JointState, topic.name, self.messages[kind].append, topics.RELIABLE)
@@ -61,6 +64,8 @@ class Harness:
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         self.switches += [{kv.key: kv.value for kv in s.values} for s in msg.status if s.name == topics.SWITCH_STATUS]
+        self.late += [{kv.key: kv.value for kv in s.values} for s in msg.status
+                      if s.message.startswith("lockstep: a command came")]
 
     def spin_until(self, ready: Callable[[], bool], timeout: float = 60.0) -> None:
         deadline = time.monotonic() + timeout
@@ -100,7 +105,8 @@ def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Harness]:
             client = harness.node.create_client(SetParameters, topics.SWITCH_CONTROLLER)
             assert client.wait_for_service(timeout_sec=30), group.tail("simulator")
             listing = ros_client.ControllerList(harness.node)
-            assert not listing.wait_listed(list(LAYERS.values()), 60), listing.latest
+            missing = listing.wait_listed(list(LAYERS.values()), 60)
+            assert not missing, (missing, [(x.name, x.message) for x in listing.latest or ()])
             listing.close()
             result = ros_client.switch(harness.node, list(LAYERS.values()))
             assert result.successful, result.reason
@@ -110,9 +116,25 @@ def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Harness]:
             rclpy.try_shutdown()
 
 
+def _stall(pid: int, times: int, duration: float) -> None:
+    """Stop a process (SIGSTOP) for ``duration`` s, ``times`` times, 0.2 s apart: a layer that stalls."""
+    for _ in range(times):
+        time.sleep(0.2)
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(duration)
+        os.kill(pid, signal.SIGCONT)
+
+
 def test_lockstep_run_equals_offline_sampled_run(system: Harness) -> None:
-    """Same section states as the offline engine in sampled mode (1 ms), to 1e-9."""
+    """Same section states as the offline engine in sampled mode (1 ms), to 1e-9, although the real-time
+    layer's process is stopped for 0.8 s (beyond the 0.5 s watchdog) three times during the run: a late
+    command is waited for and reported, never replaced by the safe policy."""
+    real_time = next(p for p in system.group.processes if p.name == "real_time")
+    staller = threading.Thread(target=_stall, args=(real_time.process.pid, 3, 0.8), daemon=True)
+    staller.start()
     system.run_strides(4)
+    staller.join()
+    assert system.late and float(system.late[-1]["longest_wait_s"]) > 0.5, system.late
     ros = [(wire.stamp_ns(m.header.stamp) * 1e-9, wire.state_from(m), wire.event_fields(m))
            for m in system.messages["stride"][:4]]
     config, sim = build(CONFIG_FILE.name)

@@ -48,6 +48,10 @@ from slip_sim.nodes.switching import (
 from slip_sim.runtime.biped_plant import PlantEvent
 
 NODE_NAME = "slip_simulator"
+#: default ``lockstep_timeout`` (wall s)
+LOCKSTEP_TIMEOUT = 5.0
+#: wall s between checks, while a lockstep tick waits, that the layers it waits for are still on the graph
+GONE_CHECK_PERIOD = 0.25
 #: ``/slip/perturb`` fields and their scale to the plant's units (m/s or the model's speed unit, rad, rad/s)
 PERTURB_SCALE = {"d_speed": 1.0, "d_trunk_angle_deg": math.pi / 180, "d_trunk_rate_deg_s": math.pi / 180}
 
@@ -96,6 +100,8 @@ class SimulatorBase(Node):
     PERTURB_LIMITS: ClassVar[Mapping[str, float] | None] = None
     #: the layer roles this simulator runs
     LAYER_ROLES: ClassVar[tuple[str, ...]] = ("real_time",)
+    #: the roles whose nodes a tick's command comes through (the biped adds the estimator)
+    COMMAND_PATH: tuple[str, ...] = ("real_time",)
     #: the command's fields (in the switch report's jump) and their unit
     COMMAND_FIELDS: ClassVar[tuple[str, ...]] = ("left_hip", "right_hip")
     COMMAND_UNIT = "N m"
@@ -122,13 +128,23 @@ class SimulatorBase(Node):
         return config
 
     def _read_common_parameters(self) -> None:
-        """``control_period`` (checked), ``watchdog_timeout``, ``start_paused``, ``wait_for_recorder``."""
+        """``control_period`` (checked), ``watchdog_timeout``, ``lockstep_timeout``, ``start_paused``,
+        ``wait_for_recorder``."""
         self.period = float(self.get_parameter("control_period").value)
         if not (math.isfinite(self.period) and 1e-5 <= self.period <= 0.1):
             raise ConfigError(f"control_period={self.period}: must be in [1e-5, 0.1]{self.TIME_UNIT}")
         self.watchdog = float(self.get_parameter("watchdog_timeout").value)
         if not (math.isfinite(self.watchdog) and 1e-4 <= self.watchdog <= 60.0):
             raise ConfigError(f"watchdog_timeout={self.watchdog}: must be in [1e-4, 60] wall s")
+        self.declare_parameter("lockstep_timeout", LOCKSTEP_TIMEOUT, ParameterDescriptor(
+            description="wall s a lockstep tick waits for a late command or reference update before the layer is "
+            "taken for gone (then the watchdog and the safe policy); late answers within it change nothing"))
+        self.lockstep_timeout = float(self.get_parameter("lockstep_timeout").value)
+        if not (math.isfinite(self.lockstep_timeout) and self.watchdog <= self.lockstep_timeout <= 600.0):
+            raise ConfigError(f"lockstep_timeout={self.lockstep_timeout}: must be in [watchdog_timeout, 600] wall s")
+        self.layer_silent = False  # the real-time layer missed a lockstep_timeout: wait only the watchdog
+        self.late_commands = 0  # lockstep commands later than watchdog_timeout, waited for
+        self.longest_wait = 0.0  # wall s
         self.paused = bool(self.get_parameter("start_paused").value)
         self.wait_for_recorder = bool(self.get_parameter("wait_for_recorder").value)
         self.declare_parameter("switch_schedule", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
@@ -226,6 +242,7 @@ class SimulatorBase(Node):
         report = self.switcher.switch(activate, deactivate, strict)
         if self.switcher.active == before:
             return report
+        self.layer_silent = False  # a new active set: give it the full lockstep wait
         tick = self.plant.tick
         self.pending_switch = PendingSwitch(tick, tick * self.period, self.plant.stride_index,
                                             dict(self.switcher.active), source)
@@ -322,15 +339,48 @@ class SimulatorBase(Node):
         return True
 
     def _await_command(self, stamp: int) -> tuple[float, float] | None:
-        """Lockstep: the command stamped ``stamp`` (older ones are dropped), or None when it does not
-        come within ``watchdog_timeout`` (a watchdog trip, counted here)."""
-        if self.spin_until(lambda: stamp in self.commands, self.watchdog):
+        """Lockstep: the command stamped ``stamp`` (older ones are dropped), or None (a watchdog trip,
+        counted here).
+
+        A command later than ``watchdog_timeout`` (the real-time budget) is still waited for, up to
+        ``lockstep_timeout``, so a stalled layer or a busy machine does not change a lockstep run; each
+        late one is counted and reported on ``/diagnostics``. A layer that misses ``lockstep_timeout`` is
+        taken for gone, and so is one whose node left the ROS graph (checked every ``GONE_CHECK_PERIOD``
+        s of waiting): until it answers again every tick waits only ``watchdog_timeout``, and the
+        switch service and announcements are taken every tick (a respawned layer is switched in soon)."""
+        started = time.monotonic()
+        checked = [started]
+
+        def answered_or_gone() -> bool:  # a layer that left the graph is not waited for
+            if stamp in self.commands:
+                return True
+            if time.monotonic() - checked[0] < GONE_CHECK_PERIOD:
+                return False
+            checked[0] = time.monotonic()
+            return bool(self.switcher.gone(self.COMMAND_PATH))
+
+        if self.spin_until(answered_or_gone, self.watchdog if self.layer_silent else
+                           self.lockstep_timeout) and stamp in self.commands:
+            waited = time.monotonic() - started
+            if waited > self.watchdog and not self.layer_silent:
+                self._report_late(waited)
+            self.layer_silent = False
             command = self.commands.pop(stamp)
             for old in [s for s in self.commands if s < stamp]:
                 del self.commands[old]
             return command
+        self.layer_silent = True
         self.watchdog_trips += 1
         return None
+
+    def _report_late(self, waited: float) -> None:
+        self.late_commands += 1
+        self.longest_wait = max(self.longest_wait, waited)
+        if self.late_commands == 1 or self.late_commands % 100 == 0:
+            self._diagnostic(DiagnosticStatus.WARN, f"lockstep: a command came {waited * 1e3:.0f} ms late (budget "
+                             f"watchdog_timeout {self.watchdog * 1e3:g} ms); waited for it, the run is unchanged",
+                             late_commands=self.late_commands, longest_wait_s=round(self.longest_wait, 4),
+                             tick=self.plant.tick)
 
     def _scheduled_switches(self) -> None:
         """Make the scheduled switches that are due (at the section ending their stride)."""
@@ -383,7 +433,7 @@ class SimulatorBase(Node):
     def run(self, executor: Executor) -> None:
         self.executor_ = executor
         while rclpy.ok():
-            if self.paused or self.plant.fallen or self.plant.tick % POLL_TICKS == 0:
+            if self.paused or self.plant.fallen or self.layer_silent or self.plant.tick % POLL_TICKS == 0:
                 self.switcher.poll()  # switch requests and announcements: only here, between two ticks
             if self.paused or self.plant.fallen:
                 self.wall_start = None

@@ -99,6 +99,7 @@ class SimulatorNode(SimulatorBase):
         self.initial_section = registry.to_internal(self.biped, self.config.guess)
         self.hardware = self.config.interface == "hardware"
         self._create_switcher("biped", (*ROLES, ESTIMATOR_ROLE) if self.hardware else None)
+        self.COMMAND_PATH = ("real_time", ESTIMATOR_ROLE) if self.hardware else ("real_time",)
 
         self._create_common_interfaces(truth_only=self.hardware)
         if self.hardware:
@@ -313,7 +314,7 @@ class SimulatorNode(SimulatorBase):
         if not self.switcher.active[layer] or self.mode == "real_time" or self.hardware:
             return
         updates = self.reference_updates[layer]
-        if not self.spin_until(lambda: stamp in updates, self.watchdog * 20):
+        if not self.spin_until(lambda: stamp in updates, self.lockstep_timeout):
             self._diagnostic(DiagnosticStatus.ERROR, f"{layer} layer did not answer an event; references kept",
                              stamp_ns=stamp)
             return
