@@ -72,8 +72,9 @@ def test_killed_real_time_layer_gives_the_safe_policy_and_a_new_one_takes_over(t
 
     try:
         with ProcessGroup(env, tmp_path / "logs") as group:
-            # watchdog 0.2 s wall: the outage costs few sim ticks while the new process starts
-            start_system(group, config, ["real_time"], {"watchdog_timeout": 0.2})
+            # a dead layer is waited for 0.5 s (lockstep_timeout), then every tick 0.2 s (the watchdog) under
+            # the safe policy: the outage costs few sim ticks while the new process starts
+            start_system(group, config, ["real_time"], {"watchdog_timeout": 0.2, "lockstep_timeout": 0.5})
             first = group.processes[-1]
             client = node.create_client(ros_client.SetParameters, topics.SWITCH_CONTROLLER)
             assert client.wait_for_service(timeout_sec=60), group.tail("simulator")

@@ -140,7 +140,7 @@ def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Harness]:
     with ProcessGroup(env, log_dir) as group:
         # a generous watchdog: on a loaded machine a tick's chain (estimator, upper layer, real-time layer)
         # must not trip it, or the run is no longer the offline one
-        start_system(group, CONFIG_FILE, simulator_parameters={"watchdog_timeout": 2.0})
+        start_system(group, CONFIG_FILE, simulator_parameters={"watchdog_timeout": 2.0, "lockstep_timeout": 3.0})
         rclpy.init()
         harness = Harness(group)
         try:

@@ -78,7 +78,7 @@ class EstimatorNode(LayerNode):
         self.declare_parameter("control_period", 1e-3, ParameterDescriptor(description="s, the sensors' tick"))
         self.declare_parameter("mode", "lockstep", ParameterDescriptor(
             description="lockstep (wait for the upper layers' answer to each event) | real_time (do not wait)"))
-        self.declare_parameter("reference_timeout", 5.0, ParameterDescriptor(
+        self.declare_parameter("reference_timeout", 10.0, ParameterDescriptor(
             description="lockstep: wall s to wait for an upper layer's answer to an event"))
         self.declare_parameter("tick_time", "clock", ParameterDescriptor(
             description="clock: a tick's time from /clock (simulation) | sensor_stamp: from its /joint_states stamp"))

@@ -22,6 +22,7 @@ from slip_sim.models.registry import MODEL_SPECS
 from slip_sim.ros.bringup import PROG, Bringup, ExtraLayer, default_layers, outside_the_run, roles_of
 from slip_sim.ros.launch import MAX_DOMAIN_ID
 from slip_sim.ros.one_leg_bringup import ONE_LEG_ROLES, SlipBringup
+from slip_sim.ros.supervision import POLICIES, ExitPolicy
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -74,6 +75,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--log-dir", default=None, help="where node logs go (default: a temporary directory)")
     parser.add_argument("--timeout", type=float, default=30.0, help="wall seconds to wait for the nodes to come up")
     parser.add_argument("--quiet", action="store_true", help="no per-stride table")
+    parser.add_argument("--on-exit", action="append", default=[], metavar="NAME=POLICY",
+                        help="what to do when the process NAME (simulator, recorder, real_time, event, stride, "
+                        "estimator or a --layer NAME) exits: respawn (restart it and switch it back in if it was "
+                        "active), ignore, or shutdown (end the run); repeatable. Default: layers respawn, the "
+                        "simulator and the recorder shut down")
+    parser.add_argument("--respawn-delay", type=float, default=0.5, help="s before a respawn (default 0.5)")
+    parser.add_argument("--respawn-limit", type=int, default=3,
+                        help="respawns per process before the run ends (default 3)")
     return parser
 
 
@@ -93,6 +102,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(PROG, f"--strides {args.strides}: must be >= 1")
     if not (math.isfinite(args.period) and 1e-5 <= args.period <= 0.1):
         fail(PROG, f"--period {args.period}: must be in [1e-5, 0.1] s")
+    for item in args.on_exit:
+        name, _, policy = item.partition("=")
+        if not name or policy not in POLICIES:
+            fail(PROG, f"--on-exit {item!r}: expected NAME=POLICY with POLICY one of {', '.join(POLICIES)}")
+    try:
+        ExitPolicy("respawn", args.respawn_delay, args.respawn_limit)
+    except ValueError as exc:
+        fail(PROG, f"--respawn-delay / --respawn-limit: {exc}")
     if args.perturb_count < 0 or args.perturb_every < 1:
         fail(PROG, f"--perturb-count {args.perturb_count} / --perturb-every {args.perturb_every}: need >= 0 / >= 1")
     for flag in ("perturb_speed", "perturb_trunk_deg", "perturb_trunk_rate_deg"):

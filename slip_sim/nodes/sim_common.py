@@ -49,9 +49,9 @@ from slip_sim.runtime.biped_plant import PlantEvent
 
 NODE_NAME = "slip_simulator"
 #: default ``lockstep_timeout`` (wall s)
-LOCKSTEP_TIMEOUT = 5.0
-#: wall s between checks, while a lockstep tick waits, that the layers it waits for are still on the graph
-GONE_CHECK_PERIOD = 0.25
+LOCKSTEP_TIMEOUT = 10.0
+#: wall s between takes of the switch service while a lockstep tick waits longer than the watchdog
+SWITCH_POLL_WHILE_WAITING = 0.25
 #: ``/slip/perturb`` fields and their scale to the plant's units (m/s or the model's speed unit, rad, rad/s)
 PERTURB_SCALE = {"d_speed": 1.0, "d_trunk_angle_deg": math.pi / 180, "d_trunk_rate_deg_s": math.pi / 180}
 
@@ -100,8 +100,6 @@ class SimulatorBase(Node):
     PERTURB_LIMITS: ClassVar[Mapping[str, float] | None] = None
     #: the layer roles this simulator runs
     LAYER_ROLES: ClassVar[tuple[str, ...]] = ("real_time",)
-    #: the roles whose nodes a tick's command comes through (the biped adds the estimator)
-    COMMAND_PATH: tuple[str, ...] = ("real_time",)
     #: the command's fields (in the switch report's jump) and their unit
     COMMAND_FIELDS: ClassVar[tuple[str, ...]] = ("left_hip", "right_hip")
     COMMAND_UNIT = "N m"
@@ -143,6 +141,7 @@ class SimulatorBase(Node):
         if not (math.isfinite(self.lockstep_timeout) and self.watchdog <= self.lockstep_timeout <= 600.0):
             raise ConfigError(f"lockstep_timeout={self.lockstep_timeout}: must be in [watchdog_timeout, 600] wall s")
         self.layer_silent = False  # the real-time layer missed a lockstep_timeout: wait only the watchdog
+        self.waiting_for: int | None = None  # the stamp a lockstep tick is waiting for a command for
         self.late_commands = 0  # lockstep commands later than watchdog_timeout, waited for
         self.longest_wait = 0.0  # wall s
         self.paused = bool(self.get_parameter("start_paused").value)
@@ -221,6 +220,13 @@ class SimulatorBase(Node):
     def _handle_event(self, event: PlantEvent) -> None:
         raise NotImplementedError
 
+    def _republish_tick(self) -> None:
+        """The waiting tick's state and clock once more, for a layer activated during the wait (the
+        state topic is volatile: a node that subscribed after it went out has not seen it)."""
+        if self.state_msg is not None:
+            self.pub_state.publish(self.state_msg)
+            self.pub_clock.publish(self.clock_msg)
+
     def _pace(self) -> None:
         """Real-time mode: wait for the tick's wall-clock time (only the biped has the mode)."""
 
@@ -286,6 +292,8 @@ class SimulatorBase(Node):
             activate, deactivate, strict = parse_switch_request(request.parameters)
             report = self._switch(activate, deactivate, strict, "service")
             response.results = [SetParametersResult(successful=True, reason=report)]
+            if activate and self.waiting_for is not None:  # a layer switched in while a tick waits for it
+                self._republish_tick()
         except SwitchError as exc:
             response.results = [SetParametersResult(successful=False, reason=str(exc))]
         return response
@@ -345,22 +353,30 @@ class SimulatorBase(Node):
         A command later than ``watchdog_timeout`` (the real-time budget) is still waited for, up to
         ``lockstep_timeout``, so a stalled layer or a busy machine does not change a lockstep run; each
         late one is counted and reported on ``/diagnostics``. A layer that misses ``lockstep_timeout`` is
-        taken for gone, and so is one whose node left the ROS graph (checked every ``GONE_CHECK_PERIOD``
-        s of waiting): until it answers again every tick waits only ``watchdog_timeout``, and the
-        switch service and announcements are taken every tick (a respawned layer is switched in soon)."""
-        started = time.monotonic()
-        checked = [started]
+        taken for gone: until it answers again every tick waits only ``watchdog_timeout``, and the switch
+        service and announcements are taken every tick.
 
-        def answered_or_gone() -> bool:  # a layer that left the graph is not waited for
+        During a long wait the switch service and the announcements are taken every
+        ``SWITCH_POLL_WHILE_WAITING`` s; a layer activated then (a respawned one: bring-up's supervision)
+        gets this tick's state again, so it answers the tick the dead one did not, and the run goes on as
+        if nothing had happened."""
+        started = time.monotonic()
+        polled = [started]
+
+        def answered() -> bool:
             if stamp in self.commands:
                 return True
-            if time.monotonic() - checked[0] < GONE_CHECK_PERIOD:
-                return False
-            checked[0] = time.monotonic()
-            return bool(self.switcher.gone(self.COMMAND_PATH))
+            if time.monotonic() - polled[0] > max(self.watchdog, SWITCH_POLL_WHILE_WAITING):
+                polled[0] = time.monotonic()  # a long wait: take switch requests (a respawned layer) meanwhile
+                self.switcher.poll()
+            return False
 
-        if self.spin_until(answered_or_gone, self.watchdog if self.layer_silent else
-                           self.lockstep_timeout) and stamp in self.commands:
+        self.waiting_for = stamp
+        try:
+            answer = self.spin_until(answered, self.watchdog if self.layer_silent else self.lockstep_timeout)
+        finally:
+            self.waiting_for = None
+        if answer:
             waited = time.monotonic() - started
             if waited > self.watchdog and not self.layer_silent:
                 self._report_late(waited)

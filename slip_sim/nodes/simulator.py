@@ -99,7 +99,6 @@ class SimulatorNode(SimulatorBase):
         self.initial_section = registry.to_internal(self.biped, self.config.guess)
         self.hardware = self.config.interface == "hardware"
         self._create_switcher("biped", (*ROLES, ESTIMATOR_ROLE) if self.hardware else None)
-        self.COMMAND_PATH = ("real_time", ESTIMATOR_ROLE) if self.hardware else ("real_time",)
 
         self._create_common_interfaces(truth_only=self.hardware)
         if self.hardware:
@@ -328,6 +327,15 @@ class SimulatorNode(SimulatorBase):
             self._await_layer("event", stamp)
         elif event.kind == "fall":
             self._report_fall(event)
+
+    def _republish_tick(self) -> None:
+        super()._republish_tick()
+        if self.hardware and self.sensor_msgs[0] is not None:  # the same readings: the sensors are not read again
+            joints, imu, left, right = self.sensor_msgs
+            self.pub_joints.publish(joints)
+            self.pub_imu.publish(imu)
+            self.pub_wrenches[0].publish(left)
+            self.pub_wrenches[1].publish(right)
 
     def _apply_arrived_updates(self) -> None:
         for layer in ("stride", "event"):

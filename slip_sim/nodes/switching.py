@@ -276,11 +276,6 @@ class LayerSwitcher:
         if self._changed:
             self.publish_list()
 
-    def gone(self, roles: Sequence[str]) -> list[str]:
-        """The active nodes of ``roles`` that are no longer on the ROS graph (a process that died)."""
-        on_graph = {name for name, _ in self.node.get_node_names_and_namespaces()}
-        return [self.active[r] for r in roles if self.active.get(r) and self.active[r] not in on_graph]
-
     def _wait_for_announcements(self, names: Sequence[str]) -> None:
         """Spin until every one of ``names`` has announced itself, or ``ANNOUNCE_WAIT`` s pass."""
         deadline = time.monotonic() + ANNOUNCE_WAIT

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Generic, TypeVar
 
 from slip_sim.errors import EXIT_FAILED, EXIT_USAGE
+from slip_sim.ros.supervision import ExitPolicy, RunEndedError, Supervisor
 
 PROG = "slip-bringup"
 ROLES = ("real_time", "event", "stride")
@@ -94,6 +95,7 @@ class RunSummary(Generic[Row]):
     falls: int = 0
     wall: float = 0.0
     switches: int = 0  # switch reports seen (the initial activation included)
+    respawns: list[Any] = field(default_factory=list)  # supervision.Respawn, one per restart
 
 
 HEADER = (f"{'stride':>6} {'t[s]':>8} {'v[m/s]':>7} {'delta':>7} {'alpha':>7} {'adot':>8} {'T[s]':>6} "
@@ -312,6 +314,12 @@ class Bringup:
                 raise RuntimeError(f"could not activate the layers: {result.reason}")
             if not args.quiet:
                 self.banner(result.reason, log_dir)
+                print(f"{PROG}: processes (PID): " + ", ".join(
+                    f"{p.name}={p.process.pid}" for p in group.processes), flush=True)
+            supervisor = Supervisor(group, self.exit_policies(), args.respawn_delay, args.respawn_limit)
+            summary.respawns = supervisor.respawns
+            watch = ros_client.ControllerList(node)
+            pub_diag = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.RELIABLE)
 
             def on_stride(msg: JointState) -> None:
                 row = self.stride_row(msg)
@@ -345,7 +353,7 @@ class Bringup:
             schedule = perturbation_schedule(args)
             while len(summary.rows) < args.strides and not summary.fall:
                 rclpy.spin_once(node, timeout_sec=0.1)
-                _check_alive(group, math.inf)
+                self.supervise(node, supervisor, watch, pub_diag)
                 if summary.fall and self.resets_after_fall():
                     if not args.quiet:
                         print(f"{PROG}: {summary.fall}; reset to the initial state", flush=True)
@@ -362,13 +370,56 @@ class Bringup:
             summary.wall = time.monotonic() - started
             ros_client.pause(node, True)
             time.sleep(0.5)  # let the recorder take the last messages before everyone is stopped
-        except KeyboardInterrupt:  # Ctrl-C / SIGTERM: stop the robot first, so the recorder drains a quiet system
+        except (KeyboardInterrupt, RunEndedError):  # stop the robot first, so the recorder drains a quiet system
             ros_client.pause_quietly(node)
             raise
         finally:
             node.destroy_node()
             rclpy.try_shutdown()
         return summary
+
+    def exit_policies(self) -> dict[str, ExitPolicy]:
+        """``--on-exit NAME=POLICY`` (checked by the CLI), with the delay and limit of the command line."""
+        policies: dict[str, ExitPolicy] = {}
+        for item in self.args.on_exit:
+            name, _, policy = item.partition("=")
+            policies[name] = ExitPolicy(policy, self.args.respawn_delay, self.args.respawn_limit)
+        return policies
+
+    def supervise(self, node: Any, supervisor: Supervisor, watch: Any, pub_diag: Any) -> None:
+        """Respawn what exited (per its policy), and switch each restarted node back in once listed."""
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        from slip_sim.ros import client as ros_client
+
+        def report(level: bytes, message: str, **values: object) -> None:
+            if not self.args.quiet:
+                print(f"{PROG}: {message}", flush=True)
+            array = DiagnosticArray()
+            status = DiagnosticStatus(level=level, name="slip_biped/bringup", message=message, hardware_id=PROG)
+            status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+            array.status = [status]
+            pub_diag.publish(array)
+
+        listed = {s.name: {kv.key: kv.value for kv in s.values} for s in watch.latest or ()}
+        active = [name for name, values in listed.items() if values.get("active") == "true"]
+        for respawn in supervisor.check(active):
+            report(DiagnosticStatus.WARN, f"node process {respawn.name} exited ({respawn.exit_code}); respawned "
+                   f"({sum(r.name == respawn.name for r in supervisor.respawns)} of at most "
+                   f"{supervisor.policy(respawn.name).limit})", node=respawn.node, exit_code=respawn.exit_code)
+        for respawn in supervisor.pending():
+            entry = listed.get(respawn.node, {})
+            fresh = entry.get("alive") == "true" and entry.get("state") == "unconfigured"
+            if not fresh or time.monotonic() < respawn.next_try:
+                continue
+            if respawn.reactivate:
+                result = ros_client.switch(node, activate=[respawn.node])
+                if not result.successful:
+                    respawn.next_try = time.monotonic() + 1.0
+                    continue
+            respawn.back_at = time.monotonic()
+            report(DiagnosticStatus.OK, f"{respawn.node} is back{' and active' if respawn.reactivate else ''}, "
+                   f"{respawn.downtime:.2f} s after it exited", node=respawn.node, downtime_s=respawn.downtime)
 
     def switch_line(self, status: Any) -> str:
         """The line printed for a switch (a ``slip_biped/switch`` status on /diagnostics)."""
@@ -396,6 +447,9 @@ class Bringup:
             print(f"  FALL: {summary.fall}")
         if summary.falls and self.resets_after_fall():
             print(f"  falls: {summary.falls}, each followed by a reset to the initial state")
+        for r in summary.respawns:
+            back = f"back in {r.downtime:.2f} s" if r.downtime is not None else "not back"
+            print(f"  respawned {r.node} (exit {r.exit_code}; {back})")
         if not args.no_record:
             print(f"  recorded to {args.bag} ({args.storage}); inspect with: slip-bag info {args.bag}")
 

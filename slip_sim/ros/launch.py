@@ -137,6 +137,7 @@ class ManagedProcess:
     name: str
     process: subprocess.Popen[bytes]
     log_path: Path
+    command: tuple[str, ...] = ()
 
 
 @dataclass
@@ -150,19 +151,30 @@ class ProcessGroup:
     #: drains its queues while the publishers are still up
     stop_first: tuple[str, ...] = ()
     stop_first_timeout: float = 60.0
+    starts: dict[str, int] = field(default_factory=dict)  # name -> processes started under it
 
     def start(self, name: str, command: Sequence[str]) -> ManagedProcess:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f"{name}.log"
+        starts = self.starts.get(name, 0)
+        self.starts[name] = starts + 1
+        if starts:  # a restart: its own log, the dead one's kept
+            log_path = self.log_dir / f"{name}.{starts}.log"
         log = log_path.open("wb")
         process = subprocess.Popen(
             list(command), env=self.env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             start_new_session=True,
         )
         log.close()
-        managed = ManagedProcess(name, process, log_path)
+        managed = ManagedProcess(name, process, log_path, tuple(command))
         self.processes.append(managed)
         return managed
+
+    def restart(self, dead: ManagedProcess) -> ManagedProcess:
+        """Start ``dead``'s command again under its name (the dead one leaves the group)."""
+        started = self.start(dead.name, dead.command)
+        self.processes.remove(dead)
+        return started
 
     def dead(self) -> list[ManagedProcess]:
         return [p for p in self.processes if p.process.poll() is not None]

@@ -1,0 +1,76 @@
+"""Bring-up survives its own nodes (ros2 launch's respawn): a layer process killed by PID mid-run is
+respawned and switched back in while the lockstep tick waits for it, and the run goes on as if nothing
+had happened."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from support import CONFIG, ROOT, build
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+def _read_until(proc: subprocess.Popen[str], lines: list[str], pattern: str, timeout: float) -> re.Match[str]:
+    deadline = time.monotonic() + timeout
+    assert proc.stdout is not None
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        found = re.search(pattern, line)
+        if found:
+            return found
+    raise AssertionError(f"no {pattern!r} in the bring-up's output:\n{''.join(lines)}")
+
+
+def test_a_killed_real_time_layer_is_respawned_and_the_run_goes_on(tmp_path: Path) -> None:
+    from slip_msgs_py import biped_wire as wire
+    from slip_sim.bags.reader import bag_info, read_run
+    from slip_sim.models import registry
+    from slip_sim.runtime.offline import run_layered
+
+    bag = tmp_path / "run"
+    env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
+    env["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + 80) % 230)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / "biped_speed_regulator.yaml"), "--strides", "16",
+         "--perturb-at", "20", "--bag", str(bag), "--log-dir", str(tmp_path / "logs")],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT, env=env, start_new_session=True)
+    lines: list[str] = []
+    try:
+        pid = int(_read_until(proc, lines, r"processes \(PID\):.* real_time=(\d+)", 120).group(1))
+        _read_until(proc, lines, r"^\s+3\s", 120)  # three strides run
+        os.kill(pid, signal.SIGKILL)
+        _read_until(proc, lines, r"slip_real_time is back and active", 120)
+        assert proc.stdout is not None
+        lines += proc.stdout.readlines()
+        assert proc.wait(timeout=180) == 0, "".join(lines)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            proc.wait(timeout=60)
+    out = "".join(lines)
+    assert "node process real_time exited (-9); respawned (1 of at most 3)" in out
+    assert "FALL" not in out and "16 strides" in out
+    assert re.search(r"respawned slip_real_time \(exit -9; back in [\d.]+ s\)", out), out
+    counts = {t.topic: t.count for t in bag_info(str(bag)).topics}
+    assert counts["/clock"] == counts["/slip/joint_states"]  # every tick's state recorded with its clock
+    assert counts["/slip/events/safety"] == 0  # the waiting tick went to the respawned layer: no safe policy
+    # and the run is the one without the kill: the offline run, to 1e-9
+    strides = read_run(str(bag)).strides
+    config, sim = build("biped_speed_regulator.yaml")
+    offline = run_layered(sim, config.control.controller(), registry.to_internal(sim, config.guess), 1e-3, 16)
+    assert len(strides) == len(offline.strides) == 16
+    for message, event in zip(strides, offline.strides, strict=True):
+        np.testing.assert_allclose(wire.state_from(message), event.state, rtol=0, atol=1e-9)
