@@ -61,7 +61,7 @@ def test_a_killed_real_time_layer_is_respawned_and_the_run_goes_on(tmp_path: Pat
             os.killpg(proc.pid, signal.SIGINT)
             proc.wait(timeout=60)
     out = "".join(lines)
-    assert "node process real_time exited (-9); respawned (1 of at most 3)" in out
+    assert re.search(r"node process real_time exited \(-9\); respawned as PID \d+ \(1 of at most 3\)", out), out
     assert "FALL" not in out and "16 strides" in out
     assert re.search(r"respawned slip_real_time \(exit -9; back in [\d.]+ s\)", out), out
     counts = {t.topic: t.count for t in bag_info(str(bag)).topics}

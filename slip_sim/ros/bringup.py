@@ -405,8 +405,9 @@ class Bringup:
         active = [name for name, values in listed.items() if values.get("active") == "true"]
         for respawn in supervisor.check(active):
             report(DiagnosticStatus.WARN, f"node process {respawn.name} exited ({respawn.exit_code}); respawned "
-                   f"({sum(r.name == respawn.name for r in supervisor.respawns)} of at most "
-                   f"{supervisor.policy(respawn.name).limit})", node=respawn.node, exit_code=respawn.exit_code)
+                   f"as PID {respawn.pid} ({sum(r.name == respawn.name for r in supervisor.respawns)} of at most "
+                   f"{supervisor.policy(respawn.name).limit})", node=respawn.node, exit_code=respawn.exit_code,
+                   pid=respawn.pid)
         for respawn in supervisor.pending():
             entry = listed.get(respawn.node, {})
             fresh = entry.get("alive") == "true" and entry.get("state") == "unconfigured"

@@ -57,6 +57,7 @@ class Respawn:
     reactivate: bool = False  # it was active: switch it in once listed
     back_at: float | None = None  # listed again (and re-activated if it was active)
     next_try: float = 0.0  # a failed re-activation is retried from then on
+    pid: int = 0  # the new process
 
     @property
     def downtime(self) -> float | None:
@@ -96,7 +97,7 @@ class Supervisor:
             node = node_name(dead)
             respawn = Respawn(dead.name, node, int(code), time.monotonic(), reactivate=node in active)
             time.sleep(policy.delay)
-            self.group.restart(dead)
+            respawn.pid = self.group.restart(dead).process.pid
             respawn.restarted_at = time.monotonic()
             self.respawns.append(respawn)
             started.append(respawn)
