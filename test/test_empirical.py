@@ -134,3 +134,20 @@ def test_model_replay_follows_the_stride_map_and_separates_estimator_bias() -> N
         fits[size] = fit_return_map(replay.sections, MAP_NAMES, replay.perturbations, bootstrap=0).max_abs_eigenvalue
     assert fits[0.01] == pytest.approx(fp.max_abs_eigenvalue, abs=0.01)  # 0.614
     assert fits[1.0] - fp.max_abs_eigenvalue > 0.1  # the bring-up size: biased upward (README)
+
+
+def test_identifiability_says_when_max_eig_cannot_be_read() -> None:
+    """A well-excited map is identifiable; a strongly non-normal one (eigenvalue sensitivity in the
+    hundreds, as the layered biped's) is not, whatever its bootstrap says; nor is one with too little
+    excitation (the resampled fits scatter)."""
+    good = fit_return_map(*_with_names(simulate(known_map(), 120, 8, 0.05, 1e-3)), bootstrap=100)
+    assert good.identifiable and 1.0 <= good.eigenvalue_condition < 20.0
+    shear = np.array([[0.9, 40.0, 0.0, 0.0], [0.0, 0.88, 0.0, 0.0], [0.0, 0.0, 0.5, 0.0], [0.0, 0.0, 0.0, 0.3]])
+    skewed = fit_return_map(*_with_names(simulate(shear, 200, 8, 0.05, 1e-3)), bootstrap=100)
+    assert not skewed.identifiable and "sensitivity" in skewed.not_identifiable
+    starved = fit_return_map(*_with_names(simulate(known_map(), 12, 100, 0.05, 1e-2)), bootstrap=100)
+    assert not starved.identifiable and "bootstrap" in starved.not_identifiable
+
+
+def _with_names(run: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, tuple[str, ...], np.ndarray]:
+    return run[0], NAMES, run[1]

@@ -58,6 +58,16 @@ class EmpiricalReturnMap:
     rank: int  # dimension of the fitted subspace
     residual_rms: Array  # per coordinate, the one-stride prediction error
     bootstrap: int = 0
+    #: the sensitivity s(lambda) = ||y|| ||x|| / |y^H x| of the largest eigenvalue (left and right
+    #: eigenvectors y, x) of the map in neighbourhood-scaled coordinates: an error E of the fitted map moves it by
+    #: up to s ||E||. 1 for a normal map; the layered biped's maps reach the thousands (docs/bags.md)
+    eigenvalue_condition: float = math.nan
+    #: why max|eig| cannot be read from this data ('' if it can): see :func:`identifiability`
+    not_identifiable: str = ""
+
+    @property
+    def identifiable(self) -> bool:
+        return not self.not_identifiable
 
     def summary(self) -> dict[str, object]:
         return {
@@ -67,6 +77,8 @@ class EmpiricalReturnMap:
             "max_abs_eigenvalue_interval": list(self.max_abs_eigenvalue_interval),
             "fixed_point": dict(zip(self.names, map(float, self.fixed_point), strict=True)),
             "residual_rms": dict(zip(self.names, map(float, self.residual_rms), strict=True)),
+            "eigenvalue_condition": self.eigenvalue_condition, "identifiable": self.identifiable,
+            "not_identifiable": self.not_identifiable,
         }
 
 
@@ -164,8 +176,52 @@ def fit_return_map(sections: Array, names: Sequence[str], perturbations: Array |
     spread = float(np.std(samples)) if samples else math.nan
     interval = (float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))) if samples else (
         math.nan, math.nan)
-    return EmpiricalReturnMap(used, jac, fixed, eig, float(np.abs(eig[0])), spread, interval, len(before), rank,
-                              residual, bootstrap)
+    estimate = float(np.abs(eig[0]))
+    condition = eigenvalue_condition(_scaled(jac, before, used))
+    return EmpiricalReturnMap(used, jac, fixed, eig, estimate, spread, interval, len(before), rank, residual,
+                              bootstrap, condition, identifiability(estimate, spread, interval, condition))
+
+
+#: beyond these, max|eig| of a fitted map is reported as not identifiable (see :func:`identifiability`)
+MAX_BOOTSTRAP_STD = 0.1
+MAX_EIGENVALUE_CONDITION = 100.0
+
+
+def identifiability(estimate: float, std: float, interval: tuple[float, float], condition: float) -> str:
+    """Why max|eig| cannot be read from a fit ('' when it can): the estimate outside its own bootstrap
+    95 % interval (the resampled fits disagree with the fit: too little excitation), a bootstrap
+    standard deviation above ``MAX_BOOTSTRAP_STD``, or an eigenvalue sensitivity above
+    ``MAX_EIGENVALUE_CONDITION`` (a strongly non-normal map: the least-squares error of a fit from noisy
+    strides, amplified by it, moves max|eig| by more than the interval shows, and upward)."""
+    reasons = []
+    lo, hi = interval
+    if math.isfinite(lo) and not lo <= estimate <= hi:
+        reasons.append(f"the estimate {estimate:.3f} is outside its own bootstrap interval {lo:.3f}..{hi:.3f}")
+    if math.isfinite(std) and std > MAX_BOOTSTRAP_STD:
+        reasons.append(f"bootstrap std {std:.3g} > {MAX_BOOTSTRAP_STD:g}")
+    if math.isfinite(condition) and condition > MAX_EIGENVALUE_CONDITION:
+        reasons.append(f"eigenvalue sensitivity {condition:.0f} > {MAX_EIGENVALUE_CONDITION:g} (a non-normal map)")
+    return "; ".join(reasons)
+
+
+def _scaled(jac: Array, before: Array, names: Sequence[str]) -> Array:
+    """The map in coordinates scaled by the ch. 4 neighbourhood (the spread of the data for the
+    coordinates it does not bound): S^-1 A S, where the eigenvalue's sensitivity means something."""
+    scale = neighbourhood_scale(names)
+    spread = before.std(axis=0)
+    scale = np.where(np.isfinite(scale), scale, np.where(spread > 0, spread, 1.0))
+    return np.asarray((jac * scale[None, :]) / scale[:, None])
+
+
+def eigenvalue_condition(jac: Array) -> float:
+    """s(lambda) = ||y|| ||x|| / |y^H x| of the eigenvalue of largest modulus (inf when defective)."""
+    import scipy.linalg
+
+    values, left, right = scipy.linalg.eig(jac, left=True, right=True)
+    i = int(np.argmax(np.abs(values)))
+    y, x = left[:, i], right[:, i]
+    overlap = abs(np.vdot(y, x))
+    return float(np.linalg.norm(y) * np.linalg.norm(x) / overlap) if overlap > 0 else math.inf
 
 
 def _lstsq_map(before: Array, after: Array, rank_tolerance: float) -> tuple[Array, Array, int, Array]:

@@ -190,6 +190,10 @@ def stability(series: SectionSeries, bootstrap: int = 400) -> Stability:
                              center=None if steady is None else steady.mean, bootstrap=bootstrap)
     except EmpiricalError as exc:
         problems.append(f"return map: {exc}")
+    if fit is not None and not fit.identifiable:
+        problems.append(f"return map: max|eig| is not identifiable from these strides ({fit.not_identifiable}); "
+                        "excite more directions (slip-bringup --perturb-count 8 --perturb-every 8, docs/bags.md) "
+                        "and read the recovery strides, which do not depend on it")
     center = steady.mean if steady is not None else None
     if fit is not None:  # the fitted map's fixed point: better than a steady stretch between dense perturbations
         fitted = dict(zip(fit.names, fit.fixed_point, strict=True))

@@ -64,7 +64,8 @@ def model_stability(model: tuple[ModelConfig, Any], series: SectionSeries | None
         if found.return_map is not None:
             rm = found.return_map
             same.update(max_abs_eigenvalue=rm.max_abs_eigenvalue, max_abs_eigenvalue_std=rm.max_abs_eigenvalue_std,
-                        max_abs_eigenvalue_interval=list(rm.max_abs_eigenvalue_interval), pairs=rm.pairs)
+                        max_abs_eigenvalue_interval=list(rm.max_abs_eigenvalue_interval), pairs=rm.pairs,
+                        identifiable=rm.identifiable)
         report["same_estimator"] = same
     return report
 

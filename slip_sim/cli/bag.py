@@ -127,9 +127,11 @@ def print_report(rows: list[StrideRecord], report: dict[str, Any]) -> None:
         rm = report["return_map"]
         moduli = ", ".join(f"{math.hypot(*e):.3f}" for e in rm["eigenvalues"])
         lo, hi = rm["max_abs_eigenvalue_interval"]
+        verdict = "" if rm["identifiable"] else " NOT IDENTIFIABLE (see the note below)"
         print(f"empirical return map ({rm['pairs']} stride pairs, {len(rm['names'])} coordinates, rank {rm['rank']}): "
               f"max|eig| = {rm['max_abs_eigenvalue']:.4f} +- {rm['max_abs_eigenvalue_std']:.4f} "
-              f"(95 % bootstrap {lo:.3f}..{hi:.3f}); |eig| = {moduli}")
+              f"(95 % bootstrap {lo:.3f}..{hi:.3f}; eigenvalue sensitivity {rm['eigenvalue_condition']:.3g})"
+              f"{verdict}; |eig| = {moduli}")
     if "model" in report:
         mo = report["model"]
         if "error" in mo:
@@ -144,7 +146,8 @@ def print_report(rows: list[StrideRecord], report: dict[str, Any]) -> None:
                 diff = report["return_map"]["max_abs_eigenvalue"] - same["max_abs_eigenvalue"]
                 print(f"model through this estimator (same perturbations, {same['pairs']} pairs): max|eig| = "
                       f"{same['max_abs_eigenvalue']:.4f} +- {same['max_abs_eigenvalue_std']:.4f}; bag - that = "
-                      f"{diff:+.4f}" + (f" (the model fell: {same['fell']})" if same["fell"] else ""))
+                      f"{diff:+.4f}" + (f" (the model fell: {same['fell']})" if same["fell"] else "")
+                      + ("" if same["identifiable"] else "; not identifiable either from these perturbations"))
                 bag = [r["recovery_strides"] for r in report["recoveries"]]
                 if len(bag) == len(same["recovery_strides"]):
                     print("recovery strides, bag / model: " + ", ".join(
