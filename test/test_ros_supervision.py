@@ -74,3 +74,33 @@ def test_a_killed_real_time_layer_is_respawned_and_the_run_goes_on(tmp_path: Pat
     assert len(strides) == len(offline.strides) == 16
     for message, event in zip(strides, offline.strides, strict=True):
         np.testing.assert_allclose(wire.state_from(message), event.state, rtol=0, atol=1e-9)
+
+
+def test_a_killed_recorder_ends_the_run_cleanly_and_its_bag_is_repaired(tmp_path: Path) -> None:
+    """The recorder's default policy is shutdown: the run ends (exit 1, every child stopped) and bring-up
+    copies what the killed recorder's bag holds into BAG.repaired, which reads as a bag."""
+    from slip_sim.bags.reader import bag_info
+
+    bag = tmp_path / "run"
+    env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
+    env["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + 85) % 230)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / "biped_speed_regulator.yaml"), "--strides", "30",
+         "--perturb-at", "40", "--bag", str(bag), "--log-dir", str(tmp_path / "logs")],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT, env=env, start_new_session=True)
+    lines: list[str] = []
+    try:
+        pid = int(_read_until(proc, lines, r"processes \(PID\):.* recorder=(\d+)", 120).group(1))
+        _read_until(proc, lines, r"^\s+3\s", 120)
+        os.kill(pid, signal.SIGKILL)
+        assert proc.wait(timeout=120) == 1
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            proc.wait(timeout=60)
+    assert proc.stdout is not None
+    out = "".join(lines) + proc.stdout.read()
+    assert "node process recorder exited (-9; its policy is shutdown)" in out, out
+    assert re.search(r"the recorder died; recovered \d+ messages on \d+ topics", out), out
+    counts = {t.topic: t.count for t in bag_info(str(tmp_path / "run.repaired")).topics}
+    assert counts["/slip/joint_states"] > 2000 and abs(counts["/clock"] - counts["/slip/joint_states"]) <= 2

@@ -163,6 +163,8 @@ class Bringup:
             return 130
         except RuntimeError as exc:
             print(f"{PROG}: error: {exc}", file=sys.stderr)
+            if isinstance(exc, RunEndedError) and exc.name == "recorder" and args.bag:
+                self.repair_bag(args.bag)
             return EXIT_FAILED
         self.print_summary(summary)
         return 1 if summary.fall else 0
@@ -377,6 +379,16 @@ class Bringup:
             node.destroy_node()
             rclpy.try_shutdown()
         return summary
+
+    def repair_bag(self, bag: str) -> None:
+        """The recorder died: its bag has no metadata; copy what it holds into ``BAG.repaired``."""
+        from slip_sim.bags.errors import BagError
+        from slip_sim.bags.repair import repair
+
+        try:
+            print(f"{PROG}: the recorder died; {repair(bag).summary()}", file=sys.stderr)
+        except BagError as exc:
+            print(f"{PROG}: the recorder died and its bag could not be repaired: {exc}", file=sys.stderr)
 
     def exit_policies(self) -> dict[str, ExitPolicy]:
         """``--on-exit NAME=POLICY`` (checked by the CLI), with the delay and limit of the command line."""

@@ -44,6 +44,10 @@ def default_policy(name: str, delay: float = 0.5, limit: int = 3) -> ExitPolicy:
 class RunEndedError(RuntimeError):
     """A process exited under the ``shutdown`` policy, or beyond its respawn limit."""
 
+    def __init__(self, message: str, name: str = "") -> None:
+        super().__init__(message)
+        self.name = name  # the process group name of the one that exited
+
 
 @dataclass
 class Respawn:
@@ -93,7 +97,7 @@ class Supervisor:
             if policy.policy == "shutdown" or done >= policy.limit:
                 why = "its policy is shutdown" if policy.policy == "shutdown" else f"respawned {done} times already"
                 raise RunEndedError(f"node process {dead.name} exited ({code}; {why}): "
-                               f"{self.group.tail(dead.name, 3).strip()}")
+                                    f"{self.group.tail(dead.name, 3).strip()}", dead.name)
             node = node_name(dead)
             respawn = Respawn(dead.name, node, int(code), time.monotonic(), reactivate=node in active)
             time.sleep(policy.delay)
