@@ -205,3 +205,35 @@ def test_trunk_slip_cases_under_imu_bias_and_encoder_noise(name: str, sensors: d
     exproprioceptive reset) within 20 strides while (d) runs on; 2 deg of encoder noise fells neither."""
     _, sensed = _trunk_slip(name, 20, sensors)
     assert (not sensed.fallen and len(sensed.strides) == 20) == survives, sensed.fallen
+
+
+def test_with_ideal_sensors_the_stride_map_is_that_of_the_truth() -> None:
+    """The empirical return map (the fit of slip-bag analyze) of a perturbed 50-stride lockstep run of
+    biped.yaml through the ideal estimator has the truth run's max|eig| (0.901 / 0.904 measured; over 600
+    strides 0.912 / 0.915, the model's linearisation 0.915: docs/sensing.md)."""
+    from slip_sim.analysis.sensing import loop_eigenvalues
+
+    config = load_config(CONFIG / "biped.yaml")
+    found = loop_eigenvalues(config, [(BipedSensorParameters(), BipedEstimatorParameters())], strides=50,
+                             bootstrap=50, model=False)
+    truth, sensed = found.truth, found.sensed[0]
+    assert found.perturbations == 9 and truth.pairs == 49 and sensed.pairs == 48
+    assert not truth.fallen and not sensed.fallen
+    assert 0.85 < truth.max_abs_eigenvalue < 0.95
+    assert abs(sensed.max_abs_eigenvalue - truth.max_abs_eigenvalue) < 0.01
+
+
+def test_slip_analyze_sensed_draws_the_observation_against_the_truth(tmp_path: Path) -> None:
+    from slip_sim.analysis.sensing import sensed_run
+    from slip_sim.cli.analyze import main
+
+    outcome = sensed_run(load_config(CONFIG / "biped_sensed.yaml"), 2)
+    trace = outcome.last_stride
+    assert trace is not None and len(outcome.strides) == 2
+    stride = outcome.strides[1].time - outcome.strides[0].time  # one stride, from the tick after each section
+    assert abs(trace.time[-1] - trace.time[0] - stride) <= 1e-3 + 1e-9
+    assert {"left", "right", None} <= set(trace.true_stance)
+    assert np.max(np.abs(trace.estimated["alpha"] - trace.true["alpha"])) < math.radians(1.0)
+    png = tmp_path / "observation.png"
+    assert main(["sensed", "--strides", "2", "--figure", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -280,6 +280,9 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--robustness", action="store_true",
                     help="instead: strides to recover from --perturb-speed (at stride 5) and the largest survivable "
                     "speed drop (bisection to 0.02 m/s), from sensors and from the truth (about a minute)")
+    se.add_argument("--figure", default=None, metavar="PNG",
+                    help="also draw the estimator's observation against the truth over the last stride "
+                    "(trunk pitch, left leg angle, hip speed) into this PNG (not with --robustness)")
 
     sy = sub.add_parser(
         "story",
@@ -582,6 +585,8 @@ def run_sensed_command(args: argparse.Namespace) -> int:
         fail(f"{PROG} sensed", "--strides must be >= 1 and --perturb-speed a finite number")
     path = Path(args.config) if args.config else config_dir() / "biped_sensed.yaml"
     config = load_config(path, overrides=parse_assignments(args.set, "--set"))
+    if args.robustness and args.figure:
+        fail(f"{PROG} sensed", "--figure draws a run, not --robustness")
     if args.robustness:
         from slip_sim.analysis.sensing import robustness
 
@@ -609,6 +614,12 @@ def run_sensed_command(args: argparse.Namespace) -> int:
           f"{outcome.stance_mismatch_ticks} ticks:")
     for name, (rms, worst) in outcome.errors.items():
         print(f"  {name:10s} {rms:10.4g} {worst:10.4g}")
+    if args.figure and outcome.last_stride is not None:
+        from slip_sim.figures.sensing import observation_figure
+
+        observation_figure(outcome.last_stride, Path(args.figure),
+                           f"{path.name}: the observation over stride {len(outcome.strides)}, from sensors")
+        print(f"figure {args.figure}")
     return EXIT_FAILED if outcome.fallen else 0
 
 
