@@ -184,7 +184,7 @@ def fit_return_map(sections: Array, names: Sequence[str], perturbations: Array |
 
 #: beyond these, max|eig| of a fitted map is reported as not identifiable (see :func:`identifiability`)
 MAX_BOOTSTRAP_STD = 0.1
-MAX_EIGENVALUE_CONDITION = 100.0
+MAX_EIGENVALUE_CONDITION = 10.0
 
 
 def identifiability(estimate: float, std: float, interval: tuple[float, float], condition: float) -> str:
