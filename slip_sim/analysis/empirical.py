@@ -141,14 +141,20 @@ def steady_state(sections: Array, names: Sequence[str], band: float = 0.2,
 
 def fit_return_map(sections: Array, names: Sequence[str], perturbations: Array | None = None, *,
                    center: Array | None = None, radius: float = 6.0, bootstrap: int = 400,
-                   seed: int = 0, rank_tolerance: float = 1e-6) -> EmpiricalReturnMap:
+                   seed: int = 0, rank_tolerance: float = 1e-6, block: int | None = None) -> EmpiricalReturnMap:
     """Least-squares affine map between consecutive sections (see the module docstring).
 
     ``perturbations[k]`` (same shape as ``sections``) is what was added at section k; pairs are
     (x_k, x_{k+1} - p_{k+1}). With ``center`` (e.g. the steady state), only pairs whose x_k lies within
     ``radius`` x the ch. 4 neighbourhood of it are used, keeping the fit in the linear range. Constant
     coordinates are dropped; the fit is done in standardised principal components, keeping those with
-    singular value above ``rank_tolerance`` x the largest."""
+    singular value above ``rank_tolerance`` x the largest.
+
+    The bootstrap resamples blocks of ``block`` consecutive stride pairs (default: the cube root of the
+    number of pairs, rounded): consecutive strides are not independent (the 1 kHz hold's error depends on
+    where each section falls between ticks, and a perturbation's response spans several strides), and
+    resampling single pairs made the interval too narrow (it covered the model's value in 16 of 20 runs,
+    bench/eig_coverage.py)."""
     x, p = _require(sections, perturbations)
     before, after = x[:-1], x[1:] - p[1:]
     if center is not None:
@@ -169,8 +175,11 @@ def fit_return_map(sections: Array, names: Sequence[str], perturbations: Array |
     fixed = np.asarray(np.linalg.lstsq(np.eye(n) - jac, offset, rcond=None)[0], dtype=np.float64)
     rng = np.random.default_rng(seed)
     samples = []
+    length = block if block is not None else max(1, round(len(before) ** (1.0 / 3.0)))
+    starts = max(1, len(before) - length + 1)
     for _ in range(bootstrap):
-        pick = rng.integers(0, len(before), len(before))
+        first = rng.integers(0, starts, -(-len(before) // length))
+        pick = (first[:, None] + np.arange(length)[None, :]).ravel()[:len(before)] % len(before)
         jac_b = _lstsq_map(before[pick], after[pick], rank_tolerance)[0]
         samples.append(float(np.max(np.abs(np.linalg.eigvals(jac_b)))))
     spread = float(np.std(samples)) if samples else math.nan
