@@ -114,7 +114,8 @@ def nodes() -> Iterator[dict[str, Any]]:
     from slip_control.nodes.stride_layer import StrideLayerNode
     from slip_sim.nodes.simulator import SimulatorNode
 
-    os.environ["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + 200) % 230)
+    domain = os.environ["ROS_DOMAIN_ID"]
+    os.environ["ROS_DOMAIN_ID"] = str((int(domain) + 200) % 230)
     config = str(CONFIG / "biped_speed_regulator.yaml")
     rclpy.init(args=["--ros-args", "-p", f"config:={config}"])
     made: dict[str, Any] = {"sim": SimulatorNode(), "rt": RealTimeNode("slip_real_time"),
@@ -127,8 +128,9 @@ def nodes() -> Iterator[dict[str, Any]]:
         yield made
     finally:
         for node in made.values():
-            node.destroy_node()
+            node.destroy_node()  # the simulator's controller manager with it
         rclpy.try_shutdown()
+        os.environ["ROS_DOMAIN_ID"] = domain  # later modules run in this process's own domain
 
 
 joint_names = st.lists(st.sampled_from([*wire.STATE_NAMES, "left_hip", "right_hip", "x", "", "mean_speed"]),

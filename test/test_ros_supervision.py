@@ -34,19 +34,25 @@ def _read_until(proc: subprocess.Popen[str], lines: list[str], pattern: str, tim
     raise AssertionError(f"no {pattern!r} in the bring-up's output:\n{''.join(lines)}")
 
 
+def _bringup(tmp_path: Path, domain_offset: int, strides: int) -> tuple[subprocess.Popen[str], Path]:
+    """``slip-bringup`` of the layered biped, recorded, its output piped (read it with :func:`_read_until`)."""
+    bag = tmp_path / "run"
+    env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
+    env["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + domain_offset) % 230)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / "biped_speed_regulator.yaml"), "--strides",
+         str(strides), "--perturb-at", str(strides + 10), "--bag", str(bag), "--log-dir", str(tmp_path / "logs")],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT, env=env, start_new_session=True)
+    return proc, bag
+
+
 def test_a_killed_real_time_layer_is_respawned_and_the_run_goes_on(tmp_path: Path) -> None:
     from slip_msgs_py import biped_wire as wire
     from slip_sim.bags.reader import bag_info, read_run
     from slip_sim.models import registry
     from slip_sim.runtime.offline import run_layered
 
-    bag = tmp_path / "run"
-    env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
-    env["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + 80) % 230)
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / "biped_speed_regulator.yaml"), "--strides", "16",
-         "--perturb-at", "20", "--bag", str(bag), "--log-dir", str(tmp_path / "logs")],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT, env=env, start_new_session=True)
+    proc, bag = _bringup(tmp_path, 80, 16)
     lines: list[str] = []
     try:
         pid = int(_read_until(proc, lines, r"processes \(PID\):.* real_time=(\d+)", 120).group(1))
@@ -81,13 +87,7 @@ def test_a_killed_recorder_ends_the_run_cleanly_and_its_bag_is_repaired(tmp_path
     copies what the killed recorder's bag holds into BAG.repaired, which reads as a bag."""
     from slip_sim.bags.reader import bag_info
 
-    bag = tmp_path / "run"
-    env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
-    env["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + 85) % 230)
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / "biped_speed_regulator.yaml"), "--strides", "30",
-         "--perturb-at", "40", "--bag", str(bag), "--log-dir", str(tmp_path / "logs")],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT, env=env, start_new_session=True)
+    proc, bag = _bringup(tmp_path, 85, 30)
     lines: list[str] = []
     try:
         pid = int(_read_until(proc, lines, r"processes \(PID\):.* recorder=(\d+)", 120).group(1))
@@ -102,5 +102,5 @@ def test_a_killed_recorder_ends_the_run_cleanly_and_its_bag_is_repaired(tmp_path
     out = "".join(lines) + proc.stdout.read()
     assert "node process recorder exited (-9; its policy is shutdown)" in out, out
     assert re.search(r"the recorder died; recovered \d+ messages on \d+ topics", out), out
-    counts = {t.topic: t.count for t in bag_info(str(tmp_path / "run.repaired")).topics}
+    counts = {t.topic: t.count for t in bag_info(str(bag) + ".repaired").topics}
     assert counts["/slip/joint_states"] > 2000 and abs(counts["/clock"] - counts["/slip/joint_states"]) <= 2

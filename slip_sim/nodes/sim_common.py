@@ -114,6 +114,13 @@ class SimulatorBase(Node):
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
 
+    def destroy_node(self) -> None:
+        """The controller manager's nodes go with the simulator's (a simulator made in a test process
+        would otherwise keep publishing its latched list to every later test in the domain)."""
+        if hasattr(self, "switcher"):
+            self.switcher.destroy()
+        super().destroy_node()
+
     # ------------------------------------------------------------------------------ set-up
     def _load_config(self, required: str, models: tuple[str, ...], runs: str) -> ModelConfig:
         """The ``config`` parameter's configuration; a :class:`ConfigError` unless its model is one of ``models``."""

@@ -215,6 +215,7 @@ class LayerSwitcher:
         self.front_executor = SingleThreadedExecutor(context=owner.context)
         self.front_executor.add_node(self.front)
         self._clients: dict[tuple[str, str], object] = {}
+        self._destroyed = False
         self._announcements = 0
         self._changed = True
         self._graph_checked = 0.0
@@ -229,6 +230,11 @@ class LayerSwitcher:
         self.front.create_service(service_type, name, callback)
 
     def destroy(self) -> None:
+        """Destroy the manager's two nodes (once). Until then they keep the context's DDS participant,
+        and with it the latched ``/slip/controllers``, alive after the context is shut down."""
+        if self._destroyed:
+            return
+        self._destroyed = True
         for executor, node in ((self.front_executor, self.front), (self.executor, self.node)):
             executor.shutdown(timeout_sec=0.1)
             node.destroy_node()
