@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from builtin_interfaces.msg import Time
@@ -216,6 +216,42 @@ def reference_update(stamp: Time, values: Mapping[str, float]) -> JointState:
     msg.name = list(values)
     msg.position = [float(v) for v in values.values()]
     return msg
+
+
+def stride_fields(stride_time: float, stride_length: float, mean_speed: float, hip_work: float,
+                  perturbation: Sequence[float] = (0.0, 0.0, 0.0)) -> dict[str, float]:
+    """The extra fields of a stride event message (:data:`STRIDE_FIELDS`)."""
+    return {"stride_time": stride_time, "stride_length": stride_length, "mean_speed": mean_speed,
+            "hip_work": hip_work, **dict(zip(PERTURBATION_FIELDS, perturbation, strict=True))}
+
+
+@dataclass
+class ReferenceUpdates:
+    """The upper layers' reference updates not applied yet, per layer (``event``, ``stride``) by the
+    stamp of the event they answer: what holds the references (the simulator in truth mode, the state
+    estimator with ``interface: hardware``) takes them here and applies them at a tick boundary."""
+
+    pending: dict[str, dict[int, dict[str, float]]] = field(default_factory=lambda: {"event": {}, "stride": {}})
+
+    def take(self, msg: JointState, layer: str) -> None:
+        """Keep a validated update (:class:`WireError` for a malformed one)."""
+        self.pending[layer][stamp_ns(msg.header.stamp)] = references_from(msg)
+
+    def waiting(self, layer: str, stamp: int) -> bool:
+        return stamp in self.pending[layer]
+
+    def apply(self, refs: BipedReferences, layer: str, stamp: int) -> None:
+        """Apply ``layer``'s answer to the event ``stamp``; older ones of that layer (answers that came
+        after their event was given up on) are dropped."""
+        apply_references(refs, self.pending[layer].pop(stamp))
+        for old in [s for s in self.pending[layer] if s < stamp]:
+            del self.pending[layer][old]
+
+    def apply_all(self, refs: BipedReferences) -> None:
+        """Apply every update that arrived, stride layer first, each in stamp order (real-time mode)."""
+        for updates in (self.pending["stride"], self.pending["event"]):
+            for stamp in sorted(updates):
+                apply_references(refs, updates.pop(stamp))
 
 
 def apply_references(refs: BipedReferences, values: Mapping[str, float]) -> None:

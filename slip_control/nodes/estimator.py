@@ -122,10 +122,9 @@ class EstimatorNode(LayerNode):
         self.refs = BipedReferences(r.trunk_reference, r.landing_angle, r.desired_speed)
         self.queues: dict[str, deque[Any]] = {kind: deque() for kind in INPUTS}
         self.good_readings: BipedReadings | None = None
-        self.updates: dict[str, dict[int, dict[str, float]]] = {"event": {}, "stride": {}}
+        self.updates = wire.ReferenceUpdates()
         self.last_clock: int | None = None
         self.reported_rejections: dict[str, int] = {}
-        self.ticks = 0
         self.stride_count = 0  # strides completed
 
     def make_interfaces(self) -> None:
@@ -179,7 +178,7 @@ class EstimatorNode(LayerNode):
 
     def _on_update(self, msg: JointState, layer: str) -> None:
         try:
-            self.updates[layer][wire.stamp_ns(msg.header.stamp)] = wire.references_from(msg)
+            self.updates.take(msg, layer)
         except wire.WireError as exc:
             self._diagnostic(DiagnosticStatus.WARN, f"rejected {layer} reference update: {exc}")
 
@@ -222,7 +221,6 @@ class EstimatorNode(LayerNode):
             self.restart()
             self.queues = queued
         self.last_clock = now
-        self.ticks += 1
         assert self.estimator is not None
         tick = round(now * 1e-9 / self.period)
         readings = hw.readings_from(round(hw.stamp_of(joints) * 1e-9 / self.period), joints, imu, left, right)
@@ -247,7 +245,7 @@ class EstimatorNode(LayerNode):
         assert good is not None
         legs = wire.LegReadings(readings.leg_lengths, readings.leg_rates, readings.foot_forces)
         if self.mode == "real_time":
-            self._apply_all_updates()
+            self.updates.apply_all(self.refs)
         state = self.estimator.state()
         for event in events:
             base = wire.state_message(now, state, good.stance_leg if event.kind != "liftoff" else None, legs,
@@ -271,35 +269,22 @@ class EstimatorNode(LayerNode):
     def _await_update(self, layer: str, stamp: int) -> None:
         if not self.active_layers.get(layer):
             return
-        updates = self.updates[layer]
         deadline = time.monotonic() + self.reference_timeout
         assert self.executor_ is not None
-        while stamp not in updates:
+        while not self.updates.waiting(layer, stamp):
             if time.monotonic() > deadline:
                 self._diagnostic(DiagnosticStatus.ERROR, f"{layer} layer did not answer an event; references kept",
                                  stamp_ns=stamp)
                 return
             self.executor_.spin_once(timeout_sec=0.01)
-        self._apply(updates.pop(stamp))
-        for old in [s for s in updates if s < stamp]:
-            del updates[old]
-
-    def _apply_all_updates(self) -> None:
-        for layer in ("stride", "event"):
-            updates = self.updates[layer]
-            for stamp in sorted(updates):
-                self._apply(updates.pop(stamp))
-
-    def _apply(self, values: dict[str, float]) -> None:
-        wire.apply_references(self.refs, values)
+        self.updates.apply(self.refs, layer, stamp)
 
 
 def event_extras(event: EstimatedEvent) -> dict[str, float]:
     """A stride event's extra fields, as the simulator's (no perturbation is known to the estimator: 0)."""
     if event.kind != "stride":
         return {}
-    return {"stride_time": event.stride_time, "stride_length": event.stride_length, "mean_speed": event.mean_speed,
-            "hip_work": event.hip_work, **dict.fromkeys(wire.PERTURBATION_FIELDS, 0.0)}
+    return wire.stride_fields(event.stride_time, event.stride_length, event.mean_speed, event.hip_work)
 
 
 def spin_estimator(node: EstimatorNode) -> None:

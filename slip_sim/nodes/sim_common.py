@@ -58,9 +58,8 @@ PERTURB_SCALE = {"d_speed": 1.0, "d_trunk_angle_deg": math.pi / 180, "d_trunk_ra
 
 def stride_extras(event: PlantEvent) -> dict[str, float]:
     """The extra fields of a stride event message."""
-    return {"stride_time": event.stride_time, "stride_length": event.stride_length,
-            "mean_speed": event.mean_speed, "hip_work": event.hip_work,
-            **dict(zip(wire.PERTURBATION_FIELDS, event.perturbation, strict=True))}
+    return wire.stride_fields(event.stride_time, event.stride_length, event.mean_speed, event.hip_work,
+                              event.perturbation)
 
 
 def spin_simulator(node: SimulatorBase) -> None:

@@ -118,7 +118,7 @@ class SimulatorNode(SimulatorBase):
         )
         self.pub_age = self.create_publisher(Float64, topics.COMMAND_AGE.name, topics.RELIABLE)
 
-        self.reference_updates: dict[str, dict[int, dict[str, float]]] = {"event": {}, "stride": {}}
+        self.reference_updates = wire.ReferenceUpdates()
         self.saturated_commands = 0
         self.overruns = 0  # real-time mode: times the simulator fell > 10 ticks behind the wall clock
         self._reset_plant()
@@ -186,11 +186,9 @@ class SimulatorNode(SimulatorBase):
 
     def _on_reference(self, msg: JointState, layer: str) -> None:
         try:
-            values = wire.references_from(msg)
+            self.reference_updates.take(msg, layer)
         except wire.WireError as exc:
             self._diagnostic(DiagnosticStatus.WARN, f"rejected {layer} reference update: {exc}")
-            return
-        self.reference_updates[layer][wire.stamp_ns(msg.header.stamp)] = values
 
     # ------------------------------------------------------------------------------- the loop
     def _publish_sensors(self, stamp: int, lengths: tuple[float, float], rates: tuple[float, float],
@@ -213,7 +211,7 @@ class SimulatorNode(SimulatorBase):
     def _publish_state(self, stamp: int) -> None:
         lengths, rates, forces = self.plant.leg_readings()
         if self.hardware:  # the estimator holds the references; ours follow its updates, for the record
-            self._apply_arrived_updates()
+            self.reference_updates.apply_all(self.refs)
             self._publish_sensors(stamp, lengths, rates, forces)
         msg = wire.state_message(stamp, self.plant.y, self.plant.stance_leg,
                                  wire.LegReadings(lengths, rates, forces), self.last_torques, self.refs,
@@ -303,21 +301,17 @@ class SimulatorNode(SimulatorBase):
             return self._safe(stamp, CAUSE_WATCHDOG)
         return self._commanded(stamp, self.held_command[1])
 
-    def _apply_updates(self, values: dict[str, float]) -> None:
-        wire.apply_references(self.refs, values)
-
     def _await_layer(self, layer: str, stamp: int) -> None:
         """Wait for the active ``layer``'s update answering the event ``stamp``; apply it.
         (Real-time mode does not wait: updates are applied at the tick they arrive; neither does the
         hardware interface: the estimator waits for the layers, answering its own events.)"""
         if not self.switcher.active[layer] or self.mode == "real_time" or self.hardware:
             return
-        updates = self.reference_updates[layer]
-        if not self.spin_until(lambda: stamp in updates, self.lockstep_timeout):
+        if not self.spin_until(lambda: self.reference_updates.waiting(layer, stamp), self.lockstep_timeout):
             self._diagnostic(DiagnosticStatus.ERROR, f"{layer} layer did not answer an event; references kept",
                              stamp_ns=stamp)
             return
-        self._apply_updates(updates.pop(stamp))
+        self.reference_updates.apply(self.refs, layer, stamp)
 
     def _handle_event(self, event: PlantEvent) -> None:
         stamp = self._publish_event(event)
@@ -337,12 +331,6 @@ class SimulatorNode(SimulatorBase):
             self.pub_wrenches[0].publish(left)
             self.pub_wrenches[1].publish(right)
 
-    def _apply_arrived_updates(self) -> None:
-        for layer in ("stride", "event"):
-            updates = self.reference_updates[layer]
-            for stamp in sorted(updates):
-                self._apply_updates(updates.pop(stamp))
-
     def _recorded_publishers(self) -> list[tuple[Publisher, int]]:
         if not self.hardware:
             return super()._recorded_publishers()
@@ -353,7 +341,7 @@ class SimulatorNode(SimulatorBase):
 
     def _pace(self) -> None:
         """Real-time mode: apply arrived reference updates, then wait for the tick's wall-clock time."""
-        self._apply_arrived_updates()
+        self.reference_updates.apply_all(self.refs)
         now = time.monotonic()
         if self.wall_start is None or now - (self.wall_start + self.plant.tick * self.period) > 10 * self.period:
             if self.wall_start is not None:  # more than 10 ticks late: re-anchor instead of a catch-up burst
