@@ -60,7 +60,8 @@ class EmpiricalReturnMap:
     bootstrap: int = 0
     #: the sensitivity s(lambda) = ||y|| ||x|| / |y^H x| of the largest eigenvalue (left and right
     #: eigenvectors y, x) of the map in neighbourhood-scaled coordinates: an error E of the fitted map moves it by
-    #: up to s ||E||. 1 for a normal map; the layered biped's maps reach the thousands (docs/bags.md)
+    #: up to s ||E||. 1 for a normal map; 3-4 for config/biped.yaml's fits, 19-81 for the tuned all-layers
+    #: map's (docs/bags.md)
     eigenvalue_condition: float = math.nan
     #: why max|eig| cannot be read from this data ('' if it can): see :func:`identifiability`
     not_identifiable: str = ""
@@ -153,8 +154,8 @@ def fit_return_map(sections: Array, names: Sequence[str], perturbations: Array |
     The bootstrap resamples blocks of ``block`` consecutive stride pairs (default: the cube root of the
     number of pairs, rounded): consecutive strides are not independent (the 1 kHz hold's error depends on
     where each section falls between ticks, and a perturbation's response spans several strides), and
-    resampling single pairs made the interval too narrow (it covered the model's value in 16 of 20 runs,
-    bench/eig_coverage.py)."""
+    resampling single pairs gives a narrower interval (over 20 runs of config/biped.yaml it covered the
+    model's value in 16, blocks in 17: bench/eig_coverage.py)."""
     x, p = _require(sections, perturbations)
     before, after = x[:-1], x[1:] - p[1:]
     if center is not None:

@@ -99,10 +99,12 @@ def pair(estimated: Sequence[Event], truth: Sequence[Event]) -> list[tuple[Event
     ``MAX_DELAY``), each true event used once."""
     pairs: list[tuple[Event, Event]] = []
     used: set[int] = set()
+    truth_legs = [_leg(msg) for _, msg in truth]  # parsed once, not once per estimated event
     for event in estimated:
-        candidates = [i for i, (t, msg) in enumerate(truth)
+        leg = _leg(event[1])
+        candidates = [i for i, (t, _) in enumerate(truth)
                       if i not in used and t <= event[0] + 1e-9 and event[0] - t <= MAX_DELAY
-                      and _leg(msg) == _leg(event[1])]
+                      and truth_legs[i] == leg]
         if candidates:
             best = max(candidates, key=lambda i: truth[i][0])
             used.add(best)
