@@ -5,13 +5,17 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from slip_sim.analysis.return_map import FixedPoint, find_fixed_point
 from slip_sim.config import ModelConfig, config_dir, load_config
 from slip_sim.models import registry
+
+H = TypeVar("H")
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config"
@@ -41,3 +45,37 @@ def record(tmp_path: Path, storage: str = "mcap", config: str = "biped_speed_reg
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return bag
+
+
+@contextmanager
+def activated_system(tmp_path_factory: Any, config: Path, simulator_parameters: dict[str, object],
+                     layers: list[str], harness_factory: Callable[[Any], H], timeout: float = 60.0) -> Iterator[H]:
+    """A module's ROS system: the simulator and the layer nodes of ``config`` as processes in this test
+    process's domain, a client ``harness_factory(group)`` (with a ``node``), the ``layers`` listed on
+    /slip/controllers within ``timeout`` s and switched in; everything stopped afterwards."""
+    import rclpy
+    from rcl_interfaces.srv import SetParameters
+
+    from slip_msgs_py import topics
+    from slip_sim.ros import client as ros_client
+    from slip_sim.ros.launch import ProcessGroup, child_environment, start_system
+
+    log_dir: Path = tmp_path_factory.mktemp("ros_logs")
+    env = child_environment(int(os.environ["ROS_DOMAIN_ID"]), str(log_dir / "ros"))
+    with ProcessGroup(env, log_dir) as group:
+        start_system(group, config, simulator_parameters=simulator_parameters)
+        rclpy.init()
+        harness = harness_factory(group)
+        try:
+            client = harness.node.create_client(SetParameters, topics.SWITCH_CONTROLLER)  # type: ignore[attr-defined]
+            assert client.wait_for_service(timeout_sec=30), group.tail("simulator")
+            listing = ros_client.ControllerList(harness.node)  # type: ignore[attr-defined]
+            missing = listing.wait_listed(layers, timeout)
+            assert not missing, (missing, [(x.name, x.message) for x in listing.latest or ()])
+            listing.close()
+            result = ros_client.switch(harness.node, layers)  # type: ignore[attr-defined]
+            assert result.successful, result.reason
+            yield harness
+        finally:
+            harness.node.destroy_node()  # type: ignore[attr-defined]
+            rclpy.try_shutdown()

@@ -35,12 +35,12 @@ from slip_sim.bags.reader import bag_info  # noqa: E402
 from slip_sim.models import registry  # noqa: E402
 from slip_sim.nodes.switching import DEFAULT_LAYER_NODES  # noqa: E402
 from slip_sim.ros import client as ros_client  # noqa: E402
-from slip_sim.ros.launch import ProcessGroup, child_environment, start_system  # noqa: E402
+from slip_sim.ros.launch import ProcessGroup  # noqa: E402
 from slip_sim.runtime.biped_plant import BipedPlant  # noqa: E402
 from slip_sim.runtime.offline import run_sensed  # noqa: E402
 from slip_sim.runtime.sensors import BipedSensors, pitch_quaternion  # noqa: E402
 
-from support import CONFIG, ROOT, build  # noqa: E402
+from support import CONFIG, ROOT, activated_system, build  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -64,7 +64,8 @@ class Harness:
         self.node.create_subscription(JointState, topics.TRUTH_EVENT_TOPICS["stride"].name, self.truth.append,
                                       topics.RELIABLE)
         self.node.create_subscription(JointState, topics.SAFETY.name, self.safety.append, topics.RELIABLE)
-        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, self._on_diagnostics, topics.RELIABLE)
+        self.diagnostics = self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name,
+                                                         self._on_diagnostics, topics.RELIABLE)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         self.statuses += [{"name": s.name, "message": s.message, **{kv.key: kv.value for kv in s.values}}
@@ -134,30 +135,19 @@ def test_the_estimator_node_holds_and_reports_nan_and_stale_readings(tick_time: 
 
 @pytest.fixture(scope="module")
 def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Harness]:
-    domain = int(os.environ["ROS_DOMAIN_ID"])
-    log_dir: Path = tmp_path_factory.mktemp("ros_logs")
-    env = child_environment(domain, str(log_dir / "ros"))
-    with ProcessGroup(env, log_dir) as group:
-        # a generous watchdog: on a loaded machine a tick's chain (estimator, upper layer, real-time layer)
-        # must not trip it, or the run is no longer the offline one
-        start_system(group, CONFIG_FILE, simulator_parameters={"watchdog_timeout": 2.0, "lockstep_timeout": 3.0})
-        rclpy.init()
-        harness = Harness(group)
-        try:
-            listing = ros_client.ControllerList(harness.node)
-            assert not listing.wait_listed(LAYERS, 90), [(x.name, x.message) for x in listing.latest or ()]
-            listing.close()
-            result = ros_client.switch(harness.node, LAYERS)
-            assert result.successful, result.reason
-            yield harness
-        finally:
-            harness.node.destroy_node()
-            rclpy.try_shutdown()
+    # a generous watchdog: on a loaded machine a tick's chain (estimator, upper layer, real-time layer)
+    # must not trip it, or the run is no longer the offline one
+    with activated_system(tmp_path_factory, CONFIG_FILE, {"watchdog_timeout": 2.0, "lockstep_timeout": 3.0},
+                          LAYERS, Harness, 90) as harness:
+        yield harness
 
 
 def test_hardware_lockstep_run_equals_the_offline_run_from_sensors(system: Harness) -> None:
     """The truth's sections and the estimator's stride events (stamp, mean speed) are the offline
     ``run_sensed`` ones with the same seeded sensors: bit for bit but for the ns stamps."""
+    # /diagnostics is volatile: the simulator's and the estimator's reports of the first ticks (the stale
+    # readings of the latency fill, checked later) reach this client only once both writers matched it
+    system.spin_until(lambda: system.diagnostics.get_publisher_count() >= 2)
     ros_client.pause(system.node, False)
     system.spin_until(lambda: len(system.truth) >= STRIDES and len(system.estimated) >= STRIDES)
     ros_client.pause(system.node, True)

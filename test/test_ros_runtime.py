@@ -36,10 +36,10 @@ from slip_msgs_py import topics  # noqa: E402
 from slip_sim.models import registry  # noqa: E402
 from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ROLES  # noqa: E402
 from slip_sim.ros import client as ros_client  # noqa: E402
-from slip_sim.ros.launch import NODE_MODULES, ProcessGroup, child_environment, node_command, start_system  # noqa: E402
+from slip_sim.ros.launch import NODE_MODULES, ProcessGroup, child_environment, node_command  # noqa: E402
 from slip_sim.runtime.offline import LawChange, run_layered  # noqa: E402
 
-from support import CONFIG, build  # noqa: E402
+from support import CONFIG, activated_system, build  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -94,26 +94,9 @@ class Harness:
 
 @pytest.fixture(scope="module")
 def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Harness]:
-    domain = int(os.environ["ROS_DOMAIN_ID"])
-    log_dir: Path = tmp_path_factory.mktemp("ros_logs")
-    env = child_environment(domain, str(log_dir / "ros"))
-    with ProcessGroup(env, log_dir) as group:
-        start_system(group, CONFIG_FILE, simulator_parameters={"watchdog_timeout": 0.5})
-        rclpy.init()
-        harness = Harness(group)
-        try:
-            client = harness.node.create_client(SetParameters, topics.SWITCH_CONTROLLER)
-            assert client.wait_for_service(timeout_sec=30), group.tail("simulator")
-            listing = ros_client.ControllerList(harness.node)
-            missing = listing.wait_listed(list(LAYERS.values()), 60)
-            assert not missing, (missing, [(x.name, x.message) for x in listing.latest or ()])
-            listing.close()
-            result = ros_client.switch(harness.node, list(LAYERS.values()))
-            assert result.successful, result.reason
-            yield harness
-        finally:
-            harness.node.destroy_node()
-            rclpy.try_shutdown()
+    with activated_system(tmp_path_factory, CONFIG_FILE, {"watchdog_timeout": 0.5}, list(LAYERS.values()),
+                          Harness) as harness:
+        yield harness
 
 
 def _stall(pid: int, times: int, duration: float) -> None:
