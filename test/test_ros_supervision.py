@@ -34,14 +34,15 @@ def _read_until(proc: subprocess.Popen[str], lines: list[str], pattern: str, tim
     raise AssertionError(f"no {pattern!r} in the bring-up's output:\n{''.join(lines)}")
 
 
-def _bringup(tmp_path: Path, domain_offset: int, strides: int) -> tuple[subprocess.Popen[str], Path]:
+def _bringup(tmp_path: Path, domain_offset: int, strides: int, *extra: str) -> tuple[subprocess.Popen[str], Path]:
     """``slip-bringup`` of the layered biped, recorded, its output piped (read it with :func:`_read_until`)."""
     bag = tmp_path / "run"
     env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
     env["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + domain_offset) % 230)
     proc = subprocess.Popen(
         [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / "biped_speed_regulator.yaml"), "--strides",
-         str(strides), "--perturb-at", str(strides + 10), "--bag", str(bag), "--log-dir", str(tmp_path / "logs")],
+         str(strides), "--perturb-at", str(strides + 10), "--bag", str(bag), "--log-dir", str(tmp_path / "logs"),
+         *extra],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT, env=env, start_new_session=True)
     return proc, bag
 
@@ -82,12 +83,53 @@ def test_a_killed_real_time_layer_is_respawned_and_the_run_goes_on(tmp_path: Pat
         np.testing.assert_allclose(wire.state_from(message), event.state, rtol=0, atol=1e-9)
 
 
-def test_a_killed_recorder_ends_the_run_cleanly_and_its_bag_is_repaired(tmp_path: Path) -> None:
-    """The recorder's default policy is shutdown: the run ends (exit 1, every child stopped) and bring-up
-    copies what the killed recorder's bag holds into BAG.repaired, which reads as a bag."""
+def test_a_killed_recorder_is_respawned_into_a_new_segment(tmp_path: Path) -> None:
+    """The recorder's default policy is respawn: the simulator is paused, a new recorder writes
+    segment_001 of the run directory, the run resumes and ends normally; the killed segment is repaired
+    to whole ticks, the ticks between the segments are counted and printed, and slip-bag reads the
+    directory as one run with as many states as clocks."""
+    from slip_sim.bags.reader import bag_info, first_stamp, read_run
+
+    proc, bag = _bringup(tmp_path, 90, 24)
+    lines: list[str] = []
+    try:
+        pid = int(_read_until(proc, lines, r"processes \(PID\):.* recorder=(\d+)", 120).group(1))
+        _read_until(proc, lines, r"^\s+5\s", 120)
+        os.kill(pid, signal.SIGKILL)
+        _read_until(proc, lines, r"recording again into segment_001", 120)
+        assert proc.stdout is not None
+        lines += proc.stdout.readlines()
+        assert proc.wait(timeout=180) == 0, "".join(lines)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            proc.wait(timeout=60)
+    out = "".join(lines)
+    assert "FALL" not in out and "24 strides" in out, out
+    lost = re.search(r"(\d+) control ticks lost between it and segment_001 \(t=([\d.]+)\.\.([\d.]+) s", out)
+    assert lost, out
+    assert f"2 segments in that run directory, read as one run by slip-bag; {lost.group(1)} control ticks" in out
+    info = bag_info(str(bag))
+    assert info.segments == ["segment_000", "segment_001"]
+    for segment in info.segments:  # whole ticks in each segment, the repaired one included
+        counts = {t.topic: t.count for t in bag_info(str(bag / segment)).topics}
+        assert counts["/clock"] == counts["/slip/joint_states"] > 500, (segment, counts)
+    # the printed loss is what the bag shows: the gap between the segments, in 1 ms ticks
+    resumed = first_stamp(bag / "segment_001", "/clock")
+    assert resumed is not None and abs(resumed * 1e-9 - float(lost.group(3))) < 1e-3
+    ticks = {t.topic: t.count for t in info.topics}["/clock"]
+    last_tick = (info.end_time - 1) // 1_000_000  # (rosbags' end time: the last stamp + 1 ns)
+    assert ticks + int(lost.group(1)) == last_tick + 1  # every tick 0..last recorded, or counted as lost
+    assert int(lost.group(1)) < 5000  # the unwritten chunk and the ticks before the pause: seconds, not more
+    assert len(read_run(str(bag)).strides) >= 24 - 2  # the stride events of the gap are the only ones missing
+
+
+def test_a_killed_recorder_under_shutdown_ends_the_run_cleanly_and_its_bag_is_repaired(tmp_path: Path) -> None:
+    """--on-exit recorder=shutdown: the run ends (exit 1, every child stopped) and bring-up copies what the
+    killed recorder's bag holds into BAG.repaired (whole ticks), which reads as a bag."""
     from slip_sim.bags.reader import bag_info
 
-    proc, bag = _bringup(tmp_path, 85, 30)
+    proc, bag = _bringup(tmp_path, 85, 30, "--on-exit", "recorder=shutdown")
     lines: list[str] = []
     try:
         pid = int(_read_until(proc, lines, r"processes \(PID\):.* recorder=(\d+)", 120).group(1))
@@ -103,4 +145,4 @@ def test_a_killed_recorder_ends_the_run_cleanly_and_its_bag_is_repaired(tmp_path
     assert "node process recorder exited (-9; its policy is shutdown)" in out, out
     assert re.search(r"the recorder died; recovered \d+ messages on \d+ topics", out), out
     counts = {t.topic: t.count for t in bag_info(str(bag) + ".repaired").topics}
-    assert counts["/slip/joint_states"] > 2000 and abs(counts["/clock"] - counts["/slip/joint_states"]) <= 2
+    assert counts["/slip/joint_states"] > 2000 and counts["/clock"] == counts["/slip/joint_states"]

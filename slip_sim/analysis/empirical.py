@@ -142,14 +142,16 @@ def steady_state(sections: Array, names: Sequence[str], band: float = 0.2,
 
 def fit_return_map(sections: Array, names: Sequence[str], perturbations: Array | None = None, *,
                    center: Array | None = None, radius: float = 6.0, bootstrap: int = 400,
-                   seed: int = 0, rank_tolerance: float = 1e-6, block: int | None = None) -> EmpiricalReturnMap:
+                   seed: int = 0, rank_tolerance: float = 1e-6, block: int | None = None,
+                   stride_index: Array | None = None) -> EmpiricalReturnMap:
     """Least-squares affine map between consecutive sections (see the module docstring).
 
     ``perturbations[k]`` (same shape as ``sections``) is what was added at section k; pairs are
     (x_k, x_{k+1} - p_{k+1}). With ``center`` (e.g. the steady state), only pairs whose x_k lies within
     ``radius`` x the ch. 4 neighbourhood of it are used, keeping the fit in the linear range. Constant
     coordinates are dropped; the fit is done in standardised principal components, keeping those with
-    singular value above ``rank_tolerance`` x the largest.
+    singular value above ``rank_tolerance`` x the largest. With ``stride_index`` (the stride number of
+    each section), only sections one stride apart are paired (a stride lost in a recording gap is skipped).
 
     The bootstrap resamples blocks of ``block`` consecutive stride pairs (default: the cube root of the
     number of pairs, rounded): consecutive strides are not independent (the 1 kHz hold's error depends on
@@ -158,6 +160,9 @@ def fit_return_map(sections: Array, names: Sequence[str], perturbations: Array |
     model's value in 16, blocks in 17: bench/eig_coverage.py)."""
     x, p = _require(sections, perturbations)
     before, after = x[:-1], x[1:] - p[1:]
+    if stride_index is not None:
+        adjacent = np.diff(np.asarray(stride_index)) == 1
+        before, after = before[adjacent], after[adjacent]
     if center is not None:
         scale = neighbourhood_scale(names) * radius
         inside = np.all(np.abs(before - np.asarray(center)) <= scale, axis=1)

@@ -134,6 +134,9 @@ class SectionSeries:
     times: np.ndarray  # s, sim time of each section
     sections: np.ndarray  # (strides, len(MAP_NAMES)), SI
     perturbations: np.ndarray  # same shape: what was added at each section (0 if none)
+    #: the stride index of each section (None: consecutive); a stride lost between two recorder
+    #: segments leaves a gap, and no stride pair is formed across it
+    stride_index: np.ndarray | None = None
 
 
 def section_series(strides: list[Any], desired_speed_updates: dict[int, float]) -> SectionSeries:
@@ -142,7 +145,7 @@ def section_series(strides: list[Any], desired_speed_updates: dict[int, float]) 
     ``desired_speed_updates`` (stamp ns -> m/s) are the stride layer's answers to each stride event:
     the desired speed in the next stride, which is the controller state the map carries."""
     check_biped_layout(strides, STRIDE_TOPIC)
-    rows, perturbations, times = [], [], []
+    rows, perturbations, times, indices = [], [], [], []
     for msg in strides:
         _, refs = wire.observation_from(msg)
         stamp = wire.stamp_ns(msg.header.stamp)
@@ -154,7 +157,9 @@ def section_series(strides: list[Any], desired_speed_updates: dict[int, float]) 
             p[index] = fields.get(name, 0.0)
         perturbations.append(p)
         times.append(stamp * 1e-9)
-    return SectionSeries(np.array(times), np.array(rows, dtype=float), np.array(perturbations, dtype=float))
+        indices.append(int(fields["stride_index"]))
+    return SectionSeries(np.array(times), np.array(rows, dtype=float), np.array(perturbations, dtype=float),
+                         np.array(indices))
 
 
 @dataclass
@@ -187,7 +192,8 @@ def stability(series: SectionSeries, bootstrap: int = 400) -> Stability:
         problems.append(f"steady state: {exc}")
     try:
         fit = fit_return_map(series.sections, MAP_NAMES, series.perturbations,
-                             center=None if steady is None else steady.mean, bootstrap=bootstrap)
+                             center=None if steady is None else steady.mean, bootstrap=bootstrap,
+                             stride_index=series.stride_index)
     except EmpiricalError as exc:
         problems.append(f"return map: {exc}")
     if fit is not None and not fit.identifiable:

@@ -12,8 +12,9 @@ info`` start quickly.
 
 from __future__ import annotations
 
+import re
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -40,9 +41,44 @@ if TYPE_CHECKING:
 CHUNK_MESSAGES = 20_000  # state messages decoded at once
 
 
-def open_bag(path: str) -> AnyReader:
-    """An open reader of the bag at ``path`` (close it); :class:`BagError` if it is not a readable
-    slip_biped bag."""
+#: the bags of a run directory (a run whose recorder was respawned): ``segment_000``, ``segment_001``, ...
+SEGMENT_PATTERN = re.compile(r"segment_\d{3}")
+#: a killed recorder's segment, as it left it, until it is repaired into ``segment_NNN``
+KILLED_SUFFIX = ".killed"
+
+
+def is_run_directory(path: Path) -> bool:
+    """A directory of segment bags (no bag of its own)?"""
+    return (path.is_dir() and not (path / "metadata.yaml").exists()
+            and any(SEGMENT_PATTERN.fullmatch(p.name.removesuffix(KILLED_SUFFIX)) for p in path.iterdir()))
+
+
+def segments(path: str | Path) -> list[Path]:
+    """The bags of a run, in recording order: ``[path]`` for one bag; the ``segment_NNN`` bags of a run
+    directory. :class:`BagError` for a killed segment not repaired yet."""
+    bag = Path(path)
+    if not is_run_directory(bag):
+        return [bag]
+    killed = sorted(p for p in bag.iterdir() if p.name.endswith(KILLED_SUFFIX)
+                    and not (bag / p.name.removesuffix(KILLED_SUFFIX)).exists())
+    if killed:
+        raise BagError(f"{bag}: segment {killed[0].name} is not repaired yet; run `slip-bag repair {bag}`")
+    found = sorted(p for p in bag.iterdir() if SEGMENT_PATTERN.fullmatch(p.name))
+    missing = [p.name for p in found if not (p / "metadata.yaml").exists()]
+    if missing:
+        raise BagError(f"{bag}: segment {missing[0]} has no metadata.yaml; run `slip-bag repair {bag}`")
+    return found
+
+
+def topic_connections(reader: AnyReader, topic: str) -> tuple[list[Any], int]:
+    """(the connections of ``topic``, one per segment; their message count)."""
+    found = [c for c in reader.connections if c.topic == topic]
+    return found, sum(c.msgcount for c in found)
+
+
+def open_bag(path: str | Path) -> AnyReader:
+    """An open reader of the bag at ``path``, or of every segment of a run directory as one run (close
+    it); :class:`BagError` if it is not a readable slip_biped bag."""
     from rosbags.highlevel import AnyReader
 
     bag = Path(path)
@@ -52,8 +88,10 @@ def open_bag(path: str) -> AnyReader:
         raise BagError(f"{bag}: no metadata.yaml (the recorder did not close it); recover it with "
                        f"`slip-bag repair {bag}`")
     try:
-        reader = AnyReader([bag])
+        reader = AnyReader(segments(bag))
         reader.open()
+    except BagError:
+        raise
     except Exception as exc:  # rosbags raises several types for foreign files
         raise BagError(f"{bag}: not a readable rosbag2 bag ({type(exc).__name__}: {str(exc)[:80]})") from None
     if not any(c.topic.startswith("/slip/") for c in reader.connections):
@@ -62,12 +100,24 @@ def open_bag(path: str) -> AnyReader:
     return reader
 
 
+def first_stamp(path: str | Path, topic: str) -> int | None:
+    """The bag timestamp (ns) of the first message on ``topic`` (None: none recorded)."""
+    reader = open_bag(path)
+    try:
+        connections, count = topic_connections(reader, topic)
+        if not count:
+            return None
+        return next(timestamp for _, timestamp, _ in reader.messages(connections=connections))
+    finally:
+        reader.close()
+
+
 def stored_config(path: str) -> dict[str, str]:
     """The ``custom_data`` of the bag's metadata ({} without metadata.yaml); the recorder stores the
     configuration there (also in ``/slip/run_config``, see :data:`slip_sim.bags.writer.RUN_CONFIG_TOPIC`)."""
     import yaml
 
-    metadata = Path(path) / "metadata.yaml"
+    metadata = segments(path)[0] / "metadata.yaml"
     if not metadata.exists():
         return {}
     information = (yaml.safe_load(metadata.read_text()) or {}).get("rosbag2_bagfile_information", {})
@@ -129,13 +179,18 @@ class BagInfo:
     active_layers: list[tuple[int, str]] | None
     #: every switch with the tick it landed on and the command's jump (empty: none reported)
     switches: list[LayerSwitch]
+    #: the segment bags of a run directory (a respawned recorder), in order; empty for one bag
+    segments: list[str] = field(default_factory=list)
 
 
 def bag_info(path: str) -> BagInfo:
     """Topics, counts, duration, the stored configuration and the layer switches of a bag."""
     reader = open_bag(path)
     try:
-        topics = [TopicInfo(c.topic, c.msgtype, c.msgcount) for c in sorted(reader.connections, key=lambda c: c.topic)]
+        counts: dict[tuple[str, str], int] = {}
+        for c in reader.connections:  # a run directory has one connection per topic and segment
+            counts[c.topic, c.msgtype] = counts.get((c.topic, c.msgtype), 0) + c.msgcount
+        topics = [TopicInfo(topic, msgtype, n) for (topic, msgtype), n in sorted(counts.items())]
         layers = [c for c in reader.connections if c.topic == ACTIVE_LAYERS_TOPIC]
         diagnostics = [c for c in reader.connections if c.topic == DIAGNOSTICS_TOPIC]
         try:
@@ -144,12 +199,14 @@ def bag_info(path: str) -> BagInfo:
             switches = [_layer_switch(status)
                         for connection, _, raw in reader.messages(connections=diagnostics)
                         for status in reader.deserialize(raw, connection.msgtype).status  # type: ignore[attr-defined]
-                        if status.name == SWITCH_STATUS and any(kv.key == "tick" for kv in status.values)]
+                        if status.name == SWITCH_STATUS and any(kv.key == "tick" for kv in status.values)
+                        ] if diagnostics else []  # messages(connections=[]) would read every connection
         except Exception as exc:  # a truncated file surfaces mid-iteration
             raise BagError(f"{path}: {ACTIVE_LAYERS_TOPIC} or {DIAGNOSTICS_TOPIC} unreadable "
                            f"({type(exc).__name__}: {str(exc)[:80]}); try slip-bag repair") from None
         return BagInfo(path, reader.duration, reader.start_time, reader.end_time, reader.message_count,
-                       stored_config(path).get(CONFIG_PATH_KEY), topics, active, switches)
+                       stored_config(path).get(CONFIG_PATH_KEY), topics, active, switches,
+                       [p.name for p in segments(path)] if is_run_directory(Path(path)) else [])
     finally:
         reader.close()
 

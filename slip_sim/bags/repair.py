@@ -13,6 +13,12 @@ What a killed recorder leaves, and what comes back:
 
 The run's configuration is in the metadata (written at close) *and* in a ``/slip/run_config``
 message written when the bag is opened, so a repaired bag still carries it.
+
+The cut can fall inside a control tick (its ``/clock`` kept, its state lost, or the reverse), so the
+repaired bag ends at the last tick whose every per-tick message survived (:data:`TICK_TOPICS` present in
+the bag): the state and ``/clock`` counts match. A run directory (a recorder respawned into segments,
+:func:`slip_sim.bags.reader.segments`) is repaired segment by segment: ``segment_NNN.killed`` into
+``segment_NNN`` (:func:`repair_run`).
 """
 
 from __future__ import annotations
@@ -25,6 +31,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from slip_sim.bags.errors import RecordingError, RepairError
+from slip_sim.bags.reader import KILLED_SUFFIX, SEGMENT_PATTERN
+from slip_sim.bags.topics import STATES_TOPIC
 from slip_sim.bags.writer import RUN_CONFIG_TOPIC, BagRecorder, decode_run_config
 
 
@@ -36,12 +44,20 @@ class RepairReport:
     counts: Counter[str] = field(default_factory=Counter)
     end_time_ns: int = 0
     stopped_at: str = ""  # why reading stopped early ("" if the file was complete)
+    last_tick_ns: int | None = None  # the stamp of the last complete control tick (None: no /clock)
+    trimmed: int = 0  # per-tick messages after it dropped (a tick cut in two)
 
     def summary(self) -> str:
         total = sum(self.counts.values())
         tail = f"; the rest was unreadable ({self.stopped_at})" if self.stopped_at else ""
+        cut = f"; {self.trimmed} messages of an incomplete last tick dropped" if self.trimmed else ""
         return (f"recovered {total} messages on {len(self.counts)} topics up to sim time "
-                f"{self.end_time_ns * 1e-9:.3f} s from {self.source} ({self.storage}) into {self.output}{tail}")
+                f"{self.end_time_ns * 1e-9:.3f} s from {self.source} ({self.storage}) into {self.output}{tail}{cut}")
+
+
+#: the topics published once per control tick, stamped with the tick (the repaired bag keeps whole ticks)
+TICK_TOPICS = ("/clock", STATES_TOPIC, "/joint_states", "/imu/data", "/left_foot/wrench", "/right_foot/wrench",
+               "/slip/truth/joint_states")
 
 
 Record = tuple[str, str, int, bytes]  # topic, type, timestamp ns, serialized message
@@ -107,7 +123,13 @@ def repair(bag: str | Path, out: str | Path | None = None) -> RepairReport:
     if output.exists():
         raise RepairError(f"{output} exists; choose a new --out")
     report = RepairReport(source, output, storage)
-    records = _mcap_records(path, report) if storage == "mcap" else _sqlite_records(path, report)
+    read = _mcap_records if storage == "mcap" else _sqlite_records
+    last: dict[str, int] = {}  # first pass: the last stamp of each per-tick topic
+    for topic, _, timestamp, _ in read(path, report):
+        if topic in TICK_TOPICS:
+            last[topic] = max(last.get(topic, timestamp), timestamp)
+    report.last_tick_ns = min(last.values()) if last else None
+    records = read(path, report)
     first = next(records, None)
     if first is None:
         raise RepairError(f"{path}: no complete message to recover"
@@ -116,6 +138,9 @@ def repair(bag: str | Path, out: str | Path | None = None) -> RepairReport:
     try:
         with BagRecorder(output, storage, custom, config_message=False) as writer:
             for topic, msgtype, timestamp, data in _chain(first, records):
+                if report.last_tick_ns is not None and topic in TICK_TOPICS and timestamp > report.last_tick_ns:
+                    report.trimmed += 1
+                    continue
                 if topic not in writer.types:
                     writer.add_topic(topic, msgtype)
                 writer.write(topic, data, timestamp)
@@ -124,6 +149,16 @@ def repair(bag: str | Path, out: str | Path | None = None) -> RepairReport:
     except RecordingError as exc:
         raise RepairError(str(exc)) from None
     return report
+
+
+def repair_run(run: str | Path) -> list[RepairReport]:
+    """Repair every killed segment of a run directory (``segment_NNN.killed`` without its
+    ``segment_NNN``) into ``segment_NNN``; the reports, in order (empty: nothing to repair)."""
+    directory = Path(run)
+    killed = sorted(p for p in directory.iterdir() if p.name.endswith(KILLED_SUFFIX)
+                    and SEGMENT_PATTERN.fullmatch(p.name.removesuffix(KILLED_SUFFIX))
+                    and not (directory / p.name.removesuffix(KILLED_SUFFIX)).exists())
+    return [repair(p, directory / p.name.removesuffix(KILLED_SUFFIX)) for p in killed]
 
 
 def _chain(first: Record, rest: Iterator[Record]) -> Iterator[Record]:

@@ -20,7 +20,7 @@ from slip_msgs_py import biped_wire as wire
 from slip_sim.bags.analysis import SECTION_KEYS, section_of
 from slip_sim.bags.decode import ChunkDecoder, JointStateLayoutError, JointStates
 from slip_sim.bags.errors import BagError
-from slip_sim.bags.reader import open_bag
+from slip_sim.bags.reader import open_bag, topic_connections
 from slip_sim.bags.topics import EVENT_TOPICS, FALL_TOPIC, LIFTOFF_TOPIC, STATES_TOPIC, STRIDE_TOPIC, TOUCHDOWN_TOPIC
 from slip_sim.progress import CountedProgressSink
 
@@ -196,13 +196,12 @@ def read_run_record(bag: str, max_points: int = MAX_POINTS_PER_LINE,
     messages as its ``total`` and counts those read."""
     reader = open_bag(bag)
     try:
-        by_topic = {c.topic: c for c in reader.connections}
-        states = by_topic.get(STATES_TOPIC)
-        if states is None or states.msgcount < 2:
+        states, state_count = topic_connections(reader, STATES_TOPIC)
+        if state_count < 2:
             raise BagError(f"{bag}: no {STATES_TOPIC} recorded (nothing to plot)")
         if progress is not None:
-            progress.total = states.msgcount
-        reducer = StateReducer(bag, reader, states.msgtype, states.msgcount, max_points)
+            progress.total = state_count
+        reducer = StateReducer(bag, reader, states[0].msgtype, state_count, max_points)
         events: dict[str, list[Any]] = {topic: [] for topic in EVENT_TOPICS}
         wanted = [c for c in reader.connections if c.topic == STATES_TOPIC or c.topic in EVENT_TOPICS]
         read = 0

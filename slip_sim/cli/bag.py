@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from slip_sim.bags.analysis import StrideRecord
 
 PROG = "slip-bag"
+BAG_HELP = "bag directory, or a run directory of segments (a respawned recorder) read as one run"
 
 
 def info(path: str) -> None:
@@ -33,6 +34,8 @@ def info(path: str) -> None:
     print(f"duration: {found.duration * 1e-9:.3f} s (sim time {found.start_time * 1e-9:.3f} .. "
           f"{found.end_time * 1e-9:.3f} s), {found.message_count} messages")
     print(f"configuration: {found.config_path if found.config_path is not None else '(not stored)'}")
+    if found.segments:
+        print(f"segments: {len(found.segments)} ({', '.join(found.segments)}; the recorder was respawned)")
     print("topics:")
     for topic in found.topics:
         print(f"  {topic.topic:36s} {topic.msgtype:40s} {topic.count:8d}")
@@ -94,6 +97,23 @@ def plot(path: str, out: str | None) -> None:
         progress.end_line()
     for figure in written:
         print(figure)
+
+
+def repair_command(path: str, out: str | None) -> None:
+    """Repair a bag into a new one, or every killed segment of a run directory in place."""
+    from slip_sim.bags.reader import is_run_directory
+    from slip_sim.bags.repair import repair, repair_run
+
+    if not is_run_directory(Path(path)):
+        print(repair(path, out).summary())  # RepairError is a BagError
+        return
+    if out is not None:
+        raise BagError(f"{path} is a run directory: its killed segments are repaired in place (no --out)")
+    reports = repair_run(path)
+    for report in reports:
+        print(report.summary())
+    if not reports:
+        print(f"{path}: every segment is complete; nothing to repair")
 
 
 def finite_or_null(value: Any) -> Any:
@@ -195,28 +215,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = OneLineParser(prog=PROG, description="Inspect slip_biped bags (rosbag2, mcap or sqlite3).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=OneLineParser)
     p_info = sub.add_parser("info", help="topics, counts, duration, configuration, active layers over time")
-    p_info.add_argument("bag", help="bag directory")
+    p_info.add_argument("bag", help=BAG_HELP)
     p_an = sub.add_parser("analyze", help="per-stride table from the bag alone: section state, stride time and "
                           "length, mean speed, hip work from recorded torques, cost of transport")
-    p_an.add_argument("bag", help="bag directory")
+    p_an.add_argument("bag", help=BAG_HELP)
     p_an.add_argument("--json", action="store_true", help="print one JSON object")
     p_an.add_argument("--plots", default=None, metavar="DIR", help="write perturbation-response figures here")
     p_an.add_argument("--bootstrap", type=int, default=400,
                       help="bootstrap resamples for the eigenvalue uncertainty (default 400)")
     p_play = sub.add_parser("play", help="republish every message with its original stamp (like ros2 bag play)")
-    p_play.add_argument("bag", help="bag directory")
+    p_play.add_argument("bag", help=BAG_HELP)
     p_play.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
     p_play.add_argument("--clock", action="store_true", help="publish /clock from the bag's time line")
     p_play.add_argument("--topics", default="", help="comma list of topics to play (default all)")
     p_play.add_argument("--domain-id", type=int, default=None, help="ROS domain id (default: ROS_DOMAIN_ID)")
-    p_rep = sub.add_parser("repair", help="recover a bag whose recorder was killed into a new bag")
-    p_rep.add_argument("bag", help="bag directory (or its .mcap / .db3 file)")
+    p_rep = sub.add_parser("repair", help="recover a bag whose recorder was killed into a new bag (a run "
+                           "directory: each killed segment_NNN.killed into segment_NNN)")
+    p_rep.add_argument("bag", help="bag directory (or its .mcap / .db3 file), or a run directory of segments")
     p_rep.add_argument("--out", default=None, help="new bag directory (default BAG.repaired)")
     p_plot = sub.add_parser("plot", help="time-series figures: speed, trunk angle, leg angles, torques, events")
-    p_plot.add_argument("bag", help="bag directory")
+    p_plot.add_argument("bag", help=BAG_HELP)
     p_plot.add_argument("--out", default=None, help="output directory (default BAG/plots)")
     p_anim = sub.add_parser("animate", help="stick-figure animation of the run (GIF)")
-    p_anim.add_argument("bag", help="bag directory")
+    p_anim.add_argument("bag", help=BAG_HELP)
     p_anim.add_argument("--out", default="run.gif", help="GIF file to write (default run.gif)")
     p_anim.add_argument("--fps", type=float, default=25.0, help="frames per second of sim time (default 25)")
     p_anim.add_argument("--start", type=float, default=None, help="first sim second to show (default start)")
@@ -237,9 +258,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             play(args.bag, rate=args.rate, clock=args.clock,
                  topics=[t for t in args.topics.split(",") if t], domain_id=args.domain_id)
         elif args.command == "repair":
-            from slip_sim.bags.repair import repair
-
-            print(repair(args.bag, args.out).summary())  # RepairError is a BagError
+            repair_command(args.bag, args.out)
         elif args.command == "plot":
             plot(args.bag, args.out)
         elif args.command == "animate":

@@ -66,7 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="switch layers at the section ending stride STRIDE (0: before the first tick), made "
                         "by the simulator at that exact tick (reproducible); several nodes joined by +, either "
                         "side may be empty; repeatable. E.g. 10:slip_real_time_stiff,slip_real_time")
-    parser.add_argument("--bag", default=None, help="record to this new bag directory (default: runs/<time>)")
+    parser.add_argument("--bag", default=None, help="record to this new bag directory (default: runs/<time>; if "
+                        "the recorder is respawned it becomes a run directory of segment bags)")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
     parser.add_argument("--no-record", action="store_true", help="do not record a bag")
     parser.add_argument("--domain-id", type=int, default=None,
@@ -78,8 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--on-exit", action="append", default=[], metavar="NAME=POLICY",
                         help="what to do when the process NAME (simulator, recorder, real_time, event, stride, "
                         "estimator or a --layer NAME) exits: respawn (restart it and switch it back in if it was "
-                        "active), ignore, or shutdown (end the run); repeatable. Default: layers respawn, the "
-                        "simulator and the recorder shut down")
+                        "active; the recorder: into a new segment of the run directory, the simulator paused "
+                        "meanwhile), ignore, or shutdown (end the run); repeatable. Default: layers, estimator and "
+                        "recorder respawn, the simulator shuts down")
     parser.add_argument("--respawn-delay", type=float, default=0.5, help="s before a respawn (default 0.5)")
     parser.add_argument("--respawn-limit", type=int, default=3,
                         help="respawns per process before the run ends (default 3)")

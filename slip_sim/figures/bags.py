@@ -42,7 +42,7 @@ from slip_msgs_py.markers import HIP_ID, LEFT_COLOR, NAMESPACE, RIGHT_COLOR
 from slip_sim.analysis.empirical import NEIGHBOURHOOD
 from slip_sim.bags.analysis import StrideRecord
 from slip_sim.bags.errors import BagError
-from slip_sim.bags.reader import open_bag
+from slip_sim.bags.reader import open_bag, topic_connections
 from slip_sim.bags.series import RunEvents, RunRecord, read_run_record
 from slip_sim.bags.topics import MARKERS_TOPIC, STATES_TOPIC
 from slip_sim.bags.writer import first_marker_stamp
@@ -427,7 +427,7 @@ class _StickFigure:
         return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
 
 
-def _marker_messages(reader: Any, connection: Any, low: float, high: float) -> tuple[np.ndarray, list[bytes]]:
+def _marker_messages(reader: Any, connections: list[Any], low: float, high: float) -> tuple[np.ndarray, list[bytes]]:
     """(sim times in s, sorted; raw messages) of the marker arrays stamped in [low, high].
 
     The stamp is the markers' own header stamp: a MarkerArray has no header, so its bag timestamp is
@@ -436,7 +436,7 @@ def _marker_messages(reader: Any, connection: Any, low: float, high: float) -> t
     window = {"start": max(0, int((low - STAMP_SLACK_S) * 1e9)), "stop": int((high + STAMP_SLACK_S) * 1e9)}
     found: list[tuple[int, bytes]] = []
     checked = False
-    for _, timestamp, raw in reader.messages(connections=[connection], **window):
+    for connection, timestamp, raw in reader.messages(connections=connections, **window):
         stamp = first_marker_stamp(raw)
         if not checked and stamp is not None:  # the byte offsets against the real decoder, once
             msg = reader.deserialize(raw, connection.msgtype)
@@ -470,13 +470,13 @@ def animate_bag(bag: str, out: str, fps: float = 25.0, start: float | None = Non
         raise BagError(f"{target}: is a directory; give a GIF file name")
     reader = open_bag(bag)
     try:
-        connection = next((c for c in reader.connections if c.topic == MARKERS_TOPIC), None)
-        if connection is None or connection.msgcount == 0:
+        connections, count = topic_connections(reader, MARKERS_TOPIC)
+        if count == 0:
             raise BagError(f"{bag}: no {MARKERS_TOPIC} recorded (nothing to animate)")
         bag_start = reader.start_time * 1e-9
         low = bag_start if start is None else start - STAMP_SLACK_S
         try:
-            marker_t, raws = _marker_messages(reader, connection, low, low + seconds + 2 * STAMP_SLACK_S)
+            marker_t, raws = _marker_messages(reader, connections, low, low + seconds + 2 * STAMP_SLACK_S)
         except BagError:
             raise
         except Exception as exc:  # a truncated or corrupt file surfaces mid-iteration
@@ -494,7 +494,7 @@ def animate_bag(bag: str, out: str, fps: float = 25.0, start: float | None = Non
             raise BagError(f"{bag}: no {MARKERS_TOPIC} message near t = {t0:.3f} s (markers near it: "
                            f"{marker_t[0]:.3f} .. {marker_t[-1]:.3f} s)")
         nearest = np.abs(marker_t[None, :] - times[:, None]).argmin(axis=1)
-        decoded = {int(i): _shapes(reader.deserialize(raws[i], connection.msgtype)) for i in np.unique(nearest)}
+        decoded = {int(i): _shapes(reader.deserialize(raws[i], connections[0].msgtype)) for i in np.unique(nearest)}
     finally:
         reader.close()
     drawing = _StickFigure(f"{Path(bag).name}: {MARKERS_TOPIC}")

@@ -73,7 +73,8 @@ class RecorderNode(Node):
         if counts == self.reported:
             return
         self.reported = counts
-        status = DiagnosticStatus(name="slip_recorder", message="matched publishers per recorded topic")
+        status = DiagnosticStatus(name="slip_recorder", message="matched publishers per recorded topic",
+                                  hardware_id=str(self.recorder.path))  # which recorder (bag) reports
         topics_counts = zip(self.subscriptions_by_topic, counts, strict=True)
         status.values = [KeyValue(key=t, value=str(n)) for t, n in topics_counts]
         self.pub_matched.publish(status)

@@ -25,17 +25,21 @@ class RecorderWatch:
 
     def __init__(self, node: Node) -> None:
         self.matched: dict[str, int] | None = None
+        #: the latest report of each recorder, by its bag directory (a respawned recorder writes a new one)
+        self.by_bag: dict[str, dict[str, int]] = {}
         node.create_subscription(DiagnosticStatus, topics.RECORDER_STATUS.name, self._on_status, topics.LATCHED)
 
     def _on_status(self, msg: Any) -> None:
         self.matched = {kv.key: int(kv.value) for kv in msg.values}
+        self.by_bag[str(msg.hardware_id)] = self.matched
 
-    def has_matched(self, node: Node, played: Iterable[str] | None = None) -> bool:
-        """A report has come, and the recorder has matched every publisher ``node`` sees on each of
-        ``played`` that it records (default: every topic it records but ``/parameter_events``, whose
-        publishers are every node's)."""
-        if self.matched is None:
+    def has_matched(self, node: Node, played: Iterable[str] | None = None, bag: str | None = None) -> bool:
+        """A report has come (from the recorder writing ``bag``, if given), and the recorder has matched
+        every publisher ``node`` sees on each of ``played`` that it records (default: every topic it
+        records but ``/parameter_events``, whose publishers are every node's)."""
+        matched = self.matched if bag is None else self.by_bag.get(bag)
+        if matched is None:
             return False
-        names = ([t for t in self.matched if t != topics.PARAMETER_EVENTS.name] if played is None
-                 else [t for t in played if t in self.matched])
-        return all(self.matched[t] >= node.count_publishers(t) for t in names)
+        names = ([t for t in matched if t != topics.PARAMETER_EVENTS.name] if played is None
+                 else [t for t in played if t in matched])
+        return all(matched[t] >= node.count_publishers(t) for t in names)

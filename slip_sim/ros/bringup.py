@@ -143,6 +143,9 @@ class Bringup:
         self.layers = layers
         self.extra_layers = list(extra_layers)
         self.schedule = list(schedule)
+        self.segment = 0  # the recorder's segment of the run directory (0: one bag, never respawned)
+        self.paused_at: dict[int, str] = {}  # segment -> the simulator's answer to the pause before it
+        self.lost_ticks = 0  # control ticks between the segments, recorded by no recorder
 
     def main(self) -> int:
         from slip_sim.ros.launch import DomainError, choose_domain
@@ -166,6 +169,8 @@ class Bringup:
             if isinstance(exc, RunEndedError) and exc.name == "recorder" and args.bag:
                 self.repair_bag(args.bag)
             return EXIT_FAILED
+        finally:
+            self.finish_segments()
         self.print_summary(summary)
         return 1 if summary.fall else 0
 
@@ -256,7 +261,7 @@ class Bringup:
 
     # the shared run ---------------------------------------------------------------------------
     def run(self, domain: int) -> RunSummary[Any]:
-        from slip_sim.ros.launch import ProcessGroup, child_environment, node_command
+        from slip_sim.ros.launch import ProcessGroup, child_environment
 
         args = self.args
         log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="slip_bringup_"))
@@ -272,9 +277,83 @@ class Bringup:
                     raise RuntimeError(f"bag {bag} exists; choose a new --bag path")
                 bag.parent.mkdir(parents=True, exist_ok=True)
                 args.bag = str(bag)
-                group.start("recorder", node_command("slip_sim.nodes.recorder", parameters={
-                    "output": str(bag.resolve()), "storage": args.storage, "config": str(self.path)}))
+                group.start("recorder", self.recorder_command(bag))
             return self.drive(group, log_dir)
+
+    def recorder_command(self, bag: Path) -> list[str]:
+        from slip_sim.ros.launch import node_command
+
+        return node_command("slip_sim.nodes.recorder", parameters={
+            "output": str(bag.resolve()), "storage": self.args.storage, "config": str(self.path)})
+
+    def next_segment(self, node: Any, dead: Any) -> list[str]:
+        """The recorder died: pause the simulator, move what the dead one wrote aside as
+        ``segment_NNN.killed`` of the run directory (the bag's path), and give the command of a recorder
+        of the next segment. The run resumes once it listens (:meth:`resume_recording`)."""
+        from slip_sim.bags.reader import KILLED_SUFFIX
+        from slip_sim.ros import client as ros_client
+
+        self.paused_at[self.segment + 1] = ros_client.pause(node, True)
+        run = Path(self.args.bag).resolve()
+        if self.segment == 0:  # the bag becomes the run directory's first segment
+            moving = run.with_name(run.name + ".segment_000")
+            run.rename(moving)
+            run.mkdir()
+            moving.rename(run / f"segment_000{KILLED_SUFFIX}")
+        else:
+            current = run / f"segment_{self.segment:03d}"
+            current.rename(current.with_name(current.name + KILLED_SUFFIX))
+        self.segment += 1
+        return self.recorder_command(run / f"segment_{self.segment:03d}")
+
+    def resume_recording(self, node: Any, recorder: Any, respawn: Any, timeout: float = 60.0) -> None:
+        """Wait until the respawned recorder has matched every publisher (its report names its bag), then
+        resume the simulator; :class:`RunEndedError` if it does not within ``timeout`` s."""
+        import rclpy
+
+        from slip_sim.ros import client as ros_client
+
+        bag = str(Path(self.args.bag).resolve() / f"segment_{self.segment:03d}")
+        deadline = time.monotonic() + timeout
+        while not recorder.has_matched(node, bag=bag):
+            if time.monotonic() > deadline:
+                raise RunEndedError(f"the respawned recorder did not listen within {timeout:g} s", "recorder")
+            rclpy.spin_once(node, timeout_sec=0.05)
+        end = time.monotonic() + 0.5  # the publisher ends of those pairs match about as fast
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        ros_client.pause(node, False)
+        respawn.back_at = time.monotonic()
+
+    def finish_segments(self) -> None:
+        """After a run whose recorder was respawned: repair the killed segments and print what each lost
+        (the control ticks between its last complete tick and the next segment's first)."""
+        if self.segment == 0:
+            return
+        from slip_sim.bags.errors import BagError
+        from slip_sim.bags.reader import first_stamp
+        from slip_sim.bags.repair import repair_run
+
+        run = Path(self.args.bag)
+        try:
+            reports = repair_run(run)
+        except BagError as exc:
+            print(f"{PROG}: a killed recorder segment could not be repaired: {exc}", file=sys.stderr)
+            return
+        period_ns = float(self.args.period) * 1e9
+        for report in reports:
+            index = int(report.output.name.removeprefix("segment_"))
+            following = run / f"segment_{index + 1:03d}"
+            resumed = first_stamp(following, "/clock") if following.exists() else None
+            if report.last_tick_ns is None or resumed is None:
+                print(f"{PROG}: recorder {report.summary()}", file=sys.stderr)
+                continue
+            lost = max(0, round((resumed - report.last_tick_ns) / period_ns) - 1)
+            self.lost_ticks += lost
+            print(f"{PROG}: recorder {report.summary()}; {lost} control ticks lost between it and "
+                  f"{following.name} (t={report.last_tick_ns * 1e-9:.3f}..{resumed * 1e-9:.3f}{self.TIME_UNIT}; "
+                  f"the killed recorder's unwritten last chunk and the ticks before the pause: "
+                  f"{self.paused_at.get(index + 1, '?')})", file=sys.stderr)
 
     def drive(self, group: Any, log_dir: Path) -> RunSummary[Any]:
         import rclpy
@@ -285,6 +364,7 @@ class Bringup:
         from slip_msgs_py import biped_wire as wire
         from slip_msgs_py import topics
         from slip_sim.models import registry
+        from slip_sim.nodes.recorder_watch import RecorderWatch
         from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
         from slip_sim.ros import client as ros_client
 
@@ -318,9 +398,11 @@ class Bringup:
                 self.banner(result.reason, log_dir)
                 print(f"{PROG}: processes (PID): " + ", ".join(
                     f"{p.name}={p.process.pid}" for p in group.processes), flush=True)
-            supervisor = Supervisor(group, self.exit_policies(), args.respawn_delay, args.respawn_limit)
+            supervisor = Supervisor(group, self.exit_policies(), args.respawn_delay, args.respawn_limit,
+                                    prepare={"recorder": lambda dead: self.next_segment(node, dead)})
             summary.respawns = supervisor.respawns
             watch = ros_client.ControllerList(node)
+            recorder = RecorderWatch(node)
             pub_diag = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.RELIABLE)
 
             def on_stride(msg: JointState) -> None:
@@ -355,7 +437,7 @@ class Bringup:
             schedule = perturbation_schedule(args)
             while len(summary.rows) < args.strides and not summary.fall:
                 rclpy.spin_once(node, timeout_sec=0.1)
-                self.supervise(node, supervisor, watch, pub_diag)
+                self.supervise(node, supervisor, watch, pub_diag, recorder)
                 if summary.fall and self.resets_after_fall():
                     if not args.quiet:
                         print(f"{PROG}: {summary.fall}; reset to the initial state", flush=True)
@@ -398,8 +480,9 @@ class Bringup:
             policies[name] = ExitPolicy(policy, self.args.respawn_delay, self.args.respawn_limit)
         return policies
 
-    def supervise(self, node: Any, supervisor: Supervisor, watch: Any, pub_diag: Any) -> None:
-        """Respawn what exited (per its policy), and switch each restarted node back in once listed."""
+    def supervise(self, node: Any, supervisor: Supervisor, watch: Any, pub_diag: Any, recorder: Any) -> None:
+        """Respawn what exited (per its policy), and switch each restarted node back in once listed (a
+        recorder: resume the simulator once it listens)."""
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
         from slip_sim.ros import client as ros_client
@@ -420,6 +503,11 @@ class Bringup:
                    f"as PID {respawn.pid} ({sum(r.name == respawn.name for r in supervisor.respawns)} of at most "
                    f"{supervisor.policy(respawn.name).limit})", node=respawn.node, exit_code=respawn.exit_code,
                    pid=respawn.pid)
+            if respawn.name == "recorder":
+                self.resume_recording(node, recorder, respawn)
+                report(DiagnosticStatus.OK, f"recording again into segment_{self.segment:03d}, "
+                       f"{respawn.downtime:.2f} s after the recorder exited; the run resumed",
+                       node=respawn.node, downtime_s=respawn.downtime)
         for respawn in supervisor.pending():
             entry = listed.get(respawn.node, {})
             fresh = entry.get("alive") == "true" and entry.get("state") == "unconfigured"
@@ -465,6 +553,9 @@ class Bringup:
             print(f"  respawned {r.node} (exit {r.exit_code}; {back})")
         if not args.no_record:
             print(f"  recorded to {args.bag} ({args.storage}); inspect with: slip-bag info {args.bag}")
+        if self.segment:
+            print(f"  the recorder was respawned: {self.segment + 1} segments in that run directory, read as one "
+                  f"run by slip-bag; {self.lost_ticks} control ticks between them unrecorded")
 
 
 SERIES_SIGNS = ((1, 1, 1), (-1, 1, -1), (1, -1, -1), (-1, -1, 1))

@@ -117,8 +117,9 @@ def reset(node: Node) -> None:
     call(node, Trigger, topics.RESET, Trigger.Request())
 
 
-def pause(node: Node, paused: bool) -> None:
-    call(node, SetBool, topics.PAUSE, SetBool.Request(data=paused))
+def pause(node: Node, paused: bool) -> str:
+    """Pause or resume the simulator; its answer ("paused at t=...")."""
+    return str(call(node, SetBool, topics.PAUSE, SetBool.Request(data=paused)).message)  # type: ignore[attr-defined]
 
 
 def pause_quietly(node: Node) -> None:

@@ -170,9 +170,9 @@ class ProcessGroup:
         self.processes.append(managed)
         return managed
 
-    def restart(self, dead: ManagedProcess) -> ManagedProcess:
-        """Start ``dead``'s command again under its name (the dead one leaves the group)."""
-        started = self.start(dead.name, dead.command)
+    def restart(self, dead: ManagedProcess, command: Sequence[str] | None = None) -> ManagedProcess:
+        """Start ``dead``'s command (or ``command``) again under its name (the dead one leaves the group)."""
+        started = self.start(dead.name, dead.command if command is None else command)
         self.processes.remove(dead)
         return started
 

@@ -4,22 +4,26 @@ policy per process (``respawn`` after a delay, up to a limit; ``ignore``; ``shut
 The defaults: a control layer or the estimator is respawned (0.5 s delay, at most 3 times per
 process) and, if it was active, re-activated through ``/slip/switch_controller`` once the simulator
 lists it again; meanwhile the simulator's lockstep wait and watchdog hold the safe policy. A dead
-simulator or recorder ends the run (every other child stopped, the bag closed).
+recorder is respawned too, into a new segment of the run directory, with the simulator paused until it
+listens (the bring-up's :meth:`~slip_sim.ros.bringup.Bringup.next_segment`). A dead simulator ends the
+run (every other child stopped, the bag closed).
 
-This module decides; the bring-up acts (it owns the ROS node that calls the switch service).
+This module decides; the bring-up acts (it owns the ROS node that calls the switch and pause services).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from slip_sim.ros.launch import ManagedProcess, ProcessGroup
 
 POLICIES = ("respawn", "ignore", "shutdown")
-#: processes that are not layer nodes, by their name in the process group
-NOT_LAYERS = ("simulator", "recorder")
+#: the processes (by their name in the process group) whose exit ends the run by default
+ENDS_THE_RUN = ("simulator",)
+#: before a process is restarted: given the dead one, returns the command to start (None: the same)
+Prepare = Callable[[ManagedProcess], "Sequence[str] | None"]
 
 
 @dataclass(frozen=True)
@@ -38,7 +42,7 @@ class ExitPolicy:
 
 
 def default_policy(name: str, delay: float = 0.5, limit: int = 3) -> ExitPolicy:
-    return ExitPolicy("shutdown" if name in NOT_LAYERS else "respawn", delay, limit)
+    return ExitPolicy("shutdown" if name in ENDS_THE_RUN else "respawn", delay, limit)
 
 
 class RunEndedError(RuntimeError):
@@ -77,6 +81,8 @@ class Supervisor:
     limit: int = 3
     respawns: list[Respawn] = field(default_factory=list)
     ignored: list[str] = field(default_factory=list)
+    #: per process name, what is done before its restart (the recorder: pause, a new segment)
+    prepare: Mapping[str, Prepare] = field(default_factory=dict)
 
     def policy(self, name: str) -> ExitPolicy:
         return self.policies.get(name) or default_policy(name, self.delay, self.limit)
@@ -100,8 +106,9 @@ class Supervisor:
                                     f"{self.group.tail(dead.name, 3).strip()}", dead.name)
             node = node_name(dead)
             respawn = Respawn(dead.name, node, int(code), time.monotonic(), reactivate=node in active)
+            command = self.prepare[dead.name](dead) if dead.name in self.prepare else None
             time.sleep(policy.delay)
-            respawn.pid = self.group.restart(dead).process.pid
+            respawn.pid = self.group.restart(dead, command).process.pid
             respawn.restarted_at = time.monotonic()
             self.respawns.append(respawn)
             started.append(respawn)

@@ -1,0 +1,114 @@
+"""A run directory of recorder segments (a respawned recorder) reads as one run: its killed segment is
+repaired to whole control ticks, and the slip-bag tools sum over the segments."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from support import ROOT
+
+TICK_NS = 1_000_000
+
+
+def _segment(path: Path, ticks: range, extra_clock: bool = False) -> None:
+    """A bag of /clock and /slip/joint_states, one of each per 1 ms tick (``extra_clock``: one more /clock,
+    of a tick whose state was never written: a kill between the two)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from slip_sim.bags.writer import BagRecorder
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = store.types
+    clock_type, state_type = "rosgraph_msgs/msg/Clock", "sensor_msgs/msg/JointState"
+    config = {"slip_biped.config_path": "config/biped.yaml", "slip_biped.config": "model: biped\n"}
+    with BagRecorder(path, "mcap", config) as recorder:
+        recorder.add_topic("/clock", clock_type)
+        recorder.add_topic("/slip/joint_states", state_type)
+        for tick in [*ticks, *([ticks.stop] if extra_clock else [])]:
+            stamp = types["builtin_interfaces/msg/Time"](sec=tick * TICK_NS // 10**9, nanosec=tick * TICK_NS % 10**9)
+            recorder.write("/clock", store.serialize_cdr(types[clock_type](clock=stamp), clock_type))
+            if tick in ticks:
+                header = types["std_msgs/msg/Header"](stamp=stamp, frame_id="")
+                state = types[state_type](header=header, name=["x"], position=np.array([tick * 1e-3]),
+                                          velocity=np.array([]), effort=np.array([]))
+                recorder.write("/slip/joint_states", store.serialize_cdr(state, state_type))
+
+
+@pytest.fixture()
+def run_directory(tmp_path: Path) -> Path:
+    """segment_000.killed (no metadata, its last tick cut in two), segment_001 (closed): ticks 0..499 and
+    620..999 (120 ticks unrecorded between them)."""
+    run = tmp_path / "run"
+    run.mkdir()
+    _segment(run / "segment_000.killed", range(500), extra_clock=True)
+    (run / "segment_000.killed" / "metadata.yaml").unlink()  # as a SIGKILL leaves it
+    _segment(run / "segment_001", range(620, 1000))
+    return run
+
+
+def test_a_killed_segment_must_be_repaired_first(run_directory: Path) -> None:
+    from slip_sim.bags.errors import BagError
+    from slip_sim.bags.reader import open_bag
+
+    with pytest.raises(BagError, match=r"segment_000.killed is not repaired yet; run `slip-bag repair"):
+        open_bag(run_directory)
+
+
+def test_repaired_segments_read_as_one_run_with_whole_ticks(run_directory: Path) -> None:
+    from slip_sim.bags.reader import bag_info, first_stamp
+    from slip_sim.bags.repair import repair_run
+
+    reports = repair_run(run_directory)
+    assert [r.output.name for r in reports] == ["segment_000"]
+    assert reports[0].trimmed == 1 and reports[0].last_tick_ns == 499 * TICK_NS  # the half tick dropped
+    assert repair_run(run_directory) == []  # nothing left to repair
+    info = bag_info(str(run_directory))
+    assert info.segments == ["segment_000", "segment_001"]
+    counts = {t.topic: t.count for t in info.topics}
+    assert counts["/clock"] == counts["/slip/joint_states"] == 500 + 380  # summed over the segments, equal
+    assert info.config_path == "config/biped.yaml"  # from the repaired segment's /slip/run_config
+    assert first_stamp(run_directory / "segment_001", "/clock") == 620 * TICK_NS
+    assert info.end_time // TICK_NS == 999  # (rosbags: the last stamp + 1 ns)
+
+
+def test_slip_bag_repair_and_info_on_a_run_directory(run_directory: Path) -> None:
+    def slip_bag(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", *args], capture_output=True, text=True,
+                              cwd=ROOT, timeout=120)
+
+    refused = slip_bag("repair", str(run_directory), "--out", str(run_directory / "x"))
+    assert refused.returncode == 2 and refused.stderr.count("\n") == 1 and "in place" in refused.stderr
+    repaired = slip_bag("repair", str(run_directory))
+    assert repaired.returncode == 0 and "1 messages of an incomplete last tick dropped" in repaired.stdout
+    info = slip_bag("info", str(run_directory))
+    assert info.returncode == 0 and "segments: 2 (segment_000, segment_001" in info.stdout, info.stderr
+    shutil.rmtree(run_directory / "segment_001")
+    (run_directory / "segment_001").mkdir()  # a segment without metadata
+    broken = slip_bag("info", str(run_directory))
+    assert broken.returncode == 2 and "segment_001 has no metadata.yaml" in broken.stderr
+
+
+def test_no_stride_pair_is_formed_across_a_recording_gap() -> None:
+    """x_{k+1} = A x_k exactly; with stride 6 missing, pairing (5, 7) would be A^2 x_5: the fit skips it."""
+    from slip_sim.analysis.empirical import fit_return_map
+
+    rng = np.random.default_rng(3)
+    a = np.array([[0.6, 0.2], [-0.1, 0.3]])
+    pushes = rng.normal(scale=0.1, size=(30, 2))  # added at each section: x_{k+1} = A x_k + p_{k+1}
+    x = [pushes[0]]
+    for k in range(1, 30):
+        x.append(a @ x[-1] + pushes[k])
+    index = np.delete(np.arange(30), 6)
+    sections, pushed = np.delete(np.array(x), 6, axis=0), np.delete(pushes, 6, axis=0)
+    names = ("speed", "trunk_angle")
+    kept = fit_return_map(sections, names, pushed, stride_index=index, bootstrap=0)
+    naive = fit_return_map(sections, names, pushed, bootstrap=0)
+    assert kept.pairs == 27 and naive.pairs == 28
+    np.testing.assert_allclose(kept.jacobian, a, atol=1e-9)
+    assert np.abs(naive.jacobian - a).max() > 1e-3
