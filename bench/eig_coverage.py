@@ -1,12 +1,13 @@
 """Does the empirical return map's interval cover the truth? Over RUNS offline lockstep runs (1 kHz
 hold, the run a bag records) per configuration, each with its own seeded perturbation series, the fit
 of ``slip-bag analyze`` is compared with the model's max|eig| (the linearisation of the
-continuous-control stride map at its fixed point). Printed per configuration: how often the bootstrap
-95 % interval contains the model's value, its mean width, how often the fit is reported identifiable,
-and in how many runs the report is right: the interval covers the model's value, or the fit is said
-not to be identifiable.
+continuous-control stride map at its fixed point). Printed per configuration: how often the reported
+95 % interval (the union of the block bootstrap's and the first-order one) contains the model's value,
+and its mean width; the same for the bootstrap's interval alone and for the first-order one alone; how
+often the fit is reported identifiable; and in how many runs the report is right: the interval covers
+the model's value, or the fit is said not to be identifiable.
 
-    .venv/bin/python bench/eig_coverage.py [--runs 20] [--strides 200] [--every 6] [CONFIG ...]
+    .venv/bin/python bench/eig_coverage.py [--runs 20] [--strides 200] [--every 6] [--bootstrap 400] [CONFIG ...]
 
 Default configurations: config/biped.yaml (well conditioned) and config/biped_speed_regulator_tuned.yaml
 (all three layers, strongly non-normal). About 5 s per run on a 2-core machine.
@@ -45,7 +46,7 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=20)
     parser.add_argument("--strides", type=int, default=200)
     parser.add_argument("--every", type=int, default=6)
-    parser.add_argument("--bootstrap", type=int, default=200)
+    parser.add_argument("--bootstrap", type=int, default=400, help="resamples (slip-bag analyze's default)")
     args = parser.parse_args()
 
     from slip_sim.analysis.return_map import find_fixed_point
@@ -67,19 +68,25 @@ def main() -> None:
             if fit is None:
                 print(f"  seed {seed}: no fit ({found.problems})")
                 continue
-            lo, hi = fit.max_abs_eigenvalue_interval
-            rows.append((fit.max_abs_eigenvalue, lo <= model <= hi, hi - lo, fit.identifiable,
-                         fit.eigenvalue_condition))
+            est, half = fit.max_abs_eigenvalue, 1.96 * fit.first_order_std
+            intervals = {"reported": fit.max_abs_eigenvalue_interval, "bootstrap": fit.bootstrap_interval,
+                         "first order": (est - half, est + half)}
+            rows.append((est, {k: (lo <= model <= hi, hi - lo) for k, (lo, hi) in intervals.items()},
+                         fit.identifiable, fit.eigenvalue_condition))
             verdict = "" if fit.identifiable else " not identifiable"
-            print(f"  seed {seed}: {fit.max_abs_eigenvalue:.4f} bootstrap {lo:.3f}..{hi:.3f} sensitivity "
+            lo, hi = fit.max_abs_eigenvalue_interval
+            print(f"  seed {seed}: {est:.4f} interval {lo:.4f}..{hi:.4f} (bootstrap {fit.bootstrap_interval[0]:.4f}.."
+                  f"{fit.bootstrap_interval[1]:.4f}, first order +-{half:.4f}) sensitivity "
                   f"{fit.eigenvalue_condition:.1f}{verdict}", flush=True)
         n = len(rows)
-        print(f"{Path(path).name}: model max|eig| {model:.4f}; {n} runs ({time.monotonic() - started:.0f} s)")
-        print(f"  bootstrap 95 % interval covers it in {sum(r[1] for r in rows)} of {n}, mean width "
-              f"{sum(r[2] for r in rows) / n:.3f}; mean estimate {sum(r[0] for r in rows) / n:.4f}")
-        covered = sum(r[1] or not r[3] for r in rows)
-        print(f"  reported identifiable in {sum(r[3] for r in rows)} of {n} (median eigenvalue sensitivity "
-              f"{sorted(r[4] for r in rows)[n // 2]:.1f}); covered or said not identifiable in {covered} of {n}")
+        print(f"{Path(path).name}: model max|eig| {model:.4f}; {n} runs ({time.monotonic() - started:.0f} s); mean "
+              f"estimate {sum(r[0] for r in rows) / n:.4f}")
+        for kind in ("reported", "bootstrap", "first order"):
+            print(f"  {kind} 95 % interval covers it in {sum(r[1][kind][0] for r in rows)} of {n}, mean width "
+                  f"{sum(r[1][kind][1] for r in rows) / n:.4f}")
+        covered = sum(r[1]["reported"][0] or not r[2] for r in rows)
+        print(f"  reported identifiable in {sum(r[2] for r in rows)} of {n} (median eigenvalue sensitivity "
+              f"{sorted(r[3] for r in rows)[n // 2]:.1f}); covered or said not identifiable in {covered} of {n}")
 
 
 if __name__ == "__main__":

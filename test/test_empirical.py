@@ -151,3 +151,28 @@ def test_identifiability_says_when_max_eig_cannot_be_read() -> None:
 
 def _with_names(run: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, tuple[str, ...], np.ndarray]:
     return run[0], NAMES, run[1]
+
+
+def test_first_order_std_is_the_spread_of_the_estimates() -> None:
+    """The delta method's standard deviation of max|eig| (the eigenvalue's sensitivity times the
+    least-squares covariance) against the scatter of the estimate over 200 independent noisy runs of
+    a known non-normal map; and the reported interval holds both the bootstrap's and the first-order one."""
+    from slip_sim.analysis.empirical import Z95, first_order_std
+
+    a = np.array([[0.9, 0.3], [0.0, 0.5]])
+    estimates, stds = [], []
+    for seed in range(200):
+        rng = np.random.default_rng(seed)
+        x = [np.zeros(2)]
+        for _ in range(200):
+            x.append(a @ x[-1] + rng.normal(scale=0.05, size=2))
+        sections = np.array(x)
+        estimates.append(float(np.max(np.abs(np.linalg.eigvals(
+            fit_return_map(sections, ("speed", "trunk_angle"), bootstrap=0).jacobian)))))
+        stds.append(first_order_std(sections[:-1], sections[1:]))
+    assert np.mean(stds) == pytest.approx(np.std(estimates), rel=0.15)  # measured: 0.0407 against 0.0427
+    fit = fit_return_map(sections, ("speed", "trunk_angle"), bootstrap=200)
+    lo, hi = fit.max_abs_eigenvalue_interval
+    est, half = fit.max_abs_eigenvalue, Z95 * fit.first_order_std
+    assert lo <= min(fit.bootstrap_interval[0], est - half) + 1e-12
+    assert hi >= max(fit.bootstrap_interval[1], est + half) - 1e-12

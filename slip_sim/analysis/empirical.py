@@ -53,7 +53,9 @@ class EmpiricalReturnMap:
     eigenvalues: NDArray[np.complex128]  # sorted by decreasing modulus
     max_abs_eigenvalue: float
     max_abs_eigenvalue_std: float  # bootstrap standard deviation
-    max_abs_eigenvalue_interval: tuple[float, float]  # bootstrap 2.5 % .. 97.5 %
+    #: the reported 95 % interval: the union of the bootstrap's and the first-order one (estimate +- 1.96 x
+    #: :attr:`first_order_std`)
+    max_abs_eigenvalue_interval: tuple[float, float]
     pairs: int  # stride pairs used
     rank: int  # dimension of the fitted subspace
     residual_rms: Array  # per coordinate, the one-stride prediction error
@@ -65,6 +67,8 @@ class EmpiricalReturnMap:
     eigenvalue_condition: float = math.nan
     #: why max|eig| cannot be read from this data ('' if it can): see :func:`identifiability`
     not_identifiable: str = ""
+    bootstrap_interval: tuple[float, float] = (math.nan, math.nan)  # 2.5 % .. 97.5 % of the resampled fits
+    first_order_std: float = math.nan  # the delta method's standard deviation (:func:`first_order_std`)
 
     @property
     def identifiable(self) -> bool:
@@ -76,6 +80,7 @@ class EmpiricalReturnMap:
             "eigenvalues": [[float(e.real), float(e.imag)] for e in self.eigenvalues],
             "max_abs_eigenvalue": self.max_abs_eigenvalue, "max_abs_eigenvalue_std": self.max_abs_eigenvalue_std,
             "max_abs_eigenvalue_interval": list(self.max_abs_eigenvalue_interval),
+            "bootstrap_interval": list(self.bootstrap_interval), "first_order_std": self.first_order_std,
             "fixed_point": dict(zip(self.names, map(float, self.fixed_point), strict=True)),
             "residual_rms": dict(zip(self.names, map(float, self.residual_rms), strict=True)),
             "eigenvalue_condition": self.eigenvalue_condition, "identifiable": self.identifiable,
@@ -189,13 +194,22 @@ def fit_return_map(sections: Array, names: Sequence[str], perturbations: Array |
         jac_b = _lstsq_map(before[pick], after[pick], rank_tolerance)[0]
         samples.append(float(np.max(np.abs(np.linalg.eigvals(jac_b)))))
     spread = float(np.std(samples)) if samples else math.nan
-    interval = (float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))) if samples else (
+    resampled = (float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))) if samples else (
         math.nan, math.nan)
     estimate = float(np.abs(eig[0]))
+    first_order = first_order_std(before, after, rank_tolerance)
+    interval = resampled
+    if math.isfinite(first_order):
+        low, high = estimate - Z95 * first_order, estimate + Z95 * first_order
+        interval = (low, high) if not samples else (min(resampled[0], low), max(resampled[1], high))
     condition = eigenvalue_condition(_scaled(jac, before, used))
     return EmpiricalReturnMap(used, jac, fixed, eig, estimate, spread, interval, len(before), rank, residual,
-                              bootstrap, condition, identifiability(estimate, spread, interval, condition))
+                              bootstrap, condition, identifiability(estimate, spread, resampled, condition),
+                              resampled, first_order)
 
+
+#: the two-sided 95 % quantile of the normal distribution
+Z95 = 1.959964
 
 #: beyond these, max|eig| of a fitted map is reported as not identifiable (see :func:`identifiability`)
 MAX_BOOTSTRAP_STD = 0.1
@@ -239,24 +253,78 @@ def eigenvalue_condition(jac: Array) -> float:
     return float(np.linalg.norm(y) * np.linalg.norm(x) / overlap) if overlap > 0 else math.inf
 
 
+@dataclass(frozen=True)
+class _StandardisedFit:
+    """after ~ A before + b fitted in standardised principal components of ``before``: z = (x - mean) / scale,
+    z_after ~ z_before @ basis @ coef[:rank] + coef[rank]."""
+
+    mean: Array
+    scale: Array
+    basis: Array  # (n, rank): the principal directions kept
+    design: Array  # (pairs, rank + 1): the components of z_before, and ones
+    z_after: Array
+    coef: Array  # (rank + 1, n)
+
+    @classmethod
+    def of(cls, before: Array, after: Array, rank_tolerance: float) -> _StandardisedFit:
+        mean = before.mean(axis=0)
+        scale = before.std(axis=0)
+        scale[scale == 0] = 1.0
+        z_before, z_after = (before - mean) / scale, (after - mean) / scale
+        _, singular, vt = np.linalg.svd(z_before, full_matrices=False)
+        rank = int(np.sum(singular > rank_tolerance * singular[0])) if singular.size and singular[0] > 0 else 0
+        basis = vt[:rank].T
+        design = np.column_stack([z_before @ basis, np.ones(len(z_before))])
+        coef = np.linalg.lstsq(design, z_after, rcond=None)[0]
+        return cls(mean, scale, basis, design, z_after, coef)
+
+    @property
+    def rank(self) -> int:
+        return int(self.basis.shape[1])
+
+
 def _lstsq_map(before: Array, after: Array, rank_tolerance: float) -> tuple[Array, Array, int, Array]:
     """(A, b, rank, rms residual per coordinate) of after ~ A before + b, fitted in standardised
     principal components of ``before`` (A is zero on directions the data never explored)."""
-    mean = before.mean(axis=0)
-    scale = before.std(axis=0)
-    scale[scale == 0] = 1.0
-    z_before, z_after = (before - mean) / scale, (after - mean) / scale
-    _, singular, vt = np.linalg.svd(z_before, full_matrices=False)
-    rank = int(np.sum(singular > rank_tolerance * singular[0])) if singular.size and singular[0] > 0 else 0
-    basis = vt[:rank].T
-    design = np.column_stack([z_before @ basis, np.ones(len(z_before))])
-    coef = np.linalg.lstsq(design, z_after, rcond=None)[0]
-    jac_z = basis @ coef[:rank]  # z_after ~ z_before @ (basis coef_r) + c
+    fit = _StandardisedFit.of(before, after, rank_tolerance)
+    rank, scale, mean = fit.rank, fit.scale, fit.mean
+    jac_z = fit.basis @ fit.coef[:rank]  # z_after ~ z_before @ (basis coef_r) + c
     jac = (jac_z.T * scale[:, None]) / scale[None, :]  # back to physical units: A = S M^T S^-1
-    residual = z_after - design @ coef
-    offset_z = coef[rank]
+    residual = fit.z_after - fit.design @ fit.coef
+    offset_z = fit.coef[rank]
     offset = mean + scale * offset_z - jac @ mean
     return jac, offset, rank, np.sqrt(np.mean(residual**2, axis=0)) * scale
+
+
+def first_order_std(before: Array, after: Array, rank_tolerance: float = 1e-6) -> float:
+    """The standard deviation of max|eig| of the least-squares map to first order (the delta method).
+
+    An error dA of the fitted map moves its largest eigenvalue lambda by y^H dA x / (y^H x) (left and
+    right eigenvectors y, x): the eigenvalue's sensitivity enters directly. With the least-squares
+    covariance of the coefficients (residual covariance Sigma, design D: cov = Sigma (x) (D^T D)^-1, with
+    the unbiased residual variance), d|lambda| = Re(conj(lambda) d lambda) / |lambda| has variance
+    sum(Sigma * H^T M H), H the gradient of |lambda| with respect to the coefficients. Computed in the
+    standardised principal components of the fit (the eigenvalues are those of the physical map)."""
+    import scipy.linalg
+
+    fit = _StandardisedFit.of(before, after, rank_tolerance)
+    rank = fit.rank
+    pairs = len(fit.design)
+    if rank == 0 or pairs <= rank + 1:
+        return math.nan
+    residual = fit.z_after - fit.design @ fit.coef
+    sigma = residual.T @ residual / (pairs - rank - 1)
+    precision = np.linalg.pinv(fit.design.T @ fit.design)[:rank, :rank]
+    map_z = (fit.basis @ fit.coef[:rank]).T  # z_after ~ map_z @ z_before + c
+    values, left, right = scipy.linalg.eig(map_z, left=True, right=True)
+    i = int(np.argmax(np.abs(values)))
+    value, y, x = values[i], left[:, i], right[:, i]
+    overlap = np.vdot(y, x)
+    if abs(value) == 0 or abs(overlap) == 0:
+        return math.nan
+    # d lambda = sum_ij conj(y_i) dcoef[j, i] (basis^T x)_j / (y^H x)
+    gradient = np.real(np.conj(value) / abs(value) * np.outer(fit.basis.T @ x, np.conj(y)) / overlap)
+    return float(math.sqrt(max(0.0, float(np.sum(sigma * (gradient.T @ precision @ gradient))))))
 
 
 def _sorted_eigenvalues(jac: Array) -> NDArray[np.complex128]:

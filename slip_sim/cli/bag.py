@@ -150,7 +150,9 @@ def print_report(rows: list[StrideRecord], report: dict[str, Any]) -> None:
         verdict = "" if rm["identifiable"] else " NOT IDENTIFIABLE (see the note below)"
         print(f"empirical return map ({rm['pairs']} stride pairs, {len(rm['names'])} coordinates, rank {rm['rank']}): "
               f"max|eig| = {rm['max_abs_eigenvalue']:.4f} +- {rm['max_abs_eigenvalue_std']:.4f} "
-              f"(95 % bootstrap {lo:.3f}..{hi:.3f}; eigenvalue sensitivity {rm['eigenvalue_condition']:.3g})"
+              f"(95 % interval {lo:.3f}..{hi:.3f}: bootstrap {rm['bootstrap_interval'][0]:.3f}.."
+              f"{rm['bootstrap_interval'][1]:.3f}, first order +-{1.96 * rm['first_order_std']:.3f}; "
+              f"eigenvalue sensitivity {rm['eigenvalue_condition']:.3g})"
               f"{verdict}; |eig| = {moduli}")
     if "model" in report:
         mo = report["model"]

@@ -31,6 +31,9 @@ PROG = "slip-bringup"
 ROLES = ("real_time", "event", "stride")
 #: ``interface: hardware`` adds the state estimator
 HARDWARE_ROLES = (*ROLES, "estimator")
+#: s a respawned layer's re-activation waits (from its restart) for the recorder to match its publishers;
+#: a command the simulator uses before then is not recorded (measured: 956 ticks once, in a 1000-stride soak)
+RECORDER_MATCH_WAIT = 3.0
 #: a ROS node name (no namespace)
 NODE_NAME_PATTERN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -313,7 +316,7 @@ class Bringup:
 
         from slip_sim.ros import client as ros_client
 
-        bag = str(Path(self.args.bag).resolve() / f"segment_{self.segment:03d}")
+        bag = self.recording_bag()
         deadline = time.monotonic() + timeout
         while not recorder.has_matched(node, bag=bag):
             if time.monotonic() > deadline:
@@ -324,6 +327,11 @@ class Bringup:
             rclpy.spin_once(node, timeout_sec=0.05)
         ros_client.pause(node, False)
         respawn.back_at = time.monotonic()
+
+    def recording_bag(self) -> str:
+        """The bag the recorder writes now, as its matched report names it."""
+        run = Path(self.args.bag).resolve()
+        return str(run / f"segment_{self.segment:03d}" if self.segment else run)
 
     def finish_segments(self) -> None:
         """After a run whose recorder was respawned: repair the killed segments and print what each lost
@@ -513,6 +521,9 @@ class Bringup:
             fresh = entry.get("alive") == "true" and entry.get("state") == "unconfigured"
             if not fresh or time.monotonic() < respawn.next_try:
                 continue
+            if (respawn.reactivate and not self.args.no_record and time.monotonic() < respawn.restarted_at
+                    + RECORDER_MATCH_WAIT and not recorder.has_matched(node, bag=self.recording_bag())):
+                continue  # its command publisher is matched by the simulator before the recorder: wait for both
             if respawn.reactivate:
                 result = ros_client.switch(node, activate=[respawn.node])
                 if not result.successful:
