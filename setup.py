@@ -31,6 +31,7 @@ setup(
             "slip-bringup = slip_sim.cli.bringup:main",
             "slip-switch = slip_sim.cli.switch:main",
             "slip-record = slip_sim.nodes.recorder:main",
+            "slip-stability-monitor = slip_sim.nodes.stability_monitor:main",
             "slip-bag = slip_sim.cli.bag:main",
             "slip-sim = slip_sim.nodes.simulator:main",
             "slip-real-time = slip_control.nodes.real_time:main",

@@ -94,6 +94,12 @@ DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
                     "watchdog, rejected commands, falls, and each layer switch with its command jump "
                     "(slip_biped/switch)")
 
+STABILITY = Topic("/slip/stability", "diagnostic_msgs/msg/DiagnosticArray",
+                  "slip-stability-monitor, after every stride: the bag analysis so far (status slip_biped/stability)")
+#: the run's configuration (std_msgs/String: a comment line with its path, then the YAML): written into every
+#: bag by the recorder, so a replayed bag publishes it
+RUN_CONFIG = Topic("/slip/run_config", "std_msgs/msg/String", "the run's configuration (from a replayed bag)")
+
 #: the name of the /diagnostics status that reports a layer switch and its command jump
 SWITCH_STATUS = "slip_biped/switch"
 
@@ -116,6 +122,7 @@ RECORDER_STATUS = Topic(
 ALL_TOPICS = (
     CLOCK, JOINT_STATES, ODOM, HIP_TORQUE_CMD, TOUCHDOWN, LIFTOFF, STRIDE, FALL, SAFETY,
     EVENT_LAYER_REFERENCES, STRIDE_LAYER_REFERENCES, ACTIVE_LAYERS, CONTROLLERS, COMMAND_AGE, MARKERS, DIAGNOSTICS,
+    STABILITY,
 )
 EVENT_TOPICS = {"touchdown": TOUCHDOWN, "liftoff": LIFTOFF, "stride": STRIDE, "fall": FALL}
 

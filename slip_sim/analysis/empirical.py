@@ -200,7 +200,7 @@ def fit_return_map(sections: Array, names: Sequence[str], perturbations: Array |
     first_order = first_order_std(before, after, rank_tolerance)
     interval = resampled
     if math.isfinite(first_order):
-        low, high = estimate - Z95 * first_order, estimate + Z95 * first_order
+        low, high = max(0.0, estimate - Z95 * first_order), estimate + Z95 * first_order  # |eig| >= 0
         interval = (low, high) if not samples else (min(resampled[0], low), max(resampled[1], high))
     condition = eigenvalue_condition(_scaled(jac, before, used))
     return EmpiricalReturnMap(used, jac, fixed, eig, estimate, spread, interval, len(before), rank, residual,

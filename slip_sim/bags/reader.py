@@ -235,6 +235,99 @@ class RunMessages:
     desired_speed_updates: dict[int, float]  # the stride layer's desired-speed updates by stamp (ns)
 
 
+class RunAccumulator:
+    """Builds the :class:`RunMessages` of a run from its raw (CDR) messages, in their order: what
+    :func:`read_run` does with a bag's messages and the stability monitor node with those it receives,
+    so both decode the same bytes with the same functions (rosbags' Jazzy typestore). Raises
+    :class:`~slip_msgs_py.biped_wire.WireError` when the joint states are not the biped's."""
+
+    TOPICS = (STRIDE_TOPIC, STATES_TOPIC, STRIDE_REFERENCES_TOPIC)
+
+    def __init__(self, state_type: str = STATE_TYPE) -> None:
+        from rosbags.typesys import Stores, get_typestore
+
+        from slip_msgs_py import biped_wire as wire
+
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        self.state_type = state_type
+        self.strides: list[Any] = []
+        self.updates: dict[int, float] = {}
+        self.states = _StateBuffer(len(wire.STATE_NAMES))
+        self.pending: list[bytes] = []
+        self.decoder = ChunkDecoder(lambda raw: self.deserialize(raw, state_type), wire.STATE_NAMES)
+
+    def deserialize(self, raw: bytes, msgtype: str = STATE_TYPE) -> Any:
+        return self.typestore.deserialize_cdr(raw, msgtype)
+
+    def add(self, topic: str, raw: bytes, msgtype: str = STATE_TYPE) -> None:
+        """One message of ``topic`` (joint states are decoded in chunks)."""
+        if topic == STATES_TOPIC:
+            self.add_state(raw)
+        else:
+            self.add_decoded(topic, self.deserialize(raw, msgtype))
+
+    def add_state(self, raw: bytes) -> None:
+        self.pending.append(raw)
+        if len(self.pending) == CHUNK_MESSAGES:
+            self._decode_pending()
+
+    def add_decoded(self, topic: str, msg: Any) -> None:
+        """A decoded stride event or stride-layer reference update."""
+        from slip_msgs_py import biped_wire as wire
+
+        if topic == STRIDE_TOPIC:
+            self.strides.append(msg)
+        elif topic == STRIDE_REFERENCES_TOPIC and "desired_speed" in msg.name:
+            speed = msg.position[list(msg.name).index("desired_speed")]
+            self.updates[wire.stamp_ns(msg.header.stamp)] = float(speed)
+
+    def _decode_pending(self) -> None:
+        from slip_msgs_py import biped_wire as wire
+
+        try:
+            self.states.append(self.decoder.decode(self.pending))
+        except JointStateLayoutError as exc:
+            raise wire.WireError(f"{STATES_TOPIC} message {exc.index}: expected the biped joint names "
+                                 f"{list(wire.STATE_NAMES)}, got {exc.names[:20]}") from None
+        self.pending = []
+
+    def run(self) -> RunMessages:
+        """Everything added so far (the joint states decoded up to the last one; views, no copy)."""
+        if self.pending:
+            self._decode_pending()
+        return RunMessages(list(self.strides), self.states.view(), dict(self.updates))
+
+
+class _StateBuffer:
+    """Decoded joint states in arrays that double when full: the live monitor asks for all of them after
+    every stride, which must not copy the whole run each time."""
+
+    def __init__(self, width: int) -> None:
+        self.width = width
+        self.size = 0
+        self.data = JointStates.concatenate([], width)
+
+    def append(self, part: JointStates) -> None:
+        import numpy as np
+
+        end = self.size + len(part)
+        if end > len(self.data):
+            capacity = max(end, 2 * len(self.data), 1024)
+            grown = JointStates(np.empty(capacity, dtype=np.int64),
+                                *(np.empty((capacity, self.width)) for _ in range(3)))
+            for key in ("stamp", "position", "velocity", "effort"):
+                getattr(grown, key)[:self.size] = getattr(self.data, key)[:self.size]
+            self.data = grown
+        self.data.stamp[self.size:end] = part.stamp
+        for key in ("position", "velocity", "effort"):
+            getattr(self.data, key)[self.size:end] = getattr(part, key)[:, :self.width]
+        self.size = end
+
+    def view(self) -> JointStates:
+        return JointStates(self.data.stamp[:self.size], self.data.position[:self.size],
+                           self.data.velocity[:self.size], self.data.effort[:self.size])
+
+
 def read_run(path: str, progress: CountedProgressSink | None = None) -> RunMessages:
     """The stride events, joint states and stride-layer desired-speed updates of a bag. Raises
     :class:`BagError` for a bag that cannot be read to the end or has no complete stride, and
@@ -243,46 +336,28 @@ def read_run(path: str, progress: CountedProgressSink | None = None) -> RunMessa
     from slip_msgs_py import biped_wire as wire
 
     reader = open_bag(path)
-    wanted_topics = (STRIDE_TOPIC, STATES_TOPIC, STRIDE_REFERENCES_TOPIC)
-    strides: list[Any] = []
-    updates: dict[int, float] = {}
-    parts: list[JointStates] = []
-    pending: list[bytes] = []
     read = 0
     try:
-        wanted = [c for c in reader.connections if c.topic in wanted_topics]
+        wanted = [c for c in reader.connections if c.topic in RunAccumulator.TOPICS]
         if progress is not None:
             progress.total = sum(c.msgcount for c in wanted)
         state_type = next((c.msgtype for c in wanted if c.topic == STATES_TOPIC), STATE_TYPE)
-        states = ChunkDecoder(lambda raw: reader.deserialize(raw, state_type), wire.STATE_NAMES)
+        run = RunAccumulator(state_type)
         for connection, _, raw in reader.messages(connections=wanted):
-            if connection.topic == STATES_TOPIC:
-                pending.append(raw)
-                if len(pending) == CHUNK_MESSAGES:
-                    parts.append(states.decode(pending))
-                    pending = []
-            else:
-                msg: Any = reader.deserialize(raw, connection.msgtype)
-                if connection.topic == STRIDE_TOPIC:
-                    strides.append(msg)
-                elif "desired_speed" in msg.name:
-                    speed = msg.position[list(msg.name).index("desired_speed")]
-                    updates[wire.stamp_ns(msg.header.stamp)] = float(speed)
+            run.add(connection.topic, raw, connection.msgtype)
             read += 1
             if progress is not None and read % 10_000 == 0:
                 progress.update(10_000)
-        parts.append(states.decode(pending))
-    except JointStateLayoutError as exc:
-        raise wire.WireError(f"{STATES_TOPIC} message {exc.index}: expected the biped joint names "
-                             f"{list(wire.STATE_NAMES)}, got {exc.names[:20]}") from None
+        found = run.run()
+    except wire.WireError:
+        raise
     except Exception as exc:  # a truncated file surfaces mid-iteration
-        raise BagError(f"{path}: unreadable past {len(strides)} strides ({type(exc).__name__}: "
+        raise BagError(f"{path}: unreadable past {len(run.strides) if read else 0} strides ({type(exc).__name__}: "
                        f"{str(exc)[:80]}); try slip-bag repair") from None
     finally:
         reader.close()
     if progress is not None and read % 10_000:
         progress.update(read % 10_000)
-    run = RunMessages(strides, JointStates.concatenate(parts, len(wire.STATE_NAMES)), updates)
-    if not run.strides or len(run.states) < 2:
+    if not found.strides or len(found.states) < 2:
         raise BagError(f"{path}: no complete stride recorded")
-    return run
+    return found

@@ -9,6 +9,8 @@ are those of :attr:`BagAnalysis.report`.
 
 from __future__ import annotations
 
+import json
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -27,7 +29,7 @@ from slip_sim.bags.analysis import (
     stride_table,
 )
 from slip_sim.bags.estimation import bag_estimation_error
-from slip_sim.bags.reader import read_run, stored_config, stored_model
+from slip_sim.bags.reader import RunMessages, read_run, stored_config, stored_model
 from slip_sim.models import registry
 from slip_sim.progress import CountedProgressSink
 
@@ -90,11 +92,23 @@ def analyze_bag(path: str, bootstrap: int = 400, progress: CountedProgressSink |
     Raises :class:`~slip_sim.bags.errors.BagError` for a bag that cannot be read and
     :class:`~slip_msgs_py.biped_wire.WireError` for one that is not a biped run."""
     run = read_run(path, progress)
-    model = stored_model(stored_config(path))
+    result = analyze_run(run, stored_model(stored_config(path)), path, bootstrap)
+    error = bag_estimation_error(path)
+    if error is not None:
+        result.report["estimation"] = error.summary()
+    return result
+
+
+def analyze_run(run: RunMessages, model: tuple[ModelConfig, Any] | None, source: str | None,
+                bootstrap: int = 400, compare: bool = True) -> BagAnalysis:
+    """The analysis of a run's messages (from a bag, or received by the stability monitor node):
+    ``model`` (configuration, model) for the cost of transport and the comparison, ``source`` the
+    report's ``bag``; ``compare=False`` leaves out the model comparison (its replay takes ~30 ms a
+    stride)."""
     rows = stride_table(run.strides, run.states, float(model[1].weight) if model else None)
     series = section_series(run.strides, run.desired_speed_updates)
     found = stability(series, bootstrap=bootstrap)
-    report: dict[str, Any] = {"bag": path, "strides": as_dicts(rows), "problems": found.problems}
+    report: dict[str, Any] = {"bag": source, "strides": as_dicts(rows), "problems": found.problems}
     if found.steady is not None:
         st = found.steady
         report["steady_state"] = {"first_stride": rows[st.first].index, "last_stride": rows[st.last].index,
@@ -102,13 +116,26 @@ def analyze_bag(path: str, bootstrap: int = 400, progress: CountedProgressSink |
                                   "spread": dict(zip(MAP_NAMES, map(float, st.spread), strict=True))}
     if found.return_map is not None:
         report["return_map"] = found.return_map.summary()
-        if model is not None:
+        if model is not None and compare:
             report["model"] = model_stability(model, series, bootstrap)
     report["recoveries"] = [
         {"stride": rows[r.stride].index, "perturbation": dict(zip(MAP_NAMES, r.perturbation, strict=True)),
          "recovery_strides": r.recovery_strides, "recovery_time_s": r.recovery_time, "overshoot": r.overshoot}
         for r in found.recoveries]
-    error = bag_estimation_error(path)
-    if error is not None:
-        report["estimation"] = error.summary()
     return BagAnalysis(rows, found, report)
+
+
+def finite_or_null(value: Any) -> Any:
+    """NaN / inf -> None, recursively: strict JSON (jq and friends reject NaN)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite_or_null(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_or_null(v) for v in value]
+    return value
+
+
+def report_json(report: dict[str, Any]) -> str:
+    """The report as one line of strict JSON (``slip-bag analyze --json``, the stability monitor's file)."""
+    return json.dumps(finite_or_null(report), allow_nan=False)

@@ -60,9 +60,8 @@ def reading_progress(what: str) -> Progress:
 def analyze(path: str, as_json: bool, plots: str | None = None, bootstrap: int = 400) -> None:
     """Print the analysis of a bag (the table and summary lines, or one JSON object); ``plots``: also
     write the perturbation-response figure to that directory."""
-    import json
 
-    from slip_sim.bags.report import analyze_bag
+    from slip_sim.bags.report import analyze_bag, report_json
 
     progress = reading_progress(f"{STATES_TOPIC} and the stride events")
     try:
@@ -81,7 +80,7 @@ def analyze(path: str, as_json: bool, plots: str | None = None, bootstrap: int =
                                              steady=result.stability.center_section())
         report["plots"] = [str(figure)]
     if as_json:
-        print(json.dumps(finite_or_null(report), allow_nan=False))
+        print(report_json(report))
         return
     print_report(result.rows, report)
 
@@ -114,17 +113,6 @@ def repair_command(path: str, out: str | None) -> None:
         print(report.summary())
     if not reports:
         print(f"{path}: every segment is complete; nothing to repair")
-
-
-def finite_or_null(value: Any) -> Any:
-    """NaN / inf -> None, recursively: strict JSON (jq and friends reject NaN)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: finite_or_null(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [finite_or_null(v) for v in value]
-    return value
 
 
 def print_report(rows: list[StrideRecord], report: dict[str, Any]) -> None:

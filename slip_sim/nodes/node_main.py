@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import signal
 import sys
-from collections.abc import Callable, Sequence
+import time
+from collections.abc import Callable, Mapping, Sequence
 from typing import TypeVar
 
 import rclpy
-from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.subscription import Subscription
 
 N = TypeVar("N", bound=Node)
 _STOP: list[int] = []
@@ -31,6 +33,44 @@ def spin_with(executor: Executor, node: Node) -> None:
     executor.add_node(node)
     while rclpy.ok():
         executor.spin_once(timeout_sec=0.1)
+
+
+def take_all(subscriptions: Mapping[str, Subscription], handle: Callable[[str, bytes], object]) -> None:
+    """Hand every message already waiting on any of the raw ``subscriptions`` (by topic) to ``handle``.
+    The executor's cost is per wakeup (it rebuilds its wait set each time), so emptying every queue at
+    each wakeup is what lets a Python node keep up with thousands of messages a second on 2 cores."""
+    progress = True
+    while progress:
+        progress = False
+        for topic, subscription in subscriptions.items():
+            with subscription.handle:
+                taken = subscription.handle.take_message(subscription.msg_type, True)
+            if taken is not None:
+                handle(topic, taken[0])
+                progress = True
+
+
+#: s between executor wakeups while taking batches (the queues are deep)
+BATCH_WAIT = 0.005
+
+
+def spin_then_drain(node: Node, taken: Callable[[], int], quiet: float = 0.5, limit: float = 60.0) -> None:
+    """Spin until SIGINT/SIGTERM (``run_node(..., own_signals=True)``), sleeping :data:`BATCH_WAIT`
+    between wakeups so messages gather (one wakeup per batch, not per message; the callbacks use
+    :func:`take_all`), then keep spinning until ``taken()`` (messages handled so far) has not changed for
+    ``quiet`` s (at most ``limit`` s): a node that fell behind a fast run still handles everything the
+    publishers sent before it was stopped."""
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    while rclpy.ok() and not stop_requested():
+        executor.spin_once(timeout_sec=0.1)
+        time.sleep(BATCH_WAIT)
+    count = taken()
+    last_new = start = time.monotonic()
+    while rclpy.ok() and time.monotonic() - last_new < quiet and time.monotonic() - start < limit:
+        executor.spin_once(timeout_sec=0.05)
+        if taken() != count:
+            count, last_new = taken(), time.monotonic()
 
 
 def run_node(

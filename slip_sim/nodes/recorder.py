@@ -8,14 +8,11 @@ from __future__ import annotations
 
 import importlib
 import sys
-import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
@@ -24,7 +21,7 @@ from slip_msgs_py import topics
 from slip_sim.bags.errors import RecordingError
 from slip_sim.bags.writer import BagRecorder
 from slip_sim.config import ConfigError, load_config
-from slip_sim.nodes.node_main import run_node, stop_requested
+from slip_sim.nodes.node_main import run_node, spin_then_drain, take_all
 from slip_sim.nodes.recorder_watch import RECORDER_NODE
 
 
@@ -82,23 +79,9 @@ class RecorderNode(Node):
     def _writer_for(self, topic: str) -> Callable[[bytes], None]:
         def write(data: bytes) -> None:
             self.recorder.write(topic, data)
-            self._take_all()
+            take_all(self.subscriptions_by_topic, self.recorder.write)  # ~3 messages per 1 kHz tick
 
         return write
-
-    def _take_all(self) -> None:
-        """Write every message already waiting on any subscription. The executor's cost is per wakeup
-        (it rebuilds its wait set over 16 subscriptions each time), so emptying every queue at each
-        wakeup is what lets the recorder keep up with ~3 messages per 1 kHz tick on 2 cores."""
-        progress = True
-        while progress:
-            progress = False
-            for topic, subscription in self.subscriptions_by_topic.items():
-                with subscription.handle:
-                    taken = subscription.handle.take_message(subscription.msg_type, True)
-                if taken is not None:
-                    self.recorder.write(topic, taken[0])
-                    progress = True
 
     def finish(self) -> None:
         self.recorder.close()
@@ -112,29 +95,13 @@ class RecorderNode(Node):
             self.get_logger().info("no drops: /clock has every control tick")
 
 
-#: s between executor wakeups while recording (queues hold 20,000 per topic, 20 s at 1 kHz)
-BATCH_WAIT = 0.005
-
-
-def spin_then_drain(node: RecorderNode, quiet: float = 0.5, limit: float = 60.0) -> None:
-    """Record until SIGINT/SIGTERM, then keep taking messages until none has come for ``quiet`` s
-    (at most ``limit`` s): a recorder that fell behind a fast run still writes everything the
-    publishers sent before it was stopped (bring-up stops the recorder first, publishers still up)."""
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    while rclpy.ok() and not stop_requested():
-        executor.spin_once(timeout_sec=0.1)  # a callback writes its message and takes all waiting ones
-        time.sleep(BATCH_WAIT)  # let messages gather: one executor wakeup per batch, not per message
-    written = node.recorder.total
-    last_new = start = time.monotonic()
-    while rclpy.ok() and time.monotonic() - last_new < quiet and time.monotonic() - start < limit:
-        executor.spin_once(timeout_sec=0.05)
-        if node.recorder.total != written:
-            written, last_new = node.recorder.total, time.monotonic()
+def record(node: RecorderNode) -> None:
+    """Record until SIGINT/SIGTERM, then drain (bring-up stops the recorder first, publishers still up)."""
+    spin_then_drain(node, lambda: node.recorder.total)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return run_node("slip-record", RecorderNode, spin_then_drain, (RecordingError, ConfigError, OSError), argv,
+    return run_node("slip-record", RecorderNode, record, (RecordingError, ConfigError, OSError), argv,
                     RecorderNode.finish, own_signals=True)
 
 

@@ -34,6 +34,9 @@ HARDWARE_ROLES = (*ROLES, "estimator")
 #: s a respawned layer's re-activation waits (from its restart) for the recorder to match its publishers;
 #: a command the simulator uses before then is not recorded (measured: 956 ticks once, in a 1000-stride soak)
 RECORDER_MATCH_WAIT = 3.0
+#: the stability monitor's process (``--monitor``): respawned like a layer, but not switched (a respawned
+#: one starts its analysis afresh)
+MONITOR = "stability_monitor"
 #: a ROS node name (no namespace)
 NODE_NAME_PATTERN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -99,6 +102,8 @@ class RunSummary(Generic[Row]):
     wall: float = 0.0
     switches: int = 0  # switch reports seen (the initial activation included)
     respawns: list[Any] = field(default_factory=list)  # supervision.Respawn, one per restart
+    stability: str = ""  # the stability monitor's last headline (--monitor)
+    stability_strides: int = 0  # and the strides it covers
 
 
 HEADER = (f"{'stride':>6} {'t[s]':>8} {'v[m/s]':>7} {'delta':>7} {'alpha':>7} {'adot':>8} {'T[s]':>6} "
@@ -180,14 +185,23 @@ class Bringup:
     # the parts a model changes ---------------------------------------------------------------
     def start_nodes(self, group: Any) -> None:
         """Start the simulator and the layer nodes."""
-        from slip_sim.ros.launch import start_system
+        from slip_sim.ros.launch import node_command, start_system
 
         args = self.args
         sim_params = {"control_period": float(args.period), "wait_for_recorder": not args.no_record,
                       "mode": args.mode, **self.schedule_parameter()}
         start_system(group, self.path, self.layers, sim_params)
         self.start_extra_layers(group)
-        group.stop_first = ("recorder",)
+        group.stop_first = ("recorder", MONITOR)
+        if args.monitor:
+            group.start(MONITOR, node_command("slip_sim.nodes.stability_monitor", parameters={
+                "config": str(self.path), "json_out": str(self.monitor_json()), "summary_every": 0}))
+
+    def monitor_json(self) -> Path:
+        """Where the stability monitor writes its report."""
+        if self.args.monitor_json:
+            return Path(self.args.monitor_json).resolve()
+        return Path(self.args.log_dir).resolve() / "stability.json"
 
     def layer_module(self, role: str) -> str:
         """The module of a layer node of ``role`` for this model."""
@@ -268,6 +282,7 @@ class Bringup:
 
         args = self.args
         log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="slip_bringup_"))
+        args.log_dir = str(log_dir)
         env = child_environment(domain, str(log_dir / "ros"), args.network)
         os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_LOG_DIR")})
         if not args.network:
@@ -392,6 +407,10 @@ class Bringup:
             while not args.no_record and node.count_subscribers(topics.CLOCK.name) < 1:  # the recorder is listening
                 _check_alive(group, deadline)
                 time.sleep(0.1)
+            if args.monitor:  # its last subscription is /slip/run_config
+                while node.count_subscribers(topics.RUN_CONFIG.name) < 1:
+                    _check_alive(group, deadline)
+                    time.sleep(0.1)
             layer_nodes = [DEFAULT_LAYER_NODES[r] for r in self.layers] + [x.name for x in self.extra_layers]
             listing = ros_client.ControllerList(node)  # a loaded machine starts a node in seconds
             missing = listing.wait_listed(layer_nodes, max(0.0, deadline - time.monotonic()),
@@ -440,6 +459,16 @@ class Bringup:
             for fall in (topics.FALL, topics.TRUTH_EVENT_TOPICS["fall"]):  # a robot's estimator reports none
                 node.create_subscription(JointState, fall.name, on_fall, topics.RELIABLE)
             node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, on_diagnostics, topics.RELIABLE)
+
+            def on_stability(msg: DiagnosticArray) -> None:
+                for status in msg.status:
+                    summary.stability = status.message
+                    strides = int(dict((kv.key, kv.value) for kv in status.values).get("strides") or 0)
+                    summary.stability_strides = strides
+                    if not args.quiet and strides and strides % 10 == 0:
+                        print(f"{PROG}: stability monitor: {status.message}", flush=True)
+
+            node.create_subscription(DiagnosticArray, topics.STABILITY.name, on_stability, topics.RELIABLE)
             ros_client.pause(node, False)
             started = time.monotonic()
             schedule = perturbation_schedule(args)
@@ -461,6 +490,9 @@ class Bringup:
                     break
             summary.wall = time.monotonic() - started
             ros_client.pause(node, True)
+            wait = time.monotonic() + (2.0 if args.monitor else 0.0)  # the monitor's status of the last stride
+            while summary.stability_strides < len(summary.rows) and time.monotonic() < wait:
+                rclpy.spin_once(node, timeout_sec=0.05)
             time.sleep(0.5)  # let the recorder take the last messages before everyone is stopped
         except (KeyboardInterrupt, RunEndedError):  # stop the robot first, so the recorder drains a quiet system
             ros_client.pause_quietly(node)
@@ -507,6 +539,8 @@ class Bringup:
         listed = {s.name: {kv.key: kv.value for kv in s.values} for s in watch.latest or ()}
         active = [name for name, values in listed.items() if values.get("active") == "true"]
         for respawn in supervisor.check(active):
+            if respawn.name == MONITOR:
+                respawn.back_at = respawn.restarted_at
             report(DiagnosticStatus.WARN, f"node process {respawn.name} exited ({respawn.exit_code}); respawned "
                    f"as PID {respawn.pid} ({sum(r.name == respawn.name for r in supervisor.respawns)} of at most "
                    f"{supervisor.policy(respawn.name).limit})", node=respawn.node, exit_code=respawn.exit_code,
@@ -564,6 +598,10 @@ class Bringup:
             print(f"  respawned {r.node} (exit {r.exit_code}; {back})")
         if not args.no_record:
             print(f"  recorded to {args.bag} ({args.storage}); inspect with: slip-bag info {args.bag}")
+        if args.monitor:
+            written = self.monitor_json().exists()
+            print(f"  stability monitor: {summary.stability or 'no stride analysed'}; its full report (that of "
+                  f"slip-bag analyze --json): {self.monitor_json() if written else 'not written (see its log)'}")
         if self.segment:
             print(f"  the recorder was respawned: {self.segment + 1} segments in that run directory, read as one "
                   f"run by slip-bag; {self.lost_ticks} control ticks between them unrecorded")

@@ -146,17 +146,24 @@ def qos_for(topic: str) -> QoSProfile:
     return topics.LATCHED_HISTORY if topic in LATCHED_TOPICS else PLAY_QOS
 
 
-def create_publishers(node: Node, selection: Selection) -> dict[int, Publisher]:
-    """One publisher per selected connection (keyed by connection id), plus /clock when synthesized."""
-    publishers: dict[int, Publisher] = {}
+#: the key of the synthesized /clock's publisher
+SYNTHESIZED_CLOCK = ""
+
+
+def create_publishers(node: Node, selection: Selection) -> dict[str, Publisher]:
+    """One publisher per selected topic (a run directory has a connection per topic and segment, with ids
+    counted per segment), plus /clock when synthesized (key :data:`SYNTHESIZED_CLOCK`)."""
+    publishers: dict[str, Publisher] = {}
     for connection in selection.connections:
+        if connection.topic in publishers:
+            continue
         try:
             msg_type = get_message(connection.msgtype)
         except (ImportError, AttributeError, ValueError):
             raise BagError(f"{connection.topic}: message type {connection.msgtype} is not installed") from None
-        publishers[connection.id] = node.create_publisher(msg_type, connection.topic, qos_for(connection.topic))
+        publishers[connection.topic] = node.create_publisher(msg_type, connection.topic, qos_for(connection.topic))
     if selection.synthesize_clock:
-        publishers[-1] = node.create_publisher(get_message(CLOCK_TYPE), CLOCK_TOPIC, PLAY_QOS)
+        publishers[SYNTHESIZED_CLOCK] = node.create_publisher(get_message(CLOCK_TYPE), CLOCK_TOPIC, PLAY_QOS)
     return publishers
 
 
@@ -168,7 +175,7 @@ class GraphState:
     counts: tuple[tuple[str, int, int], ...]
 
     @staticmethod
-    def of(node: Node, publishers: dict[int, Publisher]) -> GraphState:
+    def of(node: Node, publishers: dict[str, Publisher]) -> GraphState:
         counts = tuple((p.topic_name, p.get_subscription_count(), node.count_subscribers(p.topic_name))
                        for p in publishers.values())
         return GraphState(tuple(sorted(node.get_node_names_and_namespaces())), counts)
@@ -191,7 +198,7 @@ def recorder_covers(watch: RecorderWatch, node: Node, played: Iterable[str], gra
     return watch.has_matched(node, played)
 
 
-def await_subscribers(node: Node, publishers: dict[int, Publisher], timeout: float, settle: float,
+def await_subscribers(node: Node, publishers: dict[str, Publisher], timeout: float, settle: float,
                       recorder: RecorderWatch | None = None, spin: Callable[[], None] | None = None) -> None:
     """Wait before the first message (see the module doc): at least ``settle`` s, up to
     :data:`DISCOVERY_WAIT` s for any other node to be discovered, then until every subscription the graph
@@ -251,7 +258,7 @@ def sleep_until(due: float) -> None:
         time.sleep(delay)
 
 
-def publish_all(reader: Any, selection: Selection, publishers: dict[int, Publisher], rate: float,
+def publish_all(reader: Any, selection: Selection, publishers: dict[str, Publisher], rate: float,
                 counts: PlayCounts) -> None:
     """Publish every selected message at its due wall time (see the module doc), in bag order, counting
     them in ``counts``; the count and the bag time reached are shown on stderr every
@@ -268,10 +275,10 @@ def publish_all(reader: Any, selection: Selection, publishers: dict[int, Publish
             if STOP.is_set():
                 raise KeyboardInterrupt
             if make_clock is not None and timestamp != last_clock:
-                publishers[-1].publish(make_clock(timestamp))
+                publishers[SYNTHESIZED_CLOCK].publish(make_clock(timestamp))
                 last_clock = timestamp
                 counts.synthesized += 1
-            publishers[connection.id].publish(bytes(raw))
+            publishers[connection.topic].publish(bytes(raw))
             counts.published += 1
             counts.last_time = timestamp
             progress.set(counts.published, counts.progress_detail())
@@ -279,7 +286,7 @@ def publish_all(reader: Any, selection: Selection, publishers: dict[int, Publish
         progress.end_line()
 
 
-def wait_for_acks(publishers: dict[int, Publisher], timeout: float) -> None:
+def wait_for_acks(publishers: dict[str, Publisher], timeout: float) -> None:
     """Give the reliable subscribers up to ``timeout`` s (in all) to acknowledge what was published,
     so that a subscriber stopped right after the player exits has everything; warn if they do not."""
     deadline = time.monotonic() + timeout
