@@ -112,3 +112,22 @@ def test_no_stride_pair_is_formed_across_a_recording_gap() -> None:
     assert kept.pairs == 27 and naive.pairs == 28
     np.testing.assert_allclose(kept.jacobian, a, atol=1e-9)
     assert np.abs(naive.jacobian - a).max() > 1e-3
+
+
+def test_the_bag_tools_topic_names_are_the_wire_schemas() -> None:
+    """slip_sim.bags names the topics without ROS; they are the wire schema's (slip_msgs_py.topics)."""
+    from slip_msgs_py import topics
+    from slip_sim.bags import topics as bag_topics
+    from slip_sim.bags.repair import TICK_TOPICS
+    from slip_sim.bags.writer import RUN_CONFIG_TOPIC
+
+    assert RUN_CONFIG_TOPIC == topics.RUN_CONFIG.name
+    pairs = [(bag_topics.STATES_TOPIC, topics.JOINT_STATES), (bag_topics.MARKERS_TOPIC, topics.MARKERS),
+             (bag_topics.STRIDE_TOPIC, topics.STRIDE), (bag_topics.ACTIVE_LAYERS_TOPIC, topics.ACTIVE_LAYERS),
+             (bag_topics.DIAGNOSTICS_TOPIC, topics.DIAGNOSTICS),
+             (bag_topics.STRIDE_REFERENCES_TOPIC, topics.STRIDE_LAYER_REFERENCES)]
+    assert all(name == topic.name for name, topic in pairs)
+    assert bag_topics.SWITCH_STATUS == topics.SWITCH_STATUS
+    per_tick = {topics.CLOCK, topics.JOINT_STATES, topics.HW_JOINT_STATES, topics.IMU, *topics.FOOT_WRENCHES,
+                topics.TRUTH_JOINT_STATES}
+    assert set(TICK_TOPICS) == {t.name for t in per_tick}
