@@ -1,4 +1,5 @@
-"""RViz / Foxglove stick figure of the planar biped (``slip_sim.models.biped``) as a ``MarkerArray``.
+"""RViz / Foxglove stick figure of the planar biped (``slip_sim.models.biped``) as a ``MarkerArray``, and of
+the one-leg models (:func:`one_leg_markers`: Trunk-SLIP, actuated-SLIP).
 
 Frames. The model lives in the sagittal plane: model ``x`` forward, model ``y`` up. The markers are
 in a REP-103 world frame (``frame_id``, default ``"world"``): world ``x`` = model ``x`` (forward),
@@ -121,6 +122,41 @@ def biped_markers(
     markers.append(_sphere(HIP_ID, _point(x, y), JOINT_COLOR, stamp, frame_id))
     markers.append(_sphere(COM_ID, com, JOINT_COLOR, stamp, frame_id))
     markers.extend(feet)
+    ground = [_point(x - GROUND_HALF_LENGTH, 0.0), _point(x + GROUND_HALF_LENGTH, 0.0)]
+    markers.append(_line(GROUND_ID, Marker.LINE_LIST, ground, GROUND_COLOR, stamp, frame_id, LINE_WIDTH / 3))
+    return MarkerArray(markers=markers)
+
+
+def one_leg_markers(
+    com: tuple[float, float],
+    trunk_angle: float | None,
+    leg_angle: float,
+    leg_length: float,
+    contact: bool,
+    stamp: Time,
+    hip_to_com: float,
+    frame_id: str = "world",
+) -> MarkerArray:
+    """Stick figure of a one-leg model with the biped's ids (the leg as the left one, no right leg):
+    Trunk-SLIP (``trunk_angle`` alpha, the hip ``hip_to_com`` = r0 below the CoM along the trunk, the
+    trunk drawn 2 r0 long) or actuated-SLIP (``trunk_angle`` None: a point mass, hip = CoM). The leg goes
+    from the hip to the foot at ``hip + leg_length (cos theta, -sin theta)``, theta = ``leg_angle`` from the
+    ground ahead (the one-leg wire's convention). Model units (actuated-SLIP: lengths in l0)."""
+    x, y = (float(v) for v in com)
+    markers: list[Marker] = []
+    hip_x, hip_y = x, y
+    if trunk_angle is not None:
+        sa, ca = math.sin(trunk_angle), math.cos(trunk_angle)
+        hip_x, hip_y = x - hip_to_com * sa, y - hip_to_com * ca
+        top = _point(hip_x + 2 * hip_to_com * sa, hip_y + 2 * hip_to_com * ca)
+        markers.append(_line(TRUNK_ID, Marker.LINE_STRIP, [_point(hip_x, hip_y), top], TRUNK_COLOR, stamp, frame_id,
+                             2 * LINE_WIDTH))
+    foot = _point(hip_x + leg_length * math.cos(leg_angle), hip_y - leg_length * math.sin(leg_angle))
+    markers.append(_line(LEFT_LEG_ID, Marker.LINE_STRIP, [_point(hip_x, hip_y), foot], LEFT_COLOR, stamp, frame_id,
+                         LINE_WIDTH))
+    markers.append(_sphere(HIP_ID, _point(hip_x, hip_y), JOINT_COLOR, stamp, frame_id))
+    markers.append(_sphere(COM_ID, _point(x, y), JOINT_COLOR, stamp, frame_id))
+    markers.append(_sphere(LEFT_FOOT_ID, foot, CONTACT_COLOR if contact else SWING_COLOR, stamp, frame_id))
     ground = [_point(x - GROUND_HALF_LENGTH, 0.0), _point(x + GROUND_HALF_LENGTH, 0.0)]
     markers.append(_line(GROUND_ID, Marker.LINE_LIST, ground, GROUND_COLOR, stamp, frame_id, LINE_WIDTH / 3))
     return MarkerArray(markers=markers)

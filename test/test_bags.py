@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -187,8 +188,11 @@ def test_a_killed_recorder_bag_is_repaired(tmp_path: Path, storage: str) -> None
     assert ticks == [k * 1_000_000 for k in range(len(ticks))]
     written = (bag / f"{bag.name}.{'mcap' if storage == 'mcap' else 'db3'}").stat().st_size
     assert written >= 3_000_000 and len(ticks) > 2000  # > 3 MB recorded: several 1 MiB chunks / commits
+    assert counts["/clock"] == counts["/slip/joint_states"]  # whole ticks: a tick cut in two is dropped
     if storage == "sqlite3":
-        assert sum(counts.values()) % COMMIT_EVERY in (0, 1)  # whole commits (+ the config message)
+        dropped = re.search(r"(\d+) messages of an incomplete last tick dropped", proc.stdout)
+        recovered = sum(counts.values()) + (int(dropped.group(1)) if dropped else 0)
+        assert recovered % COMMIT_EVERY in (0, 1)  # whole commits (+ the config message)
     metadata = (repaired / "metadata.yaml").read_text()
     assert "slip_biped.config" in metadata and "biped.yaml" in metadata
 
@@ -207,20 +211,33 @@ def test_real_time_mode_holds_fresh_commands(tmp_path: Path) -> None:
     assert np.median(ages[ages >= 0]) <= 0.005
 
 
-def test_a_one_leg_bag_gives_one_line_for_the_biped_tools(tmp_path: Path) -> None:
-    """A Trunk-SLIP run records fine (info works); the biped-only tools say so in one line."""
-    bag = record(tmp_path, "mcap", "trunk_slip_case_d.yaml", strides=2)
-    info = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "info", str(bag)],
-                          capture_output=True, text=True, cwd=ROOT, timeout=60)
-    assert info.returncode == 0 and "/slip/events/stride" in info.stdout
-    for command in ("analyze", "plot"):
-        proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", command, str(bag)],
-                              capture_output=True, text=True, cwd=ROOT, timeout=60)
-        assert proc.returncode == 2 and "Traceback" not in proc.stderr
-        assert len(proc.stderr.strip().splitlines()) == 1
-        if command == "analyze":  # it names the topic whose names it lists: the states (no event fields)
-            assert "/slip/joint_states message 0: expected the biped joint names" in proc.stderr
-            assert "'leg_angle'" in proc.stderr and "stride_index" not in proc.stderr
+@pytest.mark.parametrize(("config", "model"), [("trunk_slip_case_d.yaml", "trunk-slip"),
+                                             ("actuated_slip.yaml", "actuated-slip")])
+def test_one_leg_bags_analyse_plot_and_animate(tmp_path: Path, config: str, model: str) -> None:
+    """The one-leg simulator's bag (its markers included) goes through every slip-bag command: the
+    analysis in the model's own section coordinates, with the hip work from the recorded torques."""
+    bag = record(tmp_path, "mcap", config, strides=4)
+
+    def slip_bag(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", *args], capture_output=True, text=True,
+                              cwd=ROOT, timeout=300)
+
+    analyzed = slip_bag("analyze", str(bag), "--json")
+    assert analyzed.returncode == 0, analyzed.stderr
+    report = json.loads(analyzed.stdout)
+    assert report["run_model"] == model and len(report["strides"]) == 4
+    row = report["strides"][-1]
+    assert set(row["section"]) == ({"speed_mps", "velocity_angle_deg", "trunk_angle_deg", "trunk_rate_deg_s"}
+                                   if model == "trunk-slip" else {"speed", "velocity_angle_deg"})
+    assert row["hip_work"] == pytest.approx(row["hip_work_simulator"], rel=0.01, abs=1e-3)
+    text = slip_bag("analyze", str(bag))
+    assert text.returncode == 0 and f"({model}; angles in degrees" in text.stdout
+    plotted = slip_bag("plot", str(bag), "--out", str(tmp_path / "plots"))
+    assert plotted.returncode == 0 and (tmp_path / "plots" / "time_series.png").stat().st_size > 10_000
+    gif = tmp_path / "run.gif"
+    animated = slip_bag("animate", str(bag), "--out", str(gif), "--duration", "1")
+    assert animated.returncode == 0, animated.stderr
+    assert gif.read_bytes()[:6] == b"GIF89a"
 
 
 def test_layout_errors_name_the_topic_of_the_message() -> None:

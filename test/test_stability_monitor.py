@@ -44,15 +44,26 @@ def _same_report(monitor: dict[str, Any], bag: dict[str, Any]) -> None:
         assert monitor[key] == bag[key], key  # floats included: the same bytes through the same functions
 
 
-@pytest.fixture(scope="module")
-def live(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, str]:
-    """A recorded bring-up with the monitor (biped.yaml, a perturbation series): (bag, monitor report, stdout)."""
-    work = tmp_path_factory.mktemp("live")
+#: (configuration, bring-up arguments): the biped with three perturbations; Trunk-SLIP case (d) with a
+#: series exciting speed, trunk angle and trunk rate (its map is 4-dimensional), small: the estimate's
+#: bias grows with the size (the model replayed through the estimator: +0.034 at 0.1 m/s, 1 deg, 6 deg/s)
+RUNS = {
+    "biped": ("biped.yaml", ("--perturb-count", "3", "--perturb-every", "8", "--perturb-trunk-deg", "1")),
+    "trunk-slip": ("trunk_slip_case_d.yaml", ("--perturb-at", "4", "--perturb-count", "7", "--perturb-every", "4",
+                                              "--perturb-speed", "0.025", "--perturb-trunk-deg", "0.25",
+                                              "--perturb-trunk-rate-deg", "1.5")),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(RUNS))
+def live(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, str]:
+    """A recorded bring-up with the monitor: (bag, monitor report, stdout)."""
+    config, extra = RUNS[request.param]
+    work = tmp_path_factory.mktemp(f"live_{request.param}")
     bag, report = work / "bag", work / "stability.json"
     proc = subprocess.run(
-        [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / "biped.yaml"), "--strides", str(STRIDES),
-         "--perturb-count", "3", "--perturb-every", "8", "--perturb-trunk-deg", "1", "--monitor",
-         "--monitor-json", str(report), "--bag", str(bag), "--log-dir", str(work / "logs")],
+        [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / config), "--strides", str(STRIDES), *extra,
+         "--monitor", "--monitor-json", str(report), "--bag", str(bag), "--log-dir", str(work / "logs")],
         capture_output=True, text=True, cwd=ROOT, timeout=300, env=_env(95))
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return bag, report, proc.stdout
@@ -64,7 +75,14 @@ def test_live_monitor_reports_what_the_bag_analysis_does(live: tuple[Path, Path,
     assert f"stability monitor: {STRIDES} strides" in out and str(report) in out  # and in the summary
     monitor = json.loads(report.read_text())
     assert len(monitor["strides"]) == STRIDES and "model" in monitor  # the model compared, from --config
-    _same_report(monitor, _analyze(bag))
+    bag_report = _analyze(bag)
+    if bag_report["run_model"] == "trunk-slip":  # the thesis's case (d): max|eig| 0.927 (Table 4.2)
+        assert bag_report["model"]["max_abs_eigenvalue"] == pytest.approx(0.927, abs=5e-4)
+        assert bag_report["return_map"]["max_abs_eigenvalue"] == pytest.approx(0.927, abs=0.03)
+        strides = bag_report["strides"]
+        for row in strides:  # hip work from the recorded torques: the simulator's to 1 %
+            assert row["hip_work"] == pytest.approx(row["hip_work_simulator"], rel=0.01)
+    _same_report(monitor, bag_report)
 
 
 def test_a_replayed_bag_into_the_monitor_gives_the_bag_analysis(live: tuple[Path, Path, str], tmp_path: Path) -> None:

@@ -3,8 +3,9 @@ schema also supports.
 
 Hip work is recomputed from the recorded hip torques and angles: the torque in ``/slip/joint_states``
 at tick k was held over (t_{k-1}, t_k], so the work of each hip over that period is exactly
-``u_k (q_k - q_{k-1})`` (q the hip angle). Cost of transport = hip work / (m g stride length), with
-the weight from the configuration stored in the bag when present.
+``u_k (q_k - q_{k-1})`` (q the hip angle; the one-leg models: ticks in stance only). Cost of transport
+= hip work / (m g stride length), with the weight from the configuration stored in the bag when present.
+Every model's run is read through its layout (:mod:`slip_sim.bags.layouts`); the defaults are the biped's.
 """
 
 from __future__ import annotations
@@ -27,11 +28,14 @@ from slip_sim.analysis.empirical import (
     steady_state,
 )
 from slip_sim.bags.decode import JointStates
+from slip_sim.bags.layouts import RunLayout, layout
 from slip_sim.bags.topics import STRIDE_TOPIC
 from slip_sim.models.biped import Biped  # section_of: the 7 physical section entries of a state
 
-SECTION_KEYS = ("speed_mps", "velocity_angle_deg", "left_leg_angle_deg", "right_leg_angle_deg",
-                "right_leg_rate_deg_s", "trunk_angle_deg", "trunk_rate_deg_s")
+BIPED = layout("biped")
+
+#: the biped's stride-table section keys (the layouts: :mod:`slip_sim.bags.layouts`)
+SECTION_KEYS = BIPED.section_keys
 
 
 @dataclass
@@ -53,62 +57,54 @@ class StrideRecord:
 
 
 def check_biped_layout(messages: Sequence[Any], topic: str) -> None:
-    """:class:`~slip_msgs_py.biped_wire.WireError` naming ``topic`` and the message unless every message
-    starts with the biped's joint names and has a finite position and velocity for each, as a
-    Trunk-SLIP or actuated-SLIP run's messages do not."""
-    n = len(wire.STATE_NAMES)
-    for i, msg in enumerate(messages):
-        if tuple(msg.name[:n]) != wire.STATE_NAMES:
-            raise wire.WireError(f"{topic} message {i}: expected the biped joint names {list(wire.STATE_NAMES)}, "
-                                 f"got {list(msg.name)[:20]}")
-        if min(len(msg.position), len(msg.velocity)) < n:
-            raise wire.WireError(f"{topic} message {i}: position or velocity shorter than the {n} names")
-        if not (np.isfinite(msg.position[:n]).all() and np.isfinite(msg.velocity[:n]).all()):
-            raise wire.WireError(f"{topic} message {i}: a position or velocity is NaN or infinite")
+    """:class:`~slip_msgs_py.biped_wire.WireError` unless every message has the biped's layout
+    (:meth:`~slip_sim.bags.layouts.RunLayout.check`)."""
+    BIPED.check(messages, topic)
 
 
 def section_of(state: list[float]) -> dict[str, float]:
-    """The section entries of a 10-state in the units of :data:`SECTION_KEYS`."""
-    _, _, a, pl, pr, xd, yd, ad, _, prd = state
-    d = math.degrees
-    return dict(zip(SECTION_KEYS, (math.hypot(xd, yd), d(math.atan2(-yd, xd)), d(pl), d(pr), d(prd), d(a), d(ad)),
-                    strict=True))
+    """The section entries of a biped 10-state in the units of :data:`SECTION_KEYS`."""
+    return BIPED.table_section(Biped.section_of(np.array(state)))
 
 
-def hip_work_series(states: JointStates) -> tuple[np.ndarray, np.ndarray]:
-    """(stamps in ns, cumulative hip work in J) from consecutive joint_states messages."""
-    hips = [wire.INDEX["left_hip"], wire.INDEX["right_hip"]]
+def hip_work_series(states: JointStates, layout: RunLayout = BIPED) -> tuple[np.ndarray, np.ndarray]:
+    """(stamps in ns, cumulative hip work in J or the model's unit) from consecutive joint_states messages."""
+    hips = [layout.state_names.index(name) for name in layout.hip_joints]
     stamps = np.asarray(states.stamp, dtype=np.int64)
     q = states.position[:, hips]
     u = states.effort[:, hips]
     dq = np.diff(q, axis=0)
     dq = (dq + math.pi) % (2 * math.pi) - math.pi  # hip angles are wrapped
+    if layout.stance_joint is not None:  # the torque acts in stance only: ticks in stance at both ends
+        contact = states.position[:, layout.state_names.index(layout.stance_joint)] > 0.5
+        dq = dq * (contact[1:] & contact[:-1])[:, None]
     work = np.concatenate([[0.0], np.cumsum(np.sum(u[1:] * dq, axis=1))])
     return stamps, work
 
 
-def stride_table(strides: list[Any], states: JointStates, weight: float | None) -> list[StrideRecord]:
-    """One row per stride event (``states``: the run's joint states in the biped's joint order);
+def stride_table(strides: list[Any], states: JointStates, weight: float | None,
+                 layout: RunLayout = BIPED) -> list[StrideRecord]:
+    """One row per stride event (``states``: the run's joint states in ``layout``'s joint order);
     ``weight`` (N, m g) for the cost of transport (NaN without it).
-    :class:`~slip_msgs_py.biped_wire.WireError` for stride events without the biped layout."""
-    check_biped_layout(strides, STRIDE_TOPIC)
-    stamps, work = hip_work_series(states)
+    :class:`~slip_msgs_py.biped_wire.WireError` for stride events without that layout."""
+    layout.check(strides, STRIDE_TOPIC)
+    stamps, work = hip_work_series(states, layout)
     rows: list[StrideRecord] = []
     previous_work = 0.0
     for msg in strides:
-        fields = wire.event_fields(msg)
+        fields = layout.fields(msg)
         t = wire.stamp_ns(msg.header.stamp)
         # the stride ends inside the tick (t_{k-1}, t_k]; work up to the section = work at t_k minus
         # the rest of that tick, which the simulator's own value accounts for exactly
         k = int(np.searchsorted(stamps, t))
         w_end = float(work[min(k, len(work) - 1)])
-        _, refs = wire.observation_from(msg)
+        trunk_reference, landing_angle, desired_speed = layout.references(msg)
         length = fields["stride_length"]
         rows.append(StrideRecord(
-            int(fields["stride_index"]), t * 1e-9, section_of(wire.state_from(msg)), fields["stride_time"], length,
-            fields["mean_speed"], w_end - previous_work, fields["hip_work"],
+            int(fields["stride_index"]), t * 1e-9, layout.table_section(layout.section(msg)), fields["stride_time"],
+            length, fields["mean_speed"], w_end - previous_work, fields["hip_work"],
             (w_end - previous_work) / (weight * length) if weight else math.nan,
-            math.degrees(refs.trunk_reference), math.degrees(refs.landing_angle), refs.desired_speed,
+            math.degrees(trunk_reference), math.degrees(landing_angle), desired_speed,
         ))
         previous_work = w_end
     return rows
@@ -119,12 +115,11 @@ def as_dicts(rows: list[StrideRecord]) -> list[dict[str, Any]]:
     return [asdict(r) for r in rows]
 
 
-#: The return-map coordinates a bag gives (SI): the 7 physical section entries, then the controller
+#: The return-map coordinates of a biped bag (SI): the 7 physical section entries, then the controller
 #: state carried across strides (the landing angle set at the last liftoff, the desired speed after the
-#: stride layer's update; constant ones are dropped by the fit).
-MAP_NAMES = ("speed", "velocity_angle", "left_leg_angle", "right_leg_angle", "right_leg_rate", "trunk_angle",
-             "trunk_rate", "landing_angle_reference", "desired_speed")
-PERTURBED = {"perturbation_speed": 0, "perturbation_trunk_angle": 5, "perturbation_trunk_rate": 6}
+#: stride layer's update; constant ones are dropped by the fit). Other models: their layout's map_names.
+MAP_NAMES = BIPED.map_names
+PERTURBED = BIPED.perturbed
 
 
 @dataclass
@@ -137,29 +132,29 @@ class SectionSeries:
     #: the stride index of each section (None: consecutive); a stride lost between two recorder
     #: segments leaves a gap, and no stride pair is formed across it
     stride_index: np.ndarray | None = None
+    names: tuple[str, ...] = MAP_NAMES  # the coordinates (a layout's map_names)
 
 
-def section_series(strides: list[Any], desired_speed_updates: dict[int, float]) -> SectionSeries:
-    """The section state of every stride event, in the coordinates of :data:`MAP_NAMES`.
+def section_series(strides: list[Any], desired_speed_updates: dict[int, float],
+                   layout: RunLayout = BIPED) -> SectionSeries:
+    """The section state of every stride event, in the coordinates of ``layout.map_names``.
 
     ``desired_speed_updates`` (stamp ns -> m/s) are the stride layer's answers to each stride event:
-    the desired speed in the next stride, which is the controller state the map carries."""
-    check_biped_layout(strides, STRIDE_TOPIC)
+    the desired speed in the next stride, which is the controller state the biped's map carries."""
+    layout.check(strides, STRIDE_TOPIC)
     rows, perturbations, times, indices = [], [], [], []
     for msg in strides:
-        _, refs = wire.observation_from(msg)
         stamp = wire.stamp_ns(msg.header.stamp)
-        rows.append([*Biped.section_of(np.array(wire.state_from(msg))), refs.landing_angle,
-                     desired_speed_updates.get(stamp, refs.desired_speed)])
-        fields = wire.event_fields(msg)
-        p = [0.0] * len(MAP_NAMES)
-        for name, index in PERTURBED.items():
+        rows.append([*layout.section(msg), *layout.carried(msg, desired_speed_updates)])
+        fields = layout.fields(msg)
+        p = [0.0] * len(layout.map_names)
+        for name, index in layout.perturbed.items():
             p[index] = fields.get(name, 0.0)
         perturbations.append(p)
         times.append(stamp * 1e-9)
         indices.append(int(fields["stride_index"]))
     return SectionSeries(np.array(times), np.array(rows, dtype=float), np.array(perturbations, dtype=float),
-                         np.array(indices))
+                         np.array(indices), layout.map_names)
 
 
 @dataclass
@@ -172,13 +167,11 @@ class Stability:
     problems: list[str]  # why an estimate is missing
     center: np.ndarray | None = None  # the fixed point recoveries are measured from (MAP_NAMES, SI)
 
-    def center_section(self) -> dict[str, float] | None:
-        """``center`` in the units of :data:`SECTION_KEYS` (degrees) for tables and plots."""
+    def center_section(self, layout: RunLayout = BIPED) -> dict[str, float] | None:
+        """``center`` in the units of the stride table's section keys (degrees) for tables and plots."""
         if self.center is None:
             return None
-        v, delta, pl, pr, prd, a, ad = self.center[:7]
-        d = math.degrees
-        return dict(zip(SECTION_KEYS, (float(v), d(delta), d(pl), d(pr), d(prd), d(a), d(ad)), strict=True))
+        return layout.table_section(self.center[:len(layout.section_keys)])
 
 
 def stability(series: SectionSeries, bootstrap: int = 400) -> Stability:
@@ -187,11 +180,11 @@ def stability(series: SectionSeries, bootstrap: int = 400) -> Stability:
     steady: SteadyState | None = None
     fit: EmpiricalReturnMap | None = None
     try:
-        steady = steady_state(series.sections, MAP_NAMES, perturbations=series.perturbations)
+        steady = steady_state(series.sections, series.names, perturbations=series.perturbations)
     except EmpiricalError as exc:
         problems.append(f"steady state: {exc}")
     try:
-        fit = fit_return_map(series.sections, MAP_NAMES, series.perturbations,
+        fit = fit_return_map(series.sections, series.names, series.perturbations,
                              center=None if steady is None else steady.mean, bootstrap=bootstrap,
                              stride_index=series.stride_index)
     except EmpiricalError as exc:
@@ -203,35 +196,28 @@ def stability(series: SectionSeries, bootstrap: int = 400) -> Stability:
     center = steady.mean if steady is not None else None
     if fit is not None:  # the fitted map's fixed point: better than a steady stretch between dense perturbations
         fitted = dict(zip(fit.names, fit.fixed_point, strict=True))
-        center = np.array([fitted.get(n, m) for n, m in zip(MAP_NAMES, series.sections.mean(axis=0), strict=True)])
-    found = (recoveries(series.sections, MAP_NAMES, list(series.times), series.perturbations, center)
+        center = np.array([fitted.get(n, m) for n, m in zip(series.names, series.sections.mean(axis=0), strict=True)])
+    found = (recoveries(series.sections, series.names, list(series.times), series.perturbations, center)
              if center is not None else [])
     return Stability(steady, fit, found, problems, center)
 
 
 def model_series(sim: Any, fixed_section: np.ndarray, series: SectionSeries) -> tuple[SectionSeries, str]:
-    """The model's own sections under the bag's perturbations, in :data:`MAP_NAMES` coordinates.
+    """The model's own sections under the bag's perturbations, in the bag's coordinates (``series.names``).
 
     From the model's fixed point, the perturbation the bag recorded at section k is added at section k
     and the model's stride map (continuous control) gives section k+1, for as many sections as the bag
     has. Fed to :func:`stability`, it shows what the bag's *estimator* makes of the model itself with
     the same excitation, which separates a difference of plant (the 1 kHz hold, ROS) from a bias of the
     estimate. Returns the series (shorter if the model falls) and the fall reason ("" if none)."""
-    names = tuple(sim.section_names)
-    controller = sim.controller
-    phi_index = names.index("landing_angle_deg") if "landing_angle_deg" in names else None
-    integral_index = names.index("speed_integral_mps") if "speed_integral_mps" in names else None
-    base = controller.references
+    found = layout(series_model(series))
     x = np.array(fixed_section, dtype=float)
     rows, times, t = [], [], 0.0
     reason = ""
     for k in range(len(series.sections)):
-        for index in PERTURBED.values():
+        for index in found.perturbed.values():
             x[index] += series.perturbations[k, index]
-        landing = x[phi_index] if phi_index is not None else base.landing_angle
-        desired = (controller.speed.commanded_speed + controller.speed.gain * x[integral_index]
-                   if integral_index is not None else base.desired_speed)
-        rows.append([*x[:7], landing, desired])
+        rows.append([*x[:len(found.section_names)], *_carried(sim, x)] if found.carried_names else list(x))
         times.append(t)
         if k == len(series.sections) - 1:
             break
@@ -242,4 +228,24 @@ def model_series(sim: Any, fixed_section: np.ndarray, series: SectionSeries) -> 
         t += result.stride_time
         x = np.array(result.section, dtype=float)
     count = len(rows)
-    return SectionSeries(np.array(times), np.array(rows, dtype=float), series.perturbations[:count].copy()), reason
+    return SectionSeries(np.array(times), np.array(rows, dtype=float), series.perturbations[:count].copy(),
+                         names=series.names), reason
+
+
+def series_model(series: SectionSeries) -> str:
+    """The model whose layout has the coordinates of ``series``."""
+    from slip_sim.bags.layouts import LAYOUTS
+
+    return next(model for model in LAYOUTS if layout(model).map_names == series.names)
+
+
+def _carried(sim: Any, x: np.ndarray) -> list[float]:
+    """The biped's carried controller state at its internal section ``x``: the landing angle in effect
+    and the desired speed (the speed regulator's integral, when the section carries it)."""
+    names = tuple(sim.section_names)
+    controller = sim.controller
+    base = controller.references
+    landing = x[names.index("landing_angle_deg")] if "landing_angle_deg" in names else base.landing_angle
+    desired = (controller.speed.commanded_speed + controller.speed.gain * x[names.index("speed_integral_mps")]
+               if "speed_integral_mps" in names else base.desired_speed)
+    return [float(landing), float(desired)]

@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import re
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from slip_sim.bags.decode import ChunkDecoder, JointStateLayoutError, JointStates
 from slip_sim.bags.errors import BagError
+from slip_sim.bags.layouts import RunLayout, layout_of
 from slip_sim.bags.topics import (
     ACTIVE_LAYERS_TOPIC,
     CONFIG_KEY,
@@ -231,30 +233,38 @@ class RunMessages:
     """What the per-stride analysis reads of a run."""
 
     strides: list[Any]  # /slip/events/stride (rosbags' decoded messages)
-    states: JointStates  # /slip/joint_states: stamps and the biped's joint arrays
+    states: JointStates  # /slip/joint_states: stamps and the joint arrays, in the layout's joint order
     desired_speed_updates: dict[int, float]  # the stride layer's desired-speed updates by stamp (ns)
+    layout: RunLayout | None = None  # the model's (None: no message told yet)
 
 
 class RunAccumulator:
     """Builds the :class:`RunMessages` of a run from its raw (CDR) messages, in their order: what
     :func:`read_run` does with a bag's messages and the stability monitor node with those it receives,
-    so both decode the same bytes with the same functions (rosbags' Jazzy typestore). Raises
-    :class:`~slip_msgs_py.biped_wire.WireError` when the joint states are not the biped's."""
+    so both decode the same bytes with the same functions (rosbags' Jazzy typestore). The model's layout
+    (:mod:`slip_sim.bags.layouts`) is taken from the joint names of the first state or stride message.
+    Raises :class:`~slip_msgs_py.biped_wire.WireError` when the joint states do not keep that layout, and
+    :class:`BagError` when the names are no model's."""
 
     TOPICS = (STRIDE_TOPIC, STATES_TOPIC, STRIDE_REFERENCES_TOPIC)
 
     def __init__(self, state_type: str = STATE_TYPE) -> None:
         from rosbags.typesys import Stores, get_typestore
 
-        from slip_msgs_py import biped_wire as wire
-
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self.state_type = state_type
         self.strides: list[Any] = []
         self.updates: dict[int, float] = {}
-        self.states = _StateBuffer(len(wire.STATE_NAMES))
+        self.layout: RunLayout | None = None
+        self.states: _StateBuffer | None = None
+        self.decoder: ChunkDecoder | None = None
         self.pending: list[bytes] = []
-        self.decoder = ChunkDecoder(lambda raw: self.deserialize(raw, state_type), wire.STATE_NAMES)
+
+    def _set_layout(self, names: Sequence[str], topic: str) -> None:
+        if self.layout is None:
+            self.layout = layout_of(names, topic)
+            self.states = _StateBuffer(len(self.layout.state_names))
+            self.decoder = ChunkDecoder(lambda raw: self.deserialize(raw, self.state_type), self.layout.state_names)
 
     def deserialize(self, raw: bytes, msgtype: str = STATE_TYPE) -> Any:
         return self.typestore.deserialize_cdr(raw, msgtype)
@@ -267,6 +277,8 @@ class RunAccumulator:
             self.add_decoded(topic, self.deserialize(raw, msgtype))
 
     def add_state(self, raw: bytes) -> None:
+        if self.layout is None:
+            self._set_layout(self.deserialize(raw, self.state_type).name, STATES_TOPIC)
         self.pending.append(raw)
         if len(self.pending) == CHUNK_MESSAGES:
             self._decode_pending()
@@ -276,6 +288,7 @@ class RunAccumulator:
         from slip_msgs_py import biped_wire as wire
 
         if topic == STRIDE_TOPIC:
+            self._set_layout(msg.name, STRIDE_TOPIC)
             self.strides.append(msg)
         elif topic == STRIDE_REFERENCES_TOPIC and "desired_speed" in msg.name:
             speed = msg.position[list(msg.name).index("desired_speed")]
@@ -284,18 +297,21 @@ class RunAccumulator:
     def _decode_pending(self) -> None:
         from slip_msgs_py import biped_wire as wire
 
+        assert self.layout is not None and self.decoder is not None and self.states is not None
         try:
             self.states.append(self.decoder.decode(self.pending))
         except JointStateLayoutError as exc:
-            raise wire.WireError(f"{STATES_TOPIC} message {exc.index}: expected the biped joint names "
-                                 f"{list(wire.STATE_NAMES)}, got {exc.names[:20]}") from None
+            raise wire.WireError(f"{STATES_TOPIC} message {exc.index}: expected the {self.layout.model} joint names "
+                                 f"{list(self.layout.state_names)}, got {exc.names[:20]}") from None
         self.pending = []
 
     def run(self) -> RunMessages:
         """Everything added so far (the joint states decoded up to the last one; views, no copy)."""
         if self.pending:
             self._decode_pending()
-        return RunMessages(list(self.strides), self.states.view(), dict(self.updates))
+        width = len(self.layout.state_names) if self.layout is not None else 0
+        states = self.states.view() if self.states is not None else JointStates.concatenate([], width)
+        return RunMessages(list(self.strides), states, dict(self.updates), self.layout)
 
 
 class _StateBuffer:
@@ -331,7 +347,7 @@ class _StateBuffer:
 def read_run(path: str, progress: CountedProgressSink | None = None) -> RunMessages:
     """The stride events, joint states and stride-layer desired-speed updates of a bag. Raises
     :class:`BagError` for a bag that cannot be read to the end or has no complete stride, and
-    :class:`~slip_msgs_py.biped_wire.WireError` when the joint states are not the biped's.
+    :class:`~slip_msgs_py.biped_wire.WireError` when the messages do not keep one model's joint layout.
     ``progress`` gets the number of messages to read as its ``total`` and is told of every 10,000 read."""
     from slip_msgs_py import biped_wire as wire
 

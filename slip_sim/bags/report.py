@@ -18,7 +18,6 @@ import numpy as np
 
 from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
 from slip_sim.bags.analysis import (
-    MAP_NAMES,
     SectionSeries,
     Stability,
     StrideRecord,
@@ -29,6 +28,7 @@ from slip_sim.bags.analysis import (
     stride_table,
 )
 from slip_sim.bags.estimation import bag_estimation_error
+from slip_sim.bags.layouts import RunLayout
 from slip_sim.bags.reader import RunMessages, read_run, stored_config, stored_model
 from slip_sim.models import registry
 from slip_sim.progress import CountedProgressSink
@@ -78,7 +78,8 @@ class BagAnalysis:
 
     rows: list[StrideRecord]
     stability: Stability
-    report: dict[str, Any]  # bag, strides, problems[, steady_state][, return_map][, model], recoveries
+    report: dict[str, Any]  # bag, run_model, strides, problems[, steady_state][, return_map][, model], recoveries
+    layout: RunLayout
 
     @property
     def perturbed_strides(self) -> list[int]:
@@ -90,7 +91,7 @@ def analyze_bag(path: str, bootstrap: int = 400, progress: CountedProgressSink |
     """Analyse the run recorded in ``path`` (see the module doc); ``bootstrap`` resamples for the
     eigenvalue uncertainty, ``progress`` counts the messages read (:func:`~slip_sim.bags.reader.read_run`).
     Raises :class:`~slip_sim.bags.errors.BagError` for a bag that cannot be read and
-    :class:`~slip_msgs_py.biped_wire.WireError` for one that is not a biped run."""
+    :class:`~slip_msgs_py.biped_wire.WireError` for messages that do not keep one model's layout."""
     run = read_run(path, progress)
     result = analyze_run(run, stored_model(stored_config(path)), path, bootstrap)
     error = bag_estimation_error(path)
@@ -105,24 +106,27 @@ def analyze_run(run: RunMessages, model: tuple[ModelConfig, Any] | None, source:
     ``model`` (configuration, model) for the cost of transport and the comparison, ``source`` the
     report's ``bag``; ``compare=False`` leaves out the model comparison (its replay takes ~30 ms a
     stride)."""
-    rows = stride_table(run.strides, run.states, float(model[1].weight) if model else None)
-    series = section_series(run.strides, run.desired_speed_updates)
+    assert run.layout is not None, "a run with strides has a layout"
+    rows = stride_table(run.strides, run.states, float(model[1].weight) if model else None, run.layout)
+    series = section_series(run.strides, run.desired_speed_updates, run.layout)
     found = stability(series, bootstrap=bootstrap)
-    report: dict[str, Any] = {"bag": source, "strides": as_dicts(rows), "problems": found.problems}
+    names = series.names
+    report: dict[str, Any] = {"bag": source, "run_model": run.layout.model, "strides": as_dicts(rows),
+                              "problems": found.problems}
     if found.steady is not None:
         st = found.steady
         report["steady_state"] = {"first_stride": rows[st.first].index, "last_stride": rows[st.last].index,
-                                  "mean": dict(zip(MAP_NAMES, map(float, st.mean), strict=True)),
-                                  "spread": dict(zip(MAP_NAMES, map(float, st.spread), strict=True))}
+                                  "mean": dict(zip(names, map(float, st.mean), strict=True)),
+                                  "spread": dict(zip(names, map(float, st.spread), strict=True))}
     if found.return_map is not None:
         report["return_map"] = found.return_map.summary()
         if model is not None and compare:
             report["model"] = model_stability(model, series, bootstrap)
     report["recoveries"] = [
-        {"stride": rows[r.stride].index, "perturbation": dict(zip(MAP_NAMES, r.perturbation, strict=True)),
+        {"stride": rows[r.stride].index, "perturbation": dict(zip(names, r.perturbation, strict=True)),
          "recovery_strides": r.recovery_strides, "recovery_time_s": r.recovery_time, "overshoot": r.overshoot}
         for r in found.recoveries]
-    return BagAnalysis(rows, found, report)
+    return BagAnalysis(rows, found, report, run.layout)
 
 
 def finite_or_null(value: Any) -> Any:

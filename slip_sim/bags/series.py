@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 
 from slip_msgs_py import biped_wire as wire
-from slip_sim.bags.analysis import SECTION_KEYS, section_of
 from slip_sim.bags.decode import ChunkDecoder, JointStateLayoutError, JointStates
 from slip_sim.bags.errors import BagError
+from slip_sim.bags.layouts import RunLayout, layout, layout_of
 from slip_sim.bags.reader import open_bag, topic_connections
 from slip_sim.bags.topics import EVENT_TOPICS, FALL_TOPIC, LIFTOFF_TOPIC, STATES_TOPIC, STRIDE_TOPIC, TOUCHDOWN_TOPIC
 from slip_sim.progress import CountedProgressSink
@@ -76,7 +76,7 @@ class StrideSections:
 
     index: np.ndarray  # stride_index
     time: np.ndarray  # s
-    section: dict[str, np.ndarray]  # analysis.SECTION_KEYS -> values (m/s, deg, deg/s)
+    section: dict[str, np.ndarray]  # the layout's section keys -> values (m/s, deg, deg/s)
     mean_speed: np.ndarray  # m/s over the stride
     desired_speed: np.ndarray  # v_des in effect, m/s
     perturbed: np.ndarray  # bool: a perturbation was applied at this section (included in ``section``)
@@ -92,6 +92,7 @@ class RunRecord:
     bag_end: float  # s, sim time of the bag's last message (any topic)
     events: RunEvents
     strides: StrideSections
+    model: str = "biped"  # the run's model (its layout)
 
 
 def min_max_envelope(t: np.ndarray, y: np.ndarray, bucket: int) -> tuple[np.ndarray, np.ndarray]:
@@ -124,6 +125,17 @@ _COLUMNS = (
     ("right_hip_torque", "effort", "right_hip"), ("trunk_reference", "position", "trunk_reference"),
     ("desired_speed", "position", "desired_speed"),
 )
+#: the one-leg models' joints for those fields (the one leg drawn as the left one; the leg angle theta is
+#: from the ground ahead, the hip height the CoM's); a field without a joint is NaN
+_ONE_LEG_JOINTS = {"left_leg_angle": "leg_angle", "left_hip_torque": "hip", "right_leg_angle": "",
+                   "right_hip_torque": "", "trunk_reference": "", "desired_speed": ""}
+
+
+def _joint(layout: RunLayout, field: str, joint: str) -> int | None:
+    """The column of ``field`` in ``layout``'s joint states (None: this model has no such signal)."""
+    if layout.model != "biped":
+        joint = _ONE_LEG_JOINTS.get(field, joint)
+    return layout.state_names.index(joint) if joint in layout.state_names else None
 _Parts = dict[str, list[tuple[np.ndarray, np.ndarray]]]
 
 
@@ -134,8 +146,9 @@ class StateReducer:
         self.bag = bag
         self.bucket = max(1, math.ceil(2 * expected / max_points)) if expected > max_points else 1
         self.chunk_size = self.bucket * max(1, CHUNK_MESSAGES // self.bucket)
-        self.decoder = ChunkDecoder(lambda raw: reader.deserialize(raw, msgtype), wire.STATE_NAMES,
-                                    effort_required=False)
+        self.deserialize = lambda raw: reader.deserialize(raw, msgtype)
+        self.layout: RunLayout | None = None  # from the first message's joint names
+        self.decoder: ChunkDecoder | None = None
         self.pending: list[bytes] = []
         self.ticks = 0
         self.values: _Parts = {name: [] for name, _, _ in _COLUMNS}
@@ -145,11 +158,15 @@ class StateReducer:
 
     def add(self, raw: bytes) -> None:
         """Take one raw message (decoded when a chunk is full)."""
+        if self.layout is None:
+            self.layout = layout_of(self.deserialize(raw).name, f"{self.bag}: {STATES_TOPIC}")
+            self.decoder = ChunkDecoder(self.deserialize, self.layout.state_names, effort_required=False)
         self.pending.append(raw)
         if len(self.pending) >= self.chunk_size:
             self.flush()
 
     def _decode(self, chunk: list[bytes]) -> JointStates:
+        assert self.decoder is not None  # made by the first add
         try:
             return self.decoder.decode(chunk)
         except JointStateLayoutError as exc:
@@ -169,8 +186,10 @@ class StateReducer:
             self.head_end = float(t[0]) + DETAIL_SECONDS
         in_head = t < self.head_end
         self.head_ticks += int(np.count_nonzero(in_head))
+        assert self.layout is not None
         for name, array, joint in _COLUMNS:
-            column = arrays[array][:, wire.INDEX[joint]]
+            index = _joint(self.layout, name, joint)
+            column = arrays[array][:, index] if index is not None else np.full(len(t), np.nan)
             self.values[name].append(min_max_envelope(t, column, self.bucket))
             if in_head.any():
                 self.head[name].append((t[in_head], column[in_head]))
@@ -229,7 +248,8 @@ def read_run_record(bag: str, max_points: int = MAX_POINTS_PER_LINE,
         raise BagError(f"{bag}: fewer than two {STATES_TOPIC} messages (nothing to plot)")
     try:
         return RunRecord(bag, series=series, head=head, bag_end=bag_end, events=_event_times(events),
-                         strides=_stride_sections(events[STRIDE_TOPIC]))
+                         strides=_stride_sections(events[STRIDE_TOPIC]),
+                         model=reducer.layout.model if reducer.layout is not None else "biped")
     except (wire.WireError, KeyError, IndexError) as exc:
         raise BagError(f"{bag}: an event message does not have the slip_biped layout ({exc})") from None
 
@@ -238,10 +258,13 @@ def _stamp_s(msg: Any) -> float:
     return wire.stamp_ns(msg.header.stamp) * 1e-9
 
 
+def _fields(msg: Any) -> dict[str, float]:
+    return layout_of(msg.name, "an event message").fields(msg)
+
+
 def _event_times(events: Mapping[str, list[Any]]) -> RunEvents:
-    def per_leg(messages: list[Any]) -> dict[str, np.ndarray]:
-        legs = [(wire.LEG_NAME.get(int(wire.event_fields(m).get("event_leg", -1.0)), ""), _stamp_s(m))
-                for m in messages]
+    def per_leg(messages: list[Any]) -> dict[str, np.ndarray]:  # the one-leg models' events: "left"
+        legs = [(wire.LEG_NAME.get(int(_fields(m).get("event_leg", 0.0)), ""), _stamp_s(m)) for m in messages]
         return {leg: np.array([t for name, t in legs if name == leg]) for leg in ("left", "right")}
 
     return RunEvents(
@@ -252,18 +275,19 @@ def _event_times(events: Mapping[str, list[Any]]) -> RunEvents:
 
 
 def _is_perturbed(stride: Any) -> bool:
-    fields = wire.event_fields(stride)
+    fields = _fields(stride)
     return any(fields.get(name, 0.0) != 0.0 for name in wire.PERTURBATION_FIELDS)
 
 
 def _stride_sections(strides: list[Any]) -> StrideSections:
-    sections = [section_of(wire.state_from(m)) for m in strides]
-    fields = [wire.event_fields(m) for m in strides]
+    found = layout_of(strides[0].name, STRIDE_TOPIC) if strides else layout("biped")
+    sections = [found.table_section(found.section(m)) for m in strides]
+    fields = [found.fields(m) for m in strides]
     return StrideSections(
         np.array([int(f["stride_index"]) for f in fields], dtype=int),
         np.array([_stamp_s(m) for m in strides]),
-        {key: np.array([s[key] for s in sections]) for key in SECTION_KEYS},
+        {key: np.array([s[key] for s in sections]) for key in found.section_keys},
         np.array([f.get("mean_speed", math.nan) for f in fields]),
-        np.array([float(m.position[wire.INDEX["desired_speed"]]) for m in strides]),
+        np.array([found.references(m)[2] for m in strides]),
         np.array([_is_perturbed(m) for m in strides], dtype=bool),
     )

@@ -22,6 +22,7 @@ from slip_sim.progress import Progress
 
 if TYPE_CHECKING:
     from slip_sim.bags.analysis import StrideRecord
+    from slip_sim.bags.layouts import RunLayout
 
 PROG = "slip-bag"
 BAG_HELP = "bag directory, or a run directory of segments (a respawned recorder) read as one run"
@@ -77,12 +78,12 @@ def analyze(path: str, as_json: bool, plots: str | None = None, bootstrap: int =
         except OSError as exc:
             raise BagError(f"--plots {plots}: {exc}") from None
         figure = plot_perturbation_responses(result.rows, result.perturbed_strides, Path(plots),
-                                             steady=result.stability.center_section())
+                                             steady=result.stability.center_section(result.layout))
         report["plots"] = [str(figure)]
     if as_json:
         print(report_json(report))
         return
-    print_report(result.rows, report)
+    print_report(result.rows, report, result.layout)
 
 
 def plot(path: str, out: str | None) -> None:
@@ -115,22 +116,37 @@ def repair_command(path: str, out: str | None) -> None:
         print(f"{path}: every segment is complete; nothing to repair")
 
 
-def print_report(rows: list[StrideRecord], report: dict[str, Any]) -> None:
-    """The per-stride table, then one line per finding of ``report``."""
-    print(f"{'stride':>6} {'t[s]':>8} {'v[m/s]':>7} {'delta':>7} {'alpha':>7} {'T[s]':>6} {'L[m]':>6} "
-          f"{'vavg':>6} {'W[J]':>7} {'CoT':>6} {'v_des':>6}")
+#: the stride table's section columns: key -> (header, format)
+TABLE_COLUMNS = {"speed_mps": ("v[m/s]", "7.4f"), "speed": ("v", "7.4f"), "velocity_angle_deg": ("delta", "7.3f"),
+                 "trunk_angle_deg": ("alpha", "7.3f")}
+#: the steady state's coordinates: name -> (symbol, in degrees)
+STEADY_TERMS = {"speed": ("v", False), "velocity_angle": ("delta", True), "trunk_angle": ("alpha", True),
+                "trunk_rate": ("alpha_dot", True)}
+
+
+def print_report(rows: list[StrideRecord], report: dict[str, Any], layout: RunLayout) -> None:
+    """The per-stride table, then one line per finding of ``report`` (``layout``: the run's model)."""
+    columns = [key for key in layout.section_keys if key in TABLE_COLUMNS]
+    time_unit = f"[{layout.time_unit}]" if layout.time_unit else ""
+    carried = bool(layout.carried_names)
+    print(f"{'stride':>6} {'t' + time_unit:>8} " + " ".join(f"{TABLE_COLUMNS[k][0]:>7}" for k in columns)
+          + f" {'T' + time_unit:>6} {'L':>6} {'vavg':>6} {'W':>7} {'CoT':>6}" + (f" {'v_des':>6}" if carried else ""))
     for r in rows:
         sec = r.section
-        print(f"{r.index:6d} {r.time:8.3f} {sec['speed_mps']:7.4f} {sec['velocity_angle_deg']:7.3f} "
-              f"{sec['trunk_angle_deg']:7.3f} {r.stride_time:6.4f} {r.stride_length:6.4f} {r.mean_speed:6.4f} "
-              f"{r.hip_work:7.2f} {r.cost_of_transport:6.4f} {r.desired_speed:6.3f}")
-    print("(angles in degrees)")
+        print(f"{r.index:6d} {r.time:8.3f} " + " ".join(f"{sec[k]:{TABLE_COLUMNS[k][1]}}" for k in columns)
+              + f" {r.stride_time:6.4f} {r.stride_length:6.4f} {r.mean_speed:6.4f} {r.hip_work:7.2f} "
+              f"{r.cost_of_transport:6.4f}" + (f" {r.desired_speed:6.3f}" if carried else ""))
+    print(f"({layout.model}; angles in degrees; L in {'m' if layout.time_unit else 'l0'}, W hip work in "
+          f"{'J' if layout.time_unit else 'm g l0'})")
+    speed_unit = f" {layout.speed_unit}" if layout.speed_unit else ""
     if "steady_state" in report:
         st = report["steady_state"]
         m = st["mean"]
-        print(f"steady state: strides {st['first_stride']}..{st['last_stride']}: v = {m['speed']:.4f} m/s, "
-              f"delta = {math.degrees(m['velocity_angle']):.3f} deg, alpha = {math.degrees(m['trunk_angle']):.3f} "
-              f"deg, alpha_dot = {math.degrees(m['trunk_rate']):.3f} deg/s (jitter in v {st['spread']['speed']:.1e})")
+        terms = ", ".join(f"{symbol} = {math.degrees(m[name]) if degrees else m[name]:.4g}"
+                          f"{' deg' if degrees else speed_unit}{'/s' if name.endswith('rate') else ''}"
+                          for name, (symbol, degrees) in STEADY_TERMS.items() if name in m)
+        print(f"steady state: strides {st['first_stride']}..{st['last_stride']}: {terms} "
+              f"(jitter in v {st['spread']['speed']:.1e})")
     if "return_map" in report:
         rm = report["return_map"]
         moduli = ", ".join(f"{math.hypot(*e):.3f}" for e in rm["eigenvalues"])
@@ -165,14 +181,16 @@ def print_report(rows: list[StrideRecord], report: dict[str, Any]) -> None:
                         for b, m in zip(bag, same["recovery_strides"], strict=True)))
     for r in report["recoveries"]:
         pert = r["perturbation"]
-        what = (f"dv={pert['speed']:+.3f} m/s, d_alpha={math.degrees(pert['trunk_angle']):+.2f} deg, "
-                f"d_alpha_dot={math.degrees(pert['trunk_rate']):+.2f} deg/s")
+        what = f"dv={pert['speed']:+.3f}{speed_unit}" + (
+            f", d_alpha={math.degrees(pert['trunk_angle']):+.2f} deg, d_alpha_dot="
+            f"{math.degrees(pert['trunk_rate']):+.2f} deg/s" if "trunk_angle" in pert else "")
         over = ", ".join(f"{k} {v:.0%}" for k, v in r["overshoot"].items())
         if r["recovery_strides"] is None:
             print(f"perturbation at stride {r['stride']} ({what}): not back in the ch. 4 neighbourhood")
         else:
             print(f"perturbation at stride {r['stride']} ({what}): recovered in {r['recovery_strides']} strides "
-                  f"({r['recovery_time_s']:.2f} s); overshoot {over or 'none'}")
+                  f"({r['recovery_time_s']:.2f}{' ' + layout.time_unit if layout.time_unit else ''}); overshoot "
+                  f"{over or 'none'}")
     if "estimation" in report:
         print_estimation(report["estimation"])
     for problem in report["problems"]:
@@ -257,9 +275,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(animate_bag(args.bag, args.out, fps=args.fps, start=args.start, duration=args.duration))
     except BagError as exc:
         fail(PROG, str(exc))
-    except WireError as exc:  # a message layout other than the biped's
-        fail(PROG, f"{args.bag}: {exc} ({args.command} reads biped runs; a Trunk-SLIP / actuated-SLIP bag "
-                   f"supports info, play and repair)")
+    except WireError as exc:  # messages that do not keep one model's layout
+        fail(PROG, f"{args.bag}: {exc}")
     return 0
 
 

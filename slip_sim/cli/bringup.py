@@ -85,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--monitor", action="store_true",
                         help="also start slip-stability-monitor: the bag analysis live on /slip/stability (printed "
                         "every 10 strides and in the summary), its full report written at the end to "
-                        "--monitor-json (biped models)")
+                        "--monitor-json")
     parser.add_argument("--monitor-json", default=None, metavar="PATH",
                         help="where the monitor writes its report (default: LOG_DIR/stability.json)")
     parser.add_argument("--respawn-delay", type=float, default=0.5, help="s before a respawn (default 0.5)")
@@ -126,8 +126,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.domain_id is not None and not 0 <= args.domain_id <= MAX_DOMAIN_ID:  # (ROS_DOMAIN_ID: checked at start)
         fail(PROG, f"--domain-id {args.domain_id}: must be in [0, {MAX_DOMAIN_ID}]")
     one_leg = MODEL_SPECS[config.model].legs == 1  # Trunk-SLIP / actuated-SLIP: only a real-time layer
-    if one_leg and (args.monitor or args.monitor_json):
-        fail(PROG, f"--monitor: the stability monitor analyses biped runs, not {config.model}")
     if args.monitor_json and not args.monitor:
         fail(PROG, "--monitor-json: needs --monitor")
     roles = ONE_LEG_ROLES if one_leg else roles_of(config)

@@ -66,12 +66,25 @@ NEIGHBOURHOOD_NAMES = {"speed_mps": "speed", "velocity_angle_deg": "velocity_ang
 # axis labels of the section variables (keys of analysis.SECTION_KEYS; angles there are degrees)
 SECTION_LABELS = {
     "speed_mps": r"speed $v$ (m/s)",
+    "speed": r"speed $v$ ($\sqrt{g l_0}$)",
     "velocity_angle_deg": r"velocity angle $\delta$ (deg)",
     "left_leg_angle_deg": r"left leg angle $\phi_l$ (deg)",
     "right_leg_angle_deg": r"right leg angle $\phi_r$ (deg)",
     "right_leg_rate_deg_s": r"right leg rate $\dot\phi_r$ (deg/s)",
     "trunk_angle_deg": r"trunk angle $\alpha$ (deg)",
     "trunk_rate_deg_s": r"trunk rate $\dot\alpha$ (deg/s)",
+}
+
+
+#: per model: the leg panel's labels (left, right, axis) and the torque panel's (left, right, axis); the
+#: one-leg models' leg is drawn as the left one
+_ONE_LEG_LABELS = (r"leg $\theta$ (from the ground ahead)", "_nolegend_", r"leg angle $\theta$ (deg)",
+                   r"hip torque $\tau$ (held in flight, applied in stance)", "_nolegend_",
+                   r"hip torque $\tau$ (N m; actuated-SLIP: m g $l_0$)")
+LEG_LABELS = {
+    "biped": (r"left $\phi_l$", r"right $\phi_r$", r"leg angle $\phi$ (deg)", r"left $u_l$", r"right $u_r$",
+              r"hip torque $u$ (N m)"),
+    "trunk-slip": _ONE_LEG_LABELS, "actuated-slip": _ONE_LEG_LABELS,
 }
 
 
@@ -135,14 +148,13 @@ def time_series_figure(run: RunRecord, detail: bool = False) -> Figure:
     pitch.plot(s.trunk_reference.time, deg(s.trunk_reference.value), color="0.5", lw=0.9, ls="--",
                label=r"$\alpha_r$ in effect")
     pitch.set_ylabel(r"trunk pitch $\alpha$ (deg)")
-    legs.plot(s.left_leg_angle.time, deg(s.left_leg_angle.value), color=LEFT_COLOR, lw=0.9, label=r"left $\phi_l$")
-    legs.plot(s.right_leg_angle.time, deg(s.right_leg_angle.value), color=RIGHT_COLOR, lw=0.9,
-              label=r"right $\phi_r$")
-    legs.set_ylabel(r"leg angle $\phi$ (deg)")
-    torques.plot(s.left_hip_torque.time, s.left_hip_torque.value, color=LEFT_COLOR, lw=0.8, label=r"left $u_l$")
-    torques.plot(s.right_hip_torque.time, s.right_hip_torque.value, color=RIGHT_COLOR, lw=0.8,
-                 label=r"right $u_r$")
-    torques.set_ylabel(r"hip torque $u$ (N m)")
+    left_leg, right_leg, leg_axis, left_torque, right_torque, torque_axis = LEG_LABELS[run.model]
+    legs.plot(s.left_leg_angle.time, deg(s.left_leg_angle.value), color=LEFT_COLOR, lw=0.9, label=left_leg)
+    legs.plot(s.right_leg_angle.time, deg(s.right_leg_angle.value), color=RIGHT_COLOR, lw=0.9, label=right_leg)
+    legs.set_ylabel(leg_axis)
+    torques.plot(s.left_hip_torque.time, s.left_hip_torque.value, color=LEFT_COLOR, lw=0.8, label=left_torque)
+    torques.plot(s.right_hip_torque.time, s.right_hip_torque.value, color=RIGHT_COLOR, lw=0.8, label=right_torque)
+    torques.set_ylabel(torque_axis)
     torques.set_xlabel(r"sim time $t$ (s)")
     for ax in axes:
         if draw_steps:
@@ -201,7 +213,8 @@ def stride_figure(run: RunRecord) -> Figure | None:
     if len(st.index) == 0:
         return None
     fig = Figure(figsize=(10.0, 9.0), dpi=DPI, layout="constrained")
-    keys = ("speed_mps", "velocity_angle_deg", "trunk_angle_deg", "trunk_rate_deg_s")
+    keys = [k for k in ("speed_mps", "speed", "velocity_angle_deg", "trunk_angle_deg", "trunk_rate_deg_s")
+            if k in st.section]
     axes = _stride_axes(fig, len(keys), 1)
     style = _marker_style(len(st.index))
     for ax, key in zip(axes, keys, strict=True):
@@ -285,7 +298,7 @@ def perturbation_figure(rows: Sequence[StrideRecord], perturbed_strides: Sequenc
     model_index = (index if model_prediction is not None and len(model_prediction) == len(rows)
                    else rows[0].index + np.arange(len(model_prediction or ())))
     for ax, key in zip(axes, (*left, *right), strict=False):
-        ax.plot(index, [r.section[key] for r in rows], style, color="k", ms=3, lw=0.9, label="bag")
+        ax.plot(index, [r.section.get(key, math.nan) for r in rows], style, color="k", ms=3, lw=0.9, label="bag")
         if model_prediction:
             ax.plot(model_index, [p.get(key, math.nan) for p in model_prediction], "--", color="tab:blue", lw=1.2,
                     label="model prediction")

@@ -36,12 +36,15 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from slip_msgs_py import one_leg_wire as wire
+from slip_msgs_py import topics
+from slip_msgs_py.markers import one_leg_markers
 from slip_sim.config import ConfigError, load_config
 from slip_sim.models import registry
 from slip_sim.models.common import Vector
-from slip_sim.models.registry import ONE_LEG_MODELS
+from slip_sim.models.registry import MODEL_SPECS, ONE_LEG_MODELS
 from slip_sim.nodes.node_main import run_node
 from slip_sim.nodes.sim_common import NODE_NAME as NODE_NAME  # the same node name for every model
 from slip_sim.nodes.sim_common import SimulatorBase, destroy_switcher, spin_simulator, stride_extras
@@ -110,6 +113,8 @@ class SlipSimulatorNode(SimulatorBase):
         self.declare_parameter("control_period", 1e-3, ParameterDescriptor(
             description="s (actuated-SLIP: dimensionless time)"))
         self.declare_parameter("watchdog_timeout", 0.05, ParameterDescriptor(description="wall s"))
+        self.declare_parameter("marker_period", 0.02, ParameterDescriptor(
+            description="/slip/markers every this long (the model's time unit); 0 = off"))
         self.declare_parameter("start_paused", True)
         self.declare_parameter("wait_for_recorder", False, ParameterDescriptor(
             description="before the first tick, wait until a recorder is matched on /clock, the state and events"))
@@ -122,6 +127,9 @@ class SlipSimulatorNode(SimulatorBase):
         self.sim = registry.build(self.config)
         self.initial_section = registry.to_internal(self.sim, self.config.guess)
         self.safe = registry.safe_law(self.model, self.config.physical, self.config.control)
+        self.marker_every = max(0, round(float(self.get_parameter("marker_period").value) / self.period))
+        self.hip_to_com = float(getattr(self.config.physical, "hip_to_com", 0.0))
+        self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS.name, topics.RELIABLE)
         self._create_switcher(self.model)
         self._create_common_interfaces()
         self._reset_plant()
@@ -154,6 +162,14 @@ class SlipSimulatorNode(SimulatorBase):
         self.pub_state.publish(self.state_msg)  # first: the real-time layer computes while we publish the clock
         self.clock_msg.clock = self.state_msg.header.stamp
         self.pub_clock.publish(self.clock_msg)
+        if self.marker_every and self.plant.tick % self.marker_every == 0:
+            p = self.state_msg.position
+            trunk = MODEL_SPECS[self.model].has_trunk
+            names = list(self.state_msg.name)
+            self.pub_markers.publish(one_leg_markers(
+                (p[0], p[1]), p[names.index("trunk_pitch")] if trunk else None, p[names.index("leg_angle")],
+                p[names.index("leg_length")], p[names.index("contact")] > 0.5, self.state_msg.header.stamp,
+                self.hip_to_com))
 
     def _command_for(self, stamp: int) -> tuple[float, float]:
         if not self.switcher.active["real_time"]:

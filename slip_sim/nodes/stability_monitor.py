@@ -11,10 +11,11 @@ full analysis (``bootstrap`` resamples, the model comparison) and writes the rep
 ``slip-bag analyze --json`` to ``json_out``.
 
 In hardware mode the stride events and joint states on these topics are the state estimator's, as on a
-robot. A stride event with the wrong joint layout, a missing or non-finite field, or a stride index
-that does not increase is counted, skipped and reported on ``/diagnostics`` (status
-``slip_biped/stability_monitor``); an analysis that fails is reported the same way. The node never stops
-on a message.
+robot. Every model runs (biped, Trunk-SLIP, actuated-SLIP): the first message's joint names set the
+layout (:mod:`slip_sim.bags.layouts`). A stride event with another layout, a missing or non-finite
+field, or a stride index that does not increase is counted, skipped and reported on ``/diagnostics``
+(status ``slip_biped/stability_monitor``); an analysis that fails is reported the same way. The node
+never stops on a message.
 
 A stride is analysed once the joint states up to its stamp have arrived (the hip work of its row needs
 them); the last ones are analysed at shutdown.
@@ -132,14 +133,18 @@ class StabilityMonitorNode(Node):
 
     def _stride_problem(self, msg: Any) -> str:
         """Why a stride event cannot be used ('' if it can)."""
-        from slip_msgs_py import biped_wire as wire
-        from slip_sim.bags.analysis import check_biped_layout
+        from slip_msgs_py.biped_wire import WireError
+        from slip_sim.bags.layouts import layout_of
 
         try:
-            check_biped_layout([msg], topics.STRIDE.name)
-            fields = wire.event_fields(msg, REQUIRED_FIELDS)
-        except wire.WireError as exc:
+            layout = self.run.layout or layout_of(msg.name, topics.STRIDE.name)
+            layout.check([msg], topics.STRIDE.name)
+        except (WireError, BagError) as exc:
             return str(exc)
+        fields = layout.fields(msg)
+        missing = [name for name in REQUIRED_FIELDS if name not in fields]
+        if missing:
+            return f"stride event: {missing[0]!r} is missing"
         if not all(math.isfinite(v) for v in fields.values()):
             return "stride event: a field is not finite"
         index = int(fields["stride_index"])

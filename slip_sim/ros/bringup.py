@@ -185,15 +185,21 @@ class Bringup:
     # the parts a model changes ---------------------------------------------------------------
     def start_nodes(self, group: Any) -> None:
         """Start the simulator and the layer nodes."""
-        from slip_sim.ros.launch import node_command, start_system
+        from slip_sim.ros.launch import start_system
 
         args = self.args
         sim_params = {"control_period": float(args.period), "wait_for_recorder": not args.no_record,
                       "mode": args.mode, **self.schedule_parameter()}
         start_system(group, self.path, self.layers, sim_params)
         self.start_extra_layers(group)
+        self.start_monitor(group)
+
+    def start_monitor(self, group: Any) -> None:
+        """``--monitor``: the stability monitor (stopped first with the recorder, so it drains its queues)."""
+        from slip_sim.ros.launch import node_command
+
         group.stop_first = ("recorder", MONITOR)
-        if args.monitor:
+        if self.args.monitor:
             group.start(MONITOR, node_command("slip_sim.nodes.stability_monitor", parameters={
                 "config": str(self.path), "json_out": str(self.monitor_json()), "summary_every": 0}))
 

@@ -147,8 +147,8 @@ class ProcessGroup:
     env: dict[str, str]
     log_dir: Path
     processes: list[ManagedProcess] = field(default_factory=list)
-    #: stopped (and waited for, up to ``stop_first_timeout`` s) before the others: the recorder, so it
-    #: drains its queues while the publishers are still up
+    #: stopped (and waited for, up to ``stop_first_timeout`` s each) one after the other, before the others:
+    #: the recorder, then the stability monitor, so each drains its queues while the publishers are still up
     stop_first: tuple[str, ...] = ()
     stop_first_timeout: float = 60.0
     starts: dict[str, int] = field(default_factory=dict)  # name -> processes started under it
@@ -182,9 +182,10 @@ class ProcessGroup:
     def stop_all(self, timeout: float = 5.0) -> None:
         """SIGINT every child (the nodes shut down cleanly), then SIGTERM, then SIGKILL; the
         ``stop_first`` children first."""
-        first = [p for p in self.processes if p.name in self.stop_first]
-        if first:
-            self.stop(first, self.stop_first_timeout)
+        for name in self.stop_first:  # one after the other: each drains undisturbed, the publishers still up
+            first = [p for p in self.processes if p.name == name]
+            if first:
+                self.stop(first, self.stop_first_timeout)
         self.stop(self.processes, timeout)
 
     def stop(self, processes: list[ManagedProcess], timeout: float = 5.0) -> None:

@@ -71,7 +71,7 @@ class SlipBringup(Bringup):
         group.start("simulator", node_command("slip_sim.nodes.simulator", parameters={
             "config": str(self.path), "control_period": float(self.args.period),
             "wait_for_recorder": not self.args.no_record, **self.schedule_parameter()}))
-        group.stop_first = ("recorder",)
+        self.start_monitor(group)
         if self.layers:
             group.start("real_time", node_command(self.layer_module("real_time"), name="slip_real_time",
                                                   parameters={"config": str(self.path)}))
