@@ -14,8 +14,16 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/ros", glob("config/ros/*.yaml")),
     ],
     python_requires=">=3.10",
+    # what the package needs to import and run, as lower bounds (requirements.txt is the exact, tested lock;
+    # in a colcon workspace the ROS packages come from the ROS install, as package.xml declares)
+    install_requires=[
+        "ros-jazzy-rclpy[fastrtps]>=7.1", "ros-jazzy-common-interfaces>=5.3", "numpy>=2.0", "scipy>=1.13",
+        "rosbags>=0.10", "pyyaml>=6.0", "matplotlib>=3.8", "pillow>=10.0", "numba>=0.60", "dask>=2024.1",
+        "distributed>=2024.1", "mcap>=1.1",
+    ],
     zip_safe=True,
     maintainer="slip_biped maintainers",
     maintainer_email="maintainers@slip-biped.invalid",

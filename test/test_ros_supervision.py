@@ -47,19 +47,15 @@ def _bringup(tmp_path: Path, domain_offset: int, strides: int, *extra: str) -> t
     return proc, bag
 
 
-def test_a_killed_real_time_layer_is_respawned_and_the_run_goes_on(tmp_path: Path) -> None:
-    from slip_msgs_py import biped_wire as wire
-    from slip_sim.bags.reader import bag_info, read_run
-    from slip_sim.models import registry
-    from slip_sim.runtime.offline import run_layered
-
-    proc, bag = _bringup(tmp_path, 80, 16)
+def _kill_and_finish(proc: subprocess.Popen[str], name: str, after: int, back: str) -> str:
+    """SIGKILL the child ``name`` (by its printed PID) once ``after`` strides have run, wait for ``back``
+    in the output and for a normal end (exit 0); the whole output."""
     lines: list[str] = []
     try:
-        pid = int(_read_until(proc, lines, r"processes \(PID\):.* real_time=(\d+)", 120).group(1))
-        _read_until(proc, lines, r"^\s+3\s", 120)  # three strides run
+        pid = int(_read_until(proc, lines, rf"processes \(PID\):.* {name}=(\d+)", 120).group(1))
+        _read_until(proc, lines, rf"^\s+{after}\s", 120)
         os.kill(pid, signal.SIGKILL)
-        _read_until(proc, lines, r"slip_real_time is back and active", 120)
+        _read_until(proc, lines, back, 120)
         assert proc.stdout is not None
         lines += proc.stdout.readlines()
         assert proc.wait(timeout=180) == 0, "".join(lines)
@@ -67,7 +63,17 @@ def test_a_killed_real_time_layer_is_respawned_and_the_run_goes_on(tmp_path: Pat
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGINT)
             proc.wait(timeout=60)
-    out = "".join(lines)
+    return "".join(lines)
+
+
+def test_a_killed_real_time_layer_is_respawned_and_the_run_goes_on(tmp_path: Path) -> None:
+    from slip_msgs_py import biped_wire as wire
+    from slip_sim.bags.reader import bag_info, read_run
+    from slip_sim.models import registry
+    from slip_sim.runtime.offline import run_layered
+
+    proc, bag = _bringup(tmp_path, 80, 16)
+    out = _kill_and_finish(proc, "real_time", 3, r"slip_real_time is back and active")
     assert re.search(r"node process real_time exited \(-9\); respawned as PID \d+ \(1 of at most 3\)", out), out
     assert "FALL" not in out and "16 strides" in out
     assert re.search(r"respawned slip_real_time \(exit -9; back in [\d.]+ s\)", out), out
@@ -91,20 +97,7 @@ def test_a_killed_recorder_is_respawned_into_a_new_segment(tmp_path: Path) -> No
     from slip_sim.bags.reader import bag_info, first_stamp, read_run
 
     proc, bag = _bringup(tmp_path, 90, 24)
-    lines: list[str] = []
-    try:
-        pid = int(_read_until(proc, lines, r"processes \(PID\):.* recorder=(\d+)", 120).group(1))
-        _read_until(proc, lines, r"^\s+5\s", 120)
-        os.kill(pid, signal.SIGKILL)
-        _read_until(proc, lines, r"recording again into segment_001", 120)
-        assert proc.stdout is not None
-        lines += proc.stdout.readlines()
-        assert proc.wait(timeout=180) == 0, "".join(lines)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
-            proc.wait(timeout=60)
-    out = "".join(lines)
+    out = _kill_and_finish(proc, "recorder", 5, r"recording again into segment_001")
     assert "FALL" not in out and "24 strides" in out, out
     lost = re.search(r"(\d+) control ticks lost between it and segment_001 \(t=([\d.]+)\.\.([\d.]+) s", out)
     assert lost, out
