@@ -43,15 +43,50 @@ INTEGRATOR_KEYS = ("step", "control_mode", "control_period", "max_phase_time")
 INTERFACES = ("truth", "hardware")
 
 
+PACKAGE = "slip_biped"
+#: a path inside the package's share directory, wherever it is installed (as in ROS's package:// URIs)
+PACKAGE_PREFIX = f"package://{PACKAGE}/"
+
+
+def share_dir() -> Path:
+    """The package's files (``config/``): the checkout's root; else a colcon install's share directory
+    (found through ``AMENT_PREFIX_PATH``); else a pip install's ``share/slip_biped``."""
+    import os
+
+    here = Path(__file__).resolve().parent.parent
+    if (here / "config").is_dir():
+        return here
+    candidates = [Path(prefix) / "share" / PACKAGE for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(":")
+                  if prefix]
+    candidates.append(Path(sys.prefix) / "share" / PACKAGE)
+    for candidate in candidates:
+        if (candidate / "config").is_dir():
+            return candidate
+    raise ConfigError(f"cannot find the package's config directory (looked in {here}, "
+                      f"{', '.join(str(c) for c in candidates)})")
+
+
 def config_dir() -> Path:
     """The directory holding the shipped configuration files."""
-    here = Path(__file__).resolve().parent.parent / "config"
-    if here.is_dir():
-        return here
-    installed = Path(sys.prefix) / "share" / "slip_biped" / "config"
-    if installed.is_dir():
-        return installed
-    raise ConfigError(f"cannot find the config directory (looked in {here} and {installed})")
+    return share_dir() / "config"
+
+
+def resolve_config_path(path: str | Path) -> Path:
+    """``package://slip_biped/config/X.yaml`` -> that file of the installed or checked-out package; a bare
+    file name that is not in the working directory but is a shipped configuration -> the shipped one;
+    anything else unchanged (so a missing file is reported by its own name)."""
+    text = str(path)
+    if text.startswith(PACKAGE_PREFIX):
+        return share_dir() / text[len(PACKAGE_PREFIX):]
+    candidate = Path(text)
+    if not candidate.exists() and candidate.name == text:
+        try:
+            shipped = config_dir() / text
+        except ConfigError:
+            return candidate
+        if shipped.is_file():
+            return shipped
+    return candidate
 
 
 @dataclass
@@ -126,7 +161,7 @@ def load_config(
         if model is None:
             raise ConfigError("give a model or a configuration file")
         path = config_dir() / DEFAULT_CONFIG[model]
-    path = Path(path)
+    path = resolve_config_path(path)
     data = read_yaml(path)
     where = str(path)
     file_model = data.get("model")

@@ -6,8 +6,9 @@ run (simulated or on hardware) supports.
 - :func:`fit_return_map`: an empirical return map, the least-squares fit of the affine section map
   ``x_{k+1} = A x_k + b`` to consecutive strides, with ``x_{k+1}`` taken *before* any perturbation
   applied at that section (the stride event carries it), so every stride pair is a sample of the
-  unperturbed map. Its eigenvalues estimate the Floquet multipliers of the orbit; the uncertainty is
-  a bootstrap over stride pairs (seeded: reproducible).
+  unperturbed map. Its eigenvalues estimate the Floquet multipliers of the orbit; the 95 % interval of
+  max|eig| is the union of a block bootstrap's over stride pairs (seeded: reproducible) and a first-order
+  one (:func:`first_order_std`, which carries the eigenvalue's sensitivity).
 - :func:`recoveries`: recovery time and overshoot after each perturbation, with the thesis's
   ch. 4 neighbourhood (|dv| < 0.05 m/s, |d delta| < 0.035 rad, |d alpha| < 0.018 rad,
   |d alpha_dot| < 0.018 rad/s).
@@ -161,8 +162,9 @@ def fit_return_map(sections: Array, names: Sequence[str], perturbations: Array |
     The bootstrap resamples blocks of ``block`` consecutive stride pairs (default: the cube root of the
     number of pairs, rounded): consecutive strides are not independent (the 1 kHz hold's error depends on
     where each section falls between ticks, and a perturbation's response spans several strides), and
-    resampling single pairs gives a narrower interval (over 20 runs of config/biped.yaml it covered the
-    model's value in 16, blocks in 17: bench/eig_coverage.py)."""
+    resampling single pairs gives a narrower interval. Over 20 runs of config/biped.yaml the bootstrap's
+    interval covered the model's value in 18, the reported union with the first-order one in 19
+    (bench/eig_coverage.py, 400 resamples)."""
     x, p = _require(sections, perturbations)
     before, after = x[:-1], x[1:] - p[1:]
     if stride_index is not None:

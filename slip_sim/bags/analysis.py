@@ -78,6 +78,9 @@ def hip_work_series(states: JointStates, layout: RunLayout = BIPED) -> tuple[np.
     if layout.stance_joint is not None:  # the torque acts in stance only: ticks in stance at both ends
         contact = states.position[:, layout.state_names.index(layout.stance_joint)] > 0.5
         dq = dq * (contact[1:] & contact[:-1])[:, None]
+    steps = np.diff(stamps)
+    if len(steps):  # a recording gap (a run directory's, between segments): no work counted across it
+        dq = dq * (steps <= 1.5 * np.median(steps))[:, None]
     work = np.concatenate([[0.0], np.cumsum(np.sum(u[1:] * dq, axis=1))])
     return stamps, work
 
@@ -91,6 +94,7 @@ def stride_table(strides: list[Any], states: JointStates, weight: float | None,
     stamps, work = hip_work_series(states, layout)
     rows: list[StrideRecord] = []
     previous_work = 0.0
+    previous_index: int | None = None
     for msg in strides:
         fields = layout.fields(msg)
         t = wire.stamp_ns(msg.header.stamp)
@@ -100,13 +104,16 @@ def stride_table(strides: list[Any], states: JointStates, weight: float | None,
         w_end = float(work[min(k, len(work) - 1)])
         trunk_reference, landing_angle, desired_speed = layout.references(msg)
         length = fields["stride_length"]
+        index = int(fields["stride_index"])
+        # after a stride lost in a recording gap, the work since the last recorded one is not this stride's
+        work_done = w_end - previous_work if previous_index is None or index == previous_index + 1 else math.nan
         rows.append(StrideRecord(
-            int(fields["stride_index"]), t * 1e-9, layout.table_section(layout.section(msg)), fields["stride_time"],
-            length, fields["mean_speed"], w_end - previous_work, fields["hip_work"],
-            (w_end - previous_work) / (weight * length) if weight else math.nan,
+            index, t * 1e-9, layout.table_section(layout.section(msg)), fields["stride_time"],
+            length, fields["mean_speed"], work_done, fields["hip_work"],
+            work_done / (weight * length) if weight else math.nan,
             math.degrees(trunk_reference), math.degrees(landing_angle), desired_speed,
         ))
-        previous_work = w_end
+        previous_work, previous_index = w_end, index
     return rows
 
 

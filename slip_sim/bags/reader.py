@@ -12,6 +12,7 @@ info`` start quickly.
 
 from __future__ import annotations
 
+import contextlib
 import re
 import tempfile
 from collections.abc import Sequence
@@ -89,12 +90,15 @@ def open_bag(path: str | Path) -> AnyReader:
     if bag.is_dir() and not (bag / "metadata.yaml").exists() and (any(bag.glob("*.mcap")) or any(bag.glob("*.db3"))):
         raise BagError(f"{bag}: no metadata.yaml (the recorder did not close it); recover it with "
                        f"`slip-bag repair {bag}`")
+    paths = segments(bag)
+    reader: AnyReader | None = None
     try:
-        reader = AnyReader(segments(bag))
+        reader = AnyReader(paths)
         reader.open()
-    except BagError:
-        raise
     except Exception as exc:  # rosbags raises several types for foreign files
+        if reader is not None:
+            with contextlib.suppress(Exception):  # the segments opened before the one that failed
+                reader.close()
         raise BagError(f"{bag}: not a readable rosbag2 bag ({type(exc).__name__}: {str(exc)[:80]})") from None
     if not any(c.topic.startswith("/slip/") for c in reader.connections):
         reader.close()
@@ -248,9 +252,11 @@ class RunAccumulator:
 
     TOPICS = (STRIDE_TOPIC, STATES_TOPIC, STRIDE_REFERENCES_TOPIC)
 
-    def __init__(self, state_type: str = STATE_TYPE) -> None:
+    def __init__(self, state_type: str = STATE_TYPE, skip_bad_states: bool = False) -> None:
         from rosbags.typesys import Stores, get_typestore
 
+        self.skip_bad_states = skip_bad_states  # True (the live monitor): drop a bad state and go on
+        self.rejected: list[str] = []  # why each dropped state was dropped
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self.state_type = state_type
         self.strides: list[Any] = []
@@ -298,12 +304,20 @@ class RunAccumulator:
         from slip_msgs_py import biped_wire as wire
 
         assert self.layout is not None and self.decoder is not None and self.states is not None
+        pending, self.pending = self.pending, []
         try:
-            self.states.append(self.decoder.decode(self.pending))
-        except JointStateLayoutError as exc:
-            raise wire.WireError(f"{STATES_TOPIC} message {exc.index}: expected the {self.layout.model} joint names "
-                                 f"{list(self.layout.state_names)}, got {exc.names[:20]}") from None
-        self.pending = []
+            self.states.append(self.decoder.decode(pending))
+        except Exception as exc:
+            if not self.skip_bad_states:
+                if isinstance(exc, JointStateLayoutError):
+                    raise wire.WireError(f"{STATES_TOPIC} message {exc.index}: expected the {self.layout.model} "
+                                         f"joint names {list(self.layout.state_names)}, got {exc.names[:20]}") from None
+                raise
+            for raw in pending:  # one at a time: keep the good ones
+                try:
+                    self.states.append(self.decoder.decode([raw]))
+                except Exception as bad:  # the layout's, or an undecodable message
+                    self.rejected.append(f"{STATES_TOPIC}: {type(bad).__name__}: {str(bad)[:80]}")
 
     def run(self) -> RunMessages:
         """Everything added so far (the joint states decoded up to the last one; views, no copy)."""
@@ -365,7 +379,7 @@ def read_run(path: str, progress: CountedProgressSink | None = None) -> RunMessa
             if progress is not None and read % 10_000 == 0:
                 progress.update(10_000)
         found = run.run()
-    except wire.WireError:
+    except (wire.WireError, BagError):
         raise
     except Exception as exc:  # a truncated file surfaces mid-iteration
         raise BagError(f"{path}: unreadable past {len(run.strides) if read else 0} strides ({type(exc).__name__}: "

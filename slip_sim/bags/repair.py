@@ -44,7 +44,7 @@ class RepairReport:
     counts: Counter[str] = field(default_factory=Counter)
     end_time_ns: int = 0
     stopped_at: str = ""  # why reading stopped early ("" if the file was complete)
-    last_tick_ns: int | None = None  # the stamp of the last complete control tick (None: no /clock)
+    last_tick_ns: int | None = None  # the stamp of the last complete control tick (None: no per-tick topic)
     trimmed: int = 0  # per-tick messages after it dropped (a tick cut in two)
 
     def summary(self) -> str:
@@ -153,8 +153,16 @@ def repair(bag: str | Path, out: str | Path | None = None) -> RepairReport:
 
 def repair_run(run: str | Path) -> list[RepairReport]:
     """Repair every killed segment of a run directory (``segment_NNN.killed`` without its
-    ``segment_NNN``) into ``segment_NNN``; the reports, in order (empty: nothing to repair)."""
+    ``segment_NNN``) into ``segment_NNN``; the reports, in order (empty: nothing to repair). A
+    ``segment_NNN`` without ``metadata.yaml`` (its recorder and bring-up both killed) is first set aside as
+    ``segment_NNN.killed``."""
     directory = Path(run)
+    for unclosed in sorted(p for p in directory.iterdir() if SEGMENT_PATTERN.fullmatch(p.name)
+                           and not (p / "metadata.yaml").exists()):
+        target = unclosed.with_name(unclosed.name + KILLED_SUFFIX)
+        if target.exists():
+            raise RepairError(f"{unclosed}: no metadata.yaml, and {target.name} exists too; remove one")
+        unclosed.rename(target)
     killed = sorted(p for p in directory.iterdir() if p.name.endswith(KILLED_SUFFIX)
                     and SEGMENT_PATTERN.fullmatch(p.name.removesuffix(KILLED_SUFFIX))
                     and not (directory / p.name.removesuffix(KILLED_SUFFIX)).exists())

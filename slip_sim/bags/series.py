@@ -78,7 +78,7 @@ class StrideSections:
     time: np.ndarray  # s
     section: dict[str, np.ndarray]  # the layout's section keys -> values (m/s, deg, deg/s)
     mean_speed: np.ndarray  # m/s over the stride
-    desired_speed: np.ndarray  # v_des in effect, m/s
+    desired_speed: np.ndarray  # v_des in effect, m/s (NaN: the one-leg models have none)
     perturbed: np.ndarray  # bool: a perturbation was applied at this section (included in ``section``)
 
 

@@ -78,10 +78,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--quiet", action="store_true", help="no per-stride table")
     parser.add_argument("--on-exit", action="append", default=[], metavar="NAME=POLICY",
                         help="what to do when the process NAME (simulator, recorder, real_time, event, stride, "
-                        "estimator or a --layer NAME) exits: respawn (restart it and switch it back in if it was "
-                        "active; the recorder: into a new segment of the run directory, the simulator paused "
-                        "meanwhile), ignore, or shutdown (end the run); repeatable. Default: layers, estimator and "
-                        "recorder respawn, the simulator shuts down")
+                        "estimator, stability_monitor or a --layer NAME) exits: respawn (restart it and switch it "
+                        "back in if it was active; the recorder: into a new segment of the run directory, the "
+                        "simulator paused meanwhile), ignore, or shutdown (end the run); repeatable. Default: "
+                        "layers, estimator, monitor and recorder respawn, the simulator shuts down")
     parser.add_argument("--monitor", action="store_true",
                         help="also start slip-stability-monitor: the bag analysis live on /slip/stability (printed "
                         "every 10 strides and in the summary), its full report written at the end to "

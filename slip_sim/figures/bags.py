@@ -90,7 +90,8 @@ LEG_LABELS = {
 
 def _unit(key: str) -> str:
     """The unit of a section key (analysis.SECTION_KEYS end in their unit)."""
-    return "deg/s" if key.endswith("_deg_s") else "deg" if key.endswith("_deg") else "m/s"
+    return ("deg/s" if key.endswith("_deg_s") else "deg" if key.endswith("_deg") else "m/s" if key.endswith("_mps")
+            else "sqrt(g l0)")
 
 
 def neighbourhood_half_width(key: str) -> float | None:
@@ -291,8 +292,10 @@ def perturbation_figure(rows: Sequence[StrideRecord], perturbed_strides: Sequenc
     steady = dict(steady) if steady is not None else steady_section(rows, perturbed_strides)
     index = np.array([r.index for r in rows])
     fig = Figure(figsize=(12.0, 10.0), dpi=DPI, layout="constrained")
-    left = ("speed_mps", "velocity_angle_deg", "trunk_angle_deg", "trunk_rate_deg_s")
-    right = ("left_leg_angle_deg", "right_leg_angle_deg", "right_leg_rate_deg_s")
+    present = rows[0].section  # the model's section keys (the one-leg models have fewer)
+    left = [k for k in ("speed_mps", "speed", "velocity_angle_deg", "trunk_angle_deg", "trunk_rate_deg_s")
+            if k in present]
+    right = [k for k in ("left_leg_angle_deg", "right_leg_angle_deg", "right_leg_rate_deg_s") if k in present]
     axes = _stride_axes(fig, 4, 2)
     style = _marker_style(len(rows))
     model_index = (index if model_prediction is not None and len(model_prediction) == len(rows)

@@ -9,7 +9,6 @@ from __future__ import annotations
 import importlib
 import sys
 from collections.abc import Callable, Sequence
-from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
@@ -20,7 +19,7 @@ from rclpy.subscription import Subscription
 from slip_msgs_py import topics
 from slip_sim.bags.errors import RecordingError
 from slip_sim.bags.writer import BagRecorder
-from slip_sim.config import ConfigError, load_config
+from slip_sim.config import ConfigError, load_config, resolve_config_path
 from slip_sim.nodes.node_main import run_node, spin_then_drain, take_all
 from slip_sim.nodes.recorder_watch import RECORDER_NODE
 
@@ -48,7 +47,7 @@ class RecorderNode(Node):
         custom: dict[str, str] = {}
         config = str(self.get_parameter("config").value)
         if config:
-            custom = {"slip_biped.config_path": config, "slip_biped.config": Path(config).read_text()}
+            custom = {"slip_biped.config_path": config, "slip_biped.config": resolve_config_path(config).read_text()}
         self.recorder = BagRecorder(output, str(self.get_parameter("storage").value), custom).__enter__()
         self.subscriptions_by_topic: dict[str, Subscription] = {}
         hardware = bool(config) and load_config(config).interface == "hardware"

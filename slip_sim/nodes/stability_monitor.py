@@ -42,7 +42,7 @@ from slip_msgs_py import topics
 from slip_sim.bags.errors import BagError
 from slip_sim.bags.reader import RunAccumulator, stored_model
 from slip_sim.bags.writer import decode_run_config, leading_stamp
-from slip_sim.config import ConfigError
+from slip_sim.config import ConfigError, resolve_config_path
 from slip_sim.nodes.node_main import run_node, spin_then_drain, take_all
 from slip_sim.nodes.recorder import RECORD_QOS, get_message
 
@@ -51,7 +51,7 @@ STATUS_NAME = "slip_biped/stability"
 DIAGNOSTIC_NAME = "slip_biped/stability_monitor"
 #: the values of a /slip/stability status (strings; '' where not estimated yet)
 STATUS_KEYS = (
-    "stride_index", "strides", "time_s", "speed_mps", "mean_speed_mps", "cost_of_transport",
+    "stride_index", "strides", "time_s", "speed_mps", "mean_speed_mps", "cost_of_transport",  # (speed: model units)
     "steady_first_stride", "steady_last_stride", "steady_speed_mps", "max_abs_eigenvalue",
     "max_abs_eigenvalue_low", "max_abs_eigenvalue_high", "eigenvalue_condition", "identifiable", "pairs",
     "perturbations", "last_recovery_strides", "skipped_messages",
@@ -84,7 +84,7 @@ class StabilityMonitorNode(Node):
             self.model = stored_model({"slip_biped.config": text})
             if self.model is None:
                 raise ConfigError(f"config {config}: not a configuration that loads")
-        self.run = RunAccumulator()
+        self.run = RunAccumulator(skip_bad_states=True)
         self.skipped: Counter[str] = Counter()
         self.taken = 0
         self.last_index: int | None = None
@@ -155,7 +155,11 @@ class StabilityMonitorNode(Node):
     def _on_run_config(self, data: bytes) -> None:
         if self.model is not None or str(self.get_parameter("config").value):
             return
-        self.model = stored_model(decode_run_config(data))
+        try:
+            self.model = stored_model(decode_run_config(data))
+        except Exception as exc:  # a configuration that does not build: analysed without a model
+            self._diagnostic(DiagnosticStatus.WARN, f"/slip/run_config unusable: {type(exc).__name__}: "
+                             f"{str(exc)[:100]}")
 
     def _skip(self, reason: str) -> None:
         self.skipped[reason] += 1
@@ -181,17 +185,22 @@ class StabilityMonitorNode(Node):
 
     def analyse(self, count: int) -> None:
         """Analyse the first ``count`` strides (those whose joint states have arrived) and publish."""
+        try:
+            self._analyse(count)
+        except Exception as exc:  # reported, never fatal
+            self._diagnostic(DiagnosticStatus.ERROR, f"analysis failed: {type(exc).__name__}: {str(exc)[:100]}")
+
+    def _analyse(self, count: int) -> None:
         from slip_sim.bags.report import analyze_run
 
+        rejected = len(self.run.rejected)
         run = self.run.run()
+        for reason in self.run.rejected[rejected:]:  # joint states the accumulator dropped
+            self._skip(reason)
         run.strides = run.strides[:count]
         if not run.strides or len(run.states) < 2:
             return
-        try:
-            result = analyze_run(run, self.model, None, self.live_bootstrap, compare=False)
-        except Exception as exc:  # reported, never fatal
-            self._diagnostic(DiagnosticStatus.ERROR, f"analysis failed: {type(exc).__name__}: {str(exc)[:100]}")
-            return
+        result = analyze_run(run, self.model, None, self.live_bootstrap, compare=False)
         self.latest = status_values(result.report, sum(self.skipped.values()))
         status = DiagnosticStatus(name=STATUS_NAME, hardware_id=self.get_name(), message=headline(self.latest))
         rm = result.report.get("return_map")
@@ -213,7 +222,11 @@ class StabilityMonitorNode(Node):
             return
         from slip_sim.bags.report import analyze_run, report_json
 
-        run = self.run.run()
+        try:
+            run = self.run.run()
+        except Exception as exc:
+            self.get_logger().error(f"{self.json_out} not written: {type(exc).__name__}: {str(exc)[:100]}")
+            return
         if not run.strides or len(run.states) < 2:
             self.get_logger().warning(f"no complete stride received; {self.json_out} not written")
             return
@@ -230,7 +243,7 @@ class StabilityMonitorNode(Node):
 
 def _read(path: str) -> str:
     try:
-        return Path(path).read_text()
+        return resolve_config_path(path).read_text()
     except OSError as exc:
         raise ConfigError(f"config {path}: {exc.strerror}") from None
 
@@ -253,7 +266,7 @@ def status_values(report: dict[str, Any], skipped: int) -> dict[str, str]:
     recoveries = report.get("recoveries", [])
     values = {
         "stride_index": last["index"], "strides": len(rows), "time_s": last["time"],
-        "speed_mps": last["section"]["speed_mps"], "mean_speed_mps": last["mean_speed"],
+        "speed_mps": next(iter(last["section"].values())), "mean_speed_mps": last["mean_speed"],
         "cost_of_transport": last["cost_of_transport"], "steady_first_stride": steady.get("first_stride"),
         "steady_last_stride": steady.get("last_stride"),
         "steady_speed_mps": steady.get("mean", {}).get("speed"),

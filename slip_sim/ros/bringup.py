@@ -175,7 +175,10 @@ class Bringup:
         except RuntimeError as exc:
             print(f"{PROG}: error: {exc}", file=sys.stderr)
             if isinstance(exc, RunEndedError) and exc.name == "recorder" and args.bag:
-                self.repair_bag(args.bag)
+                if self.segment:  # its segment is repaired with the others (finish_segments)
+                    self.set_aside(Path(args.bag).resolve() / f"segment_{self.segment:03d}")
+                else:
+                    self.repair_bag(args.bag)
             return EXIT_FAILED
         finally:
             self.finish_segments()
@@ -321,14 +324,28 @@ class Bringup:
         run = Path(self.args.bag).resolve()
         if self.segment == 0:  # the bag becomes the run directory's first segment
             moving = run.with_name(run.name + ".segment_000")
-            run.rename(moving)
-            run.mkdir()
-            moving.rename(run / f"segment_000{KILLED_SUFFIX}")
+            try:
+                if run.exists():
+                    run.rename(moving)
+                run.mkdir()
+                if moving.exists():
+                    moving.rename(run / f"segment_000{KILLED_SUFFIX}")
+            except OSError as exc:
+                raise RunEndedError(f"the recorder died and its bag {run} could not be moved aside: {exc}",
+                                    "recorder") from None
         else:
-            current = run / f"segment_{self.segment:03d}"
-            current.rename(current.with_name(current.name + KILLED_SUFFIX))
+            self.set_aside(run / f"segment_{self.segment:03d}")
         self.segment += 1
         return self.recorder_command(run / f"segment_{self.segment:03d}")
+
+    @staticmethod
+    def set_aside(segment: Path) -> None:
+        """A killed recorder's segment -> ``segment_NNN.killed`` (repaired at the end); nothing if the
+        recorder died before it made its bag."""
+        from slip_sim.bags.reader import KILLED_SUFFIX
+
+        if segment.exists():
+            segment.rename(segment.with_name(segment.name + KILLED_SUFFIX))
 
     def resume_recording(self, node: Any, recorder: Any, respawn: Any, timeout: float = 60.0) -> None:
         """Wait until the respawned recorder has matched every publisher (its report names its bag), then
@@ -373,7 +390,10 @@ class Bringup:
         for report in reports:
             index = int(report.output.name.removeprefix("segment_"))
             following = run / f"segment_{index + 1:03d}"
-            resumed = first_stamp(following, "/clock") if following.exists() else None
+            try:
+                resumed = first_stamp(following, "/clock") if following.exists() else None
+            except BagError:  # the following segment is unreadable too
+                resumed = None
             if report.last_tick_ns is None or resumed is None:
                 print(f"{PROG}: recorder {report.summary()}", file=sys.stderr)
                 continue
@@ -509,7 +529,8 @@ class Bringup:
         return summary
 
     def repair_bag(self, bag: str) -> None:
-        """The recorder died: its bag has no metadata; copy what it holds into ``BAG.repaired``."""
+        """The recorder died (one bag, never respawned): its bag has no metadata; copy what it holds into
+        ``BAG.repaired``."""
         from slip_sim.bags.errors import BagError
         from slip_sim.bags.repair import repair
 

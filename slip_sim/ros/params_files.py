@@ -1,0 +1,161 @@
+"""ROS 2 parameter files of the shipped configurations, and the table of every node's parameters, read
+from the nodes themselves.
+
+Each node a configuration runs (the simulator and its layer nodes, with their default names) is built
+in this process with ``config:=package://slip_biped/config/NAME`` and whatever else ``slip-bringup``
+gives it; its declared parameters, with their values, types, ranges and descriptions, are then read
+back. So a parameter file holds exactly what the nodes would use with the model YAML alone (the gains
+are the YAML's, converted as the nodes convert them), and the table lists what the nodes declare.
+``package://`` paths resolve in a checkout and in any install (:func:`slip_sim.config.resolve_config_path`).
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from slip_sim.config import PACKAGE_PREFIX, load_config
+from slip_sim.models.registry import MODEL_SPECS
+
+#: not written to parameter files: ROS's own, and those fixed by the executable (read-only)
+LEFT_OUT = ("use_sim_time", "start_type_description_service")
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of a bring-up: its name, its class (module:Class), the executable that runs it."""
+
+    name: str
+    node_class: str
+    executable: str
+    overrides: tuple[tuple[str, object], ...] = ()  # what slip-bringup gives it beside config
+
+
+@dataclass(frozen=True)
+class ParameterInfo:
+    name: str
+    type: str  # bool, integer, double, string, string_array, ...
+    value: Any  # None: declared without a value
+    description: str
+    range: str  # "[low, high]" or ""
+    read_only: bool
+
+
+def nodes_of(config_name: str) -> list[NodeSpec]:
+    """The nodes ``slip-bringup`` can start for a shipped configuration (every layer role it has)."""
+    from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ESTIMATOR_ROLE
+
+    config = load_config(PACKAGE_PREFIX + "config/" + config_name)
+    if MODEL_SPECS[config.model].legs == 1:
+        return [NodeSpec("slip_simulator", "slip_sim.nodes.one_leg_simulator:SlipSimulatorNode", "slip-sim"),
+                NodeSpec(DEFAULT_LAYER_NODES["real_time"], "slip_control.nodes.one_leg_real_time:SlipRealTimeNode",
+                         "slip-monopod-real-time")]
+    hardware = config.interface == "hardware"
+    nodes = [NodeSpec("slip_simulator", "slip_sim.nodes.simulator:SimulatorNode", "slip-sim"),
+             NodeSpec(DEFAULT_LAYER_NODES["real_time"], "slip_control.nodes.real_time:RealTimeNode", "slip-real-time",
+                      (("command_interface", "effort_controller"),) if hardware else ()),
+             NodeSpec(DEFAULT_LAYER_NODES["event"], "slip_control.nodes.event_layer:EventLayerNode",
+                      "slip-event-layer"),
+             NodeSpec(DEFAULT_LAYER_NODES["stride"], "slip_control.nodes.stride_layer:StrideLayerNode",
+                      "slip-stride-layer")]
+    if hardware:
+        nodes.append(NodeSpec(DEFAULT_LAYER_NODES[ESTIMATOR_ROLE], "slip_control.nodes.estimator:EstimatorNode",
+                              "slip-estimator"))
+    return nodes
+
+
+def declared_parameters(spec: NodeSpec, config_name: str, params_file: str | None = None) -> list[ParameterInfo]:
+    """Build the node ``spec`` in this process with the configuration (or with ``params_file`` alone) and
+    read back every parameter it declared, in declaration order. Uses (and shuts down) rclpy's default
+    context: call it where no other node runs (``slip-params`` does)."""
+    import rclpy
+    from rcl_interfaces.msg import ParameterType
+
+    module, _, name = spec.node_class.partition(":")
+    node_class = getattr(importlib.import_module(module), name)
+    if params_file is not None:
+        args = ["--ros-args", "-r", f"__node:={spec.name}", "--params-file", params_file]
+    else:
+        args = ["--ros-args", "-r", f"__node:={spec.name}", "-p", f"config:={PACKAGE_PREFIX}config/{config_name}",
+                *(item for key, value in spec.overrides for item in ("-p", f"{key}:={value}"))]
+    types = {getattr(ParameterType, n): n.removeprefix("PARAMETER_").lower() for n in dir(ParameterType)
+             if n.startswith("PARAMETER_")}
+    rclpy.init(args=args)  # the node classes take no arguments: each is built in a fresh default context
+    try:
+        node = node_class()
+        try:
+            found: list[ParameterInfo] = []
+            for parameter_name, parameter in node._parameters.items():
+                descriptor = node.describe_parameter(parameter_name)
+                ranges = [*descriptor.floating_point_range, *descriptor.integer_range]
+                span = f"[{ranges[0].from_value:g}, {ranges[0].to_value:g}]" if ranges else ""
+                found.append(ParameterInfo(parameter_name, types.get(descriptor.type, str(descriptor.type)),
+                                           parameter.value, descriptor.description, span, descriptor.read_only))
+            return found
+        finally:
+            node.destroy_node()  # (a simulator's controller manager with it)
+    finally:
+        rclpy.try_shutdown()
+
+
+def _yaml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ".nan"
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_yaml_value(v) for v in value) + "]"
+    return str(value)
+
+
+def params_file_text(config_name: str) -> str:
+    """The parameter file of a shipped configuration (``config/ros/STEM.params.yaml``): one
+    ``NODE: ros__parameters:`` section per node, every writable parameter with its value."""
+    stem = config_name.removesuffix(".yaml")
+    nodes = nodes_of(config_name)
+    lines = [
+        f"# ROS 2 parameters of every node of config/{config_name}, generated by `slip-params {config_name}`",
+        "# (do not edit: regenerate; the test suite checks it). Each node loads it with",
+        f"#   --ros-args --params-file config/ros/{stem}.params.yaml     (or its installed copy)",
+        f"# and `slip-bringup {config_name} --params-file FILE` gives it to every node it starts.",
+        "# Units and ranges: docs/parameters.md.",
+    ]
+    for spec in nodes:
+        lines += [f"{spec.name}:", "  ros__parameters:"]
+        for info in declared_parameters(spec, config_name):
+            if info.name in LEFT_OUT or info.read_only or info.value is None:
+                continue
+            lines.append(f"    {info.name}: {_yaml_value(info.value)}")
+    return "\n".join(lines) + "\n"
+
+
+#: the configuration each executable's defaults are listed for in the table
+TABLE_CONFIGS = ("biped_speed_regulator.yaml", "biped_hardware.yaml", "trunk_slip_case_d.yaml")
+
+
+def parameter_table(configs: Sequence[str] = TABLE_CONFIGS) -> str:
+    """Markdown: every node's parameters (name, type, default, range, description), one table per
+    executable, the defaults those of the first configuration in ``configs`` that runs it."""
+    seen: dict[str, tuple[NodeSpec, str]] = {}
+    for config_name in configs:
+        for spec in nodes_of(config_name):
+            seen.setdefault(spec.node_class, (spec, config_name))
+    out: list[str] = []
+    for spec, config_name in seen.values():
+        out += [f"### `{spec.executable}` (node `{spec.name}`)", "",
+                f"Defaults with `config:=package://slip_biped/config/{config_name}`.", "",
+                "| parameter | type | default | range | description |", "| --- | --- | --- | --- | --- |"]
+        for info in declared_parameters(spec, config_name):
+            if info.name in LEFT_OUT:
+                continue
+            default = "(none)" if info.value is None else _yaml_value(info.value).replace("|", "\\|")
+            flag = " (read-only)" if info.read_only else ""
+            description = info.description.replace("|", "\\|").replace("\n", " ")
+            out.append(f"| `{info.name}` | {info.type} | `{default}` | {info.range} | {description}{flag} |")
+        out.append("")
+    return "\n".join(out)
