@@ -40,6 +40,7 @@ setup(
             "slip-switch = slip_sim.cli.switch:main",
             "slip-record = slip_sim.nodes.recorder:main",
             "slip-stability-monitor = slip_sim.nodes.stability_monitor:main",
+            "slip-params = slip_sim.cli.params:main",
             "slip-bag = slip_sim.cli.bag:main",
             "slip-sim = slip_sim.nodes.simulator:main",
             "slip-real-time = slip_control.nodes.real_time:main",

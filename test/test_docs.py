@@ -126,9 +126,13 @@ def test_nothing_points_outside_the_repository(page: Path) -> None:
 
 
 def test_every_configuration_is_documented() -> None:
+    """Every file in config/ by name; the generated parameter files (one per configuration, by slip-params)
+    by their pattern."""
     text = (ROOT / "docs" / "configurations.md").read_text(encoding="utf-8")
     files = [p.relative_to(ROOT / "config").as_posix() for p in sorted((ROOT / "config").rglob("*.yaml"))]
-    assert files and [name for name in files if f"`{name}`" not in text] == []
+    generated = {f"ros/{p.stem}.params.yaml" for p in (ROOT / "config").glob("*.yaml")}
+    assert "`ros/<name>.params.yaml`" in text
+    assert files and [name for name in files if name not in generated and f"`{name}`" not in text] == []
 
 
 def test_every_command_is_in_the_readme() -> None:

@@ -19,7 +19,15 @@ from pathlib import Path
 from slip_sim.cli.common import OneLineParser, fail
 from slip_sim.config import ConfigError, config_dir, load_config
 from slip_sim.models.registry import MODEL_SPECS
-from slip_sim.ros.bringup import PROG, Bringup, ExtraLayer, default_layers, outside_the_run, roles_of
+from slip_sim.ros.bringup import (
+    PROG,
+    Bringup,
+    ExtraLayer,
+    check_params_file,
+    default_layers,
+    outside_the_run,
+    roles_of,
+)
 from slip_sim.ros.launch import MAX_DOMAIN_ID
 from slip_sim.ros.one_leg_bringup import ONE_LEG_ROLES, SlipBringup
 from slip_sim.ros.supervision import POLICIES, ExitPolicy
@@ -82,6 +90,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "back in if it was active; the recorder: into a new segment of the run directory, the "
                         "simulator paused meanwhile), ignore, or shutdown (end the run); repeatable. Default: "
                         "layers, estimator, monitor and recorder respawn, the simulator shuts down")
+    parser.add_argument("--params-file", default=None, metavar="FILE",
+                        help="a ROS 2 parameter file given to every node started (NODE: ros__parameters: ...; e.g. "
+                        "config/ros/<config>.params.yaml, made by slip-params); this command's own settings "
+                        "(config, period, mode) win over it")
     parser.add_argument("--monitor", action="store_true",
                         help="also start slip-stability-monitor: the bag analysis live on /slip/stability (printed "
                         "every 10 strides and in the summary), its full report written at the end to "
@@ -126,6 +138,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.domain_id is not None and not 0 <= args.domain_id <= MAX_DOMAIN_ID:  # (ROS_DOMAIN_ID: checked at start)
         fail(PROG, f"--domain-id {args.domain_id}: must be in [0, {MAX_DOMAIN_ID}]")
     one_leg = MODEL_SPECS[config.model].legs == 1  # Trunk-SLIP / actuated-SLIP: only a real-time layer
+    if args.params_file:
+        try:
+            check_params_file(args.params_file, flag="--params-file")
+        except ValueError as exc:
+            fail(PROG, str(exc))
     if args.monitor_json and not args.monitor:
         fail(PROG, "--monitor-json: needs --monitor")
     roles = ONE_LEG_ROLES if one_leg else roles_of(config)

@@ -31,16 +31,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--all", action="store_true", help="write config/ros/<stem>.params.yaml for every "
                         "shipped configuration")
     parser.add_argument("--table", action="store_true", help="the Markdown table of every node's parameters")
+    parser.add_argument("--check", action="store_true", help="exit 1 (listing them) if a checked-in parameter file "
+                        "or the docs table differs from what the nodes give now")
     parser.add_argument("--out", default=None, help="write here instead of printing (--table: replace the "
                         "generated part of that page)")
     args = parser.parse_args(argv)
-    if sum(bool(x) for x in (args.config, args.all, args.table)) != 1:
-        fail(PROG, "give one of CONFIG, --all or --table")
+    if sum(bool(x) for x in (args.config, args.all, args.table, args.check)) != 1:
+        fail(PROG, "give one of CONFIG, --all, --table or --check")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     from slip_sim.config import config_dir
     from slip_sim.ros.params_files import parameter_table, params_file_text
 
     try:
+        if args.check:
+            stale = check(config_dir(), config_dir().parent / "docs" / "parameters.md")
+            for item in stale:
+                print(f"{PROG}: out of date: {item} (regenerate: slip-params --all; slip-params --table --out "
+                      f"docs/parameters.md)", file=sys.stderr)
+            return 1 if stale else 0
         if args.table:
             text = parameter_table()
             if args.out:
@@ -63,6 +71,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, OSError) as exc:
         fail(PROG, str(exc))
     return 0
+
+
+def check(configs: Path, page: Path) -> list[str]:
+    """The checked-in files that differ from what the nodes give now."""
+    from slip_sim.ros.params_files import parameter_table, params_file_text
+
+    stale = [str(target) for path in sorted(configs.glob("*.yaml"))
+             if not (target := configs / "ros" / f"{path.stem}.params.yaml").is_file()
+             or target.read_text() != params_file_text(path.name)]
+    if page.is_file():
+        rest = page.read_text().partition(TABLE_BEGIN)[2]
+        if rest.partition(TABLE_END)[0] != f"\n\n{parameter_table()}\n":
+            stale.append(str(page))
+    return stale
 
 
 def write_table(page: Path, table: str) -> None:

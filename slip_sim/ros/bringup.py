@@ -63,20 +63,22 @@ class ExtraLayer:
         return cls(role, name, str(Path(params).resolve()) if params else None)
 
 
-def check_params_file(path: str, node: str) -> None:
-    """A ROS 2 parameter file with a ``ros__parameters`` section for ``node`` (or ``/**``); ValueError if not."""
+def check_params_file(path: str, node: str | None = None, flag: str = "--layer parameter file") -> None:
+    """A ROS 2 parameter file with a ``ros__parameters`` section for ``node`` (or ``/**``; None: for any
+    node); ValueError (one line, naming ``flag``) if not."""
     import yaml
 
     try:
         data = yaml.safe_load(Path(path).read_text())
     except (OSError, yaml.YAMLError) as exc:
-        raise ValueError(f"--layer parameter file {path}: {type(exc).__name__}: {str(exc).splitlines()[0]}") from None
-    keys = [k for k in (node, f"/{node}", "/**") if isinstance(data, dict) and isinstance(data.get(k), dict)
-            and "ros__parameters" in data[k]]
+        raise ValueError(f"{flag} {path}: {type(exc).__name__}: {str(exc).splitlines()[0]}") from None
+    sections = [k for k, v in data.items() if isinstance(v, dict) and "ros__parameters" in v] if isinstance(
+        data, dict) else []
+    keys = [k for k in sections if node is None or k in (node, f"/{node}", "/**")]
     if not keys:
+        where = f"'{node}:' (or '/**:')" if node else "node"
         found = sorted(data) if isinstance(data, dict) else []
-        raise ValueError(f"--layer parameter file {path}: no '{node}:' (or '/**:') section with ros__parameters "
-                         f"(it has {found or 'none'})")
+        raise ValueError(f"{flag} {path}: no {where} section with ros__parameters (it has {found or 'none'})")
 
 
 @dataclass
@@ -193,9 +195,13 @@ class Bringup:
         args = self.args
         sim_params = {"control_period": float(args.period), "wait_for_recorder": not args.no_record,
                       "mode": args.mode, **self.schedule_parameter()}
-        start_system(group, self.path, self.layers, sim_params)
+        start_system(group, self.path, self.layers, sim_params, self.params_file())
         self.start_extra_layers(group)
         self.start_monitor(group)
+
+    def params_file(self) -> str | None:
+        """``--params-file``: the ROS 2 parameter file every node is started with (absolute)."""
+        return str(Path(self.args.params_file).resolve()) if self.args.params_file else None
 
     def start_monitor(self, group: Any) -> None:
         """``--monitor``: the stability monitor (stopped first with the recorder, so it drains its queues)."""

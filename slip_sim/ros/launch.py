@@ -99,10 +99,11 @@ def node_command(module: str, name: str | None = None, parameters: Mapping[str, 
 
 def start_system(
     group: ProcessGroup, config: str | Path, roles: Sequence[str] | None = None,
-    simulator_parameters: Mapping[str, object] | None = None,
+    simulator_parameters: Mapping[str, object] | None = None, params_file: str | None = None,
 ) -> None:
     """Start the simulator and the layer nodes of ``roles`` (default: all), each with its default node
-    name (:data:`slip_sim.nodes.switching.DEFAULT_LAYER_NODES`) and ``config`` for its defaults.
+    name (:data:`slip_sim.nodes.switching.DEFAULT_LAYER_NODES`) and ``config`` for its defaults
+    (``params_file``: given to every node first; the ``-p`` settings here win over it).
 
     With ``interface: hardware`` in ``config`` all roles include the estimator (given the simulator's
     ``control_period`` and ``mode``), and the real-time layer sends to ``/effort_controller/commands``."""
@@ -116,9 +117,9 @@ def start_system(
     if hardware:
         layer_parameters = {"real_time": {"command_interface": "effort_controller"}, ESTIMATOR_ROLE: {
             key: parameters[key] for key in ("control_period", "mode") if key in parameters}}
-    group.start("simulator", node_command(NODE_MODULES["simulator"], parameters=parameters))
+    group.start("simulator", node_command(NODE_MODULES["simulator"], parameters=parameters, params_file=params_file))
     for role in roles if roles is not None else (*ROLES, *((ESTIMATOR_ROLE,) if hardware else ())):
-        group.start(role, node_command(NODE_MODULES[role], name=DEFAULT_LAYER_NODES[role],
+        group.start(role, node_command(NODE_MODULES[role], name=DEFAULT_LAYER_NODES[role], params_file=params_file,
                                        parameters={"config": str(config), **layer_parameters.get(role, {})}))
 
 

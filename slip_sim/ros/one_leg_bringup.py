@@ -70,11 +70,13 @@ class SlipBringup(Bringup):
 
         group.start("simulator", node_command("slip_sim.nodes.simulator", parameters={
             "config": str(self.path), "control_period": float(self.args.period),
-            "wait_for_recorder": not self.args.no_record, **self.schedule_parameter()}))
+            "wait_for_recorder": not self.args.no_record, **self.schedule_parameter()},
+            params_file=self.params_file()))
         self.start_monitor(group)
         if self.layers:
             group.start("real_time", node_command(self.layer_module("real_time"), name="slip_real_time",
-                                                  parameters={"config": str(self.path)}))
+                                                  parameters={"config": str(self.path)},
+                                                  params_file=self.params_file()))
         self.start_extra_layers(group)
 
     def layer_module(self, role: str) -> str:

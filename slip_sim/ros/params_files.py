@@ -20,8 +20,10 @@ from typing import Any
 from slip_sim.config import PACKAGE_PREFIX, load_config
 from slip_sim.models.registry import MODEL_SPECS
 
-#: not written to parameter files: ROS's own, and those fixed by the executable (read-only)
+#: not in the tables and files: ROS's own
 LEFT_OUT = ("use_sim_time", "start_type_description_service")
+#: not written to parameter files: fixed by the executable (a layer's role)
+FIXED = ("role",)
 
 
 @dataclass(frozen=True)
@@ -115,7 +117,8 @@ def _yaml_value(value: Any) -> str:
 
 def params_file_text(config_name: str) -> str:
     """The parameter file of a shipped configuration (``config/ros/STEM.params.yaml``): one
-    ``NODE: ros__parameters:`` section per node, every writable parameter with its value."""
+    ``NODE: ros__parameters:`` section per node, every parameter with a value (the executable's role
+    left out)."""
     stem = config_name.removesuffix(".yaml")
     nodes = nodes_of(config_name)
     lines = [
@@ -128,8 +131,8 @@ def params_file_text(config_name: str) -> str:
     for spec in nodes:
         lines += [f"{spec.name}:", "  ros__parameters:"]
         for info in declared_parameters(spec, config_name):
-            if info.name in LEFT_OUT or info.read_only or info.value is None:
-                continue
+            if info.name in LEFT_OUT or info.name in FIXED or info.value is None:
+                continue  # (read-only ones are kept: a file may set them at start, e.g. command_interface)
             lines.append(f"    {info.name}: {_yaml_value(info.value)}")
     return "\n".join(lines) + "\n"
 
@@ -154,7 +157,7 @@ def parameter_table(configs: Sequence[str] = TABLE_CONFIGS) -> str:
             if info.name in LEFT_OUT:
                 continue
             default = "(none)" if info.value is None else _yaml_value(info.value).replace("|", "\\|")
-            flag = " (read-only)" if info.read_only else ""
+            flag = " (read-only: set at start only)" if info.read_only and "read-only" not in info.description else ""
             description = info.description.replace("|", "\\|").replace("\n", " ")
             out.append(f"| `{info.name}` | {info.type} | `{default}` | {info.range} | {description}{flag} |")
         out.append("")
