@@ -15,6 +15,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/ros", glob("config/ros/*.yaml")),
+        (f"share/{PACKAGE}/config/foxglove", glob("config/foxglove/*.json")),
     ],
     python_requires=">=3.10",
     # what the package needs to import and run, as lower bounds (requirements.txt is the exact, tested lock;
@@ -22,7 +23,7 @@ setup(
     install_requires=[
         "ros-jazzy-rclpy[fastrtps]>=7.1", "ros-jazzy-common-interfaces>=5.3", "numpy>=2.0", "scipy>=1.13",
         "rosbags>=0.10", "pyyaml>=6.0", "matplotlib>=3.8", "pillow>=10.0", "numba>=0.60", "dask>=2024.1",
-        "distributed>=2024.1", "mcap>=1.1",
+        "distributed>=2024.1", "mcap>=1.1", "foxglove-sdk>=0.30",
     ],
     zip_safe=True,
     maintainer="slip_biped maintainers",
@@ -41,6 +42,7 @@ setup(
             "slip-record = slip_sim.nodes.recorder:main",
             "slip-stability-monitor = slip_sim.nodes.stability_monitor:main",
             "slip-params = slip_sim.cli.params:main",
+            "slip-live-view = slip_sim.nodes.live_view:main",
             "slip-bag = slip_sim.cli.bag:main",
             "slip-sim = slip_sim.nodes.simulator:main",
             "slip-real-time = slip_control.nodes.real_time:main",

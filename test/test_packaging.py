@@ -63,6 +63,13 @@ def test_a_colcon_build_gives_the_ros2_run_layout(tmp_path: Path) -> None:
     imported = subprocess.run([sys.executable, "-c", "import slip_sim; print(slip_sim.__file__)"],
                               capture_output=True, text=True, cwd=tmp_path, timeout=120, env=env)
     assert imported.stdout.strip().startswith(str(site)), imported.stdout + imported.stderr  # the installed copy
+    # package:// configurations resolve in the install (found through AMENT_PREFIX_PATH, as `source
+    # install/setup.bash` sets it)
+    lookup = ("from slip_sim.config import config_dir, load_config\n"
+              "print(config_dir(), load_config('package://slip_biped/config/trunk_slip_case_d.yaml').model)")
+    found = subprocess.run([sys.executable, "-c", lookup], capture_output=True, text=True, cwd=tmp_path,
+                           timeout=120, env={**env, "AMENT_PREFIX_PATH": str(prefix)})
+    assert found.stdout.split() == [str(share / "config"), "trunk-slip"], found.stdout + found.stderr
 
 
 def test_setup_cfg_has_the_ament_python_script_dirs() -> None:

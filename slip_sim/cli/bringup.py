@@ -94,6 +94,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="a ROS 2 parameter file given to every node started (NODE: ros__parameters: ...; e.g. "
                         "config/ros/<config>.params.yaml, made by slip-params); this command's own settings "
                         "(config, period, mode) win over it")
+    parser.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None, metavar="PORT",
+                        help="also start slip-live-view: a Foxglove WebSocket server on localhost:PORT (default "
+                        "8765) streaming the stick figure, states, events, layer switches and stability; open "
+                        "it in the Foxglove app with the layout config/foxglove/slip_biped.layout.json")
     parser.add_argument("--monitor", action="store_true",
                         help="also start slip-stability-monitor: the bag analysis live on /slip/stability (printed "
                         "every 10 strides and in the summary), its full report written at the end to "
@@ -143,6 +147,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             check_params_file(args.params_file, flag="--params-file")
         except ValueError as exc:
             fail(PROG, str(exc))
+    if args.foxglove is not None and not 1 <= args.foxglove <= 65535:
+        fail(PROG, f"--foxglove {args.foxglove}: a TCP port in [1, 65535]")
     if args.monitor_json and not args.monitor:
         fail(PROG, "--monitor-json: needs --monitor")
     roles = ONE_LEG_ROLES if one_leg else roles_of(config)

@@ -37,6 +37,8 @@ RECORDER_MATCH_WAIT = 3.0
 #: the stability monitor's process (``--monitor``): respawned like a layer, but not switched (a respawned
 #: one starts its analysis afresh)
 MONITOR = "stability_monitor"
+#: the live view's process (``--foxglove``): respawned, not switched
+LIVE_VIEW = "live_view"
 #: a ROS node name (no namespace)
 NODE_NAME_PATTERN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -204,13 +206,20 @@ class Bringup:
         return str(Path(self.args.params_file).resolve()) if self.args.params_file else None
 
     def start_monitor(self, group: Any) -> None:
-        """``--monitor``: the stability monitor (stopped first with the recorder, so it drains its queues)."""
+        """``--monitor``: the stability monitor (stopped first with the recorder, so it drains its queues);
+        ``--foxglove``: the live view."""
         from slip_sim.ros.launch import node_command
 
         group.stop_first = ("recorder", MONITOR)
         if self.args.monitor:
             group.start(MONITOR, node_command("slip_sim.nodes.stability_monitor", parameters={
                 "config": str(self.path), "json_out": str(self.monitor_json()), "summary_every": 0}))
+        if self.args.foxglove is not None:
+            group.start(LIVE_VIEW, node_command("slip_sim.nodes.live_view", parameters={"port": self.args.foxglove}))
+            if not self.args.quiet:
+                print(f"{PROG}: live view: in the Foxglove app, open a Foxglove WebSocket connection to "
+                      f"ws://localhost:{self.args.foxglove} (layout: config/foxglove/slip_biped.layout.json)",
+                      flush=True)
 
     def monitor_json(self) -> Path:
         """Where the stability monitor writes its report."""
@@ -572,7 +581,7 @@ class Bringup:
         listed = {s.name: {kv.key: kv.value for kv in s.values} for s in watch.latest or ()}
         active = [name for name, values in listed.items() if values.get("active") == "true"]
         for respawn in supervisor.check(active):
-            if respawn.name == MONITOR:
+            if respawn.name in (MONITOR, LIVE_VIEW):
                 respawn.back_at = respawn.restarted_at
             report(DiagnosticStatus.WARN, f"node process {respawn.name} exited ({respawn.exit_code}); respawned "
                    f"as PID {respawn.pid} ({sum(r.name == respawn.name for r in supervisor.respawns)} of at most "

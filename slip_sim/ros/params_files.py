@@ -81,7 +81,8 @@ def declared_parameters(spec: NodeSpec, config_name: str, params_file: str | Non
     if params_file is not None:
         args = ["--ros-args", "-r", f"__node:={spec.name}", "--params-file", params_file]
     else:
-        args = ["--ros-args", "-r", f"__node:={spec.name}", "-p", f"config:={PACKAGE_PREFIX}config/{config_name}",
+        given = ["-p", f"config:={PACKAGE_PREFIX}config/{config_name}"] if config_name else []  # "": none
+        args = ["--ros-args", "-r", f"__node:={spec.name}", *given,
                 *(item for key, value in spec.overrides for item in ("-p", f"{key}:={value}"))]
     types = {getattr(ParameterType, n): n.removeprefix("PARAMETER_").lower() for n in dir(ParameterType)
              if n.startswith("PARAMETER_")}
@@ -141,6 +142,15 @@ def params_file_text(config_name: str) -> str:
 TABLE_CONFIGS = ("biped_speed_regulator.yaml", "biped_hardware.yaml", "trunk_slip_case_d.yaml")
 
 
+#: the nodes beside a configuration's (``slip-bringup --monitor``, ``--foxglove``), in the table only (the
+#: live view's port 0 here: any free one, the server is started to read the parameters)
+OTHER_NODES = (
+    NodeSpec("slip_stability_monitor", "slip_sim.nodes.stability_monitor:StabilityMonitorNode",
+             "slip-stability-monitor"),
+    NodeSpec("slip_live_view", "slip_sim.nodes.live_view:LiveViewNode", "slip-live-view", (("port", 0),)),
+)
+
+
 def parameter_table(configs: Sequence[str] = TABLE_CONFIGS) -> str:
     """Markdown: every node's parameters (name, type, default, range, description), one table per
     executable, the defaults those of the first configuration in ``configs`` that runs it."""
@@ -148,10 +158,13 @@ def parameter_table(configs: Sequence[str] = TABLE_CONFIGS) -> str:
     for config_name in configs:
         for spec in nodes_of(config_name):
             seen.setdefault(spec.node_class, (spec, config_name))
+    for spec in OTHER_NODES:
+        seen[spec.node_class] = (spec, "")
     out: list[str] = []
     for spec, config_name in seen.values():
-        out += [f"### `{spec.executable}` (node `{spec.name}`)", "",
-                f"Defaults with `config:=package://slip_biped/config/{config_name}`.", "",
+        given = ", ".join([*([f"`config:=package://slip_biped/config/{config_name}`"] if config_name else []),
+                           *(f"`{key}:={value}`" for key, value in spec.overrides)]) or "nothing"
+        out += [f"### `{spec.executable}` (node `{spec.name}`)", "", f"Defaults with {given} given.", "",
                 "| parameter | type | default | range | description |", "| --- | --- | --- | --- | --- |"]
         for info in declared_parameters(spec, config_name):
             if info.name in LEFT_OUT:

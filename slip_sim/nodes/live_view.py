@@ -1,0 +1,116 @@
+"""``slip-live-view``: the running system in Foxglove, for people without RViz.
+
+A Foxglove WebSocket server (foxglove-sdk; default ``ws://127.0.0.1:8765``) beside the ROS graph. The node
+subscribes raw to the stick figure (``/slip/markers``), the states (``/slip/joint_states``, forwarded at
+most ``state_rate`` times per sim second), the events, the layer switches (``/slip/active_layers``,
+``/diagnostics``) and the stability monitor's ``/slip/stability``, and forwards each message's bytes
+unchanged: every channel is ``cdr`` with its ROS 2 message definition as a ``ros2msg`` schema, so the
+Foxglove app decodes them as it decodes a bag. Log times are the messages' sim-time stamps (the
+latest ``/slip/joint_states`` stamp for unstamped types).
+
+Open https://app.foxglove.dev (or the desktop app), *Open connection*, *Foxglove WebSocket*,
+``ws://localhost:8765``, and import the layout ``config/foxglove/slip_biped.layout.json``
+(docs/runtime.md#live-view-foxglove).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+
+from slip_msgs_py import topics
+from slip_sim.bags.writer import STAMPED_TYPES, first_marker_stamp, leading_stamp
+from slip_sim.config import ConfigError
+from slip_sim.nodes.node_main import run_node
+from slip_sim.nodes.recorder import get_message
+
+NODE_NAME = "slip_live_view"
+#: what is forwarded (the states thinned to ``state_rate``)
+FORWARDED = (topics.MARKERS, topics.JOINT_STATES, *topics.EVENT_TOPICS.values(), topics.ACTIVE_LAYERS,
+             topics.DIAGNOSTICS, topics.STABILITY)
+
+
+def ros2msg_schema(msgtype: str) -> Any:
+    """The foxglove Schema of a ROS 2 message type (its definition, as bags store it)."""
+    import foxglove
+    from rosbags.typesys import Stores, get_typestore
+
+    text, _ = get_typestore(Stores.ROS2_JAZZY).generate_msgdef(msgtype)
+    return foxglove.Schema(name=msgtype, encoding="ros2msg", data=text.encode())
+
+
+class LiveViewNode(Node):
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        import foxglove
+
+        self.declare_parameter("port", 8765, ParameterDescriptor(
+            description="the WebSocket server's TCP port (default 8765; 0: any free one)"))
+        self.declare_parameter("host", "127.0.0.1", ParameterDescriptor(
+            description="the address it listens on (0.0.0.0: every interface; traffic then leaves the machine)"))
+        self.declare_parameter("state_rate", 50.0, ParameterDescriptor(
+            description="/slip/joint_states forwarded at most this many times per sim second (0: every one)"))
+        port = int(self.get_parameter("port").value)
+        rate = float(self.get_parameter("state_rate").value)
+        if not 0 <= port <= 65535 or rate < 0:
+            raise ConfigError(f"port={port} must be in [0, 65535] and state_rate={rate} >= 0")
+        self.state_every_ns = int(1e9 / rate) if rate > 0 else 0
+        self.next_state_ns = 0
+        self.latest_ns = 0
+        self.forwarded = 0
+        try:
+            self.server = foxglove.start_server(name="slip_biped", host=str(self.get_parameter("host").value),
+                                                port=port)
+        except Exception as exc:  # the port in use, a bad host: one line
+            raise ConfigError(f"cannot start the Foxglove server on port {port}: {exc}") from None
+        self.channels: dict[str, Any] = {}
+        for topic in FORWARDED:
+            self.channels[topic.name] = foxglove.Channel(topic.name, schema=ros2msg_schema(topic.type_name),
+                                                         message_encoding="cdr")
+            qos: QoSProfile = topics.LATCHED if topic.latched else topics.RELIABLE
+            self.create_subscription(get_message(topic.type_name), topic.name, self._forwarder(topic.name,
+                                     topic.type_name), qos, raw=True)
+        self.get_logger().info(f"Foxglove WebSocket server on ws://{self.get_parameter('host').value}:"
+                               f"{self.server.port}")
+
+    def _forwarder(self, topic: str, msgtype: str) -> Callable[[bytes], None]:
+        channel = self.channels[topic]
+        states = topic == topics.JOINT_STATES.name
+
+        def forward(data: bytes) -> None:
+            stamp = (leading_stamp(data) if msgtype in STAMPED_TYPES
+                     else first_marker_stamp(data) if msgtype == topics.MARKERS.type_name else None)
+            if stamp is None:
+                stamp = self.latest_ns
+            if states:
+                self.latest_ns = max(self.latest_ns, stamp)
+                if stamp < self.next_state_ns:
+                    return
+                self.next_state_ns = stamp + self.state_every_ns
+            channel.log(bytes(data), log_time=stamp)
+            self.forwarded += 1
+
+        return forward
+
+    def stop(self) -> None:
+        self.server.stop()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from slip_sim.nodes.node_main import spin_with
+
+    def spin(node: LiveViewNode) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+
+        spin_with(SingleThreadedExecutor(), node)
+
+    return run_node("slip-live-view", LiveViewNode, spin, (ConfigError,), argv, LiveViewNode.stop)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
