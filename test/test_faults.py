@@ -4,6 +4,7 @@ and replaced, bring-up stopped by SIGTERM, a fall ending the run or reset."""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -170,6 +171,12 @@ def test_a_fall_ends_the_run_cleanly_or_resets(tmp_path: Path, on_fall: str) -> 
     if on_fall == "stop":
         assert proc.returncode == 1 and "FALL" in out
         assert strides == 2
+        # the summary and slip-bag info name the stride and the simulator's reason
+        summary = re.search(r"FALL: fell at t=[\d.]+ s in stride (\d+) \((.+)\)", out)
+        assert summary and int(summary.group(1)) >= 2 and summary.group(2).split(": ")[-1] in wire.FALL_REASONS, out
+        info = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "info", str(bag)], capture_output=True,
+                              text=True, cwd=ROOT, timeout=60)
+        assert f"in stride {summary.group(1)}: {summary.group(2)}" in info.stdout, info.stdout
     else:
         assert proc.returncode == 0 and "falls: " in out
         assert strides >= 4

@@ -28,6 +28,8 @@ from slip_sim.bags.topics import (
     CONFIG_KEY,
     CONFIG_PATH_KEY,
     DIAGNOSTICS_TOPIC,
+    FALL_PREFIX,
+    FALL_TOPIC,
     STATE_TYPE,
     STATES_TOPIC,
     STRIDE_REFERENCES_TOPIC,
@@ -187,6 +189,35 @@ class BagInfo:
     switches: list[LayerSwitch]
     #: the segment bags of a run directory (a respawned recorder), in order; empty for one bag
     segments: list[str] = field(default_factory=list)
+    falls: list[Fall] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Fall:
+    """A fall event, with its stride and the simulator's reason."""
+
+    time: float  # sim s (or the model's unit)
+    stride_index: int  # the stride it fell in (strides completed before)
+    reason: str  # the simulator's text ("left stance: hip too low"), from /diagnostics; "" if not recorded
+
+
+def _falls(reader: Any, diagnostics: list[Any]) -> list[Fall]:
+    """The fall events of a bag, each with the reason reported on /diagnostics closest in time (1 s)."""
+    events = [c for c in reader.connections if c.topic == FALL_TOPIC]
+    if not events:
+        return []
+    reports = [(timestamp, str(status.message).removeprefix(FALL_PREFIX))
+               for connection, timestamp, raw in (reader.messages(connections=diagnostics) if diagnostics else ())
+               for status in reader.deserialize(raw, connection.msgtype).status
+               if str(status.message).startswith(FALL_PREFIX)]
+    found: list[Fall] = []
+    for connection, timestamp, raw in reader.messages(connections=events):
+        msg = reader.deserialize(raw, connection.msgtype)
+        names = list(msg.name)
+        stride = int(msg.position[names.index("stride_index")]) if "stride_index" in names else -1
+        near = [(abs(t - timestamp), text) for t, text in reports if abs(t - timestamp) <= 1_000_000_000]
+        found.append(Fall(timestamp * 1e-9, stride, min(near)[1] if near else ""))
+    return found
 
 
 def bag_info(path: str) -> BagInfo:
@@ -207,12 +238,13 @@ def bag_info(path: str) -> BagInfo:
                         for status in reader.deserialize(raw, connection.msgtype).status  # type: ignore[attr-defined]
                         if status.name == SWITCH_STATUS and any(kv.key == "tick" for kv in status.values)
                         ] if diagnostics else []  # messages(connections=[]) would read every connection
+            falls = _falls(reader, diagnostics)
         except Exception as exc:  # a truncated file surfaces mid-iteration
             raise BagError(f"{path}: {ACTIVE_LAYERS_TOPIC} or {DIAGNOSTICS_TOPIC} unreadable "
                            f"({type(exc).__name__}: {str(exc)[:80]}); try slip-bag repair") from None
         return BagInfo(path, reader.duration, reader.start_time, reader.end_time, reader.message_count,
                        stored_config(path).get(CONFIG_PATH_KEY), topics, active, switches,
-                       [p.name for p in segments(path)] if is_run_directory(Path(path)) else [])
+                       [p.name for p in segments(path)] if is_run_directory(Path(path)) else [], falls)
     finally:
         reader.close()
 

@@ -37,6 +37,8 @@ def info(path: str) -> None:
     print(f"configuration: {found.config_path if found.config_path is not None else '(not stored)'}")
     if found.segments:
         print(f"segments: {len(found.segments)} ({', '.join(found.segments)}; the recorder was respawned)")
+    for fall in found.falls:
+        print(f"FALL at t={fall.time:.3f} in stride {fall.stride_index}: {fall.reason or '(reason not recorded)'}")
     print("topics:")
     for topic in found.topics:
         print(f"  {topic.topic:36s} {topic.msgtype:40s} {topic.count:8d}")

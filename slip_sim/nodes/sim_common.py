@@ -35,6 +35,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import topics
+from slip_sim.bags.topics import FALL_PREFIX
 from slip_sim.config import ConfigError, ModelConfig, load_config
 from slip_sim.nodes.recorder_watch import RecorderWatch
 from slip_sim.nodes.switching import (
@@ -290,7 +291,7 @@ class SimulatorBase(Node):
 
     def _report_fall(self, event: PlantEvent) -> None:
         self.get_logger().warning(f"fall at t={event.time:.4f}{self.TIME_UNIT}: {event.reason}")
-        self._diagnostic(DiagnosticStatus.ERROR, f"fall: {event.reason}", time=event.time)
+        self._diagnostic(DiagnosticStatus.ERROR, f"{FALL_PREFIX}{event.reason}", time=event.time)
 
     # --------------------------------------------------------------------------- services
     def _on_switch(self, request: SetParameters.Request, response: SetParameters.Response) -> SetParameters.Response:

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Generic, TypeVar
 
+from slip_sim.bags.topics import FALL_PREFIX
 from slip_sim.errors import EXIT_FAILED, EXIT_USAGE
 from slip_sim.ros.supervision import ExitPolicy, RunEndedError, Supervisor
 
@@ -106,6 +107,7 @@ class RunSummary(Generic[Row]):
     wall: float = 0.0
     switches: int = 0  # switch reports seen (the initial activation included)
     respawns: list[Any] = field(default_factory=list)  # supervision.Respawn, one per restart
+    fall_reason: str = ""  # the simulator's text of the last fall's reason (its /diagnostics report)
     stability: str = ""  # the stability monitor's last headline (--monitor)
     stability_strides: int = 0  # and the strides it covers
 
@@ -480,13 +482,18 @@ class Bringup:
                     print(self.format_row(row), flush=True)
 
             def on_fall(msg: JointState) -> None:
-                summary.fall = f"fell at t={wire.stamp_ns(msg.header.stamp) * 1e-9:.3f}{self.TIME_UNIT}"
+                names = list(msg.name)
+                stride = int(msg.position[names.index("stride_index")]) if "stride_index" in names else None
+                summary.fall = (f"fell at t={wire.stamp_ns(msg.header.stamp) * 1e-9:.3f}{self.TIME_UNIT}"
+                                + (f" in stride {stride}" if stride is not None else ""))
                 summary.falls += 1
 
             own_activation = [True]  # the first switch report answers the activation above (in the banner)
 
             def on_diagnostics(msg: DiagnosticArray) -> None:
                 for status in msg.status:
+                    if status.message.startswith(FALL_PREFIX):  # the simulator's text of the fall's reason
+                        summary.fall_reason = status.message.removeprefix(FALL_PREFIX)
                     if status.name != topics.SWITCH_STATUS:
                         continue
                     summary.switches += 1
@@ -632,7 +639,7 @@ class Bringup:
         print(f"  mean speed over the last {len(last)} strides: {v_avg:.4f}{self.SPEED_UNIT}; "
               f"last section {self.section_text(rows[-1])}")
         if summary.fall:
-            print(f"  FALL: {summary.fall}")
+            print(f"  FALL: {summary.fall}" + (f" ({summary.fall_reason})" if summary.fall_reason else ""))
         if summary.falls and self.resets_after_fall():
             print(f"  falls: {summary.falls}, each followed by a reset to the initial state")
         for r in summary.respawns:
