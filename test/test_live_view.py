@@ -88,8 +88,13 @@ def test_a_foxglove_client_receives_the_live_run(tmp_path: Path) -> None:
     try:
         channels, received = asyncio.run(_receive(port, time.monotonic() + 120))
     finally:
-        os.killpg(proc.pid, signal.SIGINT)
-        out, _ = proc.communicate(timeout=60)
+        # SIGTERM stops bring-up like Ctrl-C, also where SIGINT is ignored (a test run started in the background)
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            out, _ = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            raise
     assert f"ws://localhost:{port}" in out, out
     for topic in WANTED:
         assert channels[topic]["encoding"] == "cdr" and channels[topic]["schemaEncoding"] == "ros2msg", channels[topic]
