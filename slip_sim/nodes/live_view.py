@@ -22,11 +22,12 @@ from typing import Any
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from rclpy.subscription import Subscription
 
 from slip_msgs_py import topics
 from slip_sim.bags.writer import STAMPED_TYPES, first_marker_stamp, leading_stamp
 from slip_sim.config import ConfigError
-from slip_sim.nodes.node_main import run_node
+from slip_sim.nodes.node_main import run_node, spin_then_drain, take_all
 from slip_sim.nodes.recorder import get_message
 
 NODE_NAME = "slip_live_view"
@@ -69,14 +70,24 @@ class LiveViewNode(Node):
         except Exception as exc:  # the port in use, a bad host: one line
             raise ConfigError(f"cannot start the Foxglove server on port {port}: {exc}") from None
         self.channels: dict[str, Any] = {}
+        self.forwarders: dict[str, Callable[[bytes], None]] = {}
+        self.subscriptions_by_topic: dict[str, Subscription] = {}
         for topic in FORWARDED:
             self.channels[topic.name] = foxglove.Channel(topic.name, schema=ros2msg_schema(topic.type_name),
                                                          message_encoding="cdr")
+            self.forwarders[topic.name] = self._forwarder(topic.name, topic.type_name)
             qos: QoSProfile = topics.LATCHED if topic.latched else topics.RELIABLE
-            self.create_subscription(get_message(topic.type_name), topic.name, self._forwarder(topic.name,
-                                     topic.type_name), qos, raw=True)
+            self.subscriptions_by_topic[topic.name] = self.create_subscription(
+                get_message(topic.type_name), topic.name, self._receiver(topic.name), qos, raw=True)
         self.get_logger().info(f"Foxglove WebSocket server on ws://{self.get_parameter('host').value}:"
                                f"{self.server.port}")
+
+    def _receiver(self, topic: str) -> Callable[[bytes], None]:
+        def receive(data: bytes) -> None:
+            self.forwarders[topic](data)
+            take_all(self.subscriptions_by_topic, lambda name, raw: self.forwarders[name](raw))  # one wakeup each batch
+
+        return receive
 
     def _forwarder(self, topic: str, msgtype: str) -> Callable[[bytes], None]:
         channel = self.channels[topic]
@@ -102,14 +113,8 @@ class LiveViewNode(Node):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from slip_sim.nodes.node_main import spin_with
-
-    def spin(node: LiveViewNode) -> None:
-        from rclpy.executors import SingleThreadedExecutor
-
-        spin_with(SingleThreadedExecutor(), node)
-
-    return run_node("slip-live-view", LiveViewNode, spin, (ConfigError,), argv, LiveViewNode.stop)
+    return run_node("slip-live-view", LiveViewNode, lambda node: spin_then_drain(node, lambda: node.forwarded, 0.1),
+                    (ConfigError,), argv, LiveViewNode.stop, own_signals=True)
 
 
 if __name__ == "__main__":
