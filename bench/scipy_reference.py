@@ -67,13 +67,13 @@ def actuated_stride_map(sim: am.ActuatedSlip) -> Callable[[Vector], StrideResult
             (
                 ("liftoff", lambda t, y: am.vertical_ground_force(y, torque, 0.0, k, c)),
                 ("fall", lambda t, y: y[1] - 1e-3),
-                ("fall", lambda t, y: math.pi - 1e-3 - am.leg_angle(y, 0.0)),
+                ("fall", lambda t, y: math.pi - 1e-3 - am.leg_angle(y, 0.0, 0.0)),
             ),
             max_time,
         )
         if ev != "liftoff":
             return StrideResult(nan, True, f"stance ended by {ev}", t, math.nan, math.nan)
-        work = torque * (am.leg_angle(y, 0.0) - beta)
+        work = torque * (am.leg_angle(y, 0.0, 0.0) - beta)
         t, y1, ev = _phase(
             lambda t, y: am.flight_rhs(y), t, y,
             (("touchdown", lambda t, y: y[1] - math.sin(beta)), ("fall", lambda t, y: y[1])),

@@ -33,7 +33,8 @@ time plus ``event_leg`` (0 left, 1 right), ``stride_index`` and, on ``/slip/even
 ``stride_time`` (s), ``stride_length`` (m), ``mean_speed`` (m/s), ``hip_work`` (J) and the perturbation
 applied at this section (``perturbation_speed`` m/s, ``perturbation_trunk_angle`` rad,
 ``perturbation_trunk_rate`` rad/s; zeros when none): the section state in the message includes it, so
-``state - perturbation`` is where the unperturbed stride map took the robot.
+``state - perturbation`` is where the unperturbed stride map took the robot; ``ground_step`` (m, + up)
+is a step put into the ground at this section's foot (the next touchdowns land on the new level).
 """
 
 from __future__ import annotations
@@ -58,7 +59,9 @@ INDEX = {name: i for i, name in enumerate(STATE_NAMES)}
 COMMAND_NAMES = ("left_hip", "right_hip")
 REFERENCE_NAMES = ("trunk_reference", "landing_angle_reference", "desired_speed")
 PERTURBATION_FIELDS = ("perturbation_speed", "perturbation_trunk_angle", "perturbation_trunk_rate")
-STRIDE_FIELDS = ("stride_time", "stride_length", "mean_speed", "hip_work", *PERTURBATION_FIELDS)
+#: the step put into the ground at this section's foot (m, + up; leg lengths in actuated-SLIP), 0 if none
+GROUND_STEP_FIELD = "ground_step"
+STRIDE_FIELDS = ("stride_time", "stride_length", "mean_speed", "hip_work", *PERTURBATION_FIELDS, GROUND_STEP_FIELD)
 #: ``fall_reason`` of a fall event (the plant's reason text is also in the /diagnostics message)
 FALL_REASONS = {"hip too low": 1.0, "trunk beyond 90 deg": 2.0, "left leg angle out of range": 3.0,
                 "right leg angle out of range": 4.0, "phase timeout": 5.0}
@@ -219,10 +222,11 @@ def reference_update(stamp: Time, values: Mapping[str, float]) -> JointState:
 
 
 def stride_fields(stride_time: float, stride_length: float, mean_speed: float, hip_work: float,
-                  perturbation: Sequence[float] = (0.0, 0.0, 0.0)) -> dict[str, float]:
+                  perturbation: Sequence[float] = (0.0, 0.0, 0.0), ground_step: float = 0.0) -> dict[str, float]:
     """The extra fields of a stride event message (:data:`STRIDE_FIELDS`)."""
     return {"stride_time": stride_time, "stride_length": stride_length, "mean_speed": mean_speed,
-            "hip_work": hip_work, **dict(zip(PERTURBATION_FIELDS, perturbation, strict=True))}
+            "hip_work": hip_work, **dict(zip(PERTURBATION_FIELDS, perturbation, strict=True)),
+            GROUND_STEP_FIELD: ground_step}
 
 
 @dataclass

@@ -30,7 +30,8 @@ applied while in stance), ``position[1]`` = beta (landing angle for the coming t
 Event topics carry the state layout at the exact event time plus ``stride_index`` and, on
 ``/slip/events/stride``, ``stride_time``, ``stride_length``, ``mean_speed``, ``hip_work`` and the
 perturbation applied at this section (``perturbation_speed``, ``perturbation_trunk_angle`` rad,
-``perturbation_trunk_rate`` rad/s; zeros when none; the state includes it).
+``perturbation_trunk_rate`` rad/s; zeros when none; the state includes it), and ``ground_step`` (leg
+lengths or m, + up), a step put into the ground at this section's foot.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ from sensor_msgs.msg import JointState
 
 from slip_control.laws.one_leg import SlipObservation
 from slip_msgs_py.biped_wire import (
+    GROUND_STEP_FIELD,
     PERTURBATION_FIELDS,
     WireError,
     append_fields,
@@ -64,7 +66,7 @@ TRUNK_STATE_NAMES = ("base_x", "base_z", "trunk_pitch", "hip", "leg_angle", "leg
 ACTUATED_STATE_NAMES = ("base_x", "base_z", "hip", "leg_angle", "leg_length", "contact")
 STATE_NAMES = {"trunk-slip": TRUNK_STATE_NAMES, "actuated-slip": ACTUATED_STATE_NAMES}
 COMMAND_NAMES = ("hip", "landing_angle")
-STRIDE_FIELDS = ("stride_time", "stride_length", "mean_speed", "hip_work", *PERTURBATION_FIELDS)
+STRIDE_FIELDS = ("stride_time", "stride_length", "mean_speed", "hip_work", *PERTURBATION_FIELDS, GROUND_STEP_FIELD)
 
 
 def state_message(

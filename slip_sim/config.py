@@ -10,6 +10,7 @@ A configuration file has a ``model`` key and sections::
     sensors: {...}               # biped only, optional: the sensor models (docs/sensing.md)
     estimator: {...}             # biped only, optional: the state estimator's settings
     interface: truth             # biped only: truth (default) | hardware (docs/hardware.md)
+    terrain: {positions: [...], heights: [...], slope_deg: ...}   # optional: the ground of a run
 
 Angles are degrees in files (keys end in ``_deg``), radians in code. ``--set KEY=VALUE`` overrides a key
 in whichever section holds it (keys are unique across sections). Every problem raises
@@ -30,11 +31,12 @@ import yaml
 from slip_sim.errors import ConfigError
 from slip_sim.models.hybrid import ControlMode, IntegratorSettings
 from slip_sim.models.registry import MODEL_SPECS
+from slip_sim.models.terrain import Terrain, terrain_from_section
 from slip_sim.params import ParameterError, from_mapping, specs
 
 MODELS = tuple(MODEL_SPECS)
 DEFAULT_CONFIG = {name: spec.default_config for name, spec in MODEL_SPECS.items()}
-SECTIONS = ("physical", "control", "guess", "integrator", "sensors", "estimator")
+SECTIONS = ("physical", "control", "guess", "integrator", "sensors", "estimator", "terrain")
 #: the optional sections of a run from sensors (the registry's ``sensors`` / ``estimator`` dataclasses)
 SENSING_SECTIONS = ("sensors", "estimator")
 INTEGRATOR_KEYS = ("step", "control_mode", "control_period", "max_phase_time")
@@ -105,6 +107,9 @@ class ModelConfig:
     sensors: Any = None
     estimator: Any = None
     interface: str = "truth"  # one of INTERFACES
+    #: the ground of a run (tick plants, ROS runs, courses) in the run's frame: the first stance foot at
+    #: x = 0; flat when the file has no ``terrain`` section. Stride-map studies are on flat ground.
+    terrain: Terrain = field(default_factory=Terrain)
 
 
 def _parse_value(text: str) -> object:
@@ -227,8 +232,10 @@ def load_config(
                        from_mapping(spec.estimator, sections["estimator"], f"{where} [estimator]")]
     except ParameterError as exc:
         raise ConfigError(str(exc)) from None
+    terrain = terrain_from_section(sections["terrain"] or None, where, spec.leg_length(physical))
     raw = {"model": file_model, "interface": interface, **{name: sections[name] for name in SECTIONS}}
-    return ModelConfig(file_model, physical, control, guess, integrator, where, raw, sensing[0], sensing[1], interface)
+    return ModelConfig(file_model, physical, control, guess, integrator, where, raw, sensing[0], sensing[1], interface,
+                       terrain)
 
 
 def _integrator(section: Mapping[str, object], where: str) -> IntegratorSettings:

@@ -277,16 +277,17 @@ def test_biped_impact_bit_for_bit() -> None:
     fast = fast_engine_for(sim)
     assert fast is not None
     params = fast.params  # type: ignore[attr-defined]
-    impact = njit(lambda y, leg, foot, p: _biped_impact(
-        (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11]), leg, foot, p))
+    impact = njit(lambda y, leg, foot, foot_y, p: _biped_impact(
+        (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11]), leg, foot, foot_y, p))
     rng = np.random.default_rng(1)
     for k in range(300):
         y = np.concatenate([[0.1, 0.85, 0.2, 1.9, 1.7], rng.normal(size=5), [0.0, 0.0]])
         y[:5] += 0.05 * rng.normal(size=5)
         leg = "left" if k % 2 else "right"
         foot = float(y[0] - 0.9 * math.cos(y[bm.LEG_INDEX[leg]]))
-        want = bm.impact(y, leg, sim.params.constants(), foot)
-        got = np.array(impact(y, LEFT if leg == "left" else RIGHT, foot, params))[:10]
+        foot_y = 0.0 if k % 3 else float(y[1] - 0.9 * math.sin(y[bm.LEG_INDEX[leg]]))  # flat, or on a step
+        want = bm.impact(y, leg, sim.params.constants(), foot, foot_y)
+        got = np.array(impact(y, LEFT if leg == "left" else RIGHT, foot, foot_y, params))[:10]
         np.testing.assert_array_equal(got, want)
 
 
@@ -310,15 +311,17 @@ def test_the_compiled_model_functions_are_the_python_ones_bit_for_bit() -> None:
     gains = (-400.0, -100.0, 280.0, 30.0, 12.0, 7.0, True)
 
     @njit
-    def biped_rhs(stance: int, y: tuple[float, ...], refs: tuple[float, float, float], foot_x: float) -> Any:
+    def biped_rhs(stance: int, y: tuple[float, ...], refs: tuple[float, float, float], foot_x: float,
+                  foot_y: float) -> Any:
         u_l, u_r = bl.hip_torques(stance, bm.observation(y), refs, gains)
-        return bm.derivatives(y, u_l, u_r, stance, foot_x, p)
+        return bm.derivatives(y, u_l, u_r, stance, foot_x, foot_y, p)
 
     trunk = TrunkSlipParameters()
     tp, r0 = trunk.constants(), trunk.hip_to_com
-    trunk_rhs = njit(lambda y, torque, foot_x: tm.stance_derivatives(
-        y, torque, tm.leg_geometry(y, foot_x, r0, kn._py_hypot), tp))
-    actuated_rhs = njit(lambda y, torque, foot_x: am.stance_derivatives(y, torque, foot_x, 11.2, 4.0, kn._py_hypot))
+    trunk_rhs = njit(lambda y, torque, foot_x, foot_y: tm.stance_derivatives(
+        y, torque, tm.leg_geometry(y, foot_x, foot_y, r0, kn._py_hypot), tp))
+    actuated_rhs = njit(lambda y, torque, foot_x, foot_y: am.stance_derivatives(
+        y, torque, foot_x, foot_y, 11.2, 4.0, kn._py_hypot))
     for k in range(count):
         stance = (0, bm.LEFT, bm.RIGHT)[k % 3]
         q = (rng.uniform(-0.2, 0.2), rng.uniform(0.6, 0.9), rng.uniform(-0.4, 0.4), rng.uniform(1.5, 2.2),
@@ -326,15 +329,17 @@ def test_the_compiled_model_functions_are_the_python_ones_bit_for_bit() -> None:
         y = (*q, *rng.uniform(-4.0, 4.0, 5).tolist(), 0.0, 0.0)
         refs = (rng.uniform(-0.4, 0.0), rng.uniform(1.8, 2.1), rng.uniform(3.0, 4.0))
         foot_x = rng.uniform(-0.3, 0.3)
+        foot_y = 0.0 if k % 2 else rng.uniform(-0.1, 0.1)  # flat ground, and a foot on a step
         u_l, u_r = bl.hip_torques(stance, bm.observation(y), refs, gains)
-        assert biped_rhs(stance, y, refs, foot_x) == bm.derivatives(y, u_l, u_r, stance, foot_x, p)
+        assert biped_rhs(stance, y, refs, foot_x, foot_y) == bm.derivatives(y, u_l, u_r, stance, foot_x, foot_y, p)
         z = (*rng.uniform(-0.3, 0.3, 1).tolist(), rng.uniform(0.7, 1.1), *rng.uniform(-0.5, 0.5, 1).tolist(),
              *rng.uniform(-3.0, 3.0, 3).tolist(), 0.0)
         torque = rng.uniform(-50.0, 50.0)
-        assert trunk_rhs(z, torque, foot_x) == tm.stance_derivatives(
-            z, torque, tm.leg_geometry(z, foot_x, r0), tp)
+        assert trunk_rhs(z, torque, foot_x, foot_y) == tm.stance_derivatives(
+            z, torque, tm.leg_geometry(z, foot_x, foot_y, r0), tp)
         body = z[:4]
-        assert actuated_rhs(body, 0.2 * torque, foot_x) == am.stance_derivatives(body, 0.2 * torque, foot_x, 11.2, 4.0)
+        assert actuated_rhs(body, 0.2 * torque, foot_x, foot_y) == am.stance_derivatives(
+            body, 0.2 * torque, foot_x, foot_y, 11.2, 4.0)
 
 
 @pytest.mark.parametrize("name", ["actuated_slip.yaml", "trunk_slip_case_combined.yaml", "biped_transition.yaml"])

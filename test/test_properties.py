@@ -205,7 +205,7 @@ def _assert_nothing_poisoned(nodes: dict[str, Any]) -> None:
 
 
 @RANDOM
-@given(st.lists(st.tuples(st.sampled_from(["d_speed", "d_trunk_angle_deg", "d_trunk_rate_deg_s", "x"]),
+@given(st.lists(st.tuples(st.sampled_from(["d_speed", "d_trunk_angle_deg", "d_trunk_rate_deg_s", "d_ground", "x"]),
                           st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**20, 10**20),
                                     st.text(max_size=5))), max_size=4))
 def test_random_perturb_and_switch_requests_are_answered(nodes: dict[str, Any], fields: list[tuple[str, Any]]) -> None:
@@ -225,8 +225,9 @@ def test_random_perturb_and_switch_requests_are_answered(nodes: dict[str, Any], 
     response = sim._on_perturb(request, SetParameters.Response())
     assert len(response.results) == 1 and (response.results[0].successful or response.results[0].reason)
     if response.results[0].successful and sim.plant.pending_perturbation is not None:
-        d_speed, d_angle, d_rate = sim.plant.pending_perturbation
+        d_speed, d_angle, d_rate, d_ground = sim.plant.pending_perturbation
         assert abs(d_speed) <= 10 and abs(d_angle) <= math.pi / 2 and abs(d_rate) <= math.radians(1000)
+        assert abs(d_ground) < sim.plant.biped.params.leg_length
     sim.plant.pending_perturbation = None
     request.parameters = [RclpyParameter(n, value=[str(v)]).to_parameter_msg() for n, v in fields[:2]]
     answer = sim._on_switch(request, SetParameters.Response())

@@ -130,7 +130,7 @@ def test_extra_layer_syntax(tmp_path: Path) -> None:
 
 def test_perturbations_and_switches_outside_the_run_are_warned_about() -> None:
     args = argparse.Namespace(strides=10, perturb_at=10, perturb_count=2, perturb_every=8, perturb_speed=-0.2,
-                              perturb_trunk_deg=0.0, perturb_trunk_rate_deg=0.0)
+                              perturb_trunk_deg=0.0, perturb_trunk_rate_deg=0.0, perturb_ground=0.0)
     warnings = outside_the_run(args, [ScheduledSwitch(4, ("a",), ()), ScheduledSwitch(10, ("b",), ())])
     assert len(warnings) == 3  # perturbations at 10 and 18, the switch at 10
     assert "--strides 11" in warnings[0]

@@ -82,7 +82,7 @@ def test_stance_power_balance(case: str) -> None:
         f = stance_rhs(y, torque, foot_x, p)
         eps = 1e-6
         d_energy = (mechanical_energy(y + eps * f, p, foot_x) - mechanical_energy(y - eps * f, p, foot_x)) / (2 * eps)
-        l_dot = leg_geometry(y, foot_x, p.hip_to_com)[1]
+        l_dot = leg_geometry(y, foot_x, 0.0, p.hip_to_com)[1]
         assert d_energy == pytest.approx(f[6] - p.damping * l_dot**2, rel=1e-6, abs=1e-6)
 
 

@@ -276,7 +276,7 @@ def _event_times(events: Mapping[str, list[Any]]) -> RunEvents:
 
 def _is_perturbed(stride: Any) -> bool:
     fields = _fields(stride)
-    return any(fields.get(name, 0.0) != 0.0 for name in wire.PERTURBATION_FIELDS)
+    return any(fields.get(name, 0.0) != 0.0 for name in (*wire.PERTURBATION_FIELDS, wire.GROUND_STEP_FIELD))
 
 
 def _stride_sections(strides: list[Any]) -> StrideSections:

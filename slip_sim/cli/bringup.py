@@ -54,9 +54,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--perturb-speed", type=float, default=-0.2, help="speed change, m/s (default -0.2)")
     parser.add_argument("--perturb-trunk-deg", type=float, default=0.0, help="trunk angle change, deg")
     parser.add_argument("--perturb-trunk-rate-deg", type=float, default=0.0, help="trunk rate change, deg/s")
+    parser.add_argument("--perturb-ground", type=float, default=0.0, metavar="M",
+                        help="a step of the ground at the foot of that section, m (leg lengths in actuated-SLIP), "
+                        "+ up, - down: the next touchdowns land on the new level (e.g. --perturb-speed 0 "
+                        "--perturb-ground -0.1 for a hidden 10 cm drop)")
     parser.add_argument("--perturb-count", type=int, default=1,
                         help="a series of this many perturbations (default 1), --perturb-every strides apart; "
                         "perturbation i multiplies (speed, trunk, trunk rate) by the signs "
+                        "(the ground step by the first) "
                         "(+,+,+), (-,+,-), (+,-,-), (-,-,+) in turn, so a series excites every direction "
                         "(what `slip-bag analyze` needs to fit a return map)")
     parser.add_argument("--perturb-every", type=int, default=8, help="strides between perturbations (default 8)")
@@ -136,7 +141,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(PROG, f"--respawn-delay / --respawn-limit: {exc}")
     if args.perturb_count < 0 or args.perturb_every < 1:
         fail(PROG, f"--perturb-count {args.perturb_count} / --perturb-every {args.perturb_every}: need >= 0 / >= 1")
-    for flag in ("perturb_speed", "perturb_trunk_deg", "perturb_trunk_rate_deg"):
+    for flag in ("perturb_speed", "perturb_trunk_deg", "perturb_trunk_rate_deg", "perturb_ground"):
         if not math.isfinite(getattr(args, flag)):
             fail(PROG, f"--{flag.replace('_', '-')} must be a finite number")
     if args.domain_id is not None and not 0 <= args.domain_id <= MAX_DOMAIN_ID:  # (ROS_DOMAIN_ID: checked at start)

@@ -49,8 +49,9 @@ class FastEngine(Protocol):
 
     section_names: tuple[str, ...]
 
-    def stride(self, section: np.ndarray) -> StrideResult:
-        """One stride (fields as the accurate engine fills them; ``events`` empty)."""
+    def stride(self, section: np.ndarray, terrain: np.ndarray | None = None) -> StrideResult:
+        """One stride (fields as the accurate engine fills them; ``events`` empty), on ``terrain``
+        (packed, in the stride's frame; default the simulator's ground)."""
         ...
 
     def iterate(

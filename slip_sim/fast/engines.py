@@ -45,6 +45,7 @@ from slip_sim.models.actuated_slip import ActuatedSlip
 from slip_sim.models.biped import Biped
 from slip_sim.models.common import StrideResult
 from slip_sim.models.hybrid import ControlMode, IntegratorSettings
+from slip_sim.models.terrain import TRIP_REASON
 from slip_sim.models.trunk_slip import TrunkSlip
 
 Vector = NDArray[np.float64]
@@ -97,7 +98,8 @@ class _Engine:
 
     section_names: tuple[str, ...]
     scheme: str
-    params: Vector
+    params: Vector  # the model's slots, then the ground in the stride's frame (flat unless a sim's terrain)
+    size: int  # the model's slots (the ground profile starts here)
     extra: int  # kernel outputs after the section: stride time, stride length, hip work (, damper work)
     _stride_kernel: StrideKernel
     _iterate_kernel: IterateKernel
@@ -109,18 +111,24 @@ class _Engine:
     def _n(self) -> int:
         return len(self.section_names)
 
-    def stride(self, section: Vector) -> StrideResult:
-        """One application of the section map, as the accurate engine's ``stride`` (``events`` empty)."""
+    def params_on(self, terrain: Vector) -> Vector:
+        """The parameter array with ``terrain`` (packed, in the stride's frame) as the ground."""
+        return np.concatenate([self.params[: self.size], np.asarray(terrain, dtype=np.float64)])
+
+    def stride(self, section: Vector, terrain: Vector | None = None) -> StrideResult:
+        """One application of the section map, as the accurate engine's ``stride`` (``events`` empty),
+        on ``terrain`` (packed, in the stride's frame; default the ground in ``params``)."""
         x = np.ascontiguousarray(section, dtype=np.float64)
         n = self._n
         if x.shape != (n,):
             raise ValueError(f"section must have shape ({n},), got {x.shape}")
         out = np.empty(n + self.extra)
-        status = self._stride_kernel(x, self.params, out)
+        status = self._stride_kernel(x, self.params if terrain is None else self.params_on(terrain), out)
         if status == 0:
             return StrideResult(out[:n], False, "", float(out[n]), float(out[n + 1]), float(out[n + 2]))
         phase, code = divmod(status, kn.STATUS_PHASE)
-        reason = self._reason(phase, code - kn.STATUS_OFFSET)
+        event = code - kn.STATUS_OFFSET
+        reason = TRIP_REASON if event == kn.TRIP else self._reason(phase, event)
         return StrideResult(np.full(n, np.nan), True, reason, float(out[n]), float(out[n + 1]), float(out[n + 2]))
 
     def iterate(
@@ -133,7 +141,9 @@ class _Engine:
         """Run each row of ``sections`` (N, n) up to ``max_strides`` strides, the stride loop inside
         numba, rows in parallel (one thread per core, :func:`threads`); a row stops when it falls or,
         with ``center``, when it first returns to within ``radius`` of ``center`` (componentwise,
-        strict). ``radius`` may be a scalar or an (n,) array (``inf`` for components that do not count)."""
+        strict). ``radius`` may be a scalar or an (n,) array (``inf`` for components that do not count).
+        Every stride sees the same ground in its own frame (``params``'s: flat unless the simulator had
+        a terrain); a course of uneven ground is :mod:`slip_sim.analysis.robustness`'s, stride by stride."""
         n = len(self.section_names)
         x = np.ascontiguousarray(np.asarray(sections, dtype=np.float64))
         if x.ndim == 1:
@@ -172,9 +182,10 @@ class _Engine:
         return IterateResult(returned_at, fell_at, final)
 
 
-def _common(settings: IntegratorSettings, size: int, scheme: str, omega: float) -> Vector:
-    """The shared slots: the replica takes the simulator's settings, RK8 its own steps."""
-    p = np.zeros(size)
+def _common(settings: IntegratorSettings, size: int, scheme: str, omega: float, terrain: Vector) -> Vector:
+    """The shared slots (the replica takes the simulator's settings, RK8 its own steps), the model's
+    zeroed, then the ground ``terrain`` (packed)."""
+    p = np.concatenate([np.zeros(size), np.asarray(terrain, dtype=np.float64)])
     p[kn.P_MAX_PHASE_TIME] = settings.max_phase_time
     if scheme == "replica":
         p[kn.P_STEP] = settings.step
@@ -196,7 +207,8 @@ class ActuatedSlipEngine(_Engine):
         self.section_names = tuple(sim.section_names)
         self.scheme = scheme
         q = sim.params
-        p = _common(sim.settings, kn.A_SIZE, scheme, _spring_rate(q.relative_stiffness, q.damping, 1.0))
+        self.size = kn.A_SIZE
+        p = _common(sim.settings, kn.A_SIZE, scheme, _spring_rate(q.relative_stiffness, q.damping, 1.0), sim.terrain)
         p[kn.A_K] = q.relative_stiffness
         p[kn.A_C] = q.damping
         p[kn.A_BETA] = q.landing_angle
@@ -247,7 +259,8 @@ class TrunkSlipEngine(_Engine):
         self.section_names = tuple(sim.section_names)
         self.scheme = scheme
         q = sim.params
-        p = _common(sim.settings, kn.T_SIZE, scheme, _trunk_rate(sim))
+        self.size = kn.T_SIZE
+        p = _common(sim.settings, kn.T_SIZE, scheme, _trunk_rate(sim), sim.terrain)
         p[kn.T_G : kn.T_C + 1] = q.constants()
         stance, flight = sim.controller.stance, sim.controller.flight
         if isinstance(stance, ProprioceptiveStancePD):
@@ -300,7 +313,8 @@ class BipedEngine(_Engine):
             raise ValueError("the biped's fast engine is the replica scheme only")
         self.section_names = tuple(sim.section_names)
         self.scheme = scheme
-        p = _common(sim.settings, kn.B_SIZE, scheme, 1.0)
+        self.size = kn.B_SIZE
+        p = _common(sim.settings, kn.B_SIZE, scheme, 1.0, sim.terrain)
         p[kn.B_G : kn.B_C + 1] = sim.params.constants()
         p[kn.B_HIP_FLOOR] = sim.hip_floor
         ctrl = sim.controller

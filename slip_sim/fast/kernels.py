@@ -40,7 +40,8 @@ only its own formulas; RK8 takes ~60x fewer stance steps than the accurate RK4.
 
 Model parameters travel in one float64 array (slots ``P_*``, ``A_*``, ``T_*``, ``B_*`` below), so one
 compiled kernel serves every parameter value of a sweep; ``slip_sim.fast.engines`` builds it from a
-simulator.
+simulator. The ground profile in the stride's frame follows the model's slots (from ``A_SIZE``,
+``T_SIZE``, ``B_SIZE``), packed as :mod:`slip_sim.models.terrain` packs it.
 """
 
 from __future__ import annotations
@@ -60,17 +61,18 @@ from slip_control.laws import trunk_slip as tl
 from slip_sim.fast.cache import stamp_cache
 from slip_sim.models import actuated_slip as am
 from slip_sim.models import biped as bm
+from slip_sim.models import terrain as gm
 from slip_sim.models import trunk_slip as tm
 from slip_sim.models.common import Norm, State
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
-Context = tuple[float, float, float, float, float, float]
+Context = tuple[float, float, float, float, float, float, float]
 
 ACTUATED, TRUNK, BIPED = 0, 1, 2
 STANCE, FLIGHT = 0, 1
-# integrate_phase outcome codes besides an event index
-TIMEOUT, DIVERGED = -1, -2
+# integrate_phase outcome codes besides an event index; TRIP: a touchdown at a step's riser (the stride's)
+TIMEOUT, DIVERGED, TRIP = -1, -2, -3
 EPS4 = 4.0 * 2.220446049250313e-16  # scipy brentq's rtol = 4 * machine epsilon
 BRENT_MAXITER = 100  # scipy brentq's default
 
@@ -108,8 +110,9 @@ B_SIZE = 34
 LEFT, RIGHT = bl.LEFT, bl.RIGHT  # the biped's stance-leg codes (0 = flight), the index of phi_l, phi_r
 
 # the per-phase context tuple (what the accurate engine's closures hold): the foot position, and for
-# the biped the stance leg (0 in flight), the swing leg and the references in effect
-C_FOOT, C_STANCE, C_SWING, C_ALPHA_R, C_PHI_DES, C_V_DES = 0, 1, 2, 3, 4, 5
+# the biped the stance leg (0 in flight), the swing leg and the references in effect; the height of the
+# stance foot's ground
+C_FOOT, C_STANCE, C_SWING, C_ALPHA_R, C_PHI_DES, C_V_DES, C_FOOT_Y = 0, 1, 2, 3, 4, 5, 6
 
 # status of a stride kernel: 0 = completed, else 100 * (phase number, from 1) + (event code + 3)
 STATUS_PHASE = 100
@@ -137,6 +140,7 @@ COMPILED: tuple[Callable[..., Any], ...] = (
     tm.stance_angles, tm.stance_derivatives, tm.flight_derivatives, tm.hip_height, tm.stance_events,
     tm.flight_events, tm.touchdown_state,
     tl.proprioceptive_torque, tl.exproprioceptive_torque, tl.combined_torque, tl.proprioceptive_landing_angle,
+    gm.ground_height, gm.is_smooth,
 )
 for _function in COMPILED:
     register_jitable(inline="always" if _function in INLINED else "never")(_function)
@@ -320,14 +324,14 @@ def _actuated_rhs(phase: int, y: State, p: F64, ctx: Context, norm: Norm) -> tup
     """The constant stance torque tau (ConstantStanceTorque) in stance, ballistic flight."""
     if phase == FLIGHT:
         return am.flight_derivatives(y), 0.0
-    return am.stance_derivatives(y, p[A_TAU], ctx[C_FOOT], p[A_K], p[A_C], norm)
+    return am.stance_derivatives(y, p[A_TAU], ctx[C_FOOT], ctx[C_FOOT_Y], p[A_K], p[A_C], norm)
 
 
 @njit(cache=True)
 def _actuated_events(phase: int, y: State, lift: float, p: F64, ctx: Context) -> State:
     if phase == STANCE:
-        return am.stance_events(y, lift, ctx[C_FOOT])
-    return (*am.flight_events(y, p[A_BETA]), 1.0)  # the third entry pads flight's two events
+        return am.stance_events(y, lift, ctx[C_FOOT], ctx[C_FOOT_Y])
+    return (*am.flight_events(y, p[A_BETA], p[A_SIZE:]), 1.0)  # the third entry pads flight's two events
 
 
 @njit(cache=True)
@@ -339,6 +343,8 @@ def _actuated_flow(y: State, tau: float, p: F64) -> State:
 def _actuated_safe_time(index: int, y: State, value: float, p: F64) -> float:
     if index == 2:  # the padding entry never crosses
         return math.inf
+    if not gm.is_smooth(p[A_SIZE:]):  # a step or slope: no bound, check every grid point
+        return 0.0
     return _quadratic_safe_time(abs(value), abs(y[3]), 1.0)  # y'' = -1 for both y - sin(beta) and y
 
 
@@ -348,7 +354,7 @@ def _actuated_stride(scheme: int, section: F64, p: F64, out: F64, norm: Norm) ->
     beta = p[A_BETA]
     y = am.touchdown_state(section[0], section[1], beta)
     x0 = y[0]
-    ctx = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ctx = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     out[0] = np.nan
     out[1] = np.nan
     out[3] = np.nan
@@ -357,9 +363,11 @@ def _actuated_stride(scheme: int, section: F64, p: F64, out: F64, norm: Norm) ->
     if ev != 0:
         out[2] = t
         return STATUS_PHASE * 1 + ev + STATUS_OFFSET
-    out[4] = am.stance_work(p[A_TAU], y, ctx[C_FOOT], beta)
+    out[4] = am.stance_work(p[A_TAU], y, ctx[C_FOOT], ctx[C_FOOT_Y], beta)
     t, y, ev = _flight_phase(scheme, ACTUATED, t, y, p, ctx)
     out[2] = t
+    if ev == 0 and abs(am.flight_events(y, beta, p[A_SIZE:])[0]) > gm.RISER_TOLERANCE:
+        ev = TRIP
     if ev != 0:
         return STATUS_PHASE * 2 + ev + STATUS_OFFSET
     out[0], out[1] = am.section_values(y, norm)
@@ -405,15 +413,15 @@ def _trunk_torque(y: State, geometry: tm.Geometry, p: F64) -> float:
 def _trunk_rhs(phase: int, y: State, p: F64, ctx: Context, norm: Norm) -> tuple[State, float]:
     if phase == FLIGHT:
         return tm.flight_derivatives(y, p[T_G]), 0.0
-    geometry = tm.leg_geometry(y, ctx[C_FOOT], p[T_R0], norm)
+    geometry = tm.leg_geometry(y, ctx[C_FOOT], ctx[C_FOOT_Y], p[T_R0], norm)
     return tm.stance_derivatives(y, _trunk_torque(y, geometry, p), geometry, _trunk_constants(p))
 
 
 @njit(cache=True)
 def _trunk_events(phase: int, y: State, lift: float, p: F64, ctx: Context) -> State:
     if phase == STANCE:
-        return tm.stance_events(y, lift, p[T_L0], p[T_R0])
-    return tm.flight_events(y, _trunk_landing_angle(y[2], p), p[T_L0], p[T_R0])
+        return tm.stance_events(y, lift, p[T_L0], p[T_R0], ctx[C_FOOT_Y])
+    return tm.flight_events(y, _trunk_landing_angle(y[2], p), p[T_L0], p[T_R0], p[T_SIZE:])
 
 
 @njit(cache=True)
@@ -430,6 +438,8 @@ def _trunk_safe_time(index: int, y: State, value: float, p: F64) -> float:
     w = abs(y[5])
     if index == 2:  # pi/2 - |alpha|
         return abs(value) / w if w > 0.0 else math.inf
+    if not gm.is_smooth(p[T_SIZE:]):  # a step or slope: no bound, check every grid point
+        return 0.0
     lever = p[T_R0]
     if index == 0 and p[T_RESET] == RESET_PROPRIOCEPTIVE:
         lever += p[T_L0]
@@ -443,7 +453,7 @@ def _trunk_stride(scheme: int, section: F64, p: F64, out: F64, norm: Norm) -> in
     beta = _trunk_landing_angle(alpha, p)
     y = tm.touchdown_state(section[0], section[1], alpha, section[3], beta, p[T_L0], p[T_R0])
     x0 = y[0]
-    ctx = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ctx = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for i in range(4):
         out[i] = np.nan
     out[5] = np.nan
@@ -455,6 +465,10 @@ def _trunk_stride(scheme: int, section: F64, p: F64, out: F64, norm: Norm) -> in
     t, y, ev = _flight_phase(scheme, TRUNK, t, y, p, ctx)
     out[4] = t
     out[6] = y[6]
+    if ev == 0:
+        touchdown = tm.flight_events(y, _trunk_landing_angle(y[2], p), p[T_L0], p[T_R0], p[T_SIZE:])[0]
+        if abs(touchdown) > gm.RISER_TOLERANCE:
+            ev = TRIP
     if ev != 0:
         return STATUS_PHASE * 2 + ev + STATUS_OFFSET
     out[0], out[1], out[2], out[3] = tm.section_values(y, norm)
@@ -479,19 +493,23 @@ def _biped_rhs(phase: int, y: State, p: F64, ctx: Context, norm: Norm) -> tuple[
     stance = int(ctx[C_STANCE])
     gains = (p[B_TRUNK_KP], p[B_TRUNK_KD], p[B_LEG_KP], p[B_LEG_KD], p[B_KVS], p[B_KVF], p[B_FSIS] != 0.0)
     u_l, u_r = bl.hip_torques(stance, bm.observation(y), (ctx[C_ALPHA_R], ctx[C_PHI_DES], ctx[C_V_DES]), gains)
-    return bm.derivatives(y, u_l, u_r, stance, ctx[C_FOOT], _biped_constants(p))
+    return bm.derivatives(y, u_l, u_r, stance, ctx[C_FOOT], ctx[C_FOOT_Y], _biped_constants(p))
 
 
 @njit(cache=True, inline="always")
 def _biped_events(phase: int, y: State, lift: float, p: F64, ctx: Context) -> State:
-    first = lift if phase == STANCE else bm.touchdown_height(y, int(ctx[C_SWING]), p[B_L0])
-    return (first, *bm.fall_margins(y, p[B_HIP_FLOOR] * p[B_L0]))
+    floor = p[B_HIP_FLOOR] * p[B_L0]
+    if phase == STANCE:
+        return (lift, *bm.fall_margins(y, floor, ctx[C_FOOT_Y]))
+    terrain = p[B_SIZE:]
+    first = bm.touchdown_height(y, int(ctx[C_SWING]), p[B_L0], terrain)
+    return (first, *bm.fall_margins(y, floor, gm.ground_height(y[0], terrain)))
 
 
 @njit(cache=True)
-def _biped_impact(y: State, leg: int, foot_x: float, p: F64) -> State:
+def _biped_impact(y: State, leg: int, foot_x: float, foot_y: float, p: F64) -> State:
     """biped.impact on the 12-state (the work accumulators carried over)."""
-    return y[:5] + bm.impact_rates(y, leg, foot_x, _biped_constants(p)) + y[10:]
+    return y[:5] + bm.impact_rates(y, leg, foot_x, foot_y, _biped_constants(p)) + y[10:]
 
 
 @njit(cache=True)
@@ -533,20 +551,25 @@ def _biped_stride(scheme: int, section: F64, p: F64, out: F64, norm: Norm) -> in
     t = 0.0
     leg = LEFT
     foot_x = bm.foot_position(y, LEFT, l0)
+    foot_y = 0.0
+    terrain = p[B_SIZE:]
     for half_stride in range(2):
-        ctx = (foot_x, float(leg), 0.0, alpha_r, phi_des, v_des)
+        ctx = (foot_x, float(leg), 0.0, alpha_r, phi_des, v_des, foot_y)
         t, y, ev = integrate_phase(scheme, BIPED, STANCE, t, y, p, ctx)
         if ev != 0:
             return _biped_fail(out, n, t, y, half_stride, 0, ev)
         if transition:  # TransitionRegulator.on_liftoff
             phi_des = bl.liftoff_landing_angle(p[B_PHI_B], p[B_K_PHI], y[5])
         swing = RIGHT if leg == LEFT else LEFT
-        ctx = (foot_x, 0.0, float(swing), alpha_r, phi_des, v_des)
+        ctx = (foot_x, 0.0, float(swing), alpha_r, phi_des, v_des, foot_y)
         t, y, ev = integrate_phase(scheme, BIPED, FLIGHT, t, y, p, ctx)
+        if ev == 0 and abs(bm.touchdown_height(y, swing, l0, terrain)) > gm.RISER_TOLERANCE:
+            ev = TRIP
         if ev != 0:
             return _biped_fail(out, n, t, y, half_stride, 1, ev)
         foot_x = bm.foot_position(y, swing, l0)
-        y = _biped_impact(y, swing, foot_x, p)
+        foot_y = gm.ground_height(foot_x, terrain)
+        y = _biped_impact(y, swing, foot_x, foot_y, p)
         leg = swing
         if leg == RIGHT and transition:
             alpha_r = bl.touchdown_trunk_reference(p[B_ALPHA_B], p[B_K_ALPHA], y[5], v_des)

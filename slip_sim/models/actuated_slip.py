@@ -3,8 +3,9 @@
 A point mass on a massless damped spring leg with a constant hip torque in stance.
 
 State ``y = [x, y, x_dot, y_dot]`` of the body (centre of mass). The foot is at ``(x_f, 0)``.
-Leg angle ``phi`` is measured at the foot from the ground ahead of the body: the foot-to-body vector
-is ``l (-cos phi, sin phi)``, so ``phi = beta`` at touchdown and ``phi`` grows as the body vaults.
+Leg angle ``phi`` is measured at the foot from the horizontal ahead of the body: the foot-to-body vector
+is ``l (-cos phi, sin phi)``, so ``phi = beta`` at touchdown and ``phi`` grows as the body vaults. On
+uneven ground (:mod:`slip_sim.models.terrain`) the foot stands at ``(x_f, y_f)``, its ground height.
 
 Stance (eqs 2.2-2.3, as printed)::
 
@@ -13,7 +14,8 @@ Stance (eqs 2.2-2.3, as printed)::
     F_l = k_rel (1 - l) - 2 zeta sqrt(k_rel) l'        F_tau = tau / l
 
 Liftoff when the vertical ground force ``F_l sin(phi) + F_tau cos(phi)`` reaches zero (docs/conventions.md).
-Flight is ballistic; touchdown when ``y = sin(beta)`` while descending.
+Flight is ballistic; touchdown when ``y = sin(beta) + h(x + cos beta)`` (the ground under the foot)
+while descending.
 Section (return map) state at touchdown: ``[v, delta]``, speed and velocity angle (rad, positive down).
 """
 
@@ -26,6 +28,7 @@ import numpy as np
 
 from slip_sim.models.common import GaitEvent, Norm, State, StrideResult, Trajectory, Vector, as_state
 from slip_sim.models.hybrid import ControlSignal, IntegratorSettings, Phase, event_phase, integrate_phase
+from slip_sim.models.terrain import FLAT, RISER_TOLERANCE, TRIP_REASON, ground_height
 from slip_sim.params import Validated, param
 
 SECTION_NAMES = ("speed", "velocity_angle_rad")
@@ -63,19 +66,21 @@ class ActuatedSlipParameters(Validated):
 
 
 def stance_derivatives(
-    y: State, torque: float, foot_x: float, k: float, c: float, norm: Norm = math.hypot
+    y: State, torque: float, foot_x: float, foot_y: float, k: float, c: float, norm: Norm = math.hypot
 ) -> tuple[State, float]:
-    """Stance (2.2-2.3): ``y'`` and the vertical ground force ``F_l sin(phi) + F_tau cos(phi)`` (the
-    liftoff function); ``k`` = k_rel, ``c`` = 2 zeta sqrt(k_rel), ``norm`` the leg length's hypot."""
+    """Stance (2.2-2.3) on the foot at ``(foot_x, foot_y)``: ``y'`` and the vertical ground force
+    ``F_l sin(phi) + F_tau cos(phi)`` (the liftoff function); ``k`` = k_rel, ``c`` = 2 zeta sqrt(k_rel),
+    ``norm`` the leg length's hypot."""
     dx = y[0] - foot_x
-    l = norm(dx, y[1])
-    l_dot = (dx * y[2] + y[1] * y[3]) / l
+    dy = y[1] - foot_y
+    l = norm(dx, dy)
+    l_dot = (dx * y[2] + dy * y[3]) / l
     cos_phi = -dx / l
-    sin_phi = y[1] / l
+    sin_phi = dy / l
     f_leg = k * (1.0 - l) - c * l_dot
     f_tau = torque / l
     derivative = (y[2], y[3], -f_leg * cos_phi + f_tau * sin_phi, f_leg * sin_phi + f_tau * cos_phi - 1.0)
-    return derivative, f_leg * y[1] / l + (torque / l) * (-dx / l)
+    return derivative, f_leg * dy / l + (torque / l) * (-dx / l)
 
 
 def flight_derivatives(y: State) -> State:
@@ -83,24 +88,26 @@ def flight_derivatives(y: State) -> State:
     return (y[2], y[3], 0.0, -1.0)
 
 
-def leg_angle(y: State | Vector, foot_x: float) -> float:
-    """phi: angle at the foot from the ground ahead of the body (rad)."""
-    return math.atan2(y[1], foot_x - y[0])
+def leg_angle(y: State | Vector, foot_x: float, foot_y: float) -> float:
+    """phi: angle at the foot ``(foot_x, foot_y)`` from the horizontal ahead of the body (rad)."""
+    return math.atan2(y[1] - foot_y, foot_x - y[0])
 
 
 STANCE_EVENTS = ("liftoff", "fall", "fall")
 FLIGHT_EVENTS = ("touchdown", "fall")
 
 
-def stance_events(y: State, vertical_force: float, foot_x: float) -> tuple[float, float, float]:
-    """The STANCE_EVENTS functions: the vertical ground force, the body height above 1e-3, the leg
-    angle below 180 deg - 1e-3 rad."""
-    return vertical_force, y[1] - 1e-3, math.pi - 1e-3 - leg_angle(y, foot_x)
+def stance_events(y: State, vertical_force: float, foot_x: float, foot_y: float) -> tuple[float, float, float]:
+    """The STANCE_EVENTS functions: the vertical ground force, the body height above the foot's ground
+    above 1e-3, the leg angle below 180 deg - 1e-3 rad."""
+    return vertical_force, y[1] - foot_y - 1e-3, math.pi - 1e-3 - leg_angle(y, foot_x, foot_y)
 
 
-def flight_events(y: State, landing_angle: float) -> tuple[float, float]:
-    """The FLIGHT_EVENTS functions: touchdown at ``y = sin(beta)``, the body above the ground."""
-    return y[1] - math.sin(landing_angle), y[1]
+def flight_events(y: State, landing_angle: float, terrain: Vector) -> tuple[float, float]:
+    """The FLIGHT_EVENTS functions: the foot's height above the ground under it (touchdown at
+    ``y = sin(beta) + h(x + cos beta)``), the body above the ground under it."""
+    foot_ground = ground_height(y[0] + math.cos(landing_angle), terrain)
+    return y[1] - math.sin(landing_angle) - foot_ground, y[1] - ground_height(y[0], terrain)
 
 
 def touchdown_state(speed: float, velocity_angle: float, landing_angle: float) -> State:
@@ -116,9 +123,9 @@ def section_values(y: State, norm: Norm = math.hypot) -> tuple[float, float]:
     return norm(y[2], y[3]), math.atan2(-y[3], y[2])
 
 
-def stance_work(torque: float, liftoff: State, foot_x: float, landing_angle: float) -> float:
+def stance_work(torque: float, liftoff: State, foot_x: float, foot_y: float, landing_angle: float) -> float:
     """Work of the constant hip torque over a stance: tau (phi at liftoff - beta)."""
-    return torque * (leg_angle(liftoff, foot_x) - landing_angle)
+    return torque * (leg_angle(liftoff, foot_x, foot_y) - landing_angle)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -126,25 +133,25 @@ def stance_work(torque: float, liftoff: State, foot_x: float, landing_angle: flo
 # ------------------------------------------------------------------------------------------------
 
 
-def stance_rhs(y: Vector, torque: float, foot_x: float, k: float, c: float) -> Vector:
+def stance_rhs(y: Vector, torque: float, foot_x: float, k: float, c: float, foot_y: float = 0.0) -> Vector:
     """Stance right-hand side."""
-    return np.array(stance_derivatives(as_state(y), torque, foot_x, k, c)[0])
+    return np.array(stance_derivatives(as_state(y), torque, foot_x, foot_y, k, c)[0])
 
 
-def vertical_ground_force(y: Vector, torque: float, foot_x: float, k: float, c: float) -> float:
+def vertical_ground_force(y: Vector, torque: float, foot_x: float, k: float, c: float, foot_y: float = 0.0) -> float:
     """F_l sin(phi) + F_tau cos(phi): the liftoff function."""
-    return stance_derivatives(as_state(y), torque, foot_x, k, c)[1]
+    return stance_derivatives(as_state(y), torque, foot_x, foot_y, k, c)[1]
 
 
 def flight_rhs(y: Vector) -> Vector:
     return np.array(flight_derivatives(as_state(y)))
 
 
-def mechanical_energy(y: Vector, k: float, foot_x: float | None) -> float:
+def mechanical_energy(y: Vector, k: float, foot_x: float | None, foot_y: float = 0.0) -> float:
     """Kinetic + gravitational + (in stance) spring energy."""
     energy = 0.5 * (y[2] ** 2 + y[3] ** 2) + y[1]
     if foot_x is not None:
-        l = math.hypot(y[0] - foot_x, y[1])
+        l = math.hypot(y[0] - foot_x, y[1] - foot_y)
         energy += 0.5 * k * (1.0 - l) ** 2
     return float(energy)
 
@@ -163,6 +170,8 @@ class ActuatedSlip:
         self.params = params
         self.law = law
         self.settings = settings or IntegratorSettings(step=1e-3, max_phase_time=20.0)
+        #: the ground in the stride's frame (the section's foot at the origin), packed (terrain module)
+        self.terrain: Vector = FLAT
 
     @property
     def weight(self) -> float:
@@ -180,26 +189,40 @@ class ActuatedSlip:
         """The section state ``[v, delta]`` of a touchdown state."""
         return np.array(section_values(as_state(y)))
 
-    def stance_phase(self, foot_x: float) -> Phase:
-        """Stance on the foot at ``(foot_x, 0)``; the command ``u[0]`` is the hip torque."""
+    def stance_phase(self, foot_x: float, foot_y: float = 0.0) -> Phase:
+        """Stance on the foot at ``(foot_x, foot_y)``; the command ``u[0]`` is the hip torque."""
         k, c = self.params.relative_stiffness, self.params.damping
 
         def values(t: float, y: Vector, u: Vector) -> tuple[float, float, float]:
             state = as_state(y)
-            return stance_events(state, stance_derivatives(state, float(u[0]), foot_x, k, c)[1], foot_x)
+            force = stance_derivatives(state, float(u[0]), foot_x, foot_y, k, c)[1]
+            return stance_events(state, force, foot_x, foot_y)
 
-        return event_phase("stance", lambda t, y, u: stance_rhs(y, float(u[0]), foot_x, k, c), STANCE_EVENTS, values)
-
-    def flight_phase(self, landing_angle: float | None = None) -> Phase:
-        """Ballistic flight; touchdown when ``y = sin(landing_angle)`` (default: the parameters' beta)."""
-        beta = self.params.landing_angle if landing_angle is None else landing_angle
         return event_phase(
-            "flight", lambda t, y, u: flight_rhs(y), FLIGHT_EVENTS, lambda t, y, u: flight_events(as_state(y), beta)
+            "stance", lambda t, y, u: stance_rhs(y, float(u[0]), foot_x, k, c, foot_y), STANCE_EVENTS, values
         )
 
-    def stride(self, section: Vector, trajectory: Trajectory | None = None) -> StrideResult:
-        """Touchdown to next touchdown."""
+    def flight_phase(self, landing_angle: float | None = None, terrain: Vector | None = None) -> Phase:
+        """Ballistic flight; touchdown when the foot, at ``landing_angle`` (default: the parameters'
+        beta), reaches the ground (``terrain``, default the simulator's)."""
+        beta = self.params.landing_angle if landing_angle is None else landing_angle
+        ground = self.terrain if terrain is None else terrain
+        return event_phase(
+            "flight", lambda t, y, u: flight_rhs(y), FLIGHT_EVENTS,
+            lambda t, y, u: flight_events(as_state(y), beta, ground),
+        )
+
+    def foot_to_body(self, section: Vector) -> float:
+        """The body's x minus the stance foot's at a section: -cos(beta)."""
+        return float(self.initial_state(section)[0])
+
+    def stride(
+        self, section: Vector, trajectory: Trajectory | None = None, terrain: Vector | None = None
+    ) -> StrideResult:
+        """Touchdown to next touchdown, on ``terrain`` (packed, in the stride's frame; default the
+        simulator's)."""
         beta = self.params.landing_angle
+        ground = self.terrain if terrain is None else terrain
         y0 = self.initial_state(section)
         foot_x = 0.0
         law = self.law
@@ -217,9 +240,9 @@ class ActuatedSlip:
         if result.event != "liftoff":
             events.append(GaitEvent("fall", result.t, result.y, reason=f"stance ended by {result.event}"))
             return StrideResult(nan, True, f"stance ended by {result.event}", result.t, math.nan, math.nan, events)
-        work = stance_work(float(result.command[0]), as_state(result.y), foot_x, beta)
+        work = stance_work(float(result.command[0]), as_state(result.y), foot_x, 0.0, beta)
         events.append(GaitEvent("liftoff", result.t, result.y.copy()))
-        flight = self.flight_phase()
+        flight = self.flight_phase(terrain=ground)
         zero = ControlSignal(lambda t, y: np.zeros(1), self.settings.control_mode, self.settings.control_period)
         if trajectory is not None:
             trajectory.set_phase("flight")
@@ -228,6 +251,9 @@ class ActuatedSlip:
             events.append(GaitEvent("fall", landing.t, landing.y, reason=f"flight ended by {landing.event}"))
             return StrideResult(nan, True, f"flight ended by {landing.event}", landing.t, math.nan, work, events)
         y1 = landing.y
+        if abs(flight_events(as_state(y1), beta, ground)[0]) > RISER_TOLERANCE:
+            events.append(GaitEvent("fall", landing.t, y1, reason=TRIP_REASON))
+            return StrideResult(nan, True, TRIP_REASON, landing.t, math.nan, work, events)
         events.append(GaitEvent("touchdown", landing.t, y1.copy()))
         length = float(y1[0] - y0[0])
         return StrideResult(self.section_of(y1), False, "", landing.t, length, work, events)

@@ -21,10 +21,12 @@ Hip torques: the model input ``u = [u_l, u_r]`` is the torque the trunk applies 
 hip power is ``sum_i u_i (-phi_i_dot - alpha_dot)`` (torque times the thigh's clockwise rate
 relative to the trunk), so ``dE/dt = hip power - c l_dot^2``.
 
-Events: touchdown of the swing leg only, in flight, when ``y - l0 sin(phi_swing)`` crosses zero
-downward, with the plastic impact ``q_dot+ = q_dot- + M^-1 J^T lambda``, ``J q_dot+ = 0``; liftoff
-when ``f_s sin(phi) - f_i cos(phi)`` (vertical ground force, 5.23) crosses zero downward. Falls: hip
-below 0.3 l0, |alpha| > 90 deg, a leg angle outside (0, 180) deg, or a phase timeout.
+Events: touchdown of the swing leg only, in flight, when ``y - l0 sin(phi_swing)`` minus the ground
+height under the swing foot (:mod:`slip_sim.models.terrain`; 0 on flat ground) crosses zero downward,
+with the plastic impact ``q_dot+ = q_dot- + M^-1 J^T lambda``, ``J q_dot+ = 0``; liftoff when
+``f_s sin(phi) - f_i cos(phi)`` (vertical ground force, 5.23) crosses zero downward. Falls: hip below
+0.3 l0 above the ground (the stance foot's in stance, under the hip in flight), |alpha| > 90 deg, a
+leg angle outside (0, 180) deg, or a phase timeout.
 
 Stride: left touchdown (post-impact) -> left stance -> flight -> right touchdown -> right stance ->
 flight -> left touchdown. Section ``P = [v, delta, phi_l, phi_r, phi_r_dot, alpha, alpha_dot]``
@@ -43,6 +45,7 @@ import numpy as np
 from slip_control.laws.biped import LEFT, RIGHT, BipedObservation, LayeredController, Observation
 from slip_sim.models.common import GaitEvent, Norm, State, StrideResult, Trajectory, Vector, as_state
 from slip_sim.models.hybrid import ControlSignal, IntegratorSettings, Phase, event_phase, integrate_phase
+from slip_sim.models.terrain import FLAT, RISER_TOLERANCE, TRIP_REASON, ground_height
 from slip_sim.params import Validated, param
 
 SECTION_NAMES = (
@@ -124,24 +127,24 @@ def mass_matrix(q: State | Vector, p: Constants) -> Vector:
     return m
 
 
-def contact_jacobian(state: State | Vector, leg: int, foot_x: float) -> Vector:
-    """J_i of 5.9/5.15 in q order for the foot of leg ``leg`` (LEFT, RIGHT) at (foot_x, 0):
-    [sin phi, -cos phi, 0, y sin phi + (x - x_f) cos phi (at phi_i), 0]."""
+def contact_jacobian(state: State | Vector, leg: int, foot_x: float, foot_y: float) -> Vector:
+    """J_i of 5.9/5.15 in q order for the foot of leg ``leg`` (LEFT, RIGHT) at (foot_x, foot_y):
+    [sin phi, -cos phi, 0, (y - y_f) sin phi + (x - x_f) cos phi (at phi_i), 0]."""
     phi = float(state[leg])
     jac = np.zeros(5)
     jac[0] = math.sin(phi)
     jac[1] = -math.cos(phi)
-    jac[leg] = float(state[1]) * math.sin(phi) + (float(state[0]) - foot_x) * math.cos(phi)
+    jac[leg] = (float(state[1]) - foot_y) * math.sin(phi) + (float(state[0]) - foot_x) * math.cos(phi)
     return jac
 
 
 def dynamics(
-    y: State, u_l: float, u_r: float, stance: int, foot_x: float, p: Constants
+    y: State, u_l: float, u_r: float, stance: int, foot_x: float, foot_y: float, p: Constants
 ) -> tuple[float, float, float, float, float, float, float, float]:
     """(x_dd, y_dd, alpha_dd, phi_l_dd, phi_r_dd, f_s, f_i, l_dot).
 
-    ``stance``: 0 in flight, LEFT or RIGHT = index of the stance leg angle. In flight f_s, f_i and
-    l_dot are 0.
+    ``stance``: 0 in flight, LEFT or RIGHT = index of the stance leg angle, its foot at (foot_x,
+    foot_y). In flight f_s, f_i and l_dot are 0.
     """
     g, mb, ml, ib, il, l0, r0, rl, k, c = p
     x, yy, a, pl, pr, xd, yd, ad, pld, prd = y[:10]
@@ -168,15 +171,16 @@ def dynamics(
     qr = mlrl * g * cpr - u_r
     fs = 0.0
     ld = 0.0
-    sp, cp, pd, dx = 0.0, 0.0, 0.0, 0.0
+    sp, cp, pd, dx, dy = 0.0, 0.0, 0.0, 0.0, 0.0
     if stance != 0:
         if stance == LEFT:
             sp, cp, pd = spl, cpl, pld
         else:
             sp, cp, pd = spr, cpr, prd
         dx = x - foot_x
-        l = math.sqrt(dx * dx + yy * yy)
-        ld = (dx * xd + yy * yd) / l
+        dy = yy - foot_y
+        l = math.sqrt(dx * dx + dy * dy)
+        ld = (dx * xd + dy * yd) / l
         fs = k * (l0 - l) - c * ld
         qx += fs * cp
         qy += fs * sp
@@ -191,8 +195,8 @@ def dynamics(
     if stance == 0:
         return zx, zy, za, zl, zr, 0.0, 0.0, 0.0
     # constraint: J = [sp, -cp, 0, L (at the stance slot), 0]; C = J_dot q_dot (5.10)
-    lever = yy * sp + dx * cp
-    cc = 2.0 * pd * (xd * cp + yd * sp) + pd * pd * (yy * cp - dx * sp)
+    lever = dy * sp + dx * cp
+    cc = 2.0 * pd * (xd * cp + yd * sp) + pd * pd * (dy * cp - dx * sp)
     # solve M w = J^T
     wl_r = lever if stance == LEFT else 0.0
     wr_r = lever if stance == RIGHT else 0.0
@@ -213,10 +217,12 @@ def dynamics(
     return zx + f * wx, zy + f * wy, za + f * wa, zl + f * wl, zr + f * wr, fs, f, ld
 
 
-def derivatives(y: State, u_l: float, u_r: float, stance: int, foot_x: float, p: Constants) -> tuple[State, float]:
+def derivatives(
+    y: State, u_l: float, u_r: float, stance: int, foot_x: float, foot_y: float, p: Constants
+) -> tuple[State, float]:
     """The 12-state [q, q_dot, hip work, damper dissipation]: its derivative, and (stance) the vertical
     ground force f_s sin(phi_i) - f_i cos(phi_i), the liftoff function (5.23; 0 in flight)."""
-    xdd, ydd, add, pldd, prdd, fs, f, ld = dynamics(y, u_l, u_r, stance, foot_x, p)
+    xdd, ydd, add, pldd, prdd, fs, f, ld = dynamics(y, u_l, u_r, stance, foot_x, foot_y, p)
     xd, yd, ad, pld, prd = y[5], y[6], y[7], y[8], y[9]
     power = -u_l * (ad + pld) - u_r * (ad + prd)
     derivative = (xd, yd, ad, pld, prd, xdd, ydd, add, pldd, prdd, power, p[9] * ld * ld)
@@ -232,16 +238,17 @@ def observation(y: State) -> Observation:
     return y[2], y[7], y[3], y[8], y[4], y[9], y[5]
 
 
-def touchdown_height(y: State, swing: int, l0: float) -> float:
-    """y - l0 sin(phi_swing): the swing foot's height, the touchdown function of a flight."""
-    return y[1] - l0 * math.sin(y[swing])
+def touchdown_height(y: State, swing: int, l0: float, terrain: Vector) -> float:
+    """y - l0 sin(phi_swing) - h(foot): the swing foot's height above the ground under it, the
+    touchdown function of a flight."""
+    return y[1] - l0 * math.sin(y[swing]) - ground_height(foot_position(y, swing, l0), terrain)
 
 
-def fall_margins(y: State, floor: float) -> tuple[float, float, float, float, float, float, float]:
-    """The FALL_EVENTS functions, all > 0 while running: the hip above ``floor``, |alpha| < 90 deg,
-    both leg angles in (0, 180) deg."""
+def fall_margins(y: State, floor: float, ground: float) -> tuple[float, float, float, float, float, float, float]:
+    """The FALL_EVENTS functions, all > 0 while running: the hip ``floor`` above ``ground``, |alpha| <
+    90 deg, both leg angles in (0, 180) deg."""
     half = 0.5 * math.pi
-    return y[1] - floor, half - y[2], y[2] + half, y[3], math.pi - y[3], y[4], math.pi - y[4]
+    return y[1] - floor - ground, half - y[2], y[2] + half, y[3], math.pi - y[3], y[4], math.pi - y[4]
 
 
 def foot_position(y: State, leg: int, l0: float) -> float:
@@ -249,10 +256,12 @@ def foot_position(y: State, leg: int, l0: float) -> float:
     return y[0] - l0 * math.cos(y[leg])
 
 
-def impact_rates(y: State, leg: int, foot_x: float, p: Constants) -> tuple[float, float, float, float, float]:
-    """Plastic touchdown of leg ``leg`` (LEFT, RIGHT) at (foot_x, 0): q_dot+ = q_dot- + M^-1 J^T lambda
-    with J q_dot+ = 0 (LAPACK's solve on M)."""
-    jac = contact_jacobian(y, leg, foot_x)
+def impact_rates(
+    y: State, leg: int, foot_x: float, foot_y: float, p: Constants
+) -> tuple[float, float, float, float, float]:
+    """Plastic touchdown of leg ``leg`` (LEFT, RIGHT) at (foot_x, foot_y): q_dot+ = q_dot- + M^-1 J^T
+    lambda with J q_dot+ = 0 (LAPACK's solve on M)."""
+    jac = contact_jacobian(y, leg, foot_x, foot_y)
     w = np.linalg.solve(mass_matrix(y, p), jac)
     qd = np.array([y[5], y[6], y[7], y[8], y[9]])
     lam = -np.dot(jac, qd) / np.dot(jac, w)
@@ -278,19 +287,21 @@ def section_values(state: State, norm: Norm = math.hypot) -> tuple[float, float,
 # ------------------------------------------------------------------------------------------------
 
 
-def constraint_jacobian(state: Vector, leg: str, foot_x: float) -> Vector:
-    """J_i of 5.9/5.15 in q order for the foot of ``leg`` at (foot_x, 0)."""
-    return contact_jacobian(state, LEG_INDEX[leg], foot_x)
+def constraint_jacobian(state: Vector, leg: str, foot_x: float, foot_y: float = 0.0) -> Vector:
+    """J_i of 5.9/5.15 in q order for the foot of ``leg`` at (foot_x, foot_y)."""
+    return contact_jacobian(state, LEG_INDEX[leg], foot_x, foot_y)
 
 
-def rhs(y: Vector, u_l: float, u_r: float, stance: int, foot_x: float, p: Constants) -> Vector:
+def rhs(y: Vector, u_l: float, u_r: float, stance: int, foot_x: float, p: Constants, foot_y: float = 0.0) -> Vector:
     """Right-hand side of the 12-state [q, q_dot, hip work, damper dissipation]."""
-    return np.array(derivatives(as_state(y), u_l, u_r, stance, foot_x, p)[0])
+    return np.array(derivatives(as_state(y), u_l, u_r, stance, foot_x, foot_y, p)[0])
 
 
-def vertical_ground_force(y: Vector, u_l: float, u_r: float, stance: int, foot_x: float, p: Constants) -> float:
+def vertical_ground_force(
+    y: Vector, u_l: float, u_r: float, stance: int, foot_x: float, p: Constants, foot_y: float = 0.0
+) -> float:
     """f_s sin(phi_i) - f_i cos(phi_i): the liftoff function (5.23)."""
-    return derivatives(as_state(y), u_l, u_r, stance, foot_x, p)[1]
+    return derivatives(as_state(y), u_l, u_r, stance, foot_x, foot_y, p)[1]
 
 
 def hip_power(state: Vector, command: Vector) -> float:
@@ -299,15 +310,16 @@ def hip_power(state: Vector, command: Vector) -> float:
     return float(-command[0] * (ad + state[8]) - command[1] * (ad + state[9]))
 
 
-def leg_length(state: Vector, leg: str, foot_x: float | None = None) -> float:
-    """|hip - foot| of a stance leg (foot on the ground on the leg line when foot_x is None)."""
+def leg_length(state: Vector, leg: str, foot_x: float | None = None, foot_y: float = 0.0) -> float:
+    """|hip - foot| of a stance leg, its foot at (foot_x, foot_y) (on the ground at foot_y on the leg
+    line when foot_x is None)."""
     if foot_x is None:
-        return float(state[1]) / math.sin(float(state[LEG_INDEX[leg]]))
-    return math.hypot(float(state[0]) - foot_x, float(state[1]))
+        return (float(state[1]) - foot_y) / math.sin(float(state[LEG_INDEX[leg]]))
+    return math.hypot(float(state[0]) - foot_x, float(state[1]) - foot_y)
 
 
 def mechanical_energy(
-    state: Vector, stance_leg: str | None, p: Constants, foot_x: float | None = None
+    state: Vector, stance_leg: str | None, p: Constants, foot_x: float | None = None, foot_y: float = 0.0
 ) -> float:
     """Kinetic + gravitational (+ spring of the stance leg) energy (J)."""
     g, mb, ml, _, _, l0, r0, rl, k, _ = p
@@ -317,17 +329,18 @@ def mechanical_energy(
     yy = float(state[1])
     potential = g * (mb * (yy + r0 * math.cos(q[2])) + ml * (2.0 * yy - rl * math.sin(q[3]) - rl * math.sin(q[4])))
     if stance_leg is not None:
-        l = leg_length(state, stance_leg, foot_x)
+        l = leg_length(state, stance_leg, foot_x, foot_y)
         potential += 0.5 * k * (l0 - l) ** 2
     return kinetic + potential
 
 
-def impact(state: Vector, leg: str, p: Constants, foot_x: float | None = None) -> Vector:
-    """Plastic touchdown of ``leg``: q_dot+ = q_dot- + M^-1 J^T lambda with J q_dot+ = 0."""
+def impact(state: Vector, leg: str, p: Constants, foot_x: float | None = None, foot_y: float = 0.0) -> Vector:
+    """Plastic touchdown of ``leg`` on the ground at ``foot_y``: q_dot+ = q_dot- + M^-1 J^T lambda with
+    J q_dot+ = 0 (the foot at full leg length along the leg when foot_x is None)."""
     y = as_state(state[:10])
     if foot_x is None:
         foot_x = foot_position(y, LEG_INDEX[leg], p[5])
-    return np.array(y[:5] + impact_rates(y, LEG_INDEX[leg], foot_x, p))
+    return np.array(y[:5] + impact_rates(y, LEG_INDEX[leg], foot_x, foot_y, p))
 
 
 # conserved quantities of the impact (5.18-5.21 as corrected in docs/conventions.md) --------------------
@@ -430,6 +443,8 @@ class Biped:
         self.settings = settings or IntegratorSettings(step=5e-4, max_phase_time=3.0)
         self.hip_floor = hip_floor  # fall when y < hip_floor * l0
         self._p = params.constants()
+        #: the ground in the stride's frame (the section's left foot on height 0), packed (terrain module)
+        self.terrain: Vector = FLAT
         self.last_damper_work = math.nan  # damper dissipation of the last completed stride (J)
 
     # section ---------------------------------------------------------------------------------
@@ -463,8 +478,8 @@ class Biped:
     def hip_power(self, state: Vector, command: Vector) -> float:
         return hip_power(state, command)
 
-    def impact(self, state: Vector, leg: str, foot_x: float | None = None) -> Vector:
-        return impact(state, leg, self._p, foot_x)
+    def impact(self, state: Vector, leg: str, foot_x: float | None = None, foot_y: float = 0.0) -> Vector:
+        return impact(state, leg, self._p, foot_x, foot_y)
 
     # the map ---------------------------------------------------------------------------------
     def _law(self, stance_leg: list[str | None]) -> Callable[[float, Vector], Vector]:
@@ -477,38 +492,48 @@ class Biped:
 
         return law
 
-    def stance_phase(self, leg: str, foot_x: float) -> Phase:
+    def stance_phase(self, leg: str, foot_x: float, foot_y: float = 0.0) -> Phase:
         p = self._p
         code = LEG_INDEX[leg]
         floor = self.hip_floor * self.params.leg_length
 
         def values(t: float, y: Vector, u: Vector) -> State:
             state = as_state(y)
-            force = derivatives(state, float(u[0]), float(u[1]), code, foot_x, p)[1]
-            return (force, *fall_margins(state, floor))
+            force = derivatives(state, float(u[0]), float(u[1]), code, foot_x, foot_y, p)[1]
+            return (force, *fall_margins(state, floor, foot_y))
 
         return event_phase(
-            f"{leg}_stance", lambda t, y, u: rhs(y, float(u[0]), float(u[1]), code, foot_x, p),
+            f"{leg}_stance", lambda t, y, u: rhs(y, float(u[0]), float(u[1]), code, foot_x, p, foot_y),
             ("liftoff", *FALL_EVENTS), values,
         )
 
-    def flight_phase(self, swing_leg: str) -> Phase:
+    def flight_phase(self, swing_leg: str, terrain: Vector | None = None) -> Phase:
         p = self._p
         l0 = self.params.leg_length
         i = LEG_INDEX[swing_leg]
         floor = self.hip_floor * l0
+        ground = self.terrain if terrain is None else terrain
 
         def values(t: float, y: Vector, u: Vector) -> State:
             state = as_state(y)
-            return (touchdown_height(state, i, l0), *fall_margins(state, floor))
+            below = ground_height(state[0], ground)
+            return (touchdown_height(state, i, l0, ground), *fall_margins(state, floor, below))
 
         return event_phase(
             "flight", lambda t, y, u: rhs(y, float(u[0]), float(u[1]), 0, 0.0, p), ("touchdown", *FALL_EVENTS), values
         )
 
-    def stride(self, section: Vector, trajectory: Trajectory | None = None) -> StrideResult:
-        """Left touchdown (post-impact) to the next left touchdown (post-impact)."""
+    def foot_to_body(self, section: Vector) -> float:
+        """The hip's x minus the stance (left) foot's at a section: l0 cos(phi_l)."""
+        return -foot_position(as_state(self.initial_state(section)), LEFT, self.params.leg_length)
+
+    def stride(
+        self, section: Vector, trajectory: Trajectory | None = None, terrain: Vector | None = None
+    ) -> StrideResult:
+        """Left touchdown (post-impact) to the next left touchdown (post-impact), on ``terrain``
+        (packed, in the stride's frame; default the simulator's)."""
         section = np.asarray(section, dtype=float)
+        ground = self.terrain if terrain is None else terrain
         ctrl = self.controller
         settings = self.settings
         n = len(self.section_names)
@@ -528,6 +553,7 @@ class Biped:
 
         leg = "left"
         foot_x = foot_position(as_state(state), LEFT, l0)
+        foot_y = 0.0
         # One control signal for the whole stride: in sampled mode the ticks are t = n T from the
         # section instant, and a held command carries across touchdown and liftoff until the next
         # tick, as in the lockstep ROS runtime.
@@ -538,7 +564,7 @@ class Biped:
             if trajectory is not None:
                 trajectory.set_phase(f"{leg}_stance")
             stance_leg[0] = leg
-            res = integrate_phase(self.stance_phase(leg, foot_x), t, y, control, settings, observer)
+            res = integrate_phase(self.stance_phase(leg, foot_x, foot_y), t, y, control, settings, observer)
             if res.event != "liftoff":
                 reason = f"{leg} stance: {res.event if res.event != 'timeout' else 'phase timeout'}"
                 return fail(reason, res.t, res.y)
@@ -550,13 +576,16 @@ class Biped:
             if trajectory is not None:
                 trajectory.set_phase("flight")
             stance_leg[0] = None
-            res = integrate_phase(self.flight_phase(swing), t, y, control, settings, observer)
+            res = integrate_phase(self.flight_phase(swing, ground), t, y, control, settings, observer)
             if res.event != "touchdown":
                 reason = f"flight: {res.event if res.event != 'timeout' else 'phase timeout'}"
                 return fail(reason, res.t, res.y)
             t, y = res.t, res.y
+            if abs(touchdown_height(as_state(y), LEG_INDEX[swing], l0, ground)) > RISER_TOLERANCE:
+                return fail(TRIP_REASON, t, y)
             foot_x = foot_position(as_state(y), LEG_INDEX[swing], l0)
-            y = np.concatenate([impact(y, swing, self._p, foot_x), y[10:]])
+            foot_y = ground_height(foot_x, ground)
+            y = np.concatenate([impact(y, swing, self._p, foot_x, foot_y), y[10:]])
             events.append(GaitEvent("touchdown", t, y[:10].copy(), swing))
             leg = swing
             if leg == "right":

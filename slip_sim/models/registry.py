@@ -61,6 +61,7 @@ class ModelSpec:
     dimensionless: bool  # True: m = g = l0 = 1, time in sqrt(l0/g) (actuated-SLIP); False: SI
     legs: int  # 1 (one-leg models: one-leg runtime) or 2 (the biped)
     has_trunk: bool  # a trunk angle in the state (Trunk-SLIP, biped)
+    leg_length: Callable[[Any], float]  # l0 of the physical parameters (1 in actuated-SLIP's units)
     simulator: Callable[[Any, Any, IntegratorSettings], Any]  # (physical, control, settings) -> stride map
     real_time_law: Callable[[Any, Any], SlipRealTimeLaw] | None = None  # one-leg runtime: (physical, control)
     safe_law: Callable[[Any, Any], SafeLaw] | None = None  # one-leg runtime: the simulator's safe policy
@@ -79,7 +80,7 @@ MODEL_SPECS: dict[str, ModelSpec] = {
     for spec in (
         ModelSpec(
             "actuated-slip", "actuated-SLIP", "actuated_slip.yaml", ActuatedSlipParameters, None,
-            dimensionless=True, legs=1, has_trunk=False,
+            dimensionless=True, legs=1, has_trunk=False, leg_length=lambda physical: 1.0,
             simulator=lambda physical, control, settings: ActuatedSlip(
                 physical, ConstantStanceTorque(physical.hip_torque), settings),
             real_time_law=lambda physical, control: ActuatedSlipRealTimeLaw(
@@ -88,14 +89,14 @@ MODEL_SPECS: dict[str, ModelSpec] = {
         ),
         ModelSpec(
             "trunk-slip", "Trunk-SLIP", "trunk_slip_case_d.yaml", TrunkSlipParameters, TrunkSlipControlParameters,
-            dimensionless=False, legs=1, has_trunk=True,
+            dimensionless=False, legs=1, has_trunk=True, leg_length=lambda physical: physical.leg_length,
             simulator=lambda physical, control, settings: TrunkSlip(physical, control.controller(), settings),
             real_time_law=lambda physical, control: TrunkSlipRealTimeLaw(control.controller()),
             safe_law=lambda physical, control: SafeLaw(control.controller().flight),
         ),
         ModelSpec(
             "biped", "biped", "biped.yaml", BipedParameters, BipedControlParameters,
-            dimensionless=False, legs=2, has_trunk=True,
+            dimensionless=False, legs=2, has_trunk=True, leg_length=lambda physical: physical.leg_length,
             simulator=lambda physical, control, settings: Biped(physical, control.controller(), settings),
             sensors=BipedSensorParameters, estimator=BipedEstimatorParameters,
         ),

@@ -5,8 +5,8 @@ the centre of mass, with a hip torque between leg and trunk.
 
 State ``y = [x, y, alpha, x_dot, y_dot, alpha_dot, W]``: centre of mass, trunk angle alpha (clockwise
 from vertical, leaning forward positive) and the accumulated hip work W (J). The hip is at
-``CoM - r0 (sin alpha, cos alpha)``; the foot at ``(x_f, 0)``; theta (eq 4.4) is the leg angle from the
-ground ahead of the hip.
+``CoM - r0 (sin alpha, cos alpha)``; the foot at ``(x_f, y_f)``, its ground height (0 on flat ground,
+:mod:`slip_sim.models.terrain`); theta (eq 4.4) is the leg angle from the horizontal ahead of the hip.
 
 Stance (4.5-4.7)::
 
@@ -14,7 +14,8 @@ Stance (4.5-4.7)::
 
 with ``[F_x, F_y] = [[-cos th, sin th], [sin th, cos th]] [F_r, F_tau]``, ``F_r = k (l0 - l) - c l'``,
 ``F_tau = tau / l``. Liftoff when F_y = 0 (4.13). Flight: ballistic CoM, constant trunk rate; the leg
-is placed at the controller's landing angle beta; touchdown when the hip height equals l0 sin(beta).
+is placed at the controller's landing angle beta; touchdown when the hip height above the ground under
+the foot equals l0 sin(beta).
 Section state at touchdown: ``[v, delta, alpha, alpha_dot]`` (CoM speed, velocity angle positive
 down, rad, rad/s).
 """
@@ -29,6 +30,7 @@ import numpy as np
 from slip_control.laws.trunk_slip import StanceObservation, TrunkSlipController
 from slip_sim.models.common import GaitEvent, Norm, State, StrideResult, Trajectory, Vector, as_state
 from slip_sim.models.hybrid import ControlSignal, IntegratorSettings, Phase, event_phase, integrate_phase
+from slip_sim.models.terrain import FLAT, RISER_TOLERANCE, TRIP_REASON, ground_height
 from slip_sim.params import Validated, param
 
 SECTION_NAMES = ("speed_mps", "velocity_angle_deg", "trunk_angle_deg", "trunk_rate_deg_s")
@@ -69,12 +71,14 @@ class TrunkSlipParameters(Validated):
 # ------------------------------------------------------------------------------------------------
 
 
-def leg_geometry(y: State | Vector, foot_x: float, r0: float, norm: Norm = math.hypot) -> Geometry:
-    """(l, l_dot, cos theta, sin theta, theta_dot, hip height) of the stance leg (4.4); ``norm`` is
-    the leg length's hypot."""
+def leg_geometry(
+    y: State | Vector, foot_x: float, foot_y: float, r0: float, norm: Norm = math.hypot
+) -> Geometry:
+    """(l, l_dot, cos theta, sin theta, theta_dot, hip height above the foot) of the stance leg (4.4) on
+    the foot at ``(foot_x, foot_y)``; ``norm`` is the leg length's hypot."""
     sa, ca = math.sin(y[2]), math.cos(y[2])
     xh = y[0] - r0 * sa
-    yh = y[1] - r0 * ca
+    yh = y[1] - r0 * ca - foot_y
     xh_dot = y[3] - r0 * y[5] * ca
     yh_dot = y[4] + r0 * y[5] * sa
     ahead = foot_x - xh
@@ -117,16 +121,26 @@ def hip_height(y: State | Vector, r0: float) -> float:
     return y[1] - r0 * math.cos(y[2])
 
 
-def stance_events(y: State, vertical_force: float, l0: float, r0: float) -> tuple[float, float, float]:
-    """The STANCE_EVENTS functions: F_y, the hip above 0.05 l0, |alpha| below 90 deg."""
-    return vertical_force, hip_height(y, r0) - 0.05 * l0, 0.5 * math.pi - abs(y[2])
+def stance_events(
+    y: State, vertical_force: float, l0: float, r0: float, foot_y: float
+) -> tuple[float, float, float]:
+    """The STANCE_EVENTS functions: F_y, the hip 0.05 l0 above the foot's ground ``foot_y``, |alpha|
+    below 90 deg."""
+    return vertical_force, hip_height(y, r0) - foot_y - 0.05 * l0, 0.5 * math.pi - abs(y[2])
 
 
-def flight_events(y: State, landing_angle: float, l0: float, r0: float) -> tuple[float, float, float]:
-    """The FLIGHT_EVENTS functions: touchdown when the hip height is l0 sin(beta), the hip above the
-    ground, |alpha| below 90 deg."""
+def flight_events(
+    y: State, landing_angle: float, l0: float, r0: float, terrain: Vector
+) -> tuple[float, float, float]:
+    """The FLIGHT_EVENTS functions: touchdown when the hip is l0 sin(beta) above the ground under the
+    foot, the hip above the ground under it, |alpha| below 90 deg."""
     height = hip_height(y, r0)
-    return height - l0 * math.sin(landing_angle), height, 0.5 * math.pi - abs(y[2])
+    xh = y[0] - r0 * math.sin(y[2])
+    foot_ground = ground_height(xh + l0 * math.cos(landing_angle), terrain)
+    return (
+        height - l0 * math.sin(landing_angle) - foot_ground, height - ground_height(xh, terrain),
+        0.5 * math.pi - abs(y[2]),
+    )
 
 
 def touchdown_state(
@@ -149,32 +163,35 @@ def section_values(y: State, norm: Norm = math.hypot) -> tuple[float, float, flo
 # ------------------------------------------------------------------------------------------------
 
 
-def stance_rhs(y: Vector, torque: float, foot_x: float, p: TrunkSlipParameters) -> Vector:
+def stance_rhs(y: Vector, torque: float, foot_x: float, p: TrunkSlipParameters, foot_y: float = 0.0) -> Vector:
     """Stance right-hand side including the hip-work integrand."""
     state = as_state(y)
-    return np.array(stance_derivatives(state, torque, leg_geometry(state, foot_x, p.hip_to_com), p.constants())[0])
+    geometry = leg_geometry(state, foot_x, foot_y, p.hip_to_com)
+    return np.array(stance_derivatives(state, torque, geometry, p.constants())[0])
 
 
-def vertical_ground_force(y: Vector, torque: float, foot_x: float, p: TrunkSlipParameters) -> float:
+def vertical_ground_force(
+    y: Vector, torque: float, foot_x: float, p: TrunkSlipParameters, foot_y: float = 0.0
+) -> float:
     state = as_state(y)
-    return stance_derivatives(state, torque, leg_geometry(state, foot_x, p.hip_to_com), p.constants())[1]
+    return stance_derivatives(state, torque, leg_geometry(state, foot_x, foot_y, p.hip_to_com), p.constants())[1]
 
 
-def stance_observation(y: Vector, foot_x: float, r0: float) -> StanceObservation:
+def stance_observation(y: Vector, foot_x: float, r0: float, foot_y: float = 0.0) -> StanceObservation:
     """Trunk angle/rate and the proprioceptive angle phi = alpha - theta + 90 deg and its rate."""
     state = as_state(y)
-    return StanceObservation(*stance_angles(state, leg_geometry(state, foot_x, r0)))
+    return StanceObservation(*stance_angles(state, leg_geometry(state, foot_x, foot_y, r0)))
 
 
 def flight_rhs(y: Vector, g: float) -> Vector:
     return np.array(flight_derivatives(as_state(y), g))
 
 
-def mechanical_energy(y: Vector, p: TrunkSlipParameters, foot_x: float | None) -> float:
+def mechanical_energy(y: Vector, p: TrunkSlipParameters, foot_x: float | None, foot_y: float = 0.0) -> float:
     """Kinetic + potential (+ spring in stance) energy, J."""
     energy = 0.5 * p.mass * (y[3] ** 2 + y[4] ** 2) + 0.5 * p.inertia * y[5] ** 2 + p.mass * p.gravity * y[1]
     if foot_x is not None:
-        l = leg_geometry(y, foot_x, p.hip_to_com)[0]
+        l = leg_geometry(y, foot_x, foot_y, p.hip_to_com)[0]
         energy += 0.5 * p.stiffness * (p.leg_length - l) ** 2
     return float(energy)
 
@@ -191,6 +208,8 @@ class TrunkSlip:
         self.params = params
         self.controller = controller
         self.settings = settings or IntegratorSettings(step=2e-4, max_phase_time=5.0)
+        #: the ground in the stride's frame (the section's foot at the origin), packed (terrain module)
+        self.terrain: Vector = FLAT
 
     @property
     def weight(self) -> float:
@@ -213,37 +232,49 @@ class TrunkSlip:
     def hip_height(self, y: Vector) -> float:
         return float(hip_height(y, self.params.hip_to_com))
 
-    def stance_phase(self, foot_x: float) -> Phase:
-        """Stance on the foot at ``(foot_x, 0)``; the command ``u[0]`` is the hip torque."""
+    def stance_phase(self, foot_x: float, foot_y: float = 0.0) -> Phase:
+        """Stance on the foot at ``(foot_x, foot_y)``; the command ``u[0]`` is the hip torque."""
         p = self.params
         constants = p.constants()
 
         def rhs(t: float, y: Vector, u: Vector) -> Vector:
             state = as_state(y)
-            geometry = leg_geometry(state, foot_x, p.hip_to_com)
+            geometry = leg_geometry(state, foot_x, foot_y, p.hip_to_com)
             return np.array(stance_derivatives(state, float(u[0]), geometry, constants)[0])
 
         def values(t: float, y: Vector, u: Vector) -> tuple[float, float, float]:
             state = as_state(y)
-            force = stance_derivatives(state, float(u[0]), leg_geometry(state, foot_x, p.hip_to_com), constants)[1]
-            return stance_events(state, force, p.leg_length, p.hip_to_com)
+            geometry = leg_geometry(state, foot_x, foot_y, p.hip_to_com)
+            force = stance_derivatives(state, float(u[0]), geometry, constants)[1]
+            return stance_events(state, force, p.leg_length, p.hip_to_com, foot_y)
 
         return event_phase("stance", rhs, STANCE_EVENTS, values)
 
-    def flight_phase(self, landing_angle: float | None = None) -> Phase:
+    def flight_phase(self, landing_angle: float | None = None, terrain: Vector | None = None) -> Phase:
         """Ballistic flight with the leg at ``landing_angle`` (default: the controller's leg reset, a
-        function of the trunk angle); touchdown when the hip height is ``l0 sin(landing angle)``."""
+        function of the trunk angle); touchdown when the hip is ``l0 sin(landing angle)`` above the
+        ground under the foot (``terrain``, default the simulator's)."""
         p, ctrl = self.params, self.controller
+        ground = self.terrain if terrain is None else terrain
 
         def values(t: float, y: Vector, u: Vector) -> tuple[float, float, float]:
             state = as_state(y)
             beta = ctrl.landing_angle(state[2]) if landing_angle is None else landing_angle
-            return flight_events(state, beta, p.leg_length, p.hip_to_com)
+            return flight_events(state, beta, p.leg_length, p.hip_to_com, ground)
 
         return event_phase("flight", lambda t, y, u: flight_rhs(y, p.gravity), FLIGHT_EVENTS, values)
 
-    def stride(self, section: Vector, trajectory: Trajectory | None = None) -> StrideResult:
+    def foot_to_body(self, section: Vector) -> float:
+        """The CoM's x minus the stance foot's at a section."""
+        return float(self.initial_state(section)[0][0])
+
+    def stride(
+        self, section: Vector, trajectory: Trajectory | None = None, terrain: Vector | None = None
+    ) -> StrideResult:
+        """Touchdown to next touchdown, on ``terrain`` (packed, in the stride's frame; default the
+        simulator's)."""
         p, ctrl, settings = self.params, self.controller, self.settings
+        ground = self.terrain if terrain is None else terrain
         nan = np.full(4, np.nan)
         y0, _ = self.initial_state(section)
         foot_x = 0.0
@@ -263,10 +294,14 @@ class TrunkSlip:
         zero = ControlSignal(lambda t, y: np.zeros(1), settings.control_mode, settings.control_period)
         if trajectory is not None:
             trajectory.set_phase("flight")
-        td = integrate_phase(self.flight_phase(), lo.t, lo.y, zero, settings, trajectory)
+        td = integrate_phase(self.flight_phase(terrain=ground), lo.t, lo.y, zero, settings, trajectory)
         if td.event != "touchdown":
             events.append(GaitEvent("fall", td.t, td.y[:6], reason=td.event))
             return StrideResult(nan, True, f"flight ended by {td.event}", td.t, math.nan, float(td.y[6]), events)
         y1 = td.y
+        beta = ctrl.landing_angle(float(y1[2]))
+        if abs(flight_events(as_state(y1), beta, p.leg_length, p.hip_to_com, ground)[0]) > RISER_TOLERANCE:
+            events.append(GaitEvent("fall", td.t, y1[:6], reason=TRIP_REASON))
+            return StrideResult(nan, True, TRIP_REASON, td.t, math.nan, float(y1[6]), events)
         events.append(GaitEvent("touchdown", td.t, y1[:6].copy()))
         return StrideResult(self.section_of(y1), False, "", td.t, float(y1[0] - y0[0]), float(y1[6]), events)

@@ -6,7 +6,9 @@ most ``state_rate`` times per sim second), the events, the layer switches (``/sl
 ``/diagnostics``) and the stability monitor's ``/slip/stability``, and forwards each message's bytes
 unchanged: every channel is ``cdr`` with its ROS 2 message definition as a ``ros2msg`` schema, so the
 Foxglove app decodes them as it decodes a bag. Log times are the messages' sim-time stamps (the
-latest ``/slip/joint_states`` stamp for unstamped types).
+latest ``/slip/joint_states`` stamp for unstamped types). A WebSocket client only gets what is logged
+after it subscribed, so the latest message of each latched topic (the active layers) is logged again
+every :data:`LATCHED_RESEND` s: a client that joins a running system sees the layers within that time.
 
 Open https://app.foxglove.dev (or the desktop app), *Open connection*, *Foxglove WebSocket*,
 ``ws://localhost:8765``, and import the layout ``config/foxglove/slip_biped.layout.json``
@@ -34,6 +36,8 @@ NODE_NAME = "slip_live_view"
 #: what is forwarded (the states thinned to ``state_rate``)
 FORWARDED = (topics.MARKERS, topics.JOINT_STATES, *topics.EVENT_TOPICS.values(), topics.ACTIVE_LAYERS,
              topics.DIAGNOSTICS, topics.STABILITY)
+#: wall s between re-sends of the latched topics' latest messages
+LATCHED_RESEND = 1.0
 
 
 def ros2msg_schema(msgtype: str) -> Any:
@@ -72,6 +76,9 @@ class LiveViewNode(Node):
         self.channels: dict[str, Any] = {}
         self.forwarders: dict[str, Callable[[bytes], None]] = {}
         self.subscriptions_by_topic: dict[str, Subscription] = {}
+        self.latched: dict[str, tuple[bytes, int]] = {}  # topic -> latest (payload, log time)
+        self.latched_topics = {topic.name for topic in FORWARDED if topic.latched}
+        self.create_timer(LATCHED_RESEND, self._resend_latched)
         for topic in FORWARDED:
             self.channels[topic.name] = foxglove.Channel(topic.name, schema=ros2msg_schema(topic.type_name),
                                                          message_encoding="cdr")
@@ -103,10 +110,17 @@ class LiveViewNode(Node):
                 if stamp < self.next_state_ns:
                     return
                 self.next_state_ns = stamp + self.state_every_ns
-            channel.log(bytes(data), log_time=stamp)
+            payload = bytes(data)
+            channel.log(payload, log_time=stamp)
+            if topic in self.latched_topics:
+                self.latched[topic] = (payload, stamp)
             self.forwarded += 1
 
         return forward
+
+    def _resend_latched(self) -> None:
+        for topic, (payload, stamp) in self.latched.items():
+            self.channels[topic].log(payload, log_time=max(stamp, self.latest_ns))
 
     def stop(self) -> None:
         self.server.stop()

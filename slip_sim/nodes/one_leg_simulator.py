@@ -21,7 +21,8 @@ Units are the model's: ``control_period`` is in s for Trunk-SLIP and in dimensio
 
 Services, as for the biped: ``/slip/switch_controller`` (the ``real_time`` role only), ``/slip/pause``,
 ``/slip/reset`` (back to the configured section state), ``/slip/perturb`` (``d_speed`` in the model's
-speed unit, ``d_trunk_angle_deg``, ``d_trunk_rate_deg_s``; Trunk-SLIP only for the trunk; applied at
+speed unit, ``d_trunk_angle_deg``, ``d_trunk_rate_deg_s``; Trunk-SLIP only for the trunk; ``d_ground``, a
+step of the ground at the foot in the model's length unit; applied at
 the next touchdown).
 """
 
@@ -137,7 +138,7 @@ class SlipSimulatorNode(SimulatorBase):
 
     # ---------------------------------------------------------------------------------- state
     def _start_plant(self) -> None:
-        self.plant = SlipPlant(self.sim, self.initial_section, self.period)
+        self.plant = SlipPlant(self.sim, self.initial_section, self.period, terrain=self.config.terrain)
         self.last_torques = self.plant.last_command
 
     # ------------------------------------------------------------------------------ callbacks

@@ -53,14 +53,16 @@ NODE_NAME = "slip_simulator"
 LOCKSTEP_TIMEOUT = 10.0
 #: wall s between takes of the switch service while a lockstep tick waits longer than the watchdog
 SWITCH_POLL_WHILE_WAITING = 0.25
-#: ``/slip/perturb`` fields and their scale to the plant's units (m/s or the model's speed unit, rad, rad/s)
-PERTURB_SCALE = {"d_speed": 1.0, "d_trunk_angle_deg": math.pi / 180, "d_trunk_rate_deg_s": math.pi / 180}
+#: ``/slip/perturb`` fields and their scale to the plant's units (m/s or the model's speed unit, rad, rad/s;
+#: ``d_ground``: a step of the ground at the next section's foot, m or leg lengths, + up)
+PERTURB_SCALE = {"d_speed": 1.0, "d_trunk_angle_deg": math.pi / 180, "d_trunk_rate_deg_s": math.pi / 180,
+                 "d_ground": 1.0}
 
 
 def stride_extras(event: PlantEvent) -> dict[str, float]:
     """The extra fields of a stride event message."""
     return wire.stride_fields(event.stride_time, event.stride_length, event.mean_speed, event.hip_work,
-                              event.perturbation)
+                              event.perturbation, event.ground_step)
 
 
 def spin_simulator(node: SimulatorBase) -> None:
@@ -334,7 +336,8 @@ class SimulatorBase(Node):
                 return response
             values[p.name] = value * PERTURB_SCALE[p.name]
         try:
-            self.plant.perturb(values["d_speed"], values["d_trunk_angle_deg"], values["d_trunk_rate_deg_s"])
+            self.plant.perturb(values["d_speed"], values["d_trunk_angle_deg"], values["d_trunk_rate_deg_s"],
+                               values["d_ground"])
         except ValueError as exc:  # the plant refuses it (actuated-SLIP: no trunk)
             response.results = [SetParametersResult(successful=False, reason=str(exc))]
             return response

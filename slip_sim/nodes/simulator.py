@@ -18,7 +18,8 @@ estimator (``slip-estimator``) then publishes the control layers' topics and hol
 
 Services: ``/slip/switch_controller`` (see :mod:`slip_sim.nodes.switching`), ``/slip/pause``
 (std_srvs/SetBool), ``/slip/reset`` (std_srvs/Trigger), ``/slip/perturb`` (rcl_interfaces/SetParameters:
-``d_speed`` m/s, ``d_trunk_angle_deg``, ``d_trunk_rate_deg_s``, applied at the next Poincare section).
+``d_speed`` m/s, ``d_trunk_angle_deg``, ``d_trunk_rate_deg_s``, ``d_ground`` m: a step of the ground at the
+foot, applied at the next Poincare section).
 """
 
 from __future__ import annotations
@@ -58,9 +59,9 @@ class SimulatorNode(SimulatorBase):
 
     INITIAL_LEG = "left"
     LAYER_ROLES = ROLES
-    #: /slip/perturb limits: m/s, deg, deg/s
+    #: /slip/perturb limits: m/s, deg, deg/s, m (the plant refuses a step not smaller than the leg length)
     PERTURB_LIMITS: ClassVar[Mapping[str, float] | None] = {
-        "d_speed": 10.0, "d_trunk_angle_deg": 90.0, "d_trunk_rate_deg_s": 1000.0}
+        "d_speed": 10.0, "d_trunk_angle_deg": 90.0, "d_trunk_rate_deg_s": 1000.0, "d_ground": 10.0}
 
     def __init__(self) -> None:
         super().__init__()
@@ -139,7 +140,7 @@ class SimulatorNode(SimulatorBase):
 
     # ---------------------------------------------------------------------------------- state
     def _start_plant(self) -> None:
-        self.plant = BipedPlant(self.biped, self.initial_section, self.period)
+        self.plant = BipedPlant(self.biped, self.initial_section, self.period, self.config.terrain)
         if self.config.interface == "hardware":  # a new, seeded sensor suite per run (deterministic)
             self.sensors = BipedSensors(self.config.sensors, self.period, self.biped.params.gravity)
         controller: LayeredController = self.config.control.controller()

@@ -148,6 +148,7 @@ class Bringup:
     #: after sim times and speeds in the printed texts (the one-leg models print their own units once)
     TIME_UNIT = " s"
     SPEED_UNIT = " m/s"
+    LENGTH_UNIT = " m"
 
     def __init__(self, args: argparse.Namespace, path: Path, config: Any, layers: list[str],
                  extra_layers: Sequence[ExtraLayer] = (), schedule: Sequence[str] = ()) -> None:
@@ -529,11 +530,12 @@ class Bringup:
                     ros_client.reset(node)
                     summary.fall = ""
                 if schedule and self.perturbation_due(len(summary.rows), schedule[0][0]):
-                    _, (d_speed, d_trunk, d_rate) = schedule.pop(0)
-                    answer = ros_client.perturb(node, d_speed, d_trunk, d_rate)
+                    _, (d_speed, d_trunk, d_rate, d_ground) = schedule.pop(0)
+                    answer = ros_client.perturb(node, d_speed, d_trunk, d_rate, d_ground)
                     if not args.quiet:
+                        ground = f", ground step {d_ground:+g}{self.LENGTH_UNIT}" if d_ground else ""
                         print(f"{PROG}: perturbation d_speed={d_speed:+g}{self.SPEED_UNIT}, d_trunk={d_trunk:+g} deg, "
-                              f"d_trunk_rate={d_rate:+g} deg/s {self.perturbation_outcome(answer)}", flush=True)
+                              f"d_trunk_rate={d_rate:+g} deg/s{ground} {self.perturbation_outcome(answer)}", flush=True)
                 if args.duration is not None and summary.rows and summary.rows[-1].time >= args.duration:
                     break
             summary.wall = time.monotonic() - started
@@ -659,15 +661,19 @@ class Bringup:
 SERIES_SIGNS = ((1, 1, 1), (-1, 1, -1), (1, -1, -1), (-1, -1, 1))
 
 
-def perturbation_schedule(args: argparse.Namespace) -> list[tuple[int, tuple[float, float, float]]]:
-    """(strides completed when it is requested, (d_speed m/s, d_trunk deg, d_trunk_rate deg/s)) per
-    perturbation; it is applied at the next section."""
+def perturbation_schedule(args: argparse.Namespace) -> list[tuple[int, tuple[float, float, float, float]]]:
+    """(strides completed when it is requested, (d_speed m/s, d_trunk deg, d_trunk_rate deg/s, d_ground m))
+    per perturbation; it is applied at the next section."""
     if args.perturb_at < 0:
         return []
     base = (args.perturb_speed, args.perturb_trunk_deg, args.perturb_trunk_rate_deg)
-    return [(args.perturb_at + i * args.perturb_every,
-             tuple(b * s for b, s in zip(base, SERIES_SIGNS[i % 4], strict=True)))
-            for i in range(args.perturb_count)]
+    schedule = []
+    for i in range(args.perturb_count):
+        signs = SERIES_SIGNS[i % 4]
+        d_speed, d_trunk, d_rate = (b * s for b, s in zip(base, signs, strict=True))
+        schedule.append((args.perturb_at + i * args.perturb_every,
+                         (d_speed, d_trunk, d_rate, args.perturb_ground * signs[0])))
+    return schedule
 
 
 def outside_the_run(args: argparse.Namespace, schedule: Sequence[Any]) -> list[str]:

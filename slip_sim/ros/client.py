@@ -131,8 +131,8 @@ def pause_quietly(node: Node) -> None:
 
 
 def perturb(node: Node, d_speed: float = 0.0, d_trunk_angle_deg: float = 0.0,
-            d_trunk_rate_deg_s: float = 0.0) -> SetParametersResult:
+            d_trunk_rate_deg_s: float = 0.0, d_ground: float = 0.0) -> SetParametersResult:
     request = SetParameters.Request()
     request.parameters = [double("d_speed", d_speed), double("d_trunk_angle_deg", d_trunk_angle_deg),
-                          double("d_trunk_rate_deg_s", d_trunk_rate_deg_s)]
+                          double("d_trunk_rate_deg_s", d_trunk_rate_deg_s), double("d_ground", d_ground)]
     return call(node, SetParameters, topics.PERTURB, request).results[0]  # type: ignore[attr-defined]

@@ -64,6 +64,7 @@ class SlipBringup(Bringup):
         dimensionless = MODEL_SPECS[config.model].dimensionless
         self.TIME_UNIT = " sqrt(l0/g)" if dimensionless else " s"
         self.SPEED_UNIT = " sqrt(g l0)" if dimensionless else " m/s"
+        self.LENGTH_UNIT = " l0" if dimensionless else " m"
 
     def start_nodes(self, group: Any) -> None:
         from slip_sim.ros.launch import node_command

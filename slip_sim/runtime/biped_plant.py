@@ -5,6 +5,10 @@ sampled run both do (the stride map in ``slip_sim.models.biped`` is for analysis
 (zero-order hold); touchdowns (with their impacts), liftoffs and falls inside the period are handled
 at their exact times and returned. Tick times are ``k * period`` (computed from the integer ``k``,
 never accumulated), so the offline run and the ROS run step through bit-identical floats.
+
+The ground is a :class:`slip_sim.models.terrain.Terrain` in the run's frame (the first foot at x near
+0, flat by default); ``perturb(..., d_ground=)`` adds a step at the foot of the next section: the
+touchdowns after it land on the new level.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from slip_control.laws.biped import BipedObservation
 from slip_sim.models.biped import LEG_INDEX, OTHER, Biped, observe
 from slip_sim.models.common import Vector
 from slip_sim.models.hybrid import ControlMode, ControlSignal, integrate_phase
+from slip_sim.models.terrain import RISER_TOLERANCE, TRIP_REASON, Terrain
 
 
 @dataclass
@@ -36,6 +41,8 @@ class PlantEvent:
     hip_work: float = 0.0
     #: "stride": (d_speed, d_trunk_angle, d_trunk_rate) added to ``section`` at this section, zeros if none
     perturbation: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: "stride": the step (m, + up) put into the ground at this section's foot, 0 if none
+    ground_step: float = 0.0
 
     @property
     def mean_speed(self) -> float:
@@ -45,15 +52,22 @@ class PlantEvent:
 class BipedPlant:
     """The simulated robot: state, contact phase, and one-period steps under a held command."""
 
-    def __init__(self, biped: Biped, section: Vector, period: float) -> None:
+    def __init__(self, biped: Biped, section: Vector, period: float, terrain: Terrain | None = None) -> None:
         if not (math.isfinite(period) and period > 0):
             raise ValueError(f"control period {period!r} must be a finite number > 0")
         self.biped = biped
         self.period = period
+        self.initial_terrain = terrain or Terrain()
         self.reset(section)
 
+    def _set_terrain(self, terrain: Terrain) -> None:
+        self.terrain = terrain
+        self._ground = terrain.packed()
+
     def reset(self, section: Vector) -> None:
-        """Start just after a left-touchdown impact at the section state ``section[:7]``."""
+        """Start just after a left-touchdown impact at the section state ``section[:7]``, on the
+        configured ground (the first foot on its level there)."""
+        self._set_terrain(self.initial_terrain)
         state = self.biped.initial_state(np.asarray(section, dtype=float)[:7])
         self.y = np.concatenate([state, [0.0, 0.0]])
         self.tick = 0
@@ -62,11 +76,13 @@ class BipedPlant:
         self.swing_leg = "right"
         l0 = self.biped.params.leg_length
         self.foot_x = float(state[0]) - l0 * math.cos(float(state[3]))
+        self.foot_y = self.terrain.height(self.foot_x)
+        self.y[1] += self.foot_y
         self.phase_start = 0.0
         self.stride_index = 0
         self.stride_start = (0.0, float(state[0]), 0.0)  # time, hip x, hip work
         self.fallen = ""
-        self.pending_perturbation: tuple[float, float, float] | None = None
+        self.pending_perturbation: tuple[float, float, float, float] | None = None
         self.last_section = self.biped.section_of(self.y)
 
     @property
@@ -89,19 +105,28 @@ class BipedPlant:
         lengths, rates, forces = [p.leg_length, p.leg_length], [0.0, 0.0], [0.0, 0.0]
         if self.stance_leg is not None:
             i = 0 if self.stance_leg == "left" else 1
-            dx, yy = float(self.y[0]) - self.foot_x, float(self.y[1])
+            dx, yy = float(self.y[0]) - self.foot_x, float(self.y[1]) - self.foot_y
             l = math.hypot(dx, yy)
             l_dot = (dx * float(self.y[5]) + yy * float(self.y[6])) / l
             lengths[i], rates[i] = l, l_dot
             forces[i] = p.stiffness * (p.leg_length - l) - p.damping * l_dot
         return (lengths[0], lengths[1]), (rates[0], rates[1]), (forces[0], forces[1])
 
-    def perturb(self, d_speed: float = 0.0, d_trunk_angle: float = 0.0, d_trunk_rate: float = 0.0) -> None:
+    def perturb(
+        self, d_speed: float = 0.0, d_trunk_angle: float = 0.0, d_trunk_rate: float = 0.0, d_ground: float = 0.0
+    ) -> None:
         """At the next Poincare section (just after the next left-touchdown impact), add ``d_speed`` to
-        the hip speed, ``d_trunk_angle`` (rad) and ``d_trunk_rate`` (rad/s) to the trunk state."""
-        self.pending_perturbation = (d_speed, d_trunk_angle, d_trunk_rate)
+        the hip speed, ``d_trunk_angle`` (rad) and ``d_trunk_rate`` (rad/s) to the trunk state, and
+        raise the ground from that foot on by ``d_ground`` (m; |d_ground| below the leg length)."""
+        if not abs(d_ground) < self.biped.params.leg_length:
+            raise ValueError(f"d_ground={d_ground:g} m: a step must be smaller than the leg length")
+        self.pending_perturbation = (d_speed, d_trunk_angle, d_trunk_rate, d_ground)
 
-    def _apply_perturbation(self, d_speed: float, d_trunk_angle: float, d_trunk_rate: float) -> None:
+    def _apply_perturbation(self, d_speed: float, d_trunk_angle: float, d_trunk_rate: float, d_ground: float) -> None:
+        if d_ground:
+            self._set_terrain(self.terrain.with_step(self.foot_x, d_ground))
+        if not (d_speed or d_trunk_angle or d_trunk_rate):
+            return
         section = self.biped.section_of(self.y)
         section[0] += d_speed
         section[5] += d_trunk_angle
@@ -109,6 +134,7 @@ class BipedPlant:
         x = float(self.y[0])
         state = self.biped.initial_state(section)
         state[0] += x
+        state[1] += self.foot_y
         self.foot_x = x - self.biped.params.leg_length * math.cos(float(state[3]))
         self.y = np.concatenate([state, self.y[10:]])
 
@@ -123,9 +149,9 @@ class BipedPlant:
         events: list[PlantEvent] = []
         while True:
             if self.stance_leg is not None:
-                phase = self.biped.stance_phase(self.stance_leg, self.foot_x)
+                phase = self.biped.stance_phase(self.stance_leg, self.foot_x, self.foot_y)
             else:
-                phase = self.biped.flight_phase(self.swing_leg)
+                phase = self.biped.flight_phase(self.swing_leg, self._ground)
             res = integrate_phase(phase, self.t, self.y, hold, settings, t_stop=t_stop)
             self.t, self.y = res.t, res.y
             if res.event == "stopped":
@@ -142,11 +168,15 @@ class BipedPlant:
                 leg = self.swing_leg
                 l0 = self.biped.params.leg_length
                 self.foot_x = float(self.y[0]) - l0 * math.cos(float(self.y[LEG_INDEX[leg]]))
-                self.y = np.concatenate([self.biped.impact(self.y, leg, self.foot_x), self.y[10:]])
+                self.foot_y = self.terrain.height(self.foot_x)
+                if abs(float(self.y[1]) - l0 * math.sin(float(self.y[LEG_INDEX[leg]])) - self.foot_y) > RISER_TOLERANCE:
+                    events.append(self._fall(TRIP_REASON))
+                    break
+                self.y = np.concatenate([self.biped.impact(self.y, leg, self.foot_x, self.foot_y), self.y[10:]])
                 self.stance_leg = leg
                 self.phase_start = self.t
                 if leg == "left":
-                    applied = (0.0, 0.0, 0.0)
+                    applied = (0.0, 0.0, 0.0, 0.0)
                     if self.pending_perturbation is not None:
                         applied = self.pending_perturbation
                         self._apply_perturbation(*applied)
@@ -160,13 +190,13 @@ class BipedPlant:
         self.t = t_stop if not self.fallen else self.t
         return events
 
-    def _stride_done(self, perturbation: tuple[float, float, float]) -> PlantEvent:
+    def _stride_done(self, perturbation: tuple[float, float, float, float]) -> PlantEvent:
         t0, x0, w0 = self.stride_start
         section = self.biped.section_of(self.y)
         event = PlantEvent(
             "stride", self.t, self.state, "left", self.stride_index, section=section,
             stride_time=self.t - t0, stride_length=float(self.y[0]) - x0, hip_work=float(self.y[10]) - w0,
-            perturbation=perturbation,
+            perturbation=perturbation[:3], ground_step=perturbation[3],
         )
         self.stride_index += 1
         self.stride_start = (self.t, float(self.y[0]), float(self.y[10]))

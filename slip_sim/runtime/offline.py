@@ -213,21 +213,23 @@ class TickPlant(Protocol):
 
     def step(self, command: Any) -> list[PlantEvent]: ...
 
-    def perturb(self, d_speed: float = 0.0, d_trunk_angle: float = 0.0, d_trunk_rate: float = 0.0) -> None: ...
+    def perturb(
+        self, d_speed: float = 0.0, d_trunk_angle: float = 0.0, d_trunk_rate: float = 0.0, d_ground: float = 0.0
+    ) -> None: ...
 
 
 def run_ticks(
     plant: TickPlant,
     command: Callable[[Any], Any],
     strides: int,
-    perturbations: Mapping[int, tuple[float, float, float]] | None = None,
+    perturbations: Mapping[int, tuple[float, ...]] | None = None,
     on_event: Callable[[PlantEvent], None] | None = None,
 ) -> RunResult:
     """Step ``plant`` one period at a time with ``command(plant.observation())`` held until ``strides``
     strides are done or it falls; ``on_event`` sees every event (before a perturbation it triggers).
 
-    ``perturbations[n] = (d_speed, d_trunk_angle, d_trunk_rate)`` is applied at the section that
-    ends stride ``n`` (0-based)."""
+    ``perturbations[n] = (d_speed, d_trunk_angle, d_trunk_rate[, d_ground])`` is applied at the section
+    that ends stride ``n`` (0-based)."""
     result = RunResult()
     pending = dict(perturbations or {})
     if 0 in pending:

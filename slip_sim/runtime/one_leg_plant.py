@@ -11,6 +11,10 @@ ROS run step through bit-identical floats. A guard the *command change* crosses 
 (e.g. a new torque making the vertical ground force negative, or a new landing angle putting the
 foot below the ground) fires at that boundary.
 
+The ground is a :class:`slip_sim.models.terrain.Terrain` in the run's frame (the first foot at x = 0,
+flat by default); ``perturb(..., d_ground=)`` adds a step at the foot of the next section: the
+touchdowns after it land on the new level.
+
 Units are the model's: SI for Trunk-SLIP; actuated-SLIP is dimensionless (m = g = l0 = 1), so its
 control period, times and stamps are in dimensionless time (1 unit = sqrt(l0 / g)).
 
@@ -32,6 +36,7 @@ from slip_sim.models import actuated_slip, trunk_slip
 from slip_sim.models.actuated_slip import ActuatedSlip
 from slip_sim.models.common import Vector
 from slip_sim.models.hybrid import ControlMode, ControlSignal, Phase, PhaseResult, integrate_phase
+from slip_sim.models.terrain import RISER_TOLERANCE, TRIP_REASON, Terrain
 from slip_sim.models.trunk_slip import TrunkSlip
 from slip_sim.runtime.biped_plant import PlantEvent
 from slip_sim.runtime.offline import RunResult, run_ticks
@@ -50,7 +55,7 @@ class SlipPlant:
     """The simulated one-leg runner: state, contact phase, and one-period steps under a held command."""
 
     def __init__(self, model: SlipModel, section: Sequence[float] | Vector, period: float,
-                 landing_angle: float | None = None) -> None:
+                 landing_angle: float | None = None, terrain: Terrain | None = None) -> None:
         if not (math.isfinite(period) and period > 0):
             raise ValueError(f"control period {period!r} must be a finite number > 0")
         if not isinstance(model, (TrunkSlip, ActuatedSlip)):
@@ -58,13 +63,19 @@ class SlipPlant:
         self.model = model
         self.trunk = isinstance(model, TrunkSlip)
         self.period = period
+        self.initial_terrain = terrain or Terrain()
         self.reset(section, landing_angle)
+
+    def _set_terrain(self, terrain: Terrain) -> None:
+        self.terrain = terrain
+        self._ground = terrain.packed()
 
     # ------------------------------------------------------------------------------- state
     def reset(self, section: Sequence[float] | Vector, landing_angle: float | None = None) -> None:
         """Start at touchdown (foot at x = 0) at the section state ``section``, the leg at
         ``landing_angle`` (default: the model's: Trunk-SLIP the controller's leg reset, actuated-SLIP beta)."""
         section = np.asarray(section, dtype=float)
+        self._set_terrain(self.initial_terrain)
         if isinstance(self.model, TrunkSlip):
             self.y, beta = self.model.initial_state(section[:4], landing_angle)
         else:
@@ -72,6 +83,8 @@ class SlipPlant:
             self.y = self.model.initial_state(section[:2], beta)
         self.landing_angle = float(beta)  # in effect: where the leg is placed in flight
         self.foot_x = 0.0
+        self.foot_y = self.terrain.height(0.0)
+        self.y[1] += self.foot_y
         self.in_stance = True
         self.tick = 0
         self.t = 0.0
@@ -80,7 +93,7 @@ class SlipPlant:
         self._work = 0.0  # actuated-SLIP hip work (Trunk-SLIP integrates it in y[6])
         self.stride_start = (0.0, float(self.y[0]), 0.0)  # time, x, hip work
         self.fallen = ""
-        self.pending_perturbation: tuple[float, float, float] | None = None
+        self.pending_perturbation: tuple[float, float, float, float] | None = None
         self.last_command = (0.0, self.landing_angle)
         self.last_section = self.model.section_of(self.y)
         self._carry: tuple[str, list[float]] | None = None  # guard values at the end of the last period
@@ -114,11 +127,12 @@ class SlipPlant:
         if not in_stance:
             return SlipObservation(False, alpha, alpha_dot, self.landing_angle, 0.0)
         if isinstance(self.model, TrunkSlip):
-            _, _, cth, sth, theta_dot, _ = trunk_slip.leg_geometry(y, self.foot_x, self.model.params.hip_to_com)
+            geometry = trunk_slip.leg_geometry(y, self.foot_x, self.foot_y, self.model.params.hip_to_com)
+            _, _, cth, sth, theta_dot, _ = geometry
             return SlipObservation(True, alpha, alpha_dot, math.atan2(sth, cth), float(theta_dot))
-        ahead, height = self.foot_x - float(y[0]), float(y[1])
+        ahead, height = self.foot_x - float(y[0]), float(y[1]) - self.foot_y
         rate = (ahead * float(y[3]) + height * float(y[2])) / (ahead * ahead + height * height)
-        return SlipObservation(True, alpha, alpha_dot, actuated_slip.leg_angle(y, self.foot_x), rate)
+        return SlipObservation(True, alpha, alpha_dot, actuated_slip.leg_angle(y, self.foot_x, self.foot_y), rate)
 
     def leg_readings(self, y: Vector | None = None, in_stance: bool | None = None) -> tuple[float, float, float]:
         """(length, rate, spring force) of the leg (default: now); (rest length, 0, 0) in flight."""
@@ -128,29 +142,42 @@ class SlipPlant:
             p = self.model.params
             if not in_stance:
                 return p.leg_length, 0.0, 0.0
-            l, l_dot, *_ = trunk_slip.leg_geometry(y, self.foot_x, p.hip_to_com)
+            l, l_dot, *_ = trunk_slip.leg_geometry(y, self.foot_x, self.foot_y, p.hip_to_com)
             return l, l_dot, p.stiffness * (p.leg_length - l) - p.damping * l_dot
         if not in_stance:
             return 1.0, 0.0, 0.0
         a = self.model.params
-        dx, yy = float(y[0]) - self.foot_x, float(y[1])
+        dx, yy = float(y[0]) - self.foot_x, float(y[1]) - self.foot_y
         l = math.hypot(dx, yy)
         l_dot = (dx * float(y[2]) + yy * float(y[3])) / l
         return l, l_dot, a.relative_stiffness * (1.0 - l) - a.damping * l_dot
 
     # ------------------------------------------------------------------------- perturbation
-    def perturb(self, d_speed: float = 0.0, d_trunk_angle: float = 0.0, d_trunk_rate: float = 0.0) -> None:
+    def perturb(
+        self, d_speed: float = 0.0, d_trunk_angle: float = 0.0, d_trunk_rate: float = 0.0, d_ground: float = 0.0
+    ) -> None:
         """At the next Poincare section (the next touchdown), add ``d_speed`` to the speed and (Trunk-SLIP)
-        ``d_trunk_angle`` (rad), ``d_trunk_rate`` (rad/s) to the trunk state; the foot stays where it
-        landed, at the same landing angle."""
-        values = (float(d_speed), float(d_trunk_angle), float(d_trunk_rate))
+        ``d_trunk_angle`` (rad), ``d_trunk_rate`` (rad/s) to the trunk state, and raise the ground from
+        that foot on by ``d_ground`` (|d_ground| below the leg length); the foot stays where it landed,
+        at the same landing angle."""
+        values = (float(d_speed), float(d_trunk_angle), float(d_trunk_rate), float(d_ground))
         if not all(math.isfinite(v) for v in values):
             raise ValueError(f"perturbation {values} must be finite")
         if not self.trunk and (values[1] or values[2]):
-            raise ValueError("actuated-SLIP has no trunk: only d_speed can be perturbed")
+            raise ValueError("actuated-SLIP has no trunk: only d_speed and d_ground can be perturbed")
+        if not abs(values[3]) < self._leg_length:
+            raise ValueError(f"d_ground={values[3]:g}: a step must be smaller than the leg length")
         self.pending_perturbation = values
 
-    def _apply_perturbation(self, d_speed: float, d_trunk_angle: float, d_trunk_rate: float) -> None:
+    @property
+    def _leg_length(self) -> float:
+        return self.model.params.leg_length if isinstance(self.model, TrunkSlip) else 1.0
+
+    def _apply_perturbation(self, d_speed: float, d_trunk_angle: float, d_trunk_rate: float, d_ground: float) -> None:
+        if d_ground:
+            self._set_terrain(self.terrain.with_step(self.foot_x, d_ground))
+        if not (d_speed or d_trunk_angle or d_trunk_rate):
+            return
         section = self.model.section_of(self.y)
         section[0] += d_speed
         if isinstance(self.model, TrunkSlip):
@@ -161,13 +188,14 @@ class SlipPlant:
         else:
             state = self.model.initial_state(section, self.landing_angle)
         state[0] += self.foot_x
+        state[1] += self.foot_y
         self.y = state
 
     # --------------------------------------------------------------------------------- step
     def _phase(self) -> Phase:
         if self.in_stance:
-            return self.model.stance_phase(self.foot_x)
-        return self.model.flight_phase(self.landing_angle)
+            return self.model.stance_phase(self.foot_x, self.foot_y)
+        return self.model.flight_phase(self.landing_angle, self._ground)
 
     def step(self, command: Sequence[float] | Vector) -> list[PlantEvent]:
         """Advance one control period holding ``command = (tau, beta)``; return the events in it."""
@@ -187,8 +215,8 @@ class SlipPlant:
             res = self._boundary_event(phase, u) or integrate_phase(
                 phase, self.t, self.y, hold, settings, t_stop=t_stop)
             if self.in_stance and not self.trunk:
-                self._work += tau * (actuated_slip.leg_angle(res.y, self.foot_x)
-                                     - actuated_slip.leg_angle(self.y, self.foot_x))
+                self._work += tau * (actuated_slip.leg_angle(res.y, self.foot_x, self.foot_y)
+                                     - actuated_slip.leg_angle(self.y, self.foot_x, self.foot_y))
             self.t, self.y = res.t, res.y
             if res.event == "stopped":
                 if self.t - self.phase_start > settings.max_phase_time:
@@ -202,6 +230,9 @@ class SlipPlant:
                 self.in_stance = False
                 self.phase_start = self.t
             elif res.event == "touchdown":
+                if abs(float(phase.events[0].value(self.t, self.y, u))) > RISER_TOLERANCE:
+                    events.append(self._fall(TRIP_REASON))
+                    break
                 events.extend(self._touchdown())
             else:
                 events.append(self._fall(res.event))
@@ -222,11 +253,11 @@ class SlipPlant:
 
     def _touchdown(self) -> list[PlantEvent]:
         xh, _ = self.hip_position()
-        l0 = self.model.params.leg_length if isinstance(self.model, TrunkSlip) else 1.0
-        self.foot_x = xh + l0 * math.cos(self.landing_angle)
+        self.foot_x = xh + self._leg_length * math.cos(self.landing_angle)
+        self.foot_y = self.terrain.height(self.foot_x)
         self.in_stance = True
         self.phase_start = self.t
-        applied = (0.0, 0.0, 0.0)
+        applied = (0.0, 0.0, 0.0, 0.0)
         if self.pending_perturbation is not None:
             applied = self.pending_perturbation
             self._apply_perturbation(*applied)
@@ -234,13 +265,13 @@ class SlipPlant:
         stride = self._stride_done(applied)
         return [stride, PlantEvent("touchdown", self.t, self.state, "", self.stride_index)]
 
-    def _stride_done(self, perturbation: tuple[float, float, float]) -> PlantEvent:
+    def _stride_done(self, perturbation: tuple[float, float, float, float]) -> PlantEvent:
         t0, x0, w0 = self.stride_start
         section = self.model.section_of(self.y)
         event = PlantEvent(
             "stride", self.t, self.state, "", self.stride_index, section=section,
             stride_time=self.t - t0, stride_length=float(self.y[0]) - x0, hip_work=self.hip_work - w0,
-            perturbation=perturbation,
+            perturbation=perturbation[:3], ground_step=perturbation[3],
         )
         self.stride_index += 1
         self.stride_start = (self.t, float(self.y[0]), self.hip_work)
