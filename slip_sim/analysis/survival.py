@@ -4,13 +4,15 @@
   stride from which the section stays in the ch. 4 neighbourhood until the horizon (re-leaving resets
   it), and the largest speed overshoot past the fixed point opposite to the initial speed change;
 - :func:`largest`: the largest drop of one section component that the robot survives, i.e. recovers
-  from in that sense (bisection to ``step``).
+  from in that sense (bisection to ``step``);
+- :class:`GroundSteps`: strides with a step of the ground at each section's stance foot, the stepping
+  function :func:`respond` takes for the robustness benchmark (:mod:`slip_sim.analysis.robustness`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,12 +21,39 @@ import numpy as np
 from slip_sim.analysis.empirical import NEIGHBOURHOOD as CH4
 from slip_sim.analysis.return_map import FixedPoint
 from slip_sim.models import registry
+from slip_sim.models.common import StrideResult
+from slip_sim.models.terrain import STEP_AHEAD, Terrain
 
-#: the ch. 4 neighbourhood (empirical.NEIGHBOURHOOD, SI) keyed by the biped's user-unit section names
+#: the ch. 4 neighbourhood (empirical.NEIGHBOURHOOD, SI) keyed by the models' user-unit section names
+#: (actuated-SLIP's speed and velocity angle in its own units, as the bag tools take them)
 NEIGHBOURHOOD = {
     "speed_mps": CH4["speed"], "velocity_angle_deg": math.degrees(CH4["velocity_angle"]),
     "trunk_angle_deg": math.degrees(CH4["trunk_angle"]), "trunk_rate_deg_s": math.degrees(CH4["trunk_rate"]),
+    "speed": CH4["speed"], "velocity_angle_rad": CH4["velocity_angle"],
 }
+Stride = Callable[[np.ndarray], StrideResult]
+
+
+class GroundSteps:
+    """Strides of ``engine`` (a simulator or its fast engine: ``stride(section, terrain=)``), the k-th on
+    the ground raised by ``rises[k]`` from its section's stance foot on (0 after the list): the next
+    touchdowns land on the new level, the step an unexpected one, as ``/slip/perturb``'s ``d_ground``."""
+
+    def __init__(self, sim: Any, rises: Sequence[float], engine: Any = None) -> None:
+        self.sim = sim
+        self.engine = engine if engine is not None else sim
+        self.rises = list(rises)
+        self.count = 0
+
+    def __call__(self, section: np.ndarray) -> StrideResult:
+        rise = self.rises[self.count] if self.count < len(self.rises) else 0.0
+        self.count += 1
+        if rise == 0.0:
+            result: StrideResult = self.engine.stride(section)
+            return result
+        terrain = Terrain().with_step(self.sim.stance_foot_x(section) + STEP_AHEAD, rise)
+        stepped: StrideResult = self.engine.stride(section, terrain=terrain.packed())
+        return stepped
 
 
 class PerturbationError(ValueError):
@@ -52,19 +81,24 @@ def inside(section: Mapping[str, float], center: Mapping[str, float]) -> bool:
     return all(abs(section[k] - center[k]) < w for k, w in NEIGHBOURHOOD.items() if k in section)
 
 
-def respond(sim: Any, fp: FixedPoint, delta: Mapping[str, float], horizon: int) -> Response:
+def respond(
+    sim: Any, fp: FixedPoint, delta: Mapping[str, float], horizon: int, stride: Stride | None = None
+) -> Response:
+    """From the fixed point with ``delta`` added, ``horizon`` strides of ``stride`` (default
+    ``sim.stride``; a :class:`Walk` for uneven ground)."""
+    step = sim.stride if stride is None else stride
     center = registry.to_user(sim, fp.section)
     x = perturbed_section(sim, fp, delta)
-    d0 = delta.get("speed_mps", 0.0)
+    d0 = delta.get(sim.section_names[0], 0.0)
     overshoot = 0.0
     recovered: int | None = None
     for k in range(1, horizon + 1):
-        result = sim.stride(x)
+        result = step(x)
         if result.fell:
             return Response(None, k, overshoot)
         x = result.section
         now = registry.to_user(sim, x)
-        dv = now["speed_mps"] - center["speed_mps"]
+        dv = now[sim.section_names[0]] - center[sim.section_names[0]]
         if d0 and dv * d0 < 0:
             overshoot = max(overshoot, abs(dv))
         if recovered is None and inside(now, center):

@@ -21,6 +21,7 @@ parses the arguments, calls them, draws (:mod:`slip_sim.figures`) and prints.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import math
 import sys
@@ -34,6 +35,8 @@ from slip_sim.analysis.engines import ENGINES, EngineError
 from slip_sim.analysis.parallel import ParallelError, SchedulerError, check_arguments
 from slip_sim.analysis.reports import fixed_point_report
 from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
+from slip_sim.analysis.robustness import CONFIGS as ROBUSTNESS_CONFIGS
+from slip_sim.analysis.robustness import csv_rows, markdown_table, run_benchmark
 from slip_sim.analysis.story import CONFIGS as STORY_CONFIGS
 from slip_sim.analysis.story import markdown
 from slip_sim.analysis.story import story as layer_story
@@ -54,6 +57,7 @@ from slip_sim.analysis.thesis_figures import RECIPES, ReproduceError, resolve
 from slip_sim.analysis.thesis_figures import reproduce as run_figure_recipes
 from slip_sim.cli.common import EXIT_FAILED, EXIT_USAGE, OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.config import MODELS, ConfigError, config_dir, load_config, parse_assignments
+from slip_sim.figures.robustness import robustness_figure
 from slip_sim.figures.studies import basin_figure, perturb_figure, sweep_figure
 from slip_sim.figures.thesis import draw as draw_figure
 from slip_sim.models import registry
@@ -300,6 +304,32 @@ def build_parser() -> argparse.ArgumentParser:
     sy.add_argument("--json", default=None, metavar="FILE", help="also write the rows as JSON here")
     sy.add_argument("--basin-grid", type=int, default=60, metavar="N",
                     help="N x N initial conditions per basin slice (default 60; 0: no basins)")
+
+    ro = sub.add_parser(
+        "robustness",
+        help="how large a disturbance of each kind a configuration survives, and how fast it recovers",
+        description="The robustness benchmark: from the flat-ground fixed point, the largest single "
+        "disturbance survived in each direction (speed up/down, trunk angle forward/back, trunk rate "
+        "forward/back, a step down/up of the ground at the stance foot: the next touchdown lands on the new "
+        "level), by a scan and bisection, with the strides to recover from a reference size; the survival "
+        "rate over SEEDS random rough-ground courses per roughness, and over SEEDS random kick sequences per "
+        "kick size, each swept until fewer than 10 %% survive. 'Survives' = back in the ch. 4 neighbourhood "
+        "within --horizon strides for good, no fall (the tuner's and the layer story's rule). Writes "
+        "robustness.csv, robustness.md and robustness.png to --out; prints the table. Fast engine where the "
+        "model has one.",
+        epilog="Examples: slip-analyze robustness config/biped_transition.yaml ; "
+        "slip-analyze robustness all --out docs/figures/robustness",
+    )
+    ro.add_argument("configs", nargs="+", metavar="CONFIG",
+                    help="configuration files, or 'all' (every shipped model configuration the benchmark covers)")
+    ro.add_argument("--out", default="robustness", help="output directory (default ./robustness)")
+    ro.add_argument("--horizon", type=int, default=30, help="strides allowed to recover (default 30)")
+    ro.add_argument("--seeds", type=int, default=100, help="random courses / kick sequences per level (default 100)")
+    ro.add_argument("--course-strides", type=int, default=20, help="strides of a rough-ground course (default 20)")
+    ro.add_argument("--kick-strides", type=int, default=60, help="strides of a kick sequence (default 60)")
+    ro.add_argument("--kick-every", type=int, default=6, help="strides between kicks (default 6)")
+    ro.add_argument("--no-plot", action="store_true", help="no figure")
+    ro.add_argument("--quiet", action="store_true", help="no progress on stderr")
     return parser
 
 
@@ -577,6 +607,46 @@ def run_story(args: argparse.Namespace) -> int:
     return 0 if rows else EXIT_FAILED
 
 
+def run_robustness(args: argparse.Namespace) -> int:
+    """``robustness``: the benchmark of each configuration, its table, CSV and figure."""
+    prog = f"{PROG} robustness"
+    for flag in ("horizon", "seeds", "course_strides", "kick_strides", "kick_every"):
+        if getattr(args, flag) < 1:
+            fail(prog, f"--{flag.replace('_', '-')} must be >= 1")
+    paths = [config_dir() / name for name in ROBUSTNESS_CONFIGS] if args.configs == ["all"] else args.configs
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    reports = []
+    for path in paths:
+        if not args.quiet:
+            _log(f"{Path(path).name} ...")
+        try:
+            report = run_benchmark(
+                str(path), horizon=args.horizon, seeds=args.seeds, course_strides=args.course_strides,
+                kick_strides=args.kick_strides, kick_every=args.kick_every,
+                progress=None if args.quiet else (lambda line: _log(f"  {line}")))
+        except FixedPointError as exc:
+            fail(prog, f"{path}: no fixed point to start from ({exc})", EXIT_FAILED)
+        reports.append(report)
+        if not args.quiet:
+            _log(f"  {report.engine} engine, {report.seconds:.1f} s")
+    table = markdown_table(reports)
+    (out / "robustness.md").write_text(table)
+    rows = [row for report in reports for row in csv_rows(report)]
+    with (out / "robustness.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    if not args.no_plot:
+        robustness_figure(reports, out / "robustness.png")
+    print("(largest disturbance survived; in brackets the strides to recover from the reference size: "
+          "0.1 m/s or sqrt(g l0), 2 deg, 20 deg/s, 5 % of the leg length; '+': survived the whole range)")
+    print(table, end="")
+    print(f"wrote {out / 'robustness.md'}, {out / 'robustness.csv'}" + ("" if args.no_plot else
+                                                                         f", {out / 'robustness.png'}"))
+    return 0
+
+
 def run_sensed_command(args: argparse.Namespace) -> int:
     """``sensed``: a run from sensors next to the run from the truth."""
     from slip_sim.analysis.sensing import sensed_run
@@ -626,7 +696,7 @@ def run_sensed_command(args: argparse.Namespace) -> int:
 COMMANDS = {
     "sweep": run_sweep_command, "min-cot": run_sweep_command, "stability": run_sweep_command, "basin": run_basin,
     "perturb": run_perturb, "figures": run_figures, "reproduce": run_figures, "story": run_story,
-    "sensed": run_sensed_command,
+    "sensed": run_sensed_command, "robustness": run_robustness,
 }
 
 

@@ -212,9 +212,10 @@ class ActuatedSlip:
             lambda t, y, u: flight_events(as_state(y), beta, ground),
         )
 
-    def foot_to_body(self, section: Vector) -> float:
-        """The body's x minus the stance foot's at a section: -cos(beta)."""
-        return float(self.initial_state(section)[0])
+    @staticmethod
+    def stance_foot_x(section: Vector) -> float:
+        """The stance foot's x in a stride's frame: its origin."""
+        return 0.0
 
     def stride(
         self, section: Vector, trajectory: Trajectory | None = None, terrain: Vector | None = None

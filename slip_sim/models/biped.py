@@ -523,9 +523,9 @@ class Biped:
             "flight", lambda t, y, u: rhs(y, float(u[0]), float(u[1]), 0, 0.0, p), ("touchdown", *FALL_EVENTS), values
         )
 
-    def foot_to_body(self, section: Vector) -> float:
-        """The hip's x minus the stance (left) foot's at a section: l0 cos(phi_l)."""
-        return -foot_position(as_state(self.initial_state(section)), LEFT, self.params.leg_length)
+    def stance_foot_x(self, section: Vector) -> float:
+        """The stance (left) foot's x in a stride's frame (the hip at its origin)."""
+        return foot_position(as_state(self.initial_state(section)), LEFT, self.params.leg_length)
 
     def stride(
         self, section: Vector, trajectory: Trajectory | None = None, terrain: Vector | None = None

@@ -7,7 +7,7 @@ body. Flat ground (:data:`FLAT`) gives the flat-ground numbers to the last bit (
 
 The models' scalar functions and the fast engine take a profile packed into one float64 array
 (:meth:`Terrain.packed`): ``[slope, base, n, x_1..x_n, h_1..h_n]``, in the stride's own frame (the
-stance foot of the section at its origin, on height 0; :meth:`Terrain.frame` moves a profile there).
+stance foot of the section on height 0) for a stride map, in the run's frame for a tick plant.
 
 A swing foot that meets the riser of a step up (its height above the lower level but below the upper
 one as it passes the step's position) trips: the stride ends in a fall, ``TRIP_REASON``.
@@ -33,6 +33,8 @@ FLAT: F64 = np.zeros(3)
 RISER_TOLERANCE = 1e-6
 TRIP_REASON = "tripped: the swing foot struck the riser of a step up"
 TERRAIN_KEYS = ("positions", "heights", "slope_deg")
+#: a step put at a foot (``d_ground``) starts this far ahead of it (model length unit): the foot keeps its level
+STEP_AHEAD = 1e-9
 
 
 def ground_height(x: float, terrain: F64) -> float:
@@ -80,14 +82,6 @@ class Terrain:
     def height(self, x: float) -> float:
         return ground_height(x, self.packed())
 
-    def frame(self, x: float) -> Terrain:
-        """The profile seen from ``(x, h(x))``: positions and heights relative to that point."""
-        h = self.height(x)
-        shift = self.slope * x - h
-        return Terrain(
-            tuple(p - x for p in self.positions), tuple(v + shift for v in self.heights), self.slope, self.base + shift,
-        )
-
     def with_step(self, at: float, rise: float) -> Terrain:
         """This profile with the ground from ``at`` on raised by ``rise`` (negative: a step down)."""
         positions = list(self.positions)
@@ -113,17 +107,6 @@ class Terrain:
             "heights": [h * length_scale for h in self.heights],
             "slope_deg": math.degrees(math.atan(self.slope)),
         }
-
-
-def random_course(
-    rng: np.random.Generator, start: float, length: float, spacing: float, roughness: float
-) -> Terrain:
-    """A course of steps every ``spacing`` from ``start`` to ``start + length``, each level drawn from
-    N(0, roughness^2) independently (flat before ``start``)."""
-    count = max(1, int(length / spacing))
-    positions = tuple(start + spacing * i for i in range(count))
-    heights = tuple(float(h) for h in rng.normal(0.0, roughness, count)) if roughness > 0 else (0.0,) * count
-    return Terrain(positions, heights)
 
 
 def terrain_from_section(section: object, where: str, leg_length: float) -> Terrain:

@@ -264,9 +264,10 @@ class TrunkSlip:
 
         return event_phase("flight", lambda t, y, u: flight_rhs(y, p.gravity), FLIGHT_EVENTS, values)
 
-    def foot_to_body(self, section: Vector) -> float:
-        """The CoM's x minus the stance foot's at a section."""
-        return float(self.initial_state(section)[0][0])
+    @staticmethod
+    def stance_foot_x(section: Vector) -> float:
+        """The stance foot's x in a stride's frame: its origin."""
+        return 0.0
 
     def stride(
         self, section: Vector, trajectory: Trajectory | None = None, terrain: Vector | None = None

@@ -22,7 +22,7 @@ from slip_control.laws.biped import BipedObservation
 from slip_sim.models.biped import LEG_INDEX, OTHER, Biped, observe
 from slip_sim.models.common import Vector
 from slip_sim.models.hybrid import ControlMode, ControlSignal, integrate_phase
-from slip_sim.models.terrain import RISER_TOLERANCE, TRIP_REASON, Terrain
+from slip_sim.models.terrain import RISER_TOLERANCE, STEP_AHEAD, TRIP_REASON, Terrain
 
 
 @dataclass
@@ -124,7 +124,7 @@ class BipedPlant:
 
     def _apply_perturbation(self, d_speed: float, d_trunk_angle: float, d_trunk_rate: float, d_ground: float) -> None:
         if d_ground:
-            self._set_terrain(self.terrain.with_step(self.foot_x, d_ground))
+            self._set_terrain(self.terrain.with_step(self.foot_x + STEP_AHEAD, d_ground))
         if not (d_speed or d_trunk_angle or d_trunk_rate):
             return
         section = self.biped.section_of(self.y)
