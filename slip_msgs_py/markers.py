@@ -14,11 +14,13 @@ thigh to the knee at ``2 r_l``, shank from the knee to the foot at ``l_i`` (curr
 Markers (namespace ``slip_biped``, fixed ids so each array replaces the last, action ADD, lifetime 0):
 0 trunk LINE_STRIP, 1 left leg LINE_STRIP (blue), 2 right leg LINE_STRIP (red), 3 hip SPHERE,
 4 trunk-CoM SPHERE, 5 left foot / 6 right foot SPHERE (green in contact, grey otherwise), 7 ground
-LINE_LIST from ``x - 5`` to ``x + 5`` at ``z = 0``.
+LINE_LIST from ``x - 5`` to ``x + 5``: the run's ground profile (:mod:`slip_sim.models.terrain`; flat:
+one segment at ``z = 0``), a segment per level and one per step's riser.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -30,6 +32,7 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from slip_sim.models.biped import BipedParameters
+from slip_sim.models.terrain import Terrain
 
 NAMESPACE = "slip_biped"
 LEG_OFFSET = 0.1  # m, world y of the left leg (right leg at -LEG_OFFSET)
@@ -91,6 +94,22 @@ def _line(mid: int, kind: int, points: list[Point], rgb: Rgb, stamp: Time, frame
     return m
 
 
+def ground_points(terrain: Terrain | None, x0: float, x1: float) -> list[Point]:
+    """The LINE_LIST of the ground between ``x0`` and ``x1``: each level's segment and each step's riser."""
+    ground = terrain or Terrain()
+    levels = (ground.base, *ground.heights)
+    inside = [i for i, p in enumerate(ground.positions) if x0 < p < x1]
+    edges = [x0, *(ground.positions[i] for i in inside), x1]
+    points: list[Point] = []
+    for start, end in itertools.pairwise(edges):
+        level = ground.height(start)
+        points += [_point(start, level), _point(end, level + ground.slope * (end - start))]
+    for i in inside:
+        p = ground.positions[i]
+        points += [_point(p, levels[i] + ground.slope * p), _point(p, levels[i + 1] + ground.slope * p)]
+    return points
+
+
 def biped_markers(
     state: Sequence[float] | Any,
     leg_lengths: tuple[float, float],
@@ -98,6 +117,7 @@ def biped_markers(
     stamp: Time,
     geometry: BipedGeometry,
     frame_id: str = "world",
+    terrain: Terrain | None = None,
 ) -> MarkerArray:
     """Stick figure of the 10-state ``[x, y, alpha, phi_l, phi_r, ...]`` with current leg lengths (l_l, l_r)
     and foot contacts (left, right); all markers carry ``stamp`` and ``frame_id``."""
@@ -122,7 +142,7 @@ def biped_markers(
     markers.append(_sphere(HIP_ID, _point(x, y), JOINT_COLOR, stamp, frame_id))
     markers.append(_sphere(COM_ID, com, JOINT_COLOR, stamp, frame_id))
     markers.extend(feet)
-    ground = [_point(x - GROUND_HALF_LENGTH, 0.0), _point(x + GROUND_HALF_LENGTH, 0.0)]
+    ground = ground_points(terrain, x - GROUND_HALF_LENGTH, x + GROUND_HALF_LENGTH)
     markers.append(_line(GROUND_ID, Marker.LINE_LIST, ground, GROUND_COLOR, stamp, frame_id, LINE_WIDTH / 3))
     return MarkerArray(markers=markers)
 
@@ -136,6 +156,7 @@ def one_leg_markers(
     stamp: Time,
     hip_to_com: float,
     frame_id: str = "world",
+    terrain: Terrain | None = None,
 ) -> MarkerArray:
     """Stick figure of a one-leg model with the biped's ids (the leg as the left one, no right leg):
     Trunk-SLIP (``trunk_angle`` alpha, the hip ``hip_to_com`` = r0 below the CoM along the trunk, the
@@ -157,6 +178,6 @@ def one_leg_markers(
     markers.append(_sphere(HIP_ID, _point(hip_x, hip_y), JOINT_COLOR, stamp, frame_id))
     markers.append(_sphere(COM_ID, _point(x, y), JOINT_COLOR, stamp, frame_id))
     markers.append(_sphere(LEFT_FOOT_ID, foot, CONTACT_COLOR if contact else SWING_COLOR, stamp, frame_id))
-    ground = [_point(x - GROUND_HALF_LENGTH, 0.0), _point(x + GROUND_HALF_LENGTH, 0.0)]
+    ground = ground_points(terrain, x - GROUND_HALF_LENGTH, x + GROUND_HALF_LENGTH)
     markers.append(_line(GROUND_ID, Marker.LINE_LIST, ground, GROUND_COLOR, stamp, frame_id, LINE_WIDTH / 3))
     return MarkerArray(markers=markers)

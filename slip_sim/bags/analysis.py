@@ -31,6 +31,10 @@ from slip_sim.bags.decode import JointStates
 from slip_sim.bags.layouts import RunLayout, layout
 from slip_sim.bags.topics import STRIDE_TOPIC
 from slip_sim.models.biped import Biped  # section_of: the 7 physical section entries of a state
+from slip_sim.models.terrain import STEP_AHEAD, Terrain
+
+#: the ground step's name among a recovery's perturbation entries
+GROUND_STEP = "ground_step"
 
 BIPED = layout("biped")
 
@@ -54,6 +58,7 @@ class StrideRecord:
     trunk_reference_deg: float
     landing_angle_reference_deg: float
     desired_speed: float
+    ground_step: float = 0.0  # the step put into the ground at this section's foot (m; 0: none)
 
 
 def check_biped_layout(messages: Sequence[Any], topic: str) -> None:
@@ -112,6 +117,7 @@ def stride_table(strides: list[Any], states: JointStates, weight: float | None,
             length, fields["mean_speed"], work_done, fields["hip_work"],
             work_done / (weight * length) if weight else math.nan,
             math.degrees(trunk_reference), math.degrees(landing_angle), desired_speed,
+            fields.get(wire.GROUND_STEP_FIELD, 0.0),
         ))
         previous_work, previous_index = w_end, index
     return rows
@@ -140,6 +146,28 @@ class SectionSeries:
     #: segments leaves a gap, and no stride pair is formed across it
     stride_index: np.ndarray | None = None
     names: tuple[str, ...] = MAP_NAMES  # the coordinates (a layout's map_names)
+    #: the step put into the ground at each section's foot (0 if none; None: no such field recorded): the
+    #: stride from that section lands on the new level, so it is no sample of the flat-ground map
+    ground_steps: np.ndarray | None = None
+
+    def disturbances(self) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+        """(sections, perturbations, names) with the ground step as one more coordinate when the run has
+        one (its section value 0, the neighbourhood does not bound it): what the steady state and the
+        recoveries see, so a step counts as a perturbation of its section."""
+        steps = self.ground_steps
+        if steps is None or not np.any(steps != 0.0):
+            return self.sections, self.perturbations, self.names
+        zeros = np.zeros((len(self.sections), 1))
+        return (np.hstack([self.sections, zeros]), np.hstack([self.perturbations, steps.reshape(-1, 1)]),
+                (*self.names, GROUND_STEP))
+
+    def pair_index(self) -> np.ndarray | None:
+        """The stride index with a gap after every ground step: no map pair is formed across one."""
+        steps = self.ground_steps
+        if steps is None or not np.any(steps != 0.0):
+            return self.stride_index
+        base = self.stride_index if self.stride_index is not None else np.arange(len(self.sections))
+        return np.asarray(base) + np.concatenate([[0], np.cumsum(steps[:-1] != 0.0)])
 
 
 def section_series(strides: list[Any], desired_speed_updates: dict[int, float],
@@ -149,7 +177,7 @@ def section_series(strides: list[Any], desired_speed_updates: dict[int, float],
     ``desired_speed_updates`` (stamp ns -> m/s) are the stride layer's answers to each stride event:
     the desired speed in the next stride, which is the controller state the biped's map carries."""
     layout.check(strides, STRIDE_TOPIC)
-    rows, perturbations, times, indices = [], [], [], []
+    rows, perturbations, times, indices, steps = [], [], [], [], []
     for msg in strides:
         stamp = wire.stamp_ns(msg.header.stamp)
         rows.append([*layout.section(msg), *layout.carried(msg, desired_speed_updates)])
@@ -160,8 +188,9 @@ def section_series(strides: list[Any], desired_speed_updates: dict[int, float],
         perturbations.append(p)
         times.append(stamp * 1e-9)
         indices.append(int(fields["stride_index"]))
+        steps.append(fields.get(wire.GROUND_STEP_FIELD, 0.0))
     return SectionSeries(np.array(times), np.array(rows, dtype=float), np.array(perturbations, dtype=float),
-                         np.array(indices), layout.map_names)
+                         np.array(indices), layout.map_names, np.array(steps, dtype=float))
 
 
 @dataclass
@@ -186,14 +215,17 @@ def stability(series: SectionSeries, bootstrap: int = 400) -> Stability:
     problems: list[str] = []
     steady: SteadyState | None = None
     fit: EmpiricalReturnMap | None = None
+    sections, perturbations, names = series.disturbances()
     try:
-        steady = steady_state(series.sections, series.names, perturbations=series.perturbations)
+        steady = steady_state(sections, names, perturbations=perturbations)
     except EmpiricalError as exc:
         problems.append(f"steady state: {exc}")
+    if steady is not None and len(names) > len(series.names):  # back to the map's coordinates
+        steady = SteadyState(steady.first, steady.last, steady.mean[:-1], steady.spread[:-1])
     try:
         fit = fit_return_map(series.sections, series.names, series.perturbations,
                              center=None if steady is None else steady.mean, bootstrap=bootstrap,
-                             stride_index=series.stride_index)
+                             stride_index=series.pair_index())
     except EmpiricalError as exc:
         problems.append(f"return map: {exc}")
     if fit is not None and not fit.identifiable:
@@ -204,8 +236,9 @@ def stability(series: SectionSeries, bootstrap: int = 400) -> Stability:
     if fit is not None:  # the fitted map's fixed point: better than a steady stretch between dense perturbations
         fitted = dict(zip(fit.names, fit.fixed_point, strict=True))
         center = np.array([fitted.get(n, m) for n, m in zip(series.names, series.sections.mean(axis=0), strict=True)])
-    found = (recoveries(series.sections, series.names, list(series.times), series.perturbations, center)
-             if center is not None else [])
+    extended = None if center is None else np.concatenate([center, np.zeros(len(names) - len(series.names))])
+    found = (recoveries(sections, names, list(series.times), perturbations, extended)
+             if extended is not None else [])
     return Stability(steady, fit, found, problems, center)
 
 
@@ -213,7 +246,8 @@ def model_series(sim: Any, fixed_section: np.ndarray, series: SectionSeries) -> 
     """The model's own sections under the bag's perturbations, in the bag's coordinates (``series.names``).
 
     From the model's fixed point, the perturbation the bag recorded at section k is added at section k
-    and the model's stride map (continuous control) gives section k+1, for as many sections as the bag
+    and the model's stride map (continuous control; on the stepped ground where the bag recorded a
+    ground step at section k) gives section k+1, for as many sections as the bag
     has. Fed to :func:`stability`, it shows what the bag's *estimator* makes of the model itself with
     the same excitation, which separates a difference of plant (the 1 kHz hold, ROS) from a bias of the
     estimate. Returns the series (shorter if the model falls) and the fall reason ("" if none)."""
@@ -228,15 +262,18 @@ def model_series(sim: Any, fixed_section: np.ndarray, series: SectionSeries) -> 
         times.append(t)
         if k == len(series.sections) - 1:
             break
-        result = sim.stride(x)
+        step = 0.0 if series.ground_steps is None else float(series.ground_steps[k])
+        terrain = Terrain().with_step(sim.stance_foot_x(x) + STEP_AHEAD, step).packed() if step else None
+        result = sim.stride(x, terrain=terrain)
         if result.fell:
             reason = result.fall_reason or "fell"
             break
         t += result.stride_time
         x = np.array(result.section, dtype=float)
     count = len(rows)
+    steps = None if series.ground_steps is None else series.ground_steps[:count].copy()
     return SectionSeries(np.array(times), np.array(rows, dtype=float), series.perturbations[:count].copy(),
-                         names=series.names), reason
+                         names=series.names, ground_steps=steps), reason
 
 
 def series_model(series: SectionSeries) -> str:

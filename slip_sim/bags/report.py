@@ -122,8 +122,9 @@ def analyze_run(run: RunMessages, model: tuple[ModelConfig, Any] | None, source:
         report["return_map"] = found.return_map.summary()
         if model is not None and compare:
             report["model"] = model_stability(model, series, bootstrap)
+    disturbed = series.disturbances()[2]  # the map's coordinates, and the ground step when the run has one
     report["recoveries"] = [
-        {"stride": rows[r.stride].index, "perturbation": dict(zip(names, r.perturbation, strict=True)),
+        {"stride": rows[r.stride].index, "perturbation": dict(zip(disturbed, r.perturbation, strict=True)),
          "recovery_strides": r.recovery_strides, "recovery_time_s": r.recovery_time, "overshoot": r.overshoot}
         for r in found.recoveries]
     return BagAnalysis(rows, found, report, run.layout)

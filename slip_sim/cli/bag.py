@@ -185,7 +185,9 @@ def print_report(rows: list[StrideRecord], report: dict[str, Any], layout: RunLa
         pert = r["perturbation"]
         what = f"dv={pert['speed']:+.3f}{speed_unit}" + (
             f", d_alpha={math.degrees(pert['trunk_angle']):+.2f} deg, d_alpha_dot="
-            f"{math.degrees(pert['trunk_rate']):+.2f} deg/s" if "trunk_angle" in pert else "")
+            f"{math.degrees(pert['trunk_rate']):+.2f} deg/s" if "trunk_angle" in pert else "") + (
+            f", ground step {pert['ground_step']:+.3f}{' m' if speed_unit.strip() == 'm/s' else ' l0'}"
+            if pert.get("ground_step") else "")
         over = ", ".join(f"{k} {v:.0%}" for k, v in r["overshoot"].items())
         if r["recovery_strides"] is None:
             print(f"perturbation at stride {r['stride']} ({what}): not back in the ch. 4 neighbourhood")

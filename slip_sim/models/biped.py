@@ -363,8 +363,8 @@ def trunk_momentum(state: Vector, p: Constants) -> float:
     return -mb * r0 * xd * math.cos(a) + mb * r0 * yd * math.sin(a) - (mb * r0 * r0 + ib) * ad
 
 
-def contact_angular_momentum(state: Vector, foot_x: float, p: Constants) -> float:
-    """5.20: whole-body angular momentum about the contact point (foot_x, 0), counter-clockwise."""
+def contact_angular_momentum(state: Vector, foot_x: float, p: Constants, foot_y: float = 0.0) -> float:
+    """5.20: whole-body angular momentum about the contact point (foot_x, foot_y), counter-clockwise."""
     _, mb, ml, ib, il, _, r0, rl, _, _ = p
     x, yy, a, pl, pr, xd, yd, ad, pld, prd = (float(v) for v in state[:10])
     bodies = (
@@ -377,7 +377,7 @@ def contact_angular_momentum(state: Vector, foot_x: float, p: Constants) -> floa
     )
     total = 0.0
     for m, inertia, px, py, vx, vy, omega in bodies:
-        total += m * ((px - foot_x) * vy - py * vx) + inertia * omega
+        total += m * ((px - foot_x) * vy - (py - foot_y) * vx) + inertia * omega
     return total
 
 

@@ -170,7 +170,7 @@ class SlipSimulatorNode(SimulatorBase):
             self.pub_markers.publish(one_leg_markers(
                 (p[0], p[1]), p[names.index("trunk_pitch")] if trunk else None, p[names.index("leg_angle")],
                 p[names.index("leg_length")], p[names.index("contact")] > 0.5, self.state_msg.header.stamp,
-                self.hip_to_com))
+                self.hip_to_com, terrain=self.plant.terrain))
 
     def _command_for(self, stamp: int) -> tuple[float, float]:
         if not self.switcher.active["real_time"]:

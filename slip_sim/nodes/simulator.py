@@ -232,7 +232,7 @@ class SimulatorNode(SimulatorBase):
         if self.marker_every and self.plant.tick % self.marker_every == 0:
             contacts = (self.plant.stance_leg == "left", self.plant.stance_leg == "right")
             self.pub_markers.publish(biped_markers(self.plant.y[:10], lengths, contacts, msg.header.stamp,
-                                                   self.geometry))
+                                                   self.geometry, terrain=self.plant.terrain))
 
     def _safe_torques(self) -> tuple[float, float]:
         y = self.plant.y

@@ -16,6 +16,7 @@ from slip_control.laws.biped import BipedObservation, LayeredController, RealTim
 from slip_control.laws.bumpless import ActivationRamp
 from slip_sim.models.biped import Biped
 from slip_sim.models.common import Vector
+from slip_sim.models.terrain import Terrain
 from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
 from slip_sim.runtime.sensors import BipedSensorParameters, BipedSensors, quantised
 
@@ -96,16 +97,18 @@ def run_layered(
     section: Vector,
     period: float,
     strides: int,
-    perturbations: Mapping[int, tuple[float, float, float]] | None = None,
+    perturbations: Mapping[int, tuple[float, ...]] | None = None,
     law_changes: Mapping[int, LawChange] | None = None,
     record: list[tuple[float, ...]] | None = None,
+    terrain: Terrain | None = None,
 ) -> RunResult:
-    """Run ``strides`` strides in sampled mode (hold per ``period``) from ``section``.
+    """Run ``strides`` strides in sampled mode (hold per ``period``) from ``section`` on ``terrain``
+    (default flat).
 
-    ``perturbations[n] = (d_speed, d_trunk_angle, d_trunk_rate)`` is applied at the section that
-    ends stride ``n`` (0-based). ``law_changes[k]``: the real-time law from tick ``k`` on
+    ``perturbations[n] = (d_speed, d_trunk_angle, d_trunk_rate[, d_ground])`` is applied at the section
+    that ends stride ``n`` (0-based). ``law_changes[k]``: the real-time law from tick ``k`` on
     (:class:`SwitchedRealTime`); ``controller.real_time`` is replaced. ``record``: gets every tick's command."""
-    plant = BipedPlant(biped, section, period)
+    plant = BipedPlant(biped, section, period, terrain)
     start_layers(controller, plant, np.asarray(section, dtype=float)[7:])
     command = (SwitchedRealTime(controller, plant, law_changes or {}, record)
                if law_changes or record is not None else controller.torques)

@@ -289,12 +289,13 @@ def run_slip(
     section: Sequence[float] | Vector,
     period: float,
     strides: int,
-    perturbations: Mapping[int, tuple[float, float, float]] | None = None,
+    perturbations: Mapping[int, tuple[float, ...]] | None = None,
+    terrain: Terrain | None = None,
 ) -> RunResult:
     """Run ``strides`` strides of the tick plant from ``section`` with ``law`` evaluated once per
     ``period`` (what the lockstep ROS system does; the reference of its exactness test). Stops early
     at a fall.
 
-    ``perturbations[n] = (d_speed, d_trunk_angle, d_trunk_rate)`` is applied at the section that
-    ends stride ``n`` (0-based)."""
-    return run_ticks(SlipPlant(model, section, period), law.command, strides, perturbations)
+    ``perturbations[n] = (d_speed, d_trunk_angle, d_trunk_rate[, d_ground])`` is applied at the section
+    that ends stride ``n`` (0-based); the ground is ``terrain`` (default flat)."""
+    return run_ticks(SlipPlant(model, section, period, terrain=terrain), law.command, strides, perturbations)

@@ -1,0 +1,241 @@
+"""Uneven ground: flat ground as before, energy and momentum across steps, trips, the engines agreeing on
+steps, the plants on raised ground, bad terrain input, the robustness benchmark, and a recorded ROS run
+with a hidden step down that `slip-bag analyze` sees and recovers from."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slip_control.laws.actuated_slip import ConstantStanceTorque
+from slip_sim.config import ConfigError, load_config
+from slip_sim.fast import fast_engine_for
+from slip_sim.models import biped, registry
+from slip_sim.models.actuated_slip import ActuatedSlip, ActuatedSlipParameters
+from slip_sim.models.terrain import STEP_AHEAD, TRIP_REASON, Terrain, ground_height
+from slip_sim.runtime.biped_plant import BipedPlant
+from slip_sim.runtime.offline import run_layered
+
+from support import ROOT, build, record
+
+MODELS = ("actuated_slip.yaml", "trunk_slip_case_d.yaml", "biped.yaml")
+
+
+def _start(name: str) -> tuple[object, object, np.ndarray, float]:
+    config, sim = build(name)
+    return config, sim, registry.to_internal(sim, config.guess), registry.spec_of(config.model).leg_length(
+        config.physical)
+
+
+def _step(sim: object, section: np.ndarray, rise: float, ahead: float = STEP_AHEAD) -> np.ndarray:
+    """A step of ``rise`` ``ahead`` of the section's stance foot, packed in the stride's frame."""
+    return Terrain().with_step(sim.stance_foot_x(section) + ahead, rise).packed()  # type: ignore[attr-defined]
+
+
+def test_ground_height_of_steps_and_a_slope() -> None:
+    terrain = Terrain((1.0, 2.0), (0.1, -0.05), slope=0.02)
+    packed = terrain.packed()
+    assert [ground_height(x, packed) for x in (0.5, 1.0, 1.5, 2.5)] == pytest.approx(
+        [0.01, 0.12, 0.13, 0.0])
+    assert Terrain().with_step(1.0, -0.1).with_step(2.0, 0.03).heights == pytest.approx((-0.1, -0.07))
+    assert Terrain((1.0,), (0.2,)).largest_step() == pytest.approx(0.2)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_flat_ground_is_the_flat_model_bit_for_bit(name: str) -> None:
+    _, sim, x, _ = _start(name)
+    plain = sim.stride(x)  # type: ignore[attr-defined]
+    flat = sim.stride(x, terrain=Terrain().packed())  # type: ignore[attr-defined]
+    assert np.array_equal(plain.section, flat.section) and plain.stride_time == flat.stride_time
+    assert plain.hip_work == flat.hip_work
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_the_fast_engines_agree_on_a_step(name: str) -> None:
+    """A step down and a step up at the stance foot: the replica gives the accurate engine's numbers to
+    the last bit, the default scheme (RK8 for the one-leg models) to 1e-9."""
+    _, sim, x, leg = _start(name)
+    replica = fast_engine_for(sim, exact=True)
+    fast = fast_engine_for(sim)
+    assert replica is not None and fast is not None
+    for rise in (-0.05 * leg, 0.005 * leg):
+        terrain = _step(sim, x, rise)
+        want = sim.stride(x, terrain=terrain)  # type: ignore[attr-defined]
+        assert not want.fell, want.fall_reason
+        assert np.array_equal(replica.stride(x, terrain=terrain).section, want.section)
+        np.testing.assert_allclose(fast.stride(x, terrain=terrain).section, want.section, rtol=0, atol=1e-9)
+        assert not np.allclose(want.section, sim.stride(x).section, atol=1e-6)  # the step changed the stride
+
+
+@pytest.mark.parametrize(("name", "at"), [("actuated_slip.yaml", 0.7), ("trunk_slip_case_d.yaml", 1.1),
+                                          ("biped.yaml", 1.3)])
+def test_a_swing_foot_meeting_a_riser_trips(name: str, at: float) -> None:
+    """A 10 cm-per-metre-of-leg step up where the descending swing foot passes it below its top."""
+    _, sim, x, leg = _start(name)
+    terrain = Terrain().with_step(at * leg, 0.1 * leg).packed()
+    result = sim.stride(x, terrain=terrain)  # type: ignore[attr-defined]
+    assert result.fell and result.fall_reason == TRIP_REASON
+    fast = fast_engine_for(sim, exact=True)
+    assert fast is not None and fast.stride(x, terrain=terrain).fall_reason == TRIP_REASON
+
+
+def test_a_step_down_turns_height_into_speed_without_losing_energy() -> None:
+    """Passive actuated-SLIP (no damping, no torque): the energy 0.5 v^2 + y (m = g = l0 = 1) at the
+    touchdown on a level 0.05 lower equals that at the start; the speed gained is the drop's."""
+    params = ActuatedSlipParameters(relative_stiffness=20.0, damping_ratio=0.0, hip_torque=0.0)
+    sim = ActuatedSlip(params, ConstantStanceTorque(0.0))
+    x = np.array([1.0, math.radians(10.0)])
+    drop = 0.05
+    result = sim.stride(x, terrain=_step(sim, x, -drop))
+    assert not result.fell, result.fall_reason
+    beta = params.landing_angle
+    before = 0.5 * x[0] ** 2 + math.sin(beta)
+    after = 0.5 * result.section[0] ** 2 + math.sin(beta) - drop
+    assert after == pytest.approx(before, abs=1e-8)
+    assert result.section[0] ** 2 - x[0] ** 2 == pytest.approx(2 * drop, abs=1e-7)
+
+
+def test_an_impact_on_raised_ground_conserves_the_momenta_about_its_contact() -> None:
+    p = biped.BipedParameters().constants()
+    rng = np.random.default_rng(3)
+    for k in range(20):
+        leg = "left" if k % 2 else "right"
+        foot_y = rng.uniform(-0.2, 0.2)
+        phi = rng.uniform(1.8, 2.1)
+        before = np.array([0.1, foot_y + p[5] * math.sin(phi), 0.1, *(phi, 1.7)[:: 1 if leg == "left" else -1],
+                           *rng.normal(size=5)])
+        foot_x = float(before[0] - p[5] * math.cos(phi))
+        after = biped.impact(before, leg, p, foot_x, foot_y)
+        assert biped.contact_angular_momentum(after, foot_x, p, foot_y) == pytest.approx(
+            biped.contact_angular_momentum(before, foot_x, p, foot_y), abs=1e-10)
+        assert biped.leg_axial_momentum(after, leg, p) == pytest.approx(biped.leg_axial_momentum(before, leg, p),
+                                                                         abs=1e-10)
+
+
+def test_the_biped_plant_on_raised_ground_is_the_flat_plant_raised() -> None:
+    """Ground 0.25 m higher everywhere: every state the 1 kHz plant visits is the flat one's, 0.25 m up;
+    a step down through /slip/perturb's d_ground lands the next touchdowns on the new level."""
+    config, sim = build("biped.yaml")
+    section = registry.to_internal(sim, config.guess)
+    flat = run_layered(sim, config.control.controller(), section, 1e-3, 3)
+    raised = run_layered(sim, config.control.controller(), section, 1e-3, 3, terrain=Terrain(base=0.25))
+    a = [e for e in flat.events if e.kind == "stride"]
+    b = [e for e in raised.events if e.kind == "stride"]
+    assert len(a) == len(b) == 3
+    for ea, eb in zip(a, b, strict=True):
+        np.testing.assert_allclose(eb.section, ea.section, atol=1e-9)
+        assert eb.state[1] - ea.state[1] == pytest.approx(0.25, abs=1e-9)
+    stepped = run_layered(sim, config.control.controller(), section, 1e-3, 4, perturbations={1: (0, 0, 0, -0.05)})
+    touchdowns = [e for e in stepped.events if e.kind == "touchdown"]
+    strides = [e for e in stepped.events if e.kind == "stride"]
+    assert [s.ground_step for s in strides] == [0.0, -0.05, 0.0, 0.0]
+    later = [t for t in touchdowns if t.time > strides[1].time]
+    for event in later:  # every later foot on the new level: y - l0 sin(phi) = -0.05
+        phi = event.state[biped.LEG_INDEX[event.leg]]
+        assert event.state[1] - sim.params.leg_length * math.sin(phi) == pytest.approx(-0.05, abs=1e-9)
+    plant = BipedPlant(sim, section, 1e-3)
+    with pytest.raises(ValueError, match="smaller than the leg length"):
+        plant.perturb(d_ground=-1.0)
+
+
+@pytest.mark.parametrize(("terrain", "fragment"), [
+    ("{positions: [2.0, 1.0], heights: [0.1, 0.0]}", "positions[1]=1 is not after positions[0]=2"),
+    ("{positions: [1.0], heights: [.nan]}", "heights[0]=nan: not a finite number"),
+    ("{positions: [1.0], heights: [0.95]}", "heights[0]=0.95: a step of 0.95 is not smaller than the leg length 0.9"),
+    ("{positions: [1.0, 2.0], heights: [0.1]}", "1 heights for 2 positions"),
+    ("{bumps: [1]}", "unknown key 'bumps'"),
+    ("{slope_deg: 60}", "slope_deg=60 is outside"),
+])
+def test_bad_terrain_is_one_line_naming_the_key(tmp_path: Path, terrain: str, fragment: str) -> None:
+    text = (ROOT / "config" / "biped.yaml").read_text() + f"\nterrain: {terrain}\n"
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as caught:
+        load_config(path)
+    assert fragment in str(caught.value) and "[terrain]" in str(caught.value)
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "fixed-point", "biped", "--config",
+                           str(path)], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr and fragment in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_a_configured_profile_loads() -> None:
+    path = ROOT / "config" / "biped.yaml"
+    config = load_config(path, overrides={"terrain.positions": [3.0, 6.0], "terrain.heights": [-0.1, 0.0]})
+    assert config.terrain.positions == (3.0, 6.0) and config.terrain.heights == (-0.1, 0.0)
+    assert load_config(path).terrain.flat
+
+
+def test_robustness_numbers_of_trunk_slip_combined(tmp_path: Path) -> None:
+    """The benchmark's single disturbances for config/trunk_slip_case_combined.yaml (docs/robustness.md)
+    and the command's files; a bad flag is one line."""
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "robustness",
+                           "config/trunk_slip_case_combined.yaml", "--seeds", "10", "--out", str(tmp_path),
+                           "--quiet"], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    rows = {(r["kind"], r["name"]): r for r in _csv(tmp_path / "robustness.csv")}
+    assert float(rows["single", "step down"]["level"]) == pytest.approx(0.0879, abs=2e-3)
+    assert float(rows["single", "step up"]["level"]) == pytest.approx(0.0586, abs=2e-3)
+    assert float(rows["single", "speed down"]["level"]) == pytest.approx(0.349, abs=5e-3)
+    assert rows["single", "trunk forward"]["capped"] == "True"
+    assert (tmp_path / "robustness.png").stat().st_size > 10_000
+    assert "| `trunk_slip_case_combined.yaml` |" in (tmp_path / "robustness.md").read_text()
+    bad = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "robustness", "biped", "--seeds", "0"],
+                         capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert bad.returncode == 2 and "--seeds must be >= 1" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def _csv(path: Path) -> list[dict[str, str]]:
+    import csv
+
+    with path.open() as handle:
+        return list(csv.DictReader(handle))
+
+
+@pytest.mark.slow
+def test_the_biped_runs_across_a_hidden_drop_of_a_tenth_of_its_leg() -> None:
+    """config/biped.yaml survives (back in the ch. 4 neighbourhood within 30 strides) a step down of more
+    than 10 % of its 0.9 m leg, the human reference; every biped configuration's step-up limit is below
+    5 % (the swing foot, held at the landing angle from liftoff, must clear the step at the apex)."""
+    from slip_sim.analysis.robustness import Benchmark, Direction
+
+    bench = Benchmark("config/biped.yaml")
+    down = bench.largest(Direction("step down", "ground", -1.0, "m", 0.045, 0.81))
+    assert down.largest > 0.09 and down.recovery_strides is not None
+    up = bench.largest(Direction("step up", "ground", 1.0, "m", 0.045, 0.45))
+    assert 0.02 < up.largest < 0.045
+
+
+@pytest.mark.ros
+def test_a_recorded_step_down_is_seen_and_recovered_from(tmp_path: Path) -> None:
+    """Through ROS (config/biped_transition_tuned.yaml, lockstep, five processes): a hidden 9 cm drop (10 %
+    of the leg) at the section ending stride 6. The bag's stride events carry it; `slip-bag analyze` reports it as a perturbation with its
+    recovery, within one stride of the model's own recovery from the same step; the first stride after
+    it equals the offline 1 kHz run's to 1e-9."""
+    bag = record(tmp_path, "mcap", "biped_transition_tuned.yaml", strides=30, extra=(
+        "--perturb-at", "6", "--perturb-speed", "0", "--perturb-ground", "-0.09"))
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "analyze", str(bag), "--json",
+                           "--bootstrap", "20"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    [recovery] = report["recoveries"]
+    assert recovery["stride"] == 6 and recovery["perturbation"]["ground_step"] == pytest.approx(-0.09)
+    assert recovery["recovery_strides"] is not None
+    [model_recovery] = report["model"]["same_estimator"]["recovery_strides"]
+    assert model_recovery is not None and abs(recovery["recovery_strides"] - model_recovery) <= 1
+    strides = report["strides"]
+    assert [s["index"] for s in strides if s["ground_step"]] == [6]
+    config, sim = build("biped_transition_tuned.yaml")
+    offline = run_layered(sim, config.control.controller(), registry.to_internal(sim, config.guess), 1e-3, 8,
+                          perturbations={6: (0.0, 0.0, 0.0, -0.09)})
+    sections = [e for e in offline.events if e.kind == "stride"]
+    assert strides[7]["section"]["speed_mps"] == pytest.approx(sections[7].section[0], abs=1e-9)
+    text = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "analyze", str(bag)], capture_output=True,
+                          text=True, cwd=ROOT, timeout=300).stdout
+    assert "ground step -0.090 m" in text
