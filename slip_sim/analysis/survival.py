@@ -108,10 +108,20 @@ def respond(
     return Response(recovered, None, overshoot)
 
 
-def largest(sim: Any, fp: FixedPoint, key: str, high: float, step: float, horizon: int) -> float:
-    """Largest drop in ``key`` (>= 0, up to ``high``) the robot recovers from (bisection to ``step``)."""
+#: :func:`largest`'s key for a step down of the ground at the section's stance foot (model length unit)
+STEP_DOWN = "step_down"
+
+
+def largest(sim: Any, fp: FixedPoint, key: str, high: float, step: float, horizon: int, engine: Any = None) -> float:
+    """Largest drop in ``key`` (>= 0, up to ``high``; :data:`STEP_DOWN`: of the ground) the robot recovers
+    from (bisection to ``step``), strides of ``engine`` (default ``sim``; its fast replica gives the same
+    numbers)."""
+    runner = sim if engine is None else engine
+
     def survives(size: float) -> bool:
-        return respond(sim, fp, {key: -size}, horizon).recovered_in is not None
+        if key == STEP_DOWN:
+            return respond(sim, fp, {}, horizon, GroundSteps(sim, [-size], runner)).recovered_in is not None
+        return respond(sim, fp, {key: -size}, horizon, runner.stride).recovered_in is not None
 
     if not survives(step):
         return 0.0

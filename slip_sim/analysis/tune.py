@@ -8,7 +8,13 @@ Objectives (smaller is better; the reported value is in the objective's own sign
   given perturbation of the fixed point (a fall or no such return within ``horizon`` strides:
   ``horizon + 10``);
 - ``speed-drop``: minus the largest speed drop at the section (m/s) the robot recovers from in that
-  sense (bisection to 0.01 m/s, up to ``max_drop``).
+  sense (bisection to 0.01 m/s, up to ``max_drop``);
+- ``step-down``: minus the largest step down of the ground at the section's stance foot (m) it recovers
+  from (bisection to 5 mm, up to ``max_step``), the robustness benchmark's step
+  (:mod:`slip_sim.analysis.robustness`).
+
+Strides run on the biped's fast replica (:mod:`slip_sim.fast`: the accurate engine's numbers to the last
+bit, ~80x faster); the fixed points on the accurate engine.
 
 Recovery and survival are :mod:`slip_sim.analysis.survival`'s, the same rule as the layer story's.
 
@@ -31,13 +37,20 @@ from typing import Any
 import numpy as np
 
 from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
-from slip_sim.analysis.survival import PerturbationError, largest, perturbed_section, respond
+from slip_sim.analysis.survival import STEP_DOWN, PerturbationError, largest, perturbed_section, respond
 from slip_sim.config import ConfigError, load_config
 from slip_sim.models import registry
 
-OBJECTIVES = ("max-eig", "recovery", "speed-drop")
+OBJECTIVES = ("max-eig", "recovery", "speed-drop", "step-down")
 REBASED = {"trunk_regulator_gain_deg": "trunk_base_deg", "leg_regulator_gain_deg": "leg_base_deg"}
 PENALTY = 10.0
+
+
+def _engine(sim: Any) -> Any:
+    """The biped's fast replica (bit for bit the accurate engine), or ``sim`` where it has none."""
+    from slip_sim.fast import fast_engine_for
+
+    return fast_engine_for(sim, exact=True) or sim
 
 
 class TuneError(ValueError):
@@ -87,7 +100,7 @@ class Tuner:
 
     def __init__(self, path: str | Path, bounds: Sequence[Bound], objective: str,
                  perturbation: Mapping[str, float] | None = None, horizon: int = 40, max_drop: float = 2.0,
-                 progress: Callable[[str], None] | None = None) -> None:
+                 progress: Callable[[str], None] | None = None, max_step: float = 0.45) -> None:
         if objective not in OBJECTIVES:
             raise TuneError(f"objective {objective!r}: choose one of {', '.join(OBJECTIVES)}")
         self.path = Path(path)
@@ -109,6 +122,7 @@ class Tuner:
         self.perturbation = dict(perturbation or {"speed_mps": -0.2})
         self.horizon = horizon
         self.max_drop = max_drop
+        self.max_step = max_step
         self.progress = progress
         self.evaluations = 0
         self.history: list[tuple[dict[str, float], float]] = []
@@ -173,8 +187,10 @@ class Tuner:
             value = fp.max_abs_eigenvalue
         elif self.objective == "recovery":
             value = float(self._recovery(sim, fp, self.perturbation))
+        elif self.objective == "speed-drop":
+            value = -largest(sim, fp, "speed_mps", self.max_drop, 0.01, self.horizon, _engine(sim))
         else:
-            value = -self._largest_drop(sim, fp)
+            value = -largest(sim, fp, STEP_DOWN, self.max_step, 0.005, self.horizon, _engine(sim))
         if value < PENALTY:
             self._guess = fp.section
         return self._record(Evaluation(keys, value, fp))
@@ -189,11 +205,8 @@ class Tuner:
         return evaluation
 
     def _recovery(self, sim: Any, fp: FixedPoint, perturbation: Mapping[str, float]) -> int:
-        recovered = respond(sim, fp, perturbation, self.horizon).recovered_in
+        recovered = respond(sim, fp, perturbation, self.horizon, _engine(sim).stride).recovered_in
         return self.horizon + 10 if recovered is None else recovered
-
-    def _largest_drop(self, sim: Any, fp: FixedPoint) -> float:
-        return largest(sim, fp, "speed_mps", self.max_drop, 0.01, self.horizon)
 
     # ---------------------------------------------------------------------------------- search
     def run(self, seed: int = 0, maxiter: int = 6, popsize: int = 4) -> TuneResult:

@@ -40,7 +40,10 @@ def build_parser() -> OneLineParser:
                         help="a control key of the YAML (its units) and its bounds; repeat for several")
     parser.add_argument("--objective", choices=OBJECTIVES, default="max-eig",
                         help="max-eig (default): max |eigenvalue|; recovery: strides back into the ch. 4 "
-                        "neighbourhood after --perturb; speed-drop: largest survivable speed drop (maximised)")
+                        "neighbourhood after --perturb; speed-drop: largest survivable speed drop (maximised); "
+                        "step-down: largest survivable step down of the ground (maximised; up to --max-step)")
+    parser.add_argument("--max-step", type=float, default=0.45, metavar="M",
+                        help="for --objective step-down: the largest step tried, m (default 0.45, half the leg)")
     parser.add_argument("--perturb", action="append", default=[], metavar="NAME=DELTA",
                         help="for --objective recovery: section change, e.g. speed_mps=-0.2 or trunk_angle_deg=-10")
     parser.add_argument("--horizon", type=int, default=40, help="strides allowed for a recovery (default 40)")
@@ -58,11 +61,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     exit_quietly_on_closed_pipe()
     if args.horizon < 1 or args.maxiter < 1 or args.popsize < 2:
         fail(PROG, "--horizon and --maxiter must be >= 1, --popsize >= 2")
+    if not 0.0 < args.max_step < 10.0:
+        fail(PROG, f"--max-step {args.max_step}: must be in (0, 10) m")
     try:
         bounds = [parse_bound(text) for text in args.param]
         perturbation = {k: float(v) for k, v in parse_assignments(args.perturb, "--perturb").items()}  # type: ignore[arg-type]
         tuner = Tuner(args.config, bounds, args.objective, perturbation or None, args.horizon,
-                      progress=None if args.quiet else stderr_progress)
+                      progress=None if args.quiet else stderr_progress, max_step=args.max_step)
         result = tuner.run(seed=args.seed, maxiter=args.maxiter, popsize=args.popsize)
     except (TuneError, ConfigError, ValueError) as exc:
         fail(PROG, str(exc))
