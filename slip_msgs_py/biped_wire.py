@@ -49,6 +49,7 @@ from sensor_msgs.msg import JointState
 
 from slip_control.laws.biped import BipedObservation, BipedReferences
 from slip_sim.models.biped import hip_joint_angle
+from slip_sim.models.terrain import TRIP_REASON
 
 STATE_NAMES = (
     "base_x", "base_z", "trunk_pitch", "left_hip", "right_hip", "left_leg", "right_leg",
@@ -64,7 +65,7 @@ GROUND_STEP_FIELD = "ground_step"
 STRIDE_FIELDS = ("stride_time", "stride_length", "mean_speed", "hip_work", *PERTURBATION_FIELDS, GROUND_STEP_FIELD)
 #: ``fall_reason`` of a fall event (the plant's reason text is also in the /diagnostics message)
 FALL_REASONS = {"hip too low": 1.0, "trunk beyond 90 deg": 2.0, "left leg angle out of range": 3.0,
-                "right leg angle out of range": 4.0, "phase timeout": 5.0}
+                "right leg angle out of range": 4.0, "phase timeout": 5.0, TRIP_REASON.split(": ")[-1]: 6.0}
 LEG_CODE = {"left": 0.0, "right": 1.0}
 LEG_NAME = {0: "left", 1: "right"}
 
