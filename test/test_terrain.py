@@ -244,6 +244,6 @@ def test_a_recorded_step_down_is_seen_and_recovered_from(tmp_path: Path) -> None
 def test_the_ground_marker_draws_levels_and_risers() -> None:
     from slip_msgs_py.markers import ground_points
 
-    points = [(p.x, p.z) for p in ground_points(Terrain((1.0, 8.0), (-0.1, 0.0)), -4.0, 6.0)]
-    assert points == pytest.approx([(-4.0, 0.0), (1.0, 0.0), (1.0, -0.1), (6.0, -0.1), (1.0, 0.0), (1.0, -0.1)])
+    points = [c for p in ground_points(Terrain((1.0, 8.0), (-0.1, 0.0)), -4.0, 6.0) for c in (p.x, p.z)]
+    assert points == pytest.approx([-4.0, 0.0, 1.0, 0.0, 1.0, -0.1, 6.0, -0.1, 1.0, 0.0, 1.0, -0.1])
     assert [(p.x, p.z) for p in ground_points(None, -4.0, 6.0)] == [(-4.0, 0.0), (6.0, 0.0)]
