@@ -2,9 +2,11 @@
 
 The simulator and the three layer nodes run as separate processes (localhost DDS, own domain id);
 the biped with all three layers runs STRIDES strides, REPEATS times, without and with the recorder
-(slip-record writing an mcap bag). Printed: the median real-time factor (simulated seconds per wall
-second) and, as the baseline measured in the same run, the offline engine (the same plant and laws in
-one process, no ROS), with the ratios.
+(slip-record writing an mcap bag), and composed (``slip-bringup --compose``: the same nodes and the
+recorder in one process on one executor). Printed: the median real-time factor (simulated seconds per
+wall second) and, as the baseline measured in the same run, the offline engine (the same plant and laws
+in one process, no ROS), with the ratios; the composed run's ratio to the multi-process one with the
+recorder (target >= 2).
 
     .venv/bin/python bench/lockstep_rtf.py [--strides 10] [--repeats 3]
 """
@@ -35,7 +37,7 @@ def offline_rtf(config_path: Path, strides: int) -> float:
     return result.strides[-1].time / (time.perf_counter() - start)
 
 
-def ros_rtf(config_path: Path, strides: int, domain: int, record: bool = False) -> float:
+def ros_rtf(config_path: Path, strides: int, domain: int, record: bool = False, compose: bool = False) -> float:
     import rclpy
     from sensor_msgs.msg import JointState
 
@@ -43,18 +45,21 @@ def ros_rtf(config_path: Path, strides: int, domain: int, record: bool = False) 
     from slip_msgs_py import topics
     from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ROLES
     from slip_sim.ros import client as ros_client
-    from slip_sim.ros.launch import ProcessGroup, child_environment, node_command, start_system
+    from slip_sim.ros.launch import Composition, ProcessGroup, child_environment, node_command, start_system
 
     log_dir = Path(tempfile.mkdtemp(prefix="slip_bench_"))
     env = child_environment(domain, str(log_dir / "ros"))
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     with ProcessGroup(env, log_dir) as group:
-        start_system(group, config_path, simulator_parameters={"wait_for_recorder": record})
+        target = Composition(group) if compose else group
+        start_system(target, config_path, simulator_parameters={"wait_for_recorder": record})  # type: ignore[arg-type]
         if record:
-            group.stop_first = ("recorder",)
-            group.start("recorder", node_command("slip_sim.nodes.recorder", parameters={
+            group.stop_first = ("simulator",) if compose else ("recorder",)
+            target.start("recorder", node_command("slip_sim.nodes.recorder", parameters={
                 "output": str(log_dir / "bag"), "config": str(config_path)}))
+        if isinstance(target, Composition):
+            target.launch()
         rclpy.init()
         node = rclpy.create_node("slip_bench")
         try:
@@ -82,17 +87,23 @@ def main() -> None:
     args = parser.parse_args()
     path = config_dir() / "biped_speed_regulator.yaml"
     base = 150 + os.getpid() % 50
-    ros, recorded, offline = [], [], []
+    ros, recorded, composed, offline = [], [], [], []
     for i in range(args.repeats):  # interleaved, so a slow spell of the machine hits every variant
         ros.append(ros_rtf(path, args.strides, base + i % 3))
         recorded.append(ros_rtf(path, args.strides, base + i % 3, record=True))
+        composed.append(ros_rtf(path, args.strides, base + i % 3, record=True, compose=True))
         offline.append(offline_rtf(path, args.strides))
     offline_median = statistics.median(offline)
     print(f"offline engine, same plant and laws (baseline): real-time factor median {offline_median:.2f}")
-    for label, runs in (("lockstep ROS, 4 processes, 1 kHz", ros), ("  + recorder (5 processes)", recorded)):
+    for label, runs in (("lockstep ROS, 4 processes, 1 kHz", ros), ("  + recorder (5 processes)", recorded),
+                        ("composed: the 5 nodes in 1 process, 1 executor", composed)):
         median = statistics.median(runs)
         print(f"{label}: real-time factor median {median:.2f} (runs: {', '.join(f'{r:.2f}' for r in runs)}); "
-              f"ratio to offline {median / offline_median:.3f}; target >= 2: {'met' if median >= 2 else 'NOT met'}")
+              f"ratio to offline {median / offline_median:.3f}")
+    ratio = statistics.median(composed) / statistics.median(recorded)
+    print(f"composed / multi-process, both recording: {ratio:.2f} (target >= 2: {'met' if ratio >= 2 else 'NOT met'}); "
+          f"multi-process with the recorder / offline: {statistics.median(recorded) / offline_median:.3f} "
+          f"(target >= 0.15: {'met' if statistics.median(recorded) / offline_median >= 0.15 else 'NOT met'})")
 
 
 if __name__ == "__main__":

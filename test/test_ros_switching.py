@@ -36,14 +36,17 @@ def _child_env(domain: int) -> dict[str, str]:
     return env
 
 
-def test_scheduled_swaps_are_exact_printed_and_in_the_bag(tmp_path: Path) -> None:
+@pytest.mark.parametrize("compose", [False, True], ids=["processes", "composed"])
+def test_scheduled_swaps_are_exact_printed_and_in_the_bag(tmp_path: Path, compose: bool) -> None:
+    """A process per node, and composed (``--compose``: every node in one process on one executor): the
+    same switches, the same bag, every stride the offline run's to 1e-9."""
     bag = tmp_path / "run"
-    domain = (int(os.environ["ROS_DOMAIN_ID"]) + 60) % 230
+    domain = (int(os.environ["ROS_DOMAIN_ID"]) + (62 if compose else 60)) % 230
     proc = subprocess.run(
         [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / "biped_speed_regulator.yaml"), "--strides", "7",
          "--perturb-at", "7", "--bag", str(bag), "--log-dir", str(tmp_path / "logs"),
          "--layer", f"real_time:{STIFF}:{PARAMS}", "--switch-at", f"2:{STIFF},slip_real_time",
-         "--switch-at", f"5:slip_real_time,{STIFF}"],
+         "--switch-at", f"5:slip_real_time,{STIFF}", *(["--compose"] if compose else [])],
         capture_output=True, text=True, cwd=ROOT, timeout=300, env=_child_env(domain))
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert f"ROS domain id {domain} (ROS_DOMAIN_ID)" in proc.stdout  # the environment's domain, said

@@ -72,9 +72,9 @@ class EstimatorNode(LayerNode):
     gains_class = BipedEstimatorParameters
     CONFIG_DESCRIPTION = "biped model YAML (required): the model, the estimator's defaults, the initial references"
 
-    def __init__(self, name: str = "slip_estimator") -> None:
+    def __init__(self, name: str = "slip_estimator", cli_args: list[str] | None = None) -> None:
         self.estimator: BipedEstimator | None = None
-        super().__init__(name)
+        super().__init__(name, cli_args)
         self.declare_parameter("control_period", 1e-3, ParameterDescriptor(description="s, the sensors' tick"))
         self.declare_parameter("mode", "lockstep", ParameterDescriptor(
             description="lockstep (wait for the upper layers' answer to each event) | real_time (do not wait)"))

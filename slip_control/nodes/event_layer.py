@@ -20,9 +20,9 @@ class EventLayerNode(LayerNode):
     ROLE = "event"
     KEYS = ("trunk_regulator_gain_deg", "trunk_base_deg", "leg_regulator_gain_deg", "leg_base_deg")
 
-    def __init__(self, name: str = "slip_event_layer") -> None:
+    def __init__(self, name: str = "slip_event_layer", cli_args: list[str] | None = None) -> None:
         self.regulator = TransitionRegulator(0.0, 0.0, 0.0, 0.0)
-        super().__init__(name)
+        super().__init__(name, cli_args)
 
     def rebuild(self) -> None:
         g = self.gains()

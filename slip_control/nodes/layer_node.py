@@ -71,8 +71,8 @@ class LayerNode(Node):
     #: the ``config`` parameter's description
     CONFIG_DESCRIPTION = "optional biped model YAML whose control section gives the default gains"
 
-    def __init__(self, name: str) -> None:
-        super().__init__(name)
+    def __init__(self, name: str, cli_args: list[str] | None = None) -> None:
+        super().__init__(name, cli_args=cli_args)
         self.lifecycle_state = State.PRIMARY_STATE_UNCONFIGURED
         role = self.declare_parameter("role", self.ROLE, ParameterDescriptor(
             description="this node's layer role (read-only: fixed by the executable)", read_only=True)).value

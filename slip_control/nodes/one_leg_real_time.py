@@ -45,10 +45,10 @@ class SlipRealTimeNode(LayerNode):
     ROLE = "real_time"
     CONFIG_DESCRIPTION = "trunk-slip or actuated-slip model YAML: the law and its default gains"
 
-    def __init__(self, name: str = "slip_real_time") -> None:
+    def __init__(self, name: str = "slip_real_time", cli_args: list[str] | None = None) -> None:
         self.law: SlipRealTimeLaw | None = None
         self.command: JointState | None = None
-        super().__init__(name)
+        super().__init__(name, cli_args)
 
     def load_defaults(self, path: str) -> Mapping[str, float]:
         """The model's gains: ``config`` is required; Trunk-SLIP adds the ``feedback_case`` parameter."""

@@ -38,12 +38,12 @@ class RealTimeNode(LayerNode):
     ROLE = "real_time"
     KEYS = ("trunk_kp", "trunk_kd", "leg_kp", "leg_kd", "stance_speed_gain", "flight_speed_gain")
 
-    def __init__(self, name: str = "slip_real_time") -> None:
+    def __init__(self, name: str = "slip_real_time", cli_args: list[str] | None = None) -> None:
         self.law = RealTimeLaw()
         self.ramp = ActivationRamp(0)
         self.command: JointState | None = None
         self.effort: Float64MultiArray | None = None
-        super().__init__(name)
+        super().__init__(name, cli_args)
         self.declare_parameter("activation_ramp_ticks", 0, ParameterDescriptor(
             description="after each activation, blend from the applied hip torque to the law's over this many "
             "control ticks (0: switch at once)",

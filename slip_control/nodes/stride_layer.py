@@ -20,9 +20,9 @@ class StrideLayerNode(LayerNode):
     ROLE = "stride"
     KEYS = ("commanded_speed", "speed_integral_gain", "speed_reset_window")
 
-    def __init__(self, name: str = "slip_stride_layer") -> None:
+    def __init__(self, name: str = "slip_stride_layer", cli_args: list[str] | None = None) -> None:
         self.regulator = SpeedRegulator(0.0, 0.0)
-        super().__init__(name)
+        super().__init__(name, cli_args)
         initial = 0.0
         if self.model_config is not None:
             initial = float(self.model_config.guess.get("speed_integral_mps", 0.0))

@@ -83,6 +83,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "the recorder is respawned it becomes a run directory of segment bags)")
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="bag storage (default mcap)")
     parser.add_argument("--no-record", action="store_true", help="do not record a bag")
+    parser.add_argument("--compose", action="store_true",
+                        help="run the simulator, the layer nodes and the recorder as nodes of one process on one "
+                        "executor (the component-container idea): the same topics, services, switching and bags, "
+                        "faster on few cores; a node that dies ends the run (no respawn). Default: a process "
+                        "per node, as on a robot")
     parser.add_argument("--domain-id", type=int, default=None,
                         help="ROS domain id (default: ROS_DOMAIN_ID if set, else a fresh one for this run; printed)")
     parser.add_argument("--network", action="store_true", help="allow discovery beyond localhost")
@@ -156,6 +161,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(PROG, f"--foxglove {args.foxglove}: a TCP port in [1, 65535]")
     if args.monitor_json and not args.monitor:
         fail(PROG, "--monitor-json: needs --monitor")
+    if args.compose and config.interface == "hardware":
+        fail(PROG, "--compose: interface: hardware runs the state estimator in its own loop; run it without --compose")
+    if args.compose and args.on_exit:
+        fail(PROG, "--compose: one process for every node, so --on-exit policies do not apply")
     roles = ONE_LEG_ROLES if one_leg else roles_of(config)
     if one_leg:
         layers = ["real_time"] if args.layers is None else [x.strip() for x in args.layers.split(",") if x.strip()]

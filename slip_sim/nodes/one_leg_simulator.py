@@ -107,8 +107,8 @@ class SlipSimulatorNode(SimulatorBase):
     COMMAND_FIELDS = ("hip_torque", "landing_angle")
     COMMAND_UNIT = "(model units: torque, rad)"
 
-    def __init__(self) -> None:
-        super().__init__()
+    def __init__(self, cli_args: list[str] | None = None) -> None:
+        super().__init__(cli_args)
         self.declare_parameter("config", "", ParameterDescriptor(
             description="model YAML (config/trunk_slip_*.yaml, config/actuated_slip.yaml)"))
         self.declare_parameter("control_period", 1e-3, ParameterDescriptor(

@@ -36,8 +36,8 @@ RECORD_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryP
 
 
 class RecorderNode(Node):
-    def __init__(self) -> None:
-        super().__init__(RECORDER_NODE)
+    def __init__(self, cli_args: list[str] | None = None) -> None:
+        super().__init__(RECORDER_NODE, cli_args=cli_args)
         self.declare_parameter("output", "", ParameterDescriptor(description="bag directory to create"))
         self.declare_parameter("storage", "mcap", ParameterDescriptor(description="mcap | sqlite3"))
         self.declare_parameter("config", "", ParameterDescriptor(description="model YAML stored in the metadata"))

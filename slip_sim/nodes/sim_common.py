@@ -37,6 +37,7 @@ from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import topics
 from slip_sim.bags.topics import FALL_PREFIX
 from slip_sim.config import ConfigError, ModelConfig, load_config
+from slip_sim.nodes.node_main import stop_requested
 from slip_sim.nodes.recorder_watch import RecorderWatch
 from slip_sim.nodes.switching import (
     POLL_TICKS,
@@ -113,8 +114,8 @@ class SimulatorBase(Node):
     mode = "lockstep"
     wall_start: float | None = None
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, cli_args: list[str] | None = None) -> None:
+        super().__init__(NODE_NAME, cli_args=cli_args)
 
     def destroy_node(self) -> None:
         """The controller manager's nodes go with the simulator's (a simulator made in a test process
@@ -457,8 +458,10 @@ class SimulatorBase(Node):
         return [(self.pub_clock, 1), (self.pub_state, need_rt), *((p, 1) for p in self.pub_events.values())]
 
     def run(self, executor: Executor) -> None:
+        """The simulation loop, until shutdown (or SIGINT/SIGTERM in a process with its own handlers: the
+        composed runtime, :mod:`slip_sim.nodes.container`)."""
         self.executor_ = executor
-        while rclpy.ok():
+        while rclpy.ok() and not stop_requested():
             if self.paused or self.plant.fallen or self.layer_silent or self.plant.tick % POLL_TICKS == 0:
                 self.switcher.poll()  # switch requests and announcements: only here, between two ticks
             if self.paused or self.plant.fallen:

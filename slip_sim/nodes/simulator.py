@@ -63,8 +63,8 @@ class SimulatorNode(SimulatorBase):
     PERTURB_LIMITS: ClassVar[Mapping[str, float] | None] = {
         "d_speed": 10.0, "d_trunk_angle_deg": 90.0, "d_trunk_rate_deg_s": 1000.0, "d_ground": 10.0}
 
-    def __init__(self) -> None:
-        super().__init__()
+    def __init__(self, cli_args: list[str] | None = None) -> None:
+        super().__init__(cli_args)
         self.declare_parameter("config", "", ParameterDescriptor(description="model YAML (config/biped*.yaml)"))
         self.declare_parameter("control_period", 1e-3, ParameterDescriptor(description="s"))
         self.declare_parameter("watchdog_timeout", 0.05, ParameterDescriptor(description="wall s"))

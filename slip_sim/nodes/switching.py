@@ -41,7 +41,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import Parameter, ParameterType
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 
 from slip_msgs_py import biped_wire as wire
@@ -215,6 +215,9 @@ class LayerSwitcher:
         self.front_executor = SingleThreadedExecutor(context=owner.context)
         self.front_executor.add_node(self.front)
         self._clients: dict[tuple[str, str], object] = {}
+        #: the executor serving the layer nodes' lifecycle services when they share the simulator's process
+        #: (the composed runtime): spun too while a call waits, else the call would wait for itself
+        self.serving: Executor | None = None
         self._destroyed = False
         self._announcements = 0
         self._changed = True
@@ -317,7 +320,13 @@ class LayerSwitcher:
         if not client.wait_for_service(timeout_sec=SERVICE_TIMEOUT):  # type: ignore[attr-defined]
             raise SwitchError(f"layer node {name!r} is not running (no /{name}/{service})")
         future = client.call_async(request)  # type: ignore[attr-defined]
-        self.executor.spin_until_future_complete(future, timeout_sec=SERVICE_TIMEOUT)
+        if self.serving is None:
+            self.executor.spin_until_future_complete(future, timeout_sec=SERVICE_TIMEOUT)
+        else:
+            deadline = time.monotonic() + SERVICE_TIMEOUT
+            while not future.done() and time.monotonic() < deadline:
+                self.serving.spin_once(timeout_sec=0.001)
+                self.executor.spin_once(timeout_sec=0.001)
         if not future.done() or future.result() is None:
             raise SwitchError(f"layer node {name!r} did not answer /{name}/{service} within {SERVICE_TIMEOUT:g} s")
         return future.result()

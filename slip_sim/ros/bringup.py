@@ -213,7 +213,8 @@ class Bringup:
         ``--foxglove``: the live view."""
         from slip_sim.ros.launch import node_command
 
-        group.stop_first = ("recorder", MONITOR)
+        # composed: the monitor drains while the container (the simulator, the layers, the recorder) is up
+        group.stop_first = (MONITOR, "simulator") if self.args.compose else ("recorder", MONITOR)
         if self.args.monitor:
             group.start(MONITOR, node_command("slip_sim.nodes.stability_monitor", parameters={
                 "config": str(self.path), "json_out": str(self.monitor_json()), "summary_every": 0}))
@@ -305,7 +306,7 @@ class Bringup:
 
     # the shared run ---------------------------------------------------------------------------
     def run(self, domain: int) -> RunSummary[Any]:
-        from slip_sim.ros.launch import ProcessGroup, child_environment
+        from slip_sim.ros.launch import Composition, ProcessGroup, child_environment
 
         args = self.args
         log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="slip_bringup_"))
@@ -315,14 +316,17 @@ class Bringup:
         if not args.network:
             os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         with ProcessGroup(env, log_dir) as group:
-            self.start_nodes(group)
+            target = Composition(group) if args.compose else group
+            self.start_nodes(target)
             if not args.no_record:
                 bag = Path(args.bag) if args.bag else Path("runs") / time.strftime("slip_%Y%m%d_%H%M%S")
                 if bag.exists():
                     raise RuntimeError(f"bag {bag} exists; choose a new --bag path")
                 bag.parent.mkdir(parents=True, exist_ok=True)
                 args.bag = str(bag)
-                group.start("recorder", self.recorder_command(bag))
+                target.start("recorder", self.recorder_command(bag))
+            if isinstance(target, Composition):
+                target.launch()
             return self.drive(group, log_dir)
 
     def recorder_command(self, bag: Path) -> list[str]:

@@ -7,6 +7,7 @@ library path afresh, discovery is localhost-only and the domain id is the run's 
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -121,6 +122,41 @@ def start_system(
     for role in roles if roles is not None else (*ROLES, *((ESTIMATOR_ROLE,) if hardware else ())):
         group.start(role, node_command(NODE_MODULES[role], name=DEFAULT_LAYER_NODES[role], params_file=params_file,
                                        parameters={"config": str(config), **layer_parameters.get(role, {})}))
+
+
+class Composition:
+    """What bring-up starts, composed (``slip-bringup --compose``): the node processes the container
+    runs (:data:`slip_sim.nodes.container.COMPOSABLE`) are collected and started by :meth:`launch` as one
+    process named ``simulator`` (its exit ends the run, as the simulator's does); the others (the
+    stability monitor, the live view) are started as processes of ``group`` at once."""
+
+    def __init__(self, group: ProcessGroup) -> None:
+        self.group = group
+        self.entries: list[dict[str, object]] = []
+
+    @property
+    def stop_first(self) -> tuple[str, ...]:
+        return self.group.stop_first
+
+    @stop_first.setter
+    def stop_first(self, names: tuple[str, ...]) -> None:
+        self.group.stop_first = names
+
+    def start(self, name: str, command: Sequence[str]) -> ManagedProcess | None:
+        from slip_sim.nodes.container import COMPOSABLE
+
+        module = command[2] if len(command) > 3 and command[1] == "-m" and command[3] == "--ros-args" else ""
+        if module not in COMPOSABLE:
+            return self.group.start(name, command)
+        self.entries.append({"name": name, "module": module, "args": list(command[4:])})
+        return None
+
+    def launch(self) -> ManagedProcess:
+        """Start the container with every collected node (its composition written to the log directory)."""
+        self.group.log_dir.mkdir(parents=True, exist_ok=True)
+        spec = self.group.log_dir / "composition.json"
+        spec.write_text(json.dumps(self.entries, indent=1))
+        return self.group.start("simulator", [sys.executable, "-m", "slip_sim.nodes.container", str(spec)])
 
 
 def _ros_value(value: object) -> str:
