@@ -6,8 +6,10 @@ nodes of one process on one executor, the ROS 2 component-container idea.
 it would have had (after ``--ros-args``: remaps, parameter file, ``-p`` settings). Every node is built
 with those as its own arguments (``Node(..., cli_args=)``), so the nodes, topics, services, parameters,
 switching and bags are the multi-process system's; all of them are added to one ``EventsExecutor`` and
-the simulator's loop spins it. The messages still go through the middleware (rclpy has no
-intra-process transport); what goes away is one process per node: no process wakeups and context
+the simulator's loop spins it; the recorder, which needs no answer, has an executor of its own that
+the simulator's loop spins every 5 ms (``side_work``), so it takes its queues in batches rather than
+waking the shared executor three times a tick. The messages still go through the middleware (rclpy has
+no intra-process transport); what goes away is one process per node: no process wakeups and context
 switches between the simulator, the layers and the recorder on every tick.
 
 SIGINT/SIGTERM ends the simulator's loop; the executor then spins until the recorder has taken nothing
@@ -27,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
@@ -102,18 +105,29 @@ class Container:
 
     def run(self) -> None:
         executor = EventsExecutor()
+        recorder = next((node for module, node in self.nodes if module == RECORDER), None)
         for _, node in self.nodes:
-            executor.add_node(node)
+            if node is not recorder:
+                executor.add_node(node)
         simulator = next(node for module, node in self.nodes if module == SIMULATOR)
         simulator.switcher.serving = executor  # type: ignore[attr-defined]  # the layers' lifecycle services
+        side = SingleThreadedExecutor()
+        if recorder is not None:
+            side.add_node(recorder)
+
+            def take() -> None:
+                side.spin_once(timeout_sec=0)  # a message's callback takes every queue (take_all)
+                side.spin_once(timeout_sec=0)  # and the match report's timer
+
+            simulator.side_work = take  # type: ignore[attr-defined]
         simulator.run(executor)  # type: ignore[attr-defined]
-        recorder = next((node for module, node in self.nodes if module == RECORDER), None)
         if recorder is None:
             return
         count = recorder.recorder.total  # type: ignore[attr-defined]
         last_new = start = time.monotonic()
         while rclpy.ok() and time.monotonic() - last_new < DRAIN_QUIET and time.monotonic() - start < DRAIN_LIMIT:
-            executor.spin_once(timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.01)
+            side.spin_once(timeout_sec=0.01)
             if recorder.recorder.total != count:  # type: ignore[attr-defined]
                 count, last_new = recorder.recorder.total, time.monotonic()  # type: ignore[attr-defined]
 

@@ -77,6 +77,8 @@ def destroy_switcher(node: SimulatorBase) -> None:
     node.switcher.destroy()
 
 
+#: wall s between the composed runtime's side work (:attr:`SimulatorBase.side_work`)
+SIDE_WORK_PERIOD = 0.005
 #: ticks of command history behind a switch report's "typical change per tick"
 TICK_CHANGE_HISTORY = 200
 
@@ -113,6 +115,10 @@ class SimulatorBase(Node):
     last_torques: tuple[float, float]
     mode = "lockstep"
     wall_start: float | None = None
+    #: work the composed runtime does beside the simulation (the recorder taking its queues), at most every
+    #: SIDE_WORK_PERIOD wall s: between ticks and while a tick waits for its command
+    side_work: Callable[[], None] | None = None
+    _side_work_at = 0.0
 
     def __init__(self, cli_args: list[str] | None = None) -> None:
         super().__init__(NODE_NAME, cli_args=cli_args)
@@ -351,9 +357,13 @@ class SimulatorBase(Node):
         assert self.executor_ is not None
         deadline = time.monotonic() + timeout
         while not ready():
-            remaining = deadline - time.monotonic()
+            now = time.monotonic()
+            remaining = deadline - now
             if remaining <= 0:
                 return False
+            if self.side_work is not None and now - self._side_work_at >= SIDE_WORK_PERIOD:
+                self._side_work_at = now
+                self.side_work()
             self.executor_.spin_once(timeout_sec=min(remaining, 0.01))
         return True
 
@@ -462,6 +472,9 @@ class SimulatorBase(Node):
         composed runtime, :mod:`slip_sim.nodes.container`)."""
         self.executor_ = executor
         while rclpy.ok() and not stop_requested():
+            if self.side_work is not None and time.monotonic() - self._side_work_at >= SIDE_WORK_PERIOD:
+                self._side_work_at = time.monotonic()
+                self.side_work()
             if self.paused or self.plant.fallen or self.layer_silent or self.plant.tick % POLL_TICKS == 0:
                 self.switcher.poll()  # switch requests and announcements: only here, between two ticks
             if self.paused or self.plant.fallen:
