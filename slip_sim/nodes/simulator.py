@@ -287,7 +287,14 @@ class SimulatorNode(SimulatorBase):
         return stamp
 
     def _held_command(self, stamp: int) -> tuple[float, float]:
-        """Real-time mode: zero-order hold of the newest command; its age is published and watched."""
+        """Real-time mode: zero-order hold of the newest command; its age is published and watched. The
+        run's first command is waited for (as in lockstep, up to ``lockstep_timeout``) and the wall clock
+        starts from it: a real-time layer that is up but has not answered yet is no watchdog trip."""
+        if self.held_command is None and not self.commands:
+            first = self._await_command(stamp)
+            if first is not None:
+                self.commands[stamp] = first
+                self.wall_start = None  # pace from here
         if self.commands:
             newest = max(self.commands)
             self.held_command = (newest, self.commands[newest])

@@ -105,6 +105,9 @@ class RunSummary(Generic[Row]):
     fall: str = ""
     falls: int = 0
     wall: float = 0.0
+    #: wall clock (monotonic s) when each stride row arrived: the real-time factor from the first stride on
+    #: leaves out the start (the recorder's matching, the first command)
+    arrivals: list[float] = field(default_factory=list)
     switches: int = 0  # switch reports seen (the initial activation included)
     respawns: list[Any] = field(default_factory=list)  # supervision.Respawn, one per restart
     fall_reason: str = ""  # the simulator's text of the last fall's reason (its /diagnostics report)
@@ -483,6 +486,7 @@ class Bringup:
             def on_stride(msg: JointState) -> None:
                 row = self.stride_row(msg)
                 summary.rows.append(row)
+                summary.arrivals.append(time.monotonic())
                 if not args.quiet:
                     print(self.format_row(row), flush=True)
 
@@ -639,9 +643,13 @@ class Bringup:
         sim_time = self.sim_time(rows)
         last = rows[-5:]
         v_avg = sum(r.mean_speed for r in last) / len(last)
+        running = ""
+        if len(rows) > 2 and summary.arrivals[-1] > summary.arrivals[0]:
+            steady = self.sim_time(rows[1:]) / (summary.arrivals[-1] - summary.arrivals[0])
+            running = f"; {steady:.3f} from the first stride on"
         print(f"\n{PROG}: {self.summary_label()}{len(rows)} strides, {sim_time:.2f}{self.TIME_UNIT} simulated in "
               f"{summary.wall:.2f} s wall (real-time factor "
-              f"{sim_time / summary.wall if summary.wall else float('nan'):.2f}{self.rtf_note()})")
+              f"{sim_time / summary.wall if summary.wall else float('nan'):.2f}{running}{self.rtf_note()})")
         print(f"  mean speed over the last {len(last)} strides: {v_avg:.4f}{self.SPEED_UNIT}; "
               f"last section {self.section_text(rows[-1])}")
         if summary.fall:
