@@ -1,11 +1,11 @@
 """Benchmark: real-time mode at 1 kHz with the recorder on, a process per node and composed.
 
 ``slip-bringup CONFIG --mode real_time`` records STRIDES strides, once per process per node and once
-with ``--compose`` (interleaved REPEATS times). From each run: the real-time factor bring-up
-prints from the first stride on (simulated s per wall s, the start-up left out), and from its bag the age of the command in use every tick
-(``/slip/command_age``: median, 99th percentile, maximum), the ticks whose command was more than one
-tick old (late ticks), the watchdog trips (``/slip/events/safety``) and the falls. Targets (issue: real
-time that holds): real-time factor >= 0.995, 99th percentile <= 3 ms, no watchdog trip.
+with ``--compose`` (interleaved REPEATS times). From each run: the real-time factor bring-up prints
+from the first stride on (simulated s per wall s, the start-up left out), and from its bag the age of
+the command in use every tick (``/slip/command_age``: median, 99th percentile, maximum), the ticks
+whose command was more than one tick old (late ticks), the watchdog trips (``/slip/events/safety``)
+and the falls. Targets: real-time factor >= 0.995, 99th percentile <= 3 ms, no watchdog trip.
 
     .venv/bin/python bench/real_time.py [--strides 100] [--repeats 1] [--config biped_speed_regulator.yaml]
 """
