@@ -198,8 +198,9 @@ def test_a_killed_recorder_bag_is_repaired(tmp_path: Path, storage: str) -> None
 
 
 def test_real_time_mode_holds_fresh_commands(tmp_path: Path) -> None:
-    """mode:=real_time at 1 kHz, paced to the wall clock: the run completes without a fall and the
-    command in use is about one tick old (measured: median 1 ms, 99th percentile 3 ms)."""
+    """mode:=real_time at 1 kHz, paced to the wall clock: the run completes without a fall, the first
+    command is waited for (no safety event at the start), and the command in use is about one tick old
+    (measured: median 1 ms, 99th percentile 3 ms)."""
     import numpy as np
 
     bag = record(tmp_path, "mcap", strides=3, extra=("--mode", "real_time", "--perturb-at", "-1"))
@@ -207,7 +208,8 @@ def test_real_time_mode_holds_fresh_commands(tmp_path: Path) -> None:
         ages = np.array([reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages(
             connections=[c for c in reader.connections if c.topic == "/slip/command_age"])])
         falls = sum(c.msgcount for c in reader.connections if c.topic == "/slip/events/fall")
-    assert falls == 0 and len(ages) > 1500
+        safety = sum(c.msgcount for c in reader.connections if c.topic == "/slip/events/safety")
+    assert falls == 0 and safety == 0 and len(ages) > 1500
     assert np.median(ages[ages >= 0]) <= 0.005
 
 

@@ -97,6 +97,9 @@ def test_help_explains() -> None:
         (("--switch-at", "5:slip_real_time_stiff,slip_real_time"), "not started by this run"),
         (("--switch-at", "five:slip_real_time"), "STRIDE:ACTIVATE"),
         (("--domain-id", "400"), "--domain-id"),
+        (("config/biped_hardware.yaml", "--compose"), "--compose: interface: hardware"),
+        (("--compose", "--on-exit", "real_time=ignore"), "--compose: one process"),
+        (("--perturb-ground", "nan"), "--perturb-ground must be a finite number"),
     ],
 )
 def test_bringup_user_mistakes(args: tuple[str, ...], fragment: str) -> None:
