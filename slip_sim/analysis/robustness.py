@@ -202,19 +202,12 @@ class Benchmark:
     def rough_sweep(self, seeds: int, strides: int, levels: Sequence[float] = ROUGHNESS,
                     progress: Callable[[str], None] | None = None) -> list[SweepPoint]:
         """Survival of ``seeds`` random courses per roughness (leg lengths), until < 10 % survive."""
-        out = []
-        for level in levels:
-            roughness = level * self.leg_length
-            survived = sum(
-                self.course_survived(np.diff(np.random.default_rng(seed).normal(0.0, roughness, strides + 1)).tolist())
-                for seed in range(seeds)
-            )
-            out.append(SweepPoint(roughness, survived, seeds))
-            if progress is not None:
-                progress(f"rough ground sd {roughness:.4g}: {survived}/{seeds} courses survived")
-            if survived < SWEEP_FLOOR * seeds:
-                break
-        return out
+        def survives(roughness: float, seed: int) -> bool:
+            levels_drawn = np.random.default_rng(seed).normal(0.0, roughness, strides + 1)
+            return self.course_survived(np.diff(levels_drawn).tolist())
+
+        return _sweep([level * self.leg_length for level in levels], seeds, survives,
+                      lambda sd: f"rough ground sd {sd:.4g}: {{}}/{seeds} courses survived", progress)
 
     def kick_base(self) -> dict[str, float]:
         base = BASE_KICK_DIMENSIONLESS if self.spec.dimensionless else BASE_KICK_SI
@@ -224,16 +217,9 @@ class Benchmark:
                    progress: Callable[[str], None] | None = None) -> list[SweepPoint]:
         """Survival of ``seeds`` random kick sequences per scale of the base kick, until < 10 % survive."""
         base = self.kick_base()
-        out = []
-        for scale in scales:
-            survived = sum(self._kicked(np.random.default_rng(seed), scale, base, strides, every)
-                           for seed in range(seeds))
-            out.append(SweepPoint(scale, survived, seeds))
-            if progress is not None:
-                progress(f"kicks x{scale:g}: {survived}/{seeds} sequences survived")
-            if survived < SWEEP_FLOOR * seeds:
-                break
-        return out
+        return _sweep(scales, seeds,
+                      lambda scale, seed: self._kicked(np.random.default_rng(seed), scale, base, strides, every),
+                      lambda scale: f"kicks x{scale:g}: {{}}/{seeds} sequences survived", progress)
 
     def _kicked(self, rng: np.random.Generator, scale: float, base: Mapping[str, float], strides: int,
                 every: int) -> bool:
@@ -249,6 +235,21 @@ class Benchmark:
                 return False
             x = result.section
         return True
+
+
+def _sweep(levels: Sequence[float], seeds: int, survives: Callable[[float, int], bool],
+           describe: Callable[[float], str], progress: Callable[[str], None] | None) -> list[SweepPoint]:
+    """Survival over ``seeds`` seeded runs per level, the levels in order until fewer than
+    :data:`SWEEP_FLOOR` of the runs survive."""
+    out = []
+    for level in levels:
+        survived = sum(survives(level, seed) for seed in range(seeds))
+        out.append(SweepPoint(level, survived, seeds))
+        if progress is not None:
+            progress(describe(level).format(survived))
+        if survived < SWEEP_FLOOR * seeds:
+            break
+    return out
 
 
 def _engine(sim: Any) -> tuple[Any, str]:
