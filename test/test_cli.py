@@ -100,6 +100,7 @@ def test_help_explains() -> None:
         (("config/biped_hardware.yaml", "--compose"), "--compose: interface: hardware"),
         (("--compose", "--on-exit", "real_time=ignore"), "--compose: one process"),
         (("--perturb-ground", "nan"), "--perturb-ground must be a finite number"),
+        (("--perturb-ground", "-0.95"), "smaller than the leg length 0.9"),
     ],
 )
 def test_bringup_user_mistakes(args: tuple[str, ...], fragment: str) -> None:

@@ -44,16 +44,45 @@ def test_ground_height_of_steps_and_a_slope() -> None:
     assert [ground_height(x, packed) for x in (0.5, 1.0, 1.5, 2.5)] == pytest.approx(
         [0.01, 0.12, 0.13, 0.0])
     assert Terrain().with_step(1.0, -0.1).with_step(2.0, 0.03).heights == pytest.approx((-0.1, -0.07))
+    assert Terrain((1.0, 2.0), (0.1, 0.2)).with_step(1.0, 0.05).heights == pytest.approx((0.15, 0.25))
+    assert Terrain((1.0, 2.0), (0.1, 0.2)).with_step(1.5, -0.1).heights == pytest.approx((0.1, 0.0, 0.1))
     assert Terrain((1.0,), (0.2,)).largest_step() == pytest.approx(0.2)
 
 
+#: one stride from each configuration's guess, computed by the code before the models had terrain
+#: (section, stride time, stride length, hip work; printed with repr)
+BEFORE_TERRAIN = {
+    "actuated_slip.yaml": ([0.970597611488518, 0.1606859376614205], 0.7887270755364687, 0.7098206124901547,
+                           0.1561525068431803),
+    "trunk_slip_case_d.yaml": ([4.7845966957492525, 0.26682176336119384, 0.22382476772071772, -0.13492832259017684],
+                               0.42308949011284874, 1.9238326985586975, 33.497230960725005),
+    "biped.yaml": ([4.019177816040608, 0.20722687157497754, 1.9508475337444404, 1.7103078346124594,
+                    3.332261847354229, 0.16224687860228285, 0.725609369741474], 0.6389081944226782,
+                   2.5875270972231514, 93.38015894665394),
+}
+
+
 @pytest.mark.parametrize("name", MODELS)
-def test_flat_ground_is_the_flat_model_bit_for_bit(name: str) -> None:
+def test_flat_ground_gives_the_numbers_from_before_terrain(name: str) -> None:
+    """To 1e-13 relative (bit for bit on the machine that stored them); on an explicit flat profile too."""
     _, sim, x, _ = _start(name)
-    plain = sim.stride(x)  # type: ignore[attr-defined]
-    flat = sim.stride(x, terrain=Terrain().packed())  # type: ignore[attr-defined]
-    assert np.array_equal(plain.section, flat.section) and plain.stride_time == flat.stride_time
-    assert plain.hip_work == flat.hip_work
+    section, stride_time, length, work = BEFORE_TERRAIN[name]
+    for result in (sim.stride(x), sim.stride(x, terrain=Terrain().packed())):  # type: ignore[attr-defined]
+        np.testing.assert_allclose(result.section, section, rtol=1e-13, atol=0)
+        assert (result.stride_time, result.stride_length, result.hip_work) == pytest.approx(
+            (stride_time, length, work), rel=1e-13)
+
+
+def test_a_landing_angle_command_at_a_tick_boundary_is_no_trip_on_flat_ground() -> None:
+    """Trunk-SLIP (a) at a 3 ms tick: a new landing angle puts the foot below the ground at a tick
+    boundary, a touchdown there (the plant's rule), not a trip: 6 strides, then its own fall."""
+    from slip_sim.runtime.one_leg_plant import run_slip
+
+    config, sim = build("trunk_slip_case_a.yaml")
+    law = registry.real_time_law(config.model, config.physical, config.control)
+    result = run_slip(sim, law, registry.to_internal(sim, config.guess), 3e-3, 10)
+    assert TRIP_REASON not in result.fallen
+    assert sum(e.kind == "stride" for e in result.events) >= 6
 
 
 @pytest.mark.parametrize("name", MODELS)

@@ -85,7 +85,7 @@ def respond(
     sim: Any, fp: FixedPoint, delta: Mapping[str, float], horizon: int, stride: Stride | None = None
 ) -> Response:
     """From the fixed point with ``delta`` added, ``horizon`` strides of ``stride`` (default
-    ``sim.stride``; a :class:`Walk` for uneven ground)."""
+    ``sim.stride``; a :class:`GroundSteps` for steps of the ground)."""
     step = sim.stride if stride is None else stride
     center = registry.to_user(sim, fp.section)
     x = perturbed_section(sim, fp, delta)

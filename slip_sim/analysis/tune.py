@@ -122,6 +122,9 @@ class Tuner:
         self.perturbation = dict(perturbation or {"speed_mps": -0.2})
         self.horizon = horizon
         self.max_drop = max_drop
+        leg = registry.spec_of(self.base.model).leg_length(self.base.physical)
+        if not 0.0 < max_step < leg:
+            raise TuneError(f"--max-step {max_step:g}: must be in (0, the leg length {leg:g}) m")
         self.max_step = max_step
         self.progress = progress
         self.evaluations = 0

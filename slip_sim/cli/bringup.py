@@ -152,6 +152,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.domain_id is not None and not 0 <= args.domain_id <= MAX_DOMAIN_ID:  # (ROS_DOMAIN_ID: checked at start)
         fail(PROG, f"--domain-id {args.domain_id}: must be in [0, {MAX_DOMAIN_ID}]")
     one_leg = MODEL_SPECS[config.model].legs == 1  # Trunk-SLIP / actuated-SLIP: only a real-time layer
+    leg = MODEL_SPECS[config.model].leg_length(config.physical)
+    if not abs(args.perturb_ground) < leg:
+        fail(PROG, f"--perturb-ground {args.perturb_ground:g}: a step must be smaller than the leg length {leg:g}")
     if args.params_file:
         try:
             check_params_file(args.params_file, flag="--params-file")

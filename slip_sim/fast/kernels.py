@@ -140,7 +140,7 @@ COMPILED: tuple[Callable[..., Any], ...] = (
     tm.stance_angles, tm.stance_derivatives, tm.flight_derivatives, tm.hip_height, tm.stance_events,
     tm.flight_events, tm.touchdown_state,
     tl.proprioceptive_torque, tl.exproprioceptive_torque, tl.combined_torque, tl.proprioceptive_landing_angle,
-    gm.ground_height, gm.is_smooth,
+    gm.ground_height, gm.is_smooth, gm.tripped,
 )
 for _function in COMPILED:
     register_jitable(inline="always" if _function in INLINED else "never")(_function)
@@ -366,7 +366,7 @@ def _actuated_stride(scheme: int, section: F64, p: F64, out: F64, norm: Norm) ->
     out[4] = am.stance_work(p[A_TAU], y, ctx[C_FOOT], ctx[C_FOOT_Y], beta)
     t, y, ev = _flight_phase(scheme, ACTUATED, t, y, p, ctx)
     out[2] = t
-    if ev == 0 and abs(am.flight_events(y, beta, p[A_SIZE:])[0]) > gm.RISER_TOLERANCE:
+    if ev == 0 and gm.tripped(am.flight_events(y, beta, p[A_SIZE:])[0], p[A_SIZE:]):
         ev = TRIP
     if ev != 0:
         return STATUS_PHASE * 2 + ev + STATUS_OFFSET
@@ -467,7 +467,7 @@ def _trunk_stride(scheme: int, section: F64, p: F64, out: F64, norm: Norm) -> in
     out[6] = y[6]
     if ev == 0:
         touchdown = tm.flight_events(y, _trunk_landing_angle(y[2], p), p[T_L0], p[T_R0], p[T_SIZE:])[0]
-        if abs(touchdown) > gm.RISER_TOLERANCE:
+        if gm.tripped(touchdown, p[T_SIZE:]):
             ev = TRIP
     if ev != 0:
         return STATUS_PHASE * 2 + ev + STATUS_OFFSET
@@ -563,7 +563,7 @@ def _biped_stride(scheme: int, section: F64, p: F64, out: F64, norm: Norm) -> in
         swing = RIGHT if leg == LEFT else LEFT
         ctx = (foot_x, 0.0, float(swing), alpha_r, phi_des, v_des, foot_y)
         t, y, ev = integrate_phase(scheme, BIPED, FLIGHT, t, y, p, ctx)
-        if ev == 0 and abs(bm.touchdown_height(y, swing, l0, terrain)) > gm.RISER_TOLERANCE:
+        if ev == 0 and gm.tripped(bm.touchdown_height(y, swing, l0, terrain), terrain):
             ev = TRIP
         if ev != 0:
             return _biped_fail(out, n, t, y, half_stride, 1, ev)

@@ -28,7 +28,7 @@ import numpy as np
 
 from slip_sim.models.common import GaitEvent, Norm, State, StrideResult, Trajectory, Vector, as_state
 from slip_sim.models.hybrid import ControlSignal, IntegratorSettings, Phase, event_phase, integrate_phase
-from slip_sim.models.terrain import FLAT, RISER_TOLERANCE, TRIP_REASON, ground_height
+from slip_sim.models.terrain import FLAT, TRIP_REASON, ground_height, tripped
 from slip_sim.params import Validated, param
 
 SECTION_NAMES = ("speed", "velocity_angle_rad")
@@ -252,7 +252,7 @@ class ActuatedSlip:
             events.append(GaitEvent("fall", landing.t, landing.y, reason=f"flight ended by {landing.event}"))
             return StrideResult(nan, True, f"flight ended by {landing.event}", landing.t, math.nan, work, events)
         y1 = landing.y
-        if abs(flight_events(as_state(y1), beta, ground)[0]) > RISER_TOLERANCE:
+        if tripped(flight_events(as_state(y1), beta, ground)[0], ground):
             events.append(GaitEvent("fall", landing.t, y1, reason=TRIP_REASON))
             return StrideResult(nan, True, TRIP_REASON, landing.t, math.nan, work, events)
         events.append(GaitEvent("touchdown", landing.t, y1.copy()))

@@ -45,7 +45,7 @@ import numpy as np
 from slip_control.laws.biped import LEFT, RIGHT, BipedObservation, LayeredController, Observation
 from slip_sim.models.common import GaitEvent, Norm, State, StrideResult, Trajectory, Vector, as_state
 from slip_sim.models.hybrid import ControlSignal, IntegratorSettings, Phase, event_phase, integrate_phase
-from slip_sim.models.terrain import FLAT, RISER_TOLERANCE, TRIP_REASON, ground_height
+from slip_sim.models.terrain import FLAT, TRIP_REASON, ground_height, tripped
 from slip_sim.params import Validated, param
 
 SECTION_NAMES = (
@@ -472,8 +472,10 @@ class Biped:
         return np.array(section_values(as_state(state[:10])))
 
     # physics helpers -------------------------------------------------------------------------
-    def mechanical_energy(self, state: Vector, stance_leg: str | None, foot_x: float | None = None) -> float:
-        return mechanical_energy(state, stance_leg, self._p, foot_x)
+    def mechanical_energy(
+        self, state: Vector, stance_leg: str | None, foot_x: float | None = None, foot_y: float = 0.0
+    ) -> float:
+        return mechanical_energy(state, stance_leg, self._p, foot_x, foot_y)
 
     def hip_power(self, state: Vector, command: Vector) -> float:
         return hip_power(state, command)
@@ -581,7 +583,7 @@ class Biped:
                 reason = f"flight: {res.event if res.event != 'timeout' else 'phase timeout'}"
                 return fail(reason, res.t, res.y)
             t, y = res.t, res.y
-            if abs(touchdown_height(as_state(y), LEG_INDEX[swing], l0, ground)) > RISER_TOLERANCE:
+            if tripped(touchdown_height(as_state(y), LEG_INDEX[swing], l0, ground), ground):
                 return fail(TRIP_REASON, t, y)
             foot_x = foot_position(as_state(y), LEG_INDEX[swing], l0)
             foot_y = ground_height(foot_x, ground)

@@ -9,8 +9,10 @@ The models' scalar functions and the fast engine take a profile packed into one 
 (:meth:`Terrain.packed`): ``[slope, base, n, x_1..x_n, h_1..h_n]``, in the stride's own frame (the
 stance foot of the section on height 0) for a stride map, in the run's frame for a tick plant.
 
-A swing foot that meets the riser of a step up (its height above the lower level but below the upper
-one as it passes the step's position) trips: the stride ends in a fall, ``TRIP_REASON``.
+A touchdown that a step triggers (the swing foot, descending, passes the step's position above the
+lower level but below the upper one: it strikes the riser) is a trip: the stride ends in a fall,
+``TRIP_REASON``. A foot that is already below a higher level when its flight starts is no touchdown
+(the touchdown fires on a downward crossing only): the body falls through.
 """
 
 from __future__ import annotations
@@ -46,6 +48,12 @@ def ground_height(x: float, terrain: F64) -> float:
             break
         level = terrain[3 + n + i]
     return level + terrain[0] * x
+
+
+def tripped(touchdown_value: float, terrain: F64) -> bool:
+    """A located touchdown whose foot is not on a level: the event was the jump of the ground at a step
+    the swing foot passed below its top (only a profile with steps has one; the fast engine compiles it)."""
+    return terrain[2] > 0.0 and abs(touchdown_value) > RISER_TOLERANCE
 
 
 def is_smooth(terrain: F64) -> bool:
@@ -88,12 +96,12 @@ class Terrain:
         heights = list(self.heights)
         index = int(np.searchsorted(positions, at, side="right"))
         level = self.base if index == 0 else heights[index - 1]
-        if index > 0 and positions[index - 1] == at:
-            heights[index - 1] += rise
+        if index > 0 and positions[index - 1] == at:  # a step there already: it and every later level rise
+            index -= 1
         else:
             positions.insert(index, at)
-            heights.insert(index, level + rise)
-        heights[index + 1 :] = [h + rise for h in heights[index + 1 :]]
+            heights.insert(index, level)
+        heights[index:] = [h + rise for h in heights[index:]]
         return Terrain(tuple(positions), tuple(heights), self.slope, self.base)
 
     def largest_step(self) -> float:

@@ -30,7 +30,7 @@ import numpy as np
 from slip_control.laws.trunk_slip import StanceObservation, TrunkSlipController
 from slip_sim.models.common import GaitEvent, Norm, State, StrideResult, Trajectory, Vector, as_state
 from slip_sim.models.hybrid import ControlSignal, IntegratorSettings, Phase, event_phase, integrate_phase
-from slip_sim.models.terrain import FLAT, RISER_TOLERANCE, TRIP_REASON, ground_height
+from slip_sim.models.terrain import FLAT, TRIP_REASON, ground_height, tripped
 from slip_sim.params import Validated, param
 
 SECTION_NAMES = ("speed_mps", "velocity_angle_deg", "trunk_angle_deg", "trunk_rate_deg_s")
@@ -301,7 +301,7 @@ class TrunkSlip:
             return StrideResult(nan, True, f"flight ended by {td.event}", td.t, math.nan, float(td.y[6]), events)
         y1 = td.y
         beta = ctrl.landing_angle(float(y1[2]))
-        if abs(flight_events(as_state(y1), beta, p.leg_length, p.hip_to_com, ground)[0]) > RISER_TOLERANCE:
+        if tripped(flight_events(as_state(y1), beta, p.leg_length, p.hip_to_com, ground)[0], ground):
             events.append(GaitEvent("fall", td.t, y1[:6], reason=TRIP_REASON))
             return StrideResult(nan, True, TRIP_REASON, td.t, math.nan, float(y1[6]), events)
         events.append(GaitEvent("touchdown", td.t, y1[:6].copy()))

@@ -141,6 +141,9 @@ class SimulatorNode(SimulatorBase):
     # ---------------------------------------------------------------------------------- state
     def _start_plant(self) -> None:
         self.plant = BipedPlant(self.biped, self.initial_section, self.period, self.config.terrain)
+        self.held_command = None  # real-time mode: a new run holds nothing, waits for its first command once
+        self.first_command_waited = False
+        self.wall_start = None
         if self.config.interface == "hardware":  # a new, seeded sensor suite per run (deterministic)
             self.sensors = BipedSensors(self.config.sensors, self.period, self.biped.params.gravity)
         controller: LayeredController = self.config.control.controller()
@@ -290,7 +293,8 @@ class SimulatorNode(SimulatorBase):
         """Real-time mode: zero-order hold of the newest command; its age is published and watched. The
         run's first command is waited for (as in lockstep, up to ``lockstep_timeout``) and the wall clock
         starts from it: a real-time layer that is up but has not answered yet is no watchdog trip."""
-        if self.held_command is None and not self.commands:
+        if self.held_command is None and not self.commands and not self.first_command_waited:
+            self.first_command_waited = True
             first = self._await_command(stamp)
             if first is not None:
                 self.commands[stamp] = first

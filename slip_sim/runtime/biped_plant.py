@@ -22,7 +22,7 @@ from slip_control.laws.biped import BipedObservation
 from slip_sim.models.biped import LEG_INDEX, OTHER, Biped, observe
 from slip_sim.models.common import Vector
 from slip_sim.models.hybrid import ControlMode, ControlSignal, integrate_phase
-from slip_sim.models.terrain import RISER_TOLERANCE, STEP_AHEAD, TRIP_REASON, Terrain
+from slip_sim.models.terrain import STEP_AHEAD, TRIP_REASON, Terrain, tripped
 
 
 @dataclass
@@ -169,7 +169,7 @@ class BipedPlant:
                 l0 = self.biped.params.leg_length
                 self.foot_x = float(self.y[0]) - l0 * math.cos(float(self.y[LEG_INDEX[leg]]))
                 self.foot_y = self.terrain.height(self.foot_x)
-                if abs(float(self.y[1]) - l0 * math.sin(float(self.y[LEG_INDEX[leg]])) - self.foot_y) > RISER_TOLERANCE:
+                if tripped(float(self.y[1]) - l0 * math.sin(float(self.y[LEG_INDEX[leg]])) - self.foot_y, self._ground):
                     events.append(self._fall(TRIP_REASON))
                     break
                 self.y = np.concatenate([self.biped.impact(self.y, leg, self.foot_x, self.foot_y), self.y[10:]])

@@ -36,7 +36,7 @@ from slip_sim.models import actuated_slip, trunk_slip
 from slip_sim.models.actuated_slip import ActuatedSlip
 from slip_sim.models.common import Vector
 from slip_sim.models.hybrid import ControlMode, ControlSignal, Phase, PhaseResult, integrate_phase
-from slip_sim.models.terrain import RISER_TOLERANCE, STEP_AHEAD, TRIP_REASON, Terrain
+from slip_sim.models.terrain import STEP_AHEAD, TRIP_REASON, Terrain, tripped
 from slip_sim.models.trunk_slip import TrunkSlip
 from slip_sim.runtime.biped_plant import PlantEvent
 from slip_sim.runtime.offline import RunResult, run_ticks
@@ -212,8 +212,8 @@ class SlipPlant:
         events: list[PlantEvent] = []
         while True:
             phase = self._phase()
-            res = self._boundary_event(phase, u) or integrate_phase(
-                phase, self.t, self.y, hold, settings, t_stop=t_stop)
+            boundary = self._boundary_event(phase, u)
+            res = boundary or integrate_phase(phase, self.t, self.y, hold, settings, t_stop=t_stop)
             if self.in_stance and not self.trunk:
                 self._work += tau * (actuated_slip.leg_angle(res.y, self.foot_x, self.foot_y)
                                      - actuated_slip.leg_angle(self.y, self.foot_x, self.foot_y))
@@ -230,7 +230,8 @@ class SlipPlant:
                 self.in_stance = False
                 self.phase_start = self.t
             elif res.event == "touchdown":
-                if abs(float(phase.events[0].value(self.t, self.y, u))) > RISER_TOLERANCE:
+                # a touchdown the new command's landing angle puts at the tick boundary is no trip
+                if boundary is None and tripped(float(phase.events[0].value(self.t, self.y, u)), self._ground):
                     events.append(self._fall(TRIP_REASON))
                     break
                 events.extend(self._touchdown())
