@@ -107,8 +107,9 @@ class ModelConfig:
     sensors: Any = None
     estimator: Any = None
     interface: str = "truth"  # one of INTERFACES
-    #: the ground of a run (tick plants, ROS runs, courses) in the run's frame: the first stance foot at
-    #: x = 0; flat when the file has no ``terrain`` section. Stride-map studies are on flat ground.
+    #: the ground of a run (tick plants, ROS runs) in the run's frame: x = 0 at the start's stance foot
+    #: (one-leg models) or hip (the biped); flat when the file has no ``terrain`` section. Stride-map
+    #: studies are on flat ground.
     terrain: Terrain = field(default_factory=Terrain)
 
 

@@ -6,8 +6,8 @@ sampled run both do (the stride map in ``slip_sim.models.biped`` is for analysis
 at their exact times and returned. Tick times are ``k * period`` (computed from the integer ``k``,
 never accumulated), so the offline run and the ROS run step through bit-identical floats.
 
-The ground is a :class:`slip_sim.models.terrain.Terrain` in the run's frame (the first foot at x near
-0, flat by default); ``perturb(..., d_ground=)`` adds a step at the foot of the next section: the
+The ground is a :class:`slip_sim.models.terrain.Terrain` in the run's frame (the hip at x = 0 at the
+start, the first stance foot l0 |cos phi_l| ahead of it; flat by default); ``perturb(..., d_ground=)`` adds a step at the foot of the next section: the
 touchdowns after it land on the new level.
 """
 
