@@ -7,8 +7,8 @@ at their exact times and returned. Tick times are ``k * period`` (computed from 
 never accumulated), so the offline run and the ROS run step through bit-identical floats.
 
 The ground is a :class:`slip_sim.models.terrain.Terrain` in the run's frame (the hip at x = 0 at the
-start, the first stance foot l0 |cos phi_l| ahead of it; flat by default); ``perturb(..., d_ground=)`` adds a step at the foot of the next section: the
-touchdowns after it land on the new level.
+start, the first stance foot l0 |cos phi_l| ahead of it; flat by default); ``perturb(..., d_ground=)``
+adds a step at the foot of the next section: the touchdowns after it land on the new level.
 """
 
 from __future__ import annotations
