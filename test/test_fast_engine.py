@@ -474,3 +474,21 @@ def test_an_edit_to_a_compiled_function_in_another_file_recompiles(tmp_path: Pat
     assert run() == (2.0, 1)  # from the cache
     model.write_text("def law(x):\n    return x + 10.0\n")
     assert run() == (11.0, 0)  # the edit recompiled the kernel
+
+
+@pytest.mark.slow
+def test_the_biped_rk8_scheme_finds_the_accurate_fixed_point() -> None:
+    """BipedEngine(sim, "rk8"), RK8 at ~12 ms in stance and flight: the fixed point within 1e-8 of the
+    accurate engine's (measured 6.2e-9, the accurate engine's own step error), its eigenvalue moduli
+    within 1e-5 of them (measured 2.9e-6; 6e-8 from a 1 ms RK8 reference). Its speed: bench/biped_rk8.py."""
+    from slip_sim.fast.engines import BipedEngine
+
+    config, sim = build("biped.yaml")
+    guess = registry.to_internal(sim, config.guess)
+    replica = fast_engine_for(sim)
+    rk8 = BipedEngine(sim, "rk8")
+    accurate = find_fixed_point(replica.stride, guess)  # type: ignore[union-attr]
+    fast = find_fixed_point(rk8.stride, guess)
+    assert np.max(np.abs(fast.section - accurate.section)) < 1e-8
+    assert np.max(np.abs(np.sort(np.abs(fast.eigenvalues)) - np.sort(np.abs(accurate.eigenvalues)))) < 1e-5
+    assert rk8.scheme == "rk8" and rk8.params[0] > 1e-2  # a step over ten times the replica's

@@ -5,9 +5,12 @@ Two schemes:
 
 * ``"replica"``: the accurate engine's own discretisation (RK4 at the simulator's step, Brent to its
   event tolerance, CPython's hypot, numpy's LAPACK solve at the biped's impacts), compiled. Same
-  results to the last bit (tested). The biped's only scheme: its accurate fixed point moves by 6e-9 and
+  results to the last bit (tested). The biped's default: its accurate fixed point moves by 6e-9 and
   its eigenvalues by ~4e-5 between steps 1e-3 and 5e-4 s (measured), so nothing but a replica can
-  agree with it to 1e-8 / 1e-6.
+  agree with it to 1e-8 / 1e-6. ``BipedEngine(sim, "rk8")`` (opt-in) runs the biped's stance and flight
+  on the RK8 tableau at 0.2 / omega (~12 ms): fixed point within 6.2e-9 of the accurate engine's (4.8e-11
+  of a 1 ms RK8 reference), eigenvalue moduli within 6e-8 of that reference, 2.6x the replica's speed
+  (``bench/biped_rk8.py``).
 * ``"rk8"`` (actuated-SLIP and Trunk-SLIP default): the same models, phases, events and sections with
   stance on a fixed-step 8th-order Runge-Kutta scheme (the DOP853 tableau, step ``RK8_STEP / omega``,
   omega the fastest rate of the stance dynamics) and flight exact (ballistic), its events checked on
@@ -301,20 +304,34 @@ class TrunkSlipEngine(_Engine):
         return f"flight ended by {_event_name(event, trunk_slip.FLIGHT_EVENTS)}"
 
 
+def _biped_rate(sim: Biped) -> float:
+    """The fastest rate (1/s) of the biped's dynamics: the leg spring-damper on the whole mass, and the
+    real-time law's PD loops on the trunk's and a thigh's inertia about the hip (~20 1/s for biped.yaml)."""
+    q = sim.params
+    trunk_kp, trunk_kd, leg_kp, leg_kd = (abs(g) for g in sim.controller.real_time.gains[:4])
+    mass = q.body_mass + 2.0 * q.leg_mass
+    trunk = q.body_inertia + q.body_mass * q.hip_to_body_com ** 2
+    thigh = q.leg_inertia + q.leg_mass * q.hip_to_leg_com ** 2
+    return max(_spring_rate(q.stiffness, q.damping, mass), _spring_rate(trunk_kp, trunk_kd, trunk),
+               _spring_rate(leg_kp, leg_kd, thigh))
+
+
 class BipedEngine(_Engine):
     """The biped under a :class:`LayeredController` (real-time law, optional transition and speed
-    regulators; the section carries their memory as ``Biped.section_names``), continuous control,
-    replica scheme only."""
+    regulators; the section carries their memory as ``Biped.section_names``), continuous control; the
+    replica scheme (default) or RK8 (stance and flight, no exact flight: the swing leg moves)."""
 
     extra = 4  # + damper dissipation of the stride (J)
 
     def __init__(self, sim: Biped, scheme: str = "replica") -> None:
-        if scheme != "replica":
-            raise ValueError("the biped's fast engine is the replica scheme only")
+        if scheme not in ("replica", "rk8"):
+            raise ValueError(f"the biped's fast engine schemes are replica and rk8, not {scheme!r}")
         self.section_names = tuple(sim.section_names)
         self.scheme = scheme
         self.size = kn.B_SIZE
-        p = _common(sim.settings, kn.B_SIZE, scheme, 1.0, sim.terrain)
+        p = _common(sim.settings, kn.B_SIZE, scheme, _biped_rate(sim), sim.terrain)
+        if scheme == "rk8":  # no exact flight: the swing leg's dynamics need the RK8 step there too
+            p[kn.P_FLIGHT_STEP] = p[kn.P_STEP]
         p[kn.B_G : kn.B_C + 1] = sim.params.constants()
         p[kn.B_HIP_FLOOR] = sim.hip_floor
         ctrl = sim.controller
@@ -336,8 +353,9 @@ class BipedEngine(_Engine):
             p[kn.B_SPEED] = 1.0
             p[kn.B_V_CMD], p[kn.B_K_I], p[kn.B_WINDOW] = sp.commanded_speed, sp.gain, sp.reset_window
         self.params = p
-        self._stride_kernel = kn.biped_stride
-        self._iterate_kernel = kn.biped_iterate
+        rk8 = scheme == "rk8"
+        self._stride_kernel = kn.biped_stride_rk8 if rk8 else kn.biped_stride
+        self._iterate_kernel = kn.biped_iterate_rk8 if rk8 else kn.biped_iterate
 
     @staticmethod
     def supported(sim: Biped) -> bool:

@@ -1031,6 +1031,12 @@ def biped_stride(section: F64, p: F64, out: F64) -> int:
     return _stride(BIPED, RK4, section, p, out)
 
 
+@njit(cache=True)
+def biped_stride_rk8(section: F64, p: F64, out: F64) -> int:
+    """Biped stride, RK8 scheme in stance and flight (the swing leg's dynamics have no closed form)."""
+    return _stride(BIPED, RK8, section, p, out)
+
+
 # The iterate kernels release the GIL: engines.py runs chunks of initial sections on a thread pool (one
 # thread per core). numba's parallel=True/prange would do the same work but costs ~5 s more compilation
 # per kernel (the parfor pipeline), for no speed-up on a loop whose iterations are whole stride runs.
@@ -1094,4 +1100,16 @@ def biped_iterate(
     for i in range(sections.shape[0]):
         returned_at[i], fell_at[i] = _iterate_one(
             BIPED, RK4, sections[i], p, max_strides, center, radius, use_center, final[i]
+        )
+
+
+@njit(nogil=True, cache=True)
+def biped_iterate_rk8(
+    sections: F64, p: F64, max_strides: int, center: F64, radius: F64, use_center: bool, returned_at: I64,
+    fell_at: I64, final: F64,
+) -> None:
+    """As :func:`actuated_iterate`, the biped, RK8 scheme."""
+    for i in range(sections.shape[0]):
+        returned_at[i], fell_at[i] = _iterate_one(
+            BIPED, RK8, sections[i], p, max_strides, center, radius, use_center, final[i]
         )
