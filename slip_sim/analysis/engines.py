@@ -45,7 +45,7 @@ class IterateResult:
 class Engine(Protocol):
     name: str
 
-    def stride(self, section: Vector) -> StrideResult: ...
+    def stride(self, section: Vector, terrain: Vector | None = None) -> StrideResult: ...
 
     def iterate(
         self, sections: NDArray[np.float64], max_strides: int, center: Vector | None = None,
@@ -65,8 +65,10 @@ class AccurateEngine:
     def __init__(self, sim: Any) -> None:
         self.sim = sim
 
-    def stride(self, section: Vector) -> StrideResult:
-        result: StrideResult = self.sim.stride(np.asarray(section, dtype=float))
+    def stride(self, section: Vector, terrain: Vector | None = None) -> StrideResult:
+        """One stride, on ``terrain`` (packed, in the stride's frame; default the model's ground)."""
+        x = np.asarray(section, dtype=float)
+        result: StrideResult = self.sim.stride(x) if terrain is None else self.sim.stride(x, terrain=terrain)
         return result
 
     def iterate(
@@ -103,8 +105,10 @@ class FastAdapter:
     def __init__(self, fast: Any) -> None:
         self.fast = fast
 
-    def stride(self, section: Vector) -> StrideResult:
-        result = self.fast.stride(np.asarray(section, dtype=float))
+    def stride(self, section: Vector, terrain: Vector | None = None) -> StrideResult:
+        """One stride, on ``terrain`` (packed, in the stride's frame; default the model's ground)."""
+        x = np.asarray(section, dtype=float)
+        result = self.fast.stride(x) if terrain is None else self.fast.stride(x, terrain=terrain)
         section_out = np.asarray(result.section, dtype=float)
         if section_out.shape != np.shape(section):
             raise EngineError(f"the fast engine returned a section of shape {section_out.shape}")

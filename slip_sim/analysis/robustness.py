@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from slip_sim.analysis.engines import make_engine, resolve_engine
 from slip_sim.analysis.return_map import FixedPoint, find_fixed_point
 from slip_sim.analysis.survival import GroundSteps, respond
 from slip_sim.config import load_config
@@ -111,11 +112,10 @@ class RobustnessReport:
     kick_every: int = 0
     seconds: float = 0.0
 
-    def largest(self, name: str) -> DirectionResult:
-        for result in self.directions:
-            if result.direction.name == name:
-                return result
-        raise KeyError(name)
+
+def units(spec: registry.ModelSpec) -> tuple[str, str]:
+    """(speed unit, length unit) of a model's tables."""
+    return ("sqrt(g l0)", "l0") if spec.dimensionless else ("m/s", "m")
 
 
 def directions_of(sim: Any, model: str, fp: FixedPoint, leg: float) -> list[Direction]:
@@ -124,8 +124,7 @@ def directions_of(sim: Any, model: str, fp: FixedPoint, leg: float) -> list[Dire
     spec = registry.spec_of(model)
     speed_key = sim.section_names[0]
     speed = registry.to_user(sim, fp.section)[speed_key]
-    speed_unit = "sqrt(g l0)" if spec.dimensionless else "m/s"
-    length_unit = "l0" if spec.dimensionless else "m"
+    speed_unit, length_unit = units(spec)
     reference_speed = 0.1
     out = [
         Direction("speed up", speed_key, 1.0, speed_unit, reference_speed, 0.8 * speed),
@@ -153,7 +152,9 @@ class Benchmark:
         self.sim = registry.build(self.config)
         self.spec = registry.spec_of(self.config.model)
         self.leg_length = self.spec.leg_length(self.config.physical)
-        self.engine, self.engine_name = _engine(self.sim)
+        self.engine = make_engine(self.sim, resolve_engine(self.sim, "auto"))
+        scheme = getattr(getattr(self.engine, "fast", None), "scheme", "")
+        self.engine_name = f"{self.engine.name} ({scheme})" if scheme else self.engine.name
         self.fp = find_fixed_point(self.engine.stride, registry.to_internal(self.sim, self.config.guess))
         self.horizon = horizon
 
@@ -252,15 +253,6 @@ def _sweep(levels: Sequence[float], seeds: int, survives: Callable[[float, int],
     return out
 
 
-def _engine(sim: Any) -> tuple[Any, str]:
-    from slip_sim.fast import fast_engine_for
-
-    fast = fast_engine_for(sim)
-    if fast is None:
-        return sim, "accurate"
-    return fast, f"fast ({getattr(fast, 'scheme', 'replica')})"
-
-
 def run_benchmark(
     path: str, *, horizon: int = 30, seeds: int = 100, course_strides: int = 20, kick_strides: int = 60,
     kick_every: int = 6, progress: Callable[[str], None] | None = None,
@@ -268,10 +260,10 @@ def run_benchmark(
     """The whole benchmark of one configuration (see the module's docstring)."""
     started = time.monotonic()
     bench = Benchmark(path, horizon)
-    spec = bench.spec
+    speed_unit, length_unit = units(bench.spec)
     report = RobustnessReport(
-        str(path), bench.config.model, bench.engine_name, bench.leg_length, "l0" if spec.dimensionless else "m",
-        "sqrt(g l0)" if spec.dimensionless else "m/s", registry.to_user(bench.sim, bench.fp.section), horizon,
+        str(path), bench.config.model, bench.engine_name, bench.leg_length, length_unit, speed_unit,
+        registry.to_user(bench.sim, bench.fp.section), horizon,
         seeds=seeds, course_strides=course_strides, kick_strides=kick_strides, kick_every=kick_every,
     )
     for direction in directions_of(bench.sim, bench.config.model, bench.fp, bench.leg_length):
@@ -296,20 +288,6 @@ def largest_survived_at(points: Sequence[SweepPoint], rate: float = 0.9) -> floa
     """The largest level of a sweep at which at least ``rate`` of the runs survived (0: none)."""
     levels = [p.level for p in points if p.rate >= rate]
     return max(levels) if levels else 0.0
-
-
-def summary_row(report: RobustnessReport) -> dict[str, Any]:
-    """One configuration's row of the comparison table (largest sizes survived, recovery strides)."""
-    row: dict[str, Any] = {"config": report.config.rsplit("/", 1)[-1], "model": report.model}
-    for result in report.directions:
-        key = result.direction.name.replace(" ", "_")
-        row[key] = result.largest
-        row[f"{key}_capped"] = result.capped
-        row[f"{key}_recovery"] = result.recovery_strides
-    row["rough_sd_90pct"] = largest_survived_at(report.rough)
-    row["kick_scale_90pct"] = largest_survived_at(report.kicks)
-    row["seconds"] = report.seconds
-    return row
 
 
 def markdown_table(reports: Sequence[RobustnessReport]) -> str:

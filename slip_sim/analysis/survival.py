@@ -22,7 +22,7 @@ from slip_sim.analysis.empirical import NEIGHBOURHOOD as CH4
 from slip_sim.analysis.return_map import FixedPoint
 from slip_sim.models import registry
 from slip_sim.models.common import StrideResult
-from slip_sim.models.terrain import STEP_AHEAD, Terrain
+from slip_sim.models.terrain import Terrain
 
 #: the ch. 4 neighbourhood (empirical.NEIGHBOURHOOD, SI) keyed by the models' user-unit section names
 #: (actuated-SLIP's speed and velocity angle in its own units, as the bag tools take them)
@@ -51,7 +51,7 @@ class GroundSteps:
         if rise == 0.0:
             result: StrideResult = self.engine.stride(section)
             return result
-        terrain = Terrain().with_step(self.sim.stance_foot_x(section) + STEP_AHEAD, rise)
+        terrain = Terrain().with_step_at_foot(self.sim.stance_foot_x(section), rise)
         stepped: StrideResult = self.engine.stride(section, terrain=terrain.packed())
         return stepped
 

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from slip_sim.analysis.engines import Engine, make_engine, resolve_engine
 from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
 from slip_sim.analysis.survival import STEP_DOWN, PerturbationError, largest, perturbed_section, respond
 from slip_sim.config import ConfigError, load_config
@@ -46,11 +47,9 @@ REBASED = {"trunk_regulator_gain_deg": "trunk_base_deg", "leg_regulator_gain_deg
 PENALTY = 10.0
 
 
-def _engine(sim: Any) -> Any:
-    """The biped's fast replica (bit for bit the accurate engine), or ``sim`` where it has none."""
-    from slip_sim.fast import fast_engine_for
-
-    return fast_engine_for(sim, exact=True) or sim
+def _engine(sim: Any) -> Engine:
+    """The biped's fast replica (bit for bit the accurate engine), or its own stride map where it has none."""
+    return make_engine(sim, resolve_engine(sim, "auto"))
 
 
 class TuneError(ValueError):

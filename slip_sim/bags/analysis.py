@@ -27,11 +27,11 @@ from slip_sim.analysis.empirical import (
     recoveries,
     steady_state,
 )
+from slip_sim.analysis.survival import GroundSteps
 from slip_sim.bags.decode import JointStates
 from slip_sim.bags.layouts import RunLayout, layout
 from slip_sim.bags.topics import STRIDE_TOPIC
 from slip_sim.models.biped import Biped  # section_of: the 7 physical section entries of a state
-from slip_sim.models.terrain import STEP_AHEAD, Terrain
 
 #: the ground step's name among a recovery's perturbation entries
 GROUND_STEP = "ground_step"
@@ -252,6 +252,7 @@ def model_series(sim: Any, fixed_section: np.ndarray, series: SectionSeries) -> 
     the same excitation, which separates a difference of plant (the 1 kHz hold, ROS) from a bias of the
     estimate. Returns the series (shorter if the model falls) and the fall reason ("" if none)."""
     found = layout(series_model(series))
+    stepped = GroundSteps(sim, [] if series.ground_steps is None else series.ground_steps.tolist())
     x = np.array(fixed_section, dtype=float)
     rows, times, t = [], [], 0.0
     reason = ""
@@ -262,9 +263,7 @@ def model_series(sim: Any, fixed_section: np.ndarray, series: SectionSeries) -> 
         times.append(t)
         if k == len(series.sections) - 1:
             break
-        step = 0.0 if series.ground_steps is None else float(series.ground_steps[k])
-        terrain = Terrain().with_step(sim.stance_foot_x(x) + STEP_AHEAD, step).packed() if step else None
-        result = sim.stride(x, terrain=terrain)
+        result = stepped(x)
         if result.fell:
             reason = result.fall_reason or "fell"
             break

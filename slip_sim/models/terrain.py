@@ -104,17 +104,15 @@ class Terrain:
         heights[index:] = [h + rise for h in heights[index:]]
         return Terrain(tuple(positions), tuple(heights), self.slope, self.base)
 
+    def with_step_at_foot(self, foot_x: float, rise: float) -> Terrain:
+        """This profile with a step of ``rise`` just ahead of a foot at ``foot_x`` (:data:`STEP_AHEAD`: the
+        foot keeps its level, the next touchdowns land on the new one): ``d_ground``'s step."""
+        return self.with_step(foot_x + STEP_AHEAD, rise)
+
     def largest_step(self) -> float:
         """The largest |change of level| at a step (0 without steps)."""
         levels = (self.base, *self.heights)
         return max((abs(b - a) for a, b in itertools.pairwise(levels)), default=0.0)
-
-    def to_file(self, length_scale: float = 1.0) -> dict[str, object]:
-        return {
-            "positions": [p * length_scale for p in self.positions],
-            "heights": [h * length_scale for h in self.heights],
-            "slope_deg": math.degrees(math.atan(self.slope)),
-        }
 
 
 def terrain_from_section(section: object, where: str, leg_length: float) -> Terrain:

@@ -22,19 +22,18 @@ from __future__ import annotations
 
 import json
 import sys
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from slip_sim.config import ConfigError
-from slip_sim.nodes.node_main import run_node
+from slip_sim.nodes.node_main import drain, run_node
+from slip_sim.nodes.sim_common import destroy_switcher
 
 SIMULATOR = "slip_sim.nodes.simulator"
 RECORDER = "slip_sim.nodes.recorder"
@@ -80,13 +79,9 @@ def _finish_recorder(node: Any) -> None:
     node.finish()
 
 
-def _destroy_switcher(node: Any) -> None:
-    node.switcher.destroy()
-
-
 #: the node modules the container runs (the estimator of ``interface: hardware`` runs its own loop: not here)
 COMPOSABLE: dict[str, Composable] = {
-    SIMULATOR: Composable(_simulator, _destroy_switcher),
+    SIMULATOR: Composable(_simulator, destroy_switcher),
     "slip_control.nodes.real_time": Composable(_layer("slip_control.nodes.real_time", "RealTimeNode")),
     "slip_control.nodes.event_layer": Composable(_layer("slip_control.nodes.event_layer", "EventLayerNode")),
     "slip_control.nodes.stride_layer": Composable(_layer("slip_control.nodes.stride_layer", "StrideLayerNode")),
@@ -121,15 +116,12 @@ class Container:
 
             simulator.side_work = take  # type: ignore[attr-defined]
         simulator.run(executor)  # type: ignore[attr-defined]
-        if recorder is None:
-            return
-        count = recorder.recorder.total  # type: ignore[attr-defined]
-        last_new = start = time.monotonic()
-        while rclpy.ok() and time.monotonic() - last_new < DRAIN_QUIET and time.monotonic() - start < DRAIN_LIMIT:
-            executor.spin_once(timeout_sec=0.01)
-            side.spin_once(timeout_sec=0.01)
-            if recorder.recorder.total != count:  # type: ignore[attr-defined]
-                count, last_new = recorder.recorder.total, time.monotonic()  # type: ignore[attr-defined]
+        if recorder is not None:
+            def spin() -> None:
+                executor.spin_once(timeout_sec=0.01)
+                side.spin_once(timeout_sec=0.01)
+
+            drain(spin, lambda: int(recorder.recorder.total), DRAIN_QUIET, DRAIN_LIMIT)  # type: ignore[attr-defined]
 
     def close(self) -> None:
         for module, node in reversed(self.nodes):

@@ -352,6 +352,12 @@ class SimulatorBase(Node):
         return response
 
     # ----------------------------------------------------------------------------- the loop
+    def _do_side_work(self, now: float) -> None:
+        """:attr:`side_work`, when it is due."""
+        if self.side_work is not None and now - self._side_work_at >= SIDE_WORK_PERIOD:
+            self._side_work_at = now
+            self.side_work()
+
     def spin_until(self, ready: Callable[[], bool], timeout: float) -> bool:
         """Spin the executor until ``ready()`` is true or ``timeout`` wall seconds pass."""
         assert self.executor_ is not None
@@ -361,9 +367,7 @@ class SimulatorBase(Node):
             remaining = deadline - now
             if remaining <= 0:
                 return False
-            if self.side_work is not None and now - self._side_work_at >= SIDE_WORK_PERIOD:
-                self._side_work_at = now
-                self.side_work()
+            self._do_side_work(now)
             self.executor_.spin_once(timeout_sec=min(remaining, 0.01))
         return True
 
@@ -472,9 +476,7 @@ class SimulatorBase(Node):
         composed runtime, :mod:`slip_sim.nodes.container`)."""
         self.executor_ = executor
         while rclpy.ok() and not stop_requested():
-            if self.side_work is not None and time.monotonic() - self._side_work_at >= SIDE_WORK_PERIOD:
-                self._side_work_at = time.monotonic()
-                self.side_work()
+            self._do_side_work(time.monotonic())
             if self.paused or self.plant.fallen or self.layer_silent or self.plant.tick % POLL_TICKS == 0:
                 self.switcher.poll()  # switch requests and announcements: only here, between two ticks
             if self.paused or self.plant.fallen:

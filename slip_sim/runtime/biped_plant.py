@@ -19,10 +19,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from slip_control.laws.biped import BipedObservation
-from slip_sim.models.biped import LEG_INDEX, OTHER, Biped, observe
-from slip_sim.models.common import Vector
+from slip_sim.models.biped import LEG_INDEX, OTHER, Biped, observe, touchdown_height
+from slip_sim.models.common import Vector, as_state
 from slip_sim.models.hybrid import ControlMode, ControlSignal, integrate_phase
-from slip_sim.models.terrain import STEP_AHEAD, TRIP_REASON, Terrain, tripped
+from slip_sim.models.terrain import TRIP_REASON, Terrain, tripped
 
 
 @dataclass
@@ -124,7 +124,7 @@ class BipedPlant:
 
     def _apply_perturbation(self, d_speed: float, d_trunk_angle: float, d_trunk_rate: float, d_ground: float) -> None:
         if d_ground:
-            self._set_terrain(self.terrain.with_step(self.foot_x + STEP_AHEAD, d_ground))
+            self._set_terrain(self.terrain.with_step_at_foot(self.foot_x, d_ground))
         if not (d_speed or d_trunk_angle or d_trunk_rate):
             return
         section = self.biped.section_of(self.y)
@@ -169,7 +169,7 @@ class BipedPlant:
                 l0 = self.biped.params.leg_length
                 self.foot_x = float(self.y[0]) - l0 * math.cos(float(self.y[LEG_INDEX[leg]]))
                 self.foot_y = self.terrain.height(self.foot_x)
-                if tripped(float(self.y[1]) - l0 * math.sin(float(self.y[LEG_INDEX[leg]])) - self.foot_y, self._ground):
+                if tripped(touchdown_height(as_state(self.y), LEG_INDEX[leg], l0, self._ground), self._ground):
                     events.append(self._fall(TRIP_REASON))
                     break
                 self.y = np.concatenate([self.biped.impact(self.y, leg, self.foot_x, self.foot_y), self.y[10:]])

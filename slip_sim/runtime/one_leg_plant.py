@@ -36,7 +36,7 @@ from slip_sim.models import actuated_slip, trunk_slip
 from slip_sim.models.actuated_slip import ActuatedSlip
 from slip_sim.models.common import Vector
 from slip_sim.models.hybrid import ControlMode, ControlSignal, Phase, PhaseResult, integrate_phase
-from slip_sim.models.terrain import STEP_AHEAD, TRIP_REASON, Terrain, tripped
+from slip_sim.models.terrain import TRIP_REASON, Terrain, tripped
 from slip_sim.models.trunk_slip import TrunkSlip
 from slip_sim.runtime.biped_plant import PlantEvent
 from slip_sim.runtime.offline import RunResult, run_ticks
@@ -175,7 +175,7 @@ class SlipPlant:
 
     def _apply_perturbation(self, d_speed: float, d_trunk_angle: float, d_trunk_rate: float, d_ground: float) -> None:
         if d_ground:
-            self._set_terrain(self.terrain.with_step(self.foot_x + STEP_AHEAD, d_ground))
+            self._set_terrain(self.terrain.with_step_at_foot(self.foot_x, d_ground))
         if not (d_speed or d_trunk_angle or d_trunk_rate):
             return
         section = self.model.section_of(self.y)
