@@ -283,14 +283,20 @@ class Client:
         self.node.destroy_node()
         self.context.try_shutdown()
 
-    def call(self, srv_type: type, name: str, request: Any, timeout: float = 30.0) -> Any:
+    def call(self, srv_type: type, name: str, request: Any, timeout: float = 30.0, attempts: int = 1) -> Any:
+        """Call ``name``; an idempotent request may be sent up to ``attempts`` times, each given
+        ``timeout / attempts``: a response sent before the server has matched a new client's reply
+        reader is lost (DDS discovery), and only a new request gets another one."""
         client = self.node.create_client(srv_type, name)
         try:
             assert client.wait_for_service(timeout_sec=timeout), f"no service {name}"
-            future = client.call_async(request)
-            self.executor.spin_until_future_complete(future, timeout_sec=timeout)
-            assert future.done() and future.result() is not None, f"{name} did not answer"
-            return future.result()
+            for _ in range(attempts):
+                future = client.call_async(request)
+                self.executor.spin_until_future_complete(future, timeout_sec=timeout / attempts)
+                if future.done() and future.result() is not None:
+                    return future.result()
+                client.remove_pending_request(future)
+            raise AssertionError(f"{name} did not answer ({attempts} request(s) in {timeout:g} s)")
         finally:
             self.node.destroy_client(client)
 
@@ -308,7 +314,7 @@ class Client:
         return self.call(SetParameters, topics.PERTURB, request).results[0]
 
     def pause(self, paused: bool) -> None:
-        assert self.call(SetBool, topics.PAUSE, SetBool.Request(data=paused)).success
+        assert self.call(SetBool, topics.PAUSE, SetBool.Request(data=paused), attempts=3).success
 
     def spin_until(self, ready: Callable[[], bool], timeout: float = 120.0) -> None:
         deadline = time.monotonic() + timeout
@@ -347,7 +353,7 @@ def slip_system(name: str, tmp_path: Path, domain: int, real_time: bool = True,
                                                   parameters={"config": config}))
         client = Client(domain)
         try:
-            client.call(SetBool, topics.PAUSE, SetBool.Request(data=True), timeout=60.0)
+            client.call(SetBool, topics.PAUSE, SetBool.Request(data=True), timeout=60.0, attempts=6)
             if real_time:
                 result = client.switch(["slip_real_time"])
                 assert result.successful, result.reason + group.tail("real_time")
