@@ -5,7 +5,8 @@
   (``exact=True``) with the project's Jacobian step 1e-6; the default RK8 scheme of the one-leg models
   with fixed points at step 1e-6 and eigenvalues from Jacobians with step 1e-5 (at 1e-6 the accurate
   engine's own eigenvalues carry up to ~2e-6 of noise from its 1e-12 event-time tolerance, see
-  ``test_the_accurate_engines_eigenvalue_noise``);
+  ``test_the_accurate_engines_eigenvalue_noise``); the biped's RK8 within 1e-8 and 1e-5 (its accurate
+  engine's own step error);
 * the same fall / no-fall outcome on initial sections within +-1e-6 (BAND, in the perturbed
   component's units) of fall boundaries located by bisection with the accurate engine;
 * ``iterate`` equals a Python loop over ``stride``; the pieces the replica must reproduce bit for bit
@@ -478,16 +479,17 @@ def test_an_edit_to_a_compiled_function_in_another_file_recompiles(tmp_path: Pat
 
 @pytest.mark.slow
 def test_the_biped_rk8_scheme_finds_the_accurate_fixed_point() -> None:
-    """BipedEngine(sim, "rk8"), RK8 at ~12 ms in stance and flight: the fixed point within 1e-8 of the
+    """The biped's RK8 scheme (opt-in), at ~12 ms in stance and flight: the fixed point within 1e-8 of the
     accurate engine's (measured 6.2e-9, the accurate engine's own step error), its eigenvalue moduli
-    within 1e-5 of them (measured 2.9e-6; 6e-8 from a 1 ms RK8 reference). Its speed: bench/biped_rk8.py."""
+    within 1e-5 of them (measured 2.9e-6; 3e-8 from a 1 ms RK8 reference). Its speed: bench/biped_rk8.py."""
     from slip_sim.fast.engines import BipedEngine
 
     config, sim = build("biped.yaml")
     guess = registry.to_internal(sim, config.guess)
-    replica = fast_engine_for(sim)
+    replica = fast_engine_for(sim, exact=True)
     rk8 = BipedEngine(sim, "rk8")
-    accurate = find_fixed_point(replica.stride, guess)  # type: ignore[union-attr]
+    assert replica is not None
+    accurate = find_fixed_point(replica.stride, guess)
     fast = find_fixed_point(rk8.stride, guess)
     assert np.max(np.abs(fast.section - accurate.section)) < 1e-8
     assert np.max(np.abs(np.sort(np.abs(fast.eigenvalues)) - np.sort(np.abs(accurate.eigenvalues)))) < 1e-5

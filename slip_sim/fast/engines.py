@@ -7,17 +7,21 @@ Two schemes:
   event tolerance, CPython's hypot, numpy's LAPACK solve at the biped's impacts), compiled. Same
   results to the last bit (tested). The biped's default: its accurate fixed point moves by 6e-9 and
   its eigenvalues by ~4e-5 between steps 1e-3 and 5e-4 s (measured), so nothing but a replica can
-  agree with it to 1e-8 / 1e-6. ``BipedEngine(sim, "rk8")`` (opt-in) runs the biped's stance and flight
-  on the RK8 tableau at 0.2 / omega (~12 ms): fixed point within 6.2e-9 of the accurate engine's (4.8e-11
-  of a 1 ms RK8 reference), eigenvalue moduli within 6e-8 of that reference, 2.6x the replica's speed
-  (``bench/biped_rk8.py``).
+  agree with it to 1e-8 / 1e-6; and its falls are events on the accurate engine's 1 ms grid, which
+  only a scheme checking that grid reproduces near a fall boundary. ``BipedEngine(sim, "rk8")``
+  (opt-in) runs the biped's stance and flight on the RK8 tableau at 0.2 / omega (~12 ms): fixed point
+  within 6.2e-9 of the accurate engine's (4.8e-11 of a 1 ms RK8 reference), eigenvalue moduli within
+  3e-8 of that reference, 2.9x the replica's speed (``bench/biped_rk8.py``); its events are checked
+  every 12 ms, so a fall by a shallow dip of the hip below its floor can come a stride earlier or later
+  than the accurate engine's (fall boundaries move by more than 1e-5: not for basins).
 * ``"rk8"`` (actuated-SLIP and Trunk-SLIP default): the same models, phases, events and sections with
   stance on a fixed-step 8th-order Runge-Kutta scheme (the DOP853 tableau, step ``RK8_STEP / omega``,
   omega the fastest rate of the stance dynamics) and flight exact (ballistic), its events checked on
   the accurate engine's own grid (so grazing touchdowns, a common basin boundary, come out the same);
-  events located by the same Brent scheme to 1e-15. ~10-20x faster than the replica, and closer to
-  the exact solution than the accurate engine: fixed points within ~1e-11 of it (2e-9 for the unstable
-  case a); eigenvalues see :mod:`slip_sim.fast`.
+  events to 1e-15, found on each step's cubic Hermite interpolant and polished by secant steps on the
+  step map. ~10-20x faster than the replica, and closer to the exact solution than the accurate
+  engine: fixed points within ~1e-11 of it (2e-9 for the unstable case a); eigenvalues see
+  :mod:`slip_sim.fast`.
 """
 
 from __future__ import annotations

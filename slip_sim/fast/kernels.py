@@ -22,11 +22,14 @@ crossing ending the phase, then the same nudge past the crossing. The step map i
   carries ~1e-12 of event-location noise (its Brent tolerance), which a step of 1e-6 turns into ~1e-6
   in its eigenvalues (2-4e-5 for the biped); a replica reproduces that noise, any other scheme differs
   by it.
-* ``RK8`` (one-leg models): stance on the 12-stage 8th-order DOP853 tableau with a step ~1/5 of the
-  spring's time constant, events to 1e-15 (a smooth map), libm's hypot (faster than CPython's);
-  flight exact (``BALLISTIC``: the ballistic flow is the step map) with its events checked on the
-  simulator's grid, skipping the grid points where no event can change sign (``_safe_time``), so
-  grazing touchdowns fall out as in the accurate engine.
+* ``RK8``: stance (and the biped's flight) on the 12-stage 8th-order DOP853 tableau with a step ~1/5
+  of the spring's time constant, events to 1e-15 (a smooth map), libm's hypot (faster than CPython's);
+  a crossing is first found on the step's cubic Hermite interpolant (its end states and rates: no
+  integration), then polished by secant steps on the step map (Brent on the step map if they fail),
+  about 3 steps per event instead of Brent's ~10. The one-leg models' flight is exact (``BALLISTIC``:
+  the ballistic flow is the step map) with its events checked on the simulator's grid, skipping the
+  grid points where no event can change sign (``_safe_time``), so grazing touchdowns fall out as in
+  the accurate engine.
 
 Where the speed comes from: everything is compiled; states, derivatives, event values and the
 per-phase context are tuples (registers, no arrays, no reference counting in the step loop); the
@@ -190,6 +193,23 @@ def _overload_rk4_update(y: object, s: object, k1: object, k2: object, k3: objec
     return _generate(
         "impl", "y: object, s: object, k1: object, k2: object, k3: object, k4: object",
         "y[{i}] + s * (k1[{i}] + 2.0 * k2[{i}] + 2.0 * k3[{i}] + k4[{i}])", y.count,
+    )
+
+
+def _combine(a: object, y0: object, b: object, k0: object, c: object, y1: object, d: object, k1: object) -> State:
+    """``a y0 + b k0 + c y1 + d k1`` componentwise (the cubic Hermite interpolant of a step)."""
+    raise NotImplementedError("only callable from numba-compiled code")
+
+
+@overload(_combine)
+def _overload_combine(
+    a: object, y0: object, b: object, k0: object, c: object, y1: object, d: object, k1: object
+) -> object:
+    if not isinstance(y0, types.UniTuple):
+        return None
+    return _generate(
+        "impl", "a: object, y0: object, b: object, k0: object, c: object, y1: object, d: object, k1: object",
+        "a * y0[{i}] + b * k0[{i}] + c * y1[{i}] + d * k1[{i}]", y0.count,
     )
 
 
@@ -774,17 +794,33 @@ def _event_at(
     return _events(model, phase, y_tau, lift, p, ctx)[index], y_tau
 
 
+@njit(cache=True, inline="always")
+def _hermite(y0: State, k0: State, y1: State, k1: State, h: float, tau: float) -> State:
+    """The cubic Hermite interpolant at ``tau`` of a step of length ``h`` from its end states and rates."""
+    s = tau / h
+    r = 1.0 - s
+    return _combine((1.0 + 2.0 * s) * r * r, y0, h * s * r * r, k0, s * s * (3.0 - 2.0 * s), y1, -h * s * s * r, k1)
+
+
 @njit(cache=True)
-def _locate(
-    scheme: int, model: int, phase: int, index: int, y: State, k1: State, h: float, f_start: float, f_end: float,
-    xtol: float, p: F64, ctx: Context,
-) -> tuple[float, float, State]:
-    """hybrid._locate: scipy's brentq (Zeros/brentq.c, rtol 4 eps, 100 iterations) on [0, h], then the
-    nudge past the crossing. ``f_start``/``f_end``: the event's values at both ends of the step.
-    Returns the crossing ``tau`` and the last point evaluated (``tau_last``, its state), which is the
-    event state when ``tau_last == tau``."""
-    if f_end == 0.0:
-        return h, -1.0, y
+def _guide_at(
+    scheme: int, model: int, phase: int, index: int, tau: float, y: State, k1: State, y_end: State, k_end: State,
+    h: float, p: F64, ctx: Context,
+) -> float:
+    """Event ``index`` on the step's cubic Hermite interpolant (no integration: a guess of the crossing)."""
+    y_tau = _hermite(y, k1, y_end, k_end, h, tau)
+    lift = _rhs(scheme, model, phase, y_tau, p, ctx)[1] if phase == STANCE and index == 0 else 0.0
+    return _events(model, phase, y_tau, lift, p, ctx)[index]
+
+
+@njit(cache=True)
+def _brent(
+    scheme: int, model: int, phase: int, index: int, y: State, k1: State, y_end: State, k_end: State, h: float,
+    f_start: float, f_end: float, xtol: float, guided: bool, p: F64, ctx: Context,
+) -> float:
+    """scipy's brentq (Zeros/brentq.c, rtol 4 eps, 100 iterations) on [0, h] for event ``index`` on the
+    step map (``guided`` False) or on the step's interpolant (True); ``f_start``/``f_end``: its values at
+    both ends of the step (the same for both: the interpolant meets the step map there)."""
     xpre = 0.0
     xcur = h
     fpre = f_start
@@ -794,49 +830,103 @@ def _locate(
     spre = 0.0
     scur = 0.0
     if fpre == 0.0:
-        xcur = xpre
-    else:
-        for _ in range(BRENT_MAXITER):
-            if fpre != 0.0 and fcur != 0.0 and (fpre < 0.0) != (fcur < 0.0):
-                xblk = xpre
-                fblk = fpre
-                spre = xcur - xpre
-                scur = spre
-            if abs(fblk) < abs(fcur):
-                xpre = xcur
-                xcur = xblk
-                xblk = xpre
-                fpre = fcur
-                fcur = fblk
-                fblk = fpre
-            delta = (xtol + EPS4 * abs(xcur)) / 2.0
-            sbis = (xblk - xcur) / 2.0
-            if fcur == 0.0 or abs(sbis) < delta:
-                break
-            if abs(spre) > delta and abs(fcur) < abs(fpre):
-                if xpre == xblk:
-                    stry = -fcur * (xcur - xpre) / (fcur - fpre)
-                else:
-                    dpre = (fpre - fcur) / (xpre - xcur)
-                    dblk = (fblk - fcur) / (xblk - xcur)
-                    stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
-                if 2.0 * abs(stry) < min(abs(spre), 3.0 * abs(sbis) - delta):
-                    spre = scur
-                    scur = stry
-                else:
-                    spre = sbis
-                    scur = sbis
+        return xpre
+    for _ in range(BRENT_MAXITER):
+        if fpre != 0.0 and fcur != 0.0 and (fpre < 0.0) != (fcur < 0.0):
+            xblk = xpre
+            fblk = fpre
+            spre = xcur - xpre
+            scur = spre
+        if abs(fblk) < abs(fcur):
+            xpre = xcur
+            xcur = xblk
+            xblk = xpre
+            fpre = fcur
+            fcur = fblk
+            fblk = fpre
+        delta = (xtol + EPS4 * abs(xcur)) / 2.0
+        sbis = (xblk - xcur) / 2.0
+        if fcur == 0.0 or abs(sbis) < delta:
+            break
+        if abs(spre) > delta and abs(fcur) < abs(fpre):
+            if xpre == xblk:
+                stry = -fcur * (xcur - xpre) / (fcur - fpre)
+            else:
+                dpre = (fpre - fcur) / (xpre - xcur)
+                dblk = (fblk - fcur) / (xblk - xcur)
+                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+            if 2.0 * abs(stry) < min(abs(spre), 3.0 * abs(sbis) - delta):
+                spre = scur
+                scur = stry
             else:
                 spre = sbis
                 scur = sbis
-            xpre = xcur
-            fpre = fcur
-            if abs(scur) > delta:
-                xcur += scur
-            else:
-                xcur += delta if sbis > 0.0 else -delta
+        else:
+            spre = sbis
+            scur = sbis
+        xpre = xcur
+        fpre = fcur
+        if abs(scur) > delta:
+            xcur += scur
+        else:
+            xcur += delta if sbis > 0.0 else -delta
+        if guided:
+            fcur = _guide_at(scheme, model, phase, index, xcur, y, k1, y_end, k_end, h, p, ctx)
+        else:
             fcur = _event_at(scheme, model, phase, index, xcur, y, k1, p, ctx)[0]
-    tau = xcur
+    return xcur
+
+
+@njit(cache=True)
+def _polish(
+    scheme: int, model: int, phase: int, index: int, y: State, k1: State, y_end: State, k_end: State, h: float,
+    f_start: float, f_end: float, xtol: float, p: F64, ctx: Context,
+) -> float:
+    """The crossing on the step map from a guess: Brent on the step's interpolant (cheap), then secant
+    steps on the step map (the first with the interpolant's slope) until a step is below the tolerance.
+    Returns the crossing, or -1 when the secant steps leave the step or do not settle in 6."""
+    t0 = _brent(scheme, model, phase, index, y, k1, y_end, k_end, h, f_start, f_end, xtol, True, p, ctx)
+    g0 = _event_at(scheme, model, phase, index, t0, y, k1, p, ctx)[0]
+    if g0 == 0.0:
+        return t0
+    d = 1e-6 * h
+    slope = (_guide_at(scheme, model, phase, index, t0 + d, y, k1, y_end, k_end, h, p, ctx)
+             - _guide_at(scheme, model, phase, index, t0 - d, y, k1, y_end, k_end, h, p, ctx)) / (2.0 * d)
+    if slope == 0.0 or not math.isfinite(slope):
+        return -1.0
+    t1 = t0 - g0 / slope
+    for _ in range(6):
+        if not 0.0 <= t1 <= h:
+            return -1.0
+        if abs(t1 - t0) < (xtol + EPS4 * abs(t1)) / 2.0:
+            return t1
+        g1 = _event_at(scheme, model, phase, index, t1, y, k1, p, ctx)[0]
+        if g1 == 0.0:
+            return t1
+        if g1 == g0:
+            return -1.0
+        t0, g0, t1 = t1, g1, t1 - g1 * (t1 - t0) / (g1 - g0)
+    return -1.0
+
+
+@njit(cache=True)
+def _locate(
+    scheme: int, model: int, phase: int, index: int, y: State, k1: State, y_end: State, k_end: State, h: float,
+    f_start: float, f_end: float, xtol: float, p: F64, ctx: Context,
+) -> tuple[float, float, State]:
+    """hybrid._locate: the crossing of event ``index`` in the step from ``y`` (rate ``k1``) to ``y_end``
+    (rate ``k_end``), then the nudge past it. ``f_start``/``f_end``: the event's values at both ends.
+    The replica runs scipy's brentq on the step map as the accurate engine does (each evaluation a
+    step); RK8 finds the same crossing from the step's interpolant and a few secant steps on the step
+    map (Brent on the step map where they fail). Returns the crossing ``tau`` and the last point
+    evaluated (``tau_last``, its state), which is the event state when ``tau_last == tau``."""
+    if f_end == 0.0:
+        return h, -1.0, y
+    tau = -1.0
+    if scheme == RK8:
+        tau = _polish(scheme, model, phase, index, y, k1, y_end, k_end, h, f_start, f_end, xtol, p, ctx)
+    if tau < 0.0:
+        tau = _brent(scheme, model, phase, index, y, k1, y_end, k_end, h, f_start, f_end, xtol, False, p, ctx)
     tau_last = -1.0
     y_last = y
     for _ in range(8):
@@ -879,7 +969,7 @@ def integrate_phase(
         for i in range(len(values)):
             if values[i] > 0.0 and values_new[i] <= 0.0:
                 tau, tau_last, y_last = _locate(
-                    scheme, model, phase, i, y, k1, h, values[i], values_new[i], tol, p, ctx
+                    scheme, model, phase, i, y, k1, y_new, k_new, h, values[i], values_new[i], tol, p, ctx
                 )
                 if tau < best_tau:
                     best_tau = tau
@@ -938,7 +1028,7 @@ def _ballistic_phase(model: int, t0: float, y0: State, p: F64, ctx: Context) -> 
         for i in range(len(values)):
             if values[i] > 0.0 and values_new[i] <= 0.0:
                 tau, tau_last, y_last = _locate(
-                    BALLISTIC, model, FLIGHT, i, y, y, h, values[i], values_new[i], tol, p, ctx
+                    BALLISTIC, model, FLIGHT, i, y, y, y_new, y_new, h, values[i], values_new[i], tol, p, ctx
                 )
                 if tau < best_tau:
                     best_tau = tau
