@@ -367,7 +367,7 @@ def test_fast_engine_when_present(tmp_path: Path, serial_basin: Path) -> None:
     assert main([*args, "--workers", "1", "--out", str(out)]) == 0
     fast_rows, accurate_rows = rows_of(out), rows_of(serial_basin)
     assert [r["returned_at"] for r in fast_rows] == [r["returned_at"] for r in accurate_rows]
-    assert {r["engine"] for r in fast_rows} == {"fast"}
+    assert {r["engine"] for r in fast_rows} == {"fast (rk8)"}  # the scheme is flagged in every row
 
 
 def cli(*args: str) -> subprocess.CompletedProcess[str]:

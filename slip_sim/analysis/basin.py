@@ -49,6 +49,7 @@ class BasinSpec:
     max_strides: int
     engine: str
     chunk: int
+    engine_label: str = "accurate"  # the engine with its scheme ("fast (rk8)"), in the rows and the study
 
     @property
     def size(self) -> int:
@@ -81,7 +82,7 @@ class BasinSpec:
             "config_sha256": hashlib.sha256(self.config_text.encode()).hexdigest(),
             "set": [[k, v] for k, v in self.sets], "x": self.x.as_json(), "y": self.y.as_json(),
             "center": list(self.center), "radius": [r if math.isfinite(r) else None for r in self.radius],
-            "max_strides": self.max_strides, "engine": self.engine,
+            "max_strides": self.max_strides, "engine": self.engine_label,
         }
 
 
@@ -108,7 +109,7 @@ def evaluate_chunk(task: BasinTask) -> BasinOutcome:
         row: dict[str, object] = {
             "index": index, "ix": i, "iy": j, spec.x.name: spec.x.values[i], spec.y.name: spec.y.values[j],
             "returned_at": int(result.returned_at[k]), "fell_at": int(result.fell_at[k]),
-            "in_basin": bool(result.returned_at[k] > 0), "engine": engine.name,
+            "in_basin": bool(result.returned_at[k] > 0), "engine": engine.label,
         }
         for name, deg, value in zip(spec.section_names, spec.section_in_degrees, result.final[k], strict=True):
             row[f"final_{name}"] = grid.internal_to_user(deg, float(value))

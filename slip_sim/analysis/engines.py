@@ -12,9 +12,12 @@ many strides; the basin's work):
   it fell (as ``slip_sim.fast``).
 
 ``accurate`` is the models' own ``sim.stride`` in a Python loop. ``fast`` is
-``slip_sim.fast.fast_engine_for(sim)`` (a separate package; its import is guarded), called through
-:class:`FastAdapter`, which checks the shapes it returns. ``auto`` is fast when ``slip_sim.fast``
-imports and supports the model, else accurate.
+``slip_sim.fast.fast_engine_for(sim)`` (a separate package; its import is guarded; the RK8 scheme for
+every model), called through :class:`FastAdapter`, which checks the shapes it returns. ``auto`` is fast
+when ``slip_sim.fast`` imports and supports the model, else accurate.
+
+Every engine has a ``label`` naming what produced its strides ("accurate", "fast (rk8)", "fast
+(replica)"); the studies write it into their rows and summaries (:func:`engine_label`).
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ class IterateResult:
 
 class Engine(Protocol):
     name: str
+    label: str
 
     def stride(self, section: Vector, terrain: Vector | None = None) -> StrideResult: ...
 
@@ -61,6 +65,7 @@ class AccurateEngine:
     """The model's own stride map (``sim.stride``), one initial condition at a time."""
 
     name = "accurate"
+    label = "accurate"
 
     def __init__(self, sim: Any) -> None:
         self.sim = sim
@@ -104,6 +109,7 @@ class FastAdapter:
 
     def __init__(self, fast: Any) -> None:
         self.fast = fast
+        self.label = f"fast ({fast.scheme})" if getattr(fast, "scheme", "") else "fast"
 
     def stride(self, section: Vector, terrain: Vector | None = None) -> StrideResult:
         """One stride, on ``terrain`` (packed, in the stride's frame; default the model's ground)."""
@@ -176,3 +182,8 @@ def make_engine(sim: Any, name: str) -> Engine:
     if fast is None:
         raise EngineError(f"fast engine: {why}")
     return FastAdapter(fast)
+
+
+def engine_label(sim: Any, name: str) -> str:
+    """What the engine ``name`` (as resolved) runs ``sim`` on: its ``label``."""
+    return make_engine(sim, name).label

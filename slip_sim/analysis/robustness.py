@@ -153,8 +153,7 @@ class Benchmark:
         self.spec = registry.spec_of(self.config.model)
         self.leg_length = self.spec.leg_length(self.config.physical)
         self.engine = make_engine(self.sim, resolve_engine(self.sim, "auto"))
-        scheme = getattr(getattr(self.engine, "fast", None), "scheme", "")
-        self.engine_name = f"{self.engine.name} ({scheme})" if scheme else self.engine.name
+        self.engine_name = self.engine.label
         self.fp = find_fixed_point(self.engine.stride, registry.to_internal(self.sim, self.config.guess))
         self.horizon = horizon
 

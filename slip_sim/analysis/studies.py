@@ -32,7 +32,7 @@ from slip_sim.analysis import grid
 from slip_sim.analysis.basin import BasinResult, BasinSpec, default_radius
 from slip_sim.analysis.basin import run_basin as basin_run
 from slip_sim.analysis.constrained import ModelFactory
-from slip_sim.analysis.engines import EngineError, make_engine, resolve_engine
+from slip_sim.analysis.engines import EngineError, engine_label, make_engine, resolve_engine
 from slip_sim.analysis.parallel import check_arguments
 from slip_sim.analysis.perturb import PerturbResult, columns, perturbation_response
 from slip_sim.analysis.return_map import FixedPoint, find_fixed_point
@@ -88,6 +88,7 @@ class Prepared:
             raise ConfigError(f"{self.config.source}: cannot read ({exc.strerror})") from None
         try:
             self.engine = resolve_engine(self.sim, request.engine)
+            self.engine_label = engine_label(self.sim, self.engine)  # the scheme too: "fast (rk8)"
         except EngineError as exc:
             raise ConfigError(str(exc)) from None
         self.names: tuple[str, ...] = tuple(self.sim.section_names)
@@ -281,7 +282,7 @@ def build_sweep_spec(request: SweepRequest, prep: Prepared) -> SweepSpec:
         sets=prep.sets(), section_names=prep.names, section_in_degrees=prep.degrees, base_guess=base_guess,
         axes=tuple(axes), axis_kinds=tuple(kinds), free=free, targets=tuple(targets), minimize=minimize,
         over=over_axis, stable_only=request.stable, refine=request.refine, engine=prep.engine,
-        chain_length=request.chain_length,
+        engine_label=prep.engine_label, chain_length=request.chain_length,
     )
 
 
@@ -318,7 +319,7 @@ def run_sweep_study(request: SweepRequest, out: str | Path | None = None, *, fre
         spec, store, workers=workers, scheduler=scheduler, progress=sink))
     summary = summarise(spec, run.rows)
     summary.update({"computed": run.computed, "reused": run.reused, "seconds": elapsed, "ran_on": run.runner,
-                    "engine": spec.engine})
+                    "engine": spec.engine_label})
     outcome = SweepOutcome(spec, prep.config, run.rows, summary, directory)
     if write_json:
         write_report(directory, outcome.report())
@@ -394,6 +395,7 @@ def run_basin_study(request: BasinRequest, out: str | Path | None = None, *, fre
         model=prep.model, config_text=prep.config_text, sets=prep.sets(), section_names=prep.names,
         section_in_degrees=prep.degrees, x=axes[0], y=axes[1], center=tuple(float(v) for v in fp.section),
         radius=radius, max_strides=request.max_strides, engine=prep.engine, chunk=chunk,
+        engine_label=prep.engine_label,
     )
     directory = out_dir(out, "basin", prep.model)
     store = ResultStore(directory, spec.study(), spec.columns(), fresh=fresh)
@@ -415,7 +417,7 @@ def run_basin_study(request: BasinRequest, out: str | Path | None = None, *, fre
         "neither": int(result.mask.size - result.mask.sum() - fell.sum()),
         "median_strides_to_return": float(np.median(returned)) if returned.size else None,
         "computed": result.computed, "reused": result.reused, "seconds": elapsed, "ran_on": result.runner,
-        "engine": prep.engine,
+        "engine": prep.engine_label,
     }
     outcome = BasinOutcome(spec, result, fell, fp, fixed_user, summary, directory, (ux, uy))
     if write_json:
@@ -485,7 +487,8 @@ def run_perturb_study(request: PerturbRequest, out: str | Path | None = None, *,
                                    at_stride=request.at_stride, radius=radius)
     directory.mkdir(parents=True, exist_ok=True)
     spec = {"command": "perturb", "model": prep.model, "set": [list(kv) for kv in prep.sets()],
-            "delta": deltas, "strides": request.strides, "at_stride": request.at_stride, "engine": prep.engine}
+            "delta": deltas, "strides": request.strides, "at_stride": request.at_stride,
+            "engine": prep.engine_label}
     study.write_text(json.dumps({"spec": spec}, indent=1, sort_keys=True) + "\n")
     cols = columns(prep.names)
     with (directory / "results.csv").open("w", newline="") as handle:

@@ -59,6 +59,7 @@ class SweepSpec:
     stable_only: bool = False
     refine: int = 8
     engine: str = "accurate"
+    engine_label: str = "accurate"  # the engine with its scheme ("fast (rk8)"), in the rows and the study
     chain_length: int = 0  # 0: the whole first axis
 
     # grid ------------------------------------------------------------------------------------
@@ -138,7 +139,7 @@ class SweepSpec:
             "free": list(self.free), "targets": [[k, v] for k, v in self.targets],
             "minimize": self.minimize, "over": self.over.as_json() if self.over else None,
             "stable_only": self.stable_only, "refine": self.refine if self.minimize else None,
-            "engine": self.engine, "chain_length": self.chain_length,
+            "engine": self.engine_label, "chain_length": self.chain_length,
         }
 
 
@@ -303,7 +304,7 @@ def evaluate_point(task: PointTask) -> PointOutcome:
     values, targets = spec.point(task.index)
     solver = _Solver(spec, spec.factory(), targets)
     start = task.carry if task.carry is not None else spec.base_guess
-    row: dict[str, object] = {"index": task.index, "engine": spec.engine}
+    row: dict[str, object] = {"index": task.index, "engine": spec.engine_label}
     for axis, kind in zip(spec.axes, spec.axis_kinds, strict=True):
         row[spec.axis_column(axis, kind)] = spec.axis_values(task.index)[axis.name]
     solution: PointSolution | None
