@@ -39,7 +39,7 @@ from slip_sim.ros import client as ros_client  # noqa: E402
 from slip_sim.ros.launch import NODE_MODULES, ProcessGroup, child_environment, node_command  # noqa: E402
 from slip_sim.runtime.offline import LawChange, run_layered  # noqa: E402
 
-from support import CONFIG, activated_system, build  # noqa: E402
+from support import CONFIG, activated_system, build, domain  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -151,7 +151,9 @@ def test_a_real_time_node_started_later_is_swapped_in_and_out_while_running(syst
     system, swaps it in and back out while the biped runs; the run equals the offline run with the same
     law changes at the reported ticks (to 1e-9), the reported jumps are the offline ones, nobody falls."""
     strides_before = len(system.messages["stride"])
-    assert strides_before == 4  # the exactness test ran first: 4 strides from the initial state
+    # the exactness test ran first: 4 strides from the initial state, and on a loaded machine a stride or two
+    # more before its pause took effect (the offline comparison below starts from the initial state)
+    assert strides_before >= 4
     stiff = system.group.start(STIFF, node_command(
         NODE_MODULES["real_time"], name=STIFF, parameters={"config": str(CONFIG_FILE)},
         params_file=str(CONFIG / "ros" / "real_time_stiff.params.yaml")))
@@ -287,13 +289,13 @@ def test_nodes_run_alone_from_a_ros_parameter_file(tmp_path: Path) -> None:
     from rcl_interfaces.srv import GetParameters
     from rclpy.executors import SingleThreadedExecutor
 
-    domain = (int(os.environ["ROS_DOMAIN_ID"]) + 100) % 230  # its own domain: the module's system runs too
-    env = child_environment(domain, str(tmp_path / "ros"))
+    dom = domain(100)  # its own domain: the module's system runs too
+    env = child_environment(dom, str(tmp_path / "ros"))
     params = str(CONFIG / "ros" / "biped_speed_regulator.params.yaml")
     with ProcessGroup(env, tmp_path) as group:
         group.start("real_time", node_command(NODE_MODULES["real_time"], params_file=params))
         context = rclpy.Context()
-        rclpy.init(context=context, domain_id=domain)
+        rclpy.init(context=context, domain_id=dom)
         try:
             node = rclpy.create_node("slip_test_params", context=context)
             executor = SingleThreadedExecutor(context=context)

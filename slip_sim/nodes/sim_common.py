@@ -38,7 +38,7 @@ from slip_msgs_py import topics
 from slip_sim.bags.topics import FALL_PREFIX
 from slip_sim.config import ConfigError, ModelConfig, load_config
 from slip_sim.nodes.node_main import stop_requested
-from slip_sim.nodes.recorder_watch import RecorderWatch
+from slip_sim.nodes.recorder_watch import RECORDER_NODE, RecorderWatch
 from slip_sim.nodes.switching import (
     POLL_TICKS,
     LayerSwitcher,
@@ -459,10 +459,17 @@ class SimulatorBase(Node):
     def _recorder_matched(self) -> bool:
         """Every publisher a recorder listens to has a matched subscription (volatile topics lose
         what is published before matching, so the first tick waits for it). Our own publishers are
-        checked here; the other nodes' ones (the layers' commands and references) by the recorder's
-        report of its matched publishers against the publishers this node sees in the graph."""
-        if not all(p.get_subscription_count() >= n for p, n in self._recorded_publishers()):
-            return False
+        checked here: each has matched as many subscriptions as it needs and every subscription the
+        graph shows on its topic, the recorder's among them (a count alone is not enough: the layers
+        subscribe to the events too, and on a loaded machine they can match first). The other nodes'
+        publishers (the layers' commands and references) by the recorder's report of its matched
+        publishers against the publishers this node sees in the graph."""
+        for publisher, need in self._recorded_publishers():
+            readers = self.get_subscriptions_info_by_topic(publisher.topic_name)
+            if not any(r.node_name == RECORDER_NODE for r in readers):
+                return False
+            if publisher.get_subscription_count() < max(need, len(readers)):
+                return False
         return self.recorder.has_matched(self)
 
     def _recorded_publishers(self) -> list[tuple[Publisher, int]]:

@@ -521,9 +521,10 @@ class Bringup:
                 for status in msg.status:
                     summary.stability = status.message
                     strides = int(dict((kv.key, kv.value) for kv in status.values).get("strides") or 0)
-                    summary.stability_strides = strides
-                    if not args.quiet and strides and strides % 10 == 0:
+                    # every 10 strides; a monitor that fell behind reports several strides at once
+                    if not args.quiet and strides // 10 > summary.stability_strides // 10:
                         print(f"{PROG}: stability monitor: {status.message}", flush=True)
+                    summary.stability_strides = max(strides, summary.stability_strides)
 
             node.create_subscription(DiagnosticArray, topics.STABILITY.name, on_stability, topics.RELIABLE)
             ros_client.pause(node, False)
