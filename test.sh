@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The test suite (pytest, with ruff and mypy as tests). Sets itself up on first use.
-# Arguments are passed to pytest (e.g. ./test.sh -k biped -x).
+# Arguments are passed to pytest (e.g. ./test.sh -k biped -x). Two worker processes, a test file each at a
+# time (pytest-xdist; SLIP_TEST_WORKERS=0 runs everything in this process, e.g. for a debugger).
 source "$(dirname "${BASH_SOURCE[0]}")/tools/bootstrap.sh"
 slip_bootstrap
 cd "$ROOT"
-exec "$VENV/bin/python" -m pytest "$@"
+exec "$VENV/bin/python" -m pytest -n "${SLIP_TEST_WORKERS:-2}" --dist loadfile "$@"

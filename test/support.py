@@ -26,6 +26,19 @@ def build(name: str, **overrides: object) -> tuple[ModelConfig, Any]:
     return config, registry.build(config)
 
 
+#: width of a test process's band of ROS domain ids: pytest-xdist worker w uses [w * BAND, (w + 1) * BAND)
+#: (two bands, 0-229), so the ROS systems of parallel workers never share a domain
+DOMAIN_BAND = 115
+
+
+def domain(offset: int) -> int:
+    """The ROS domain id ``offset`` places after this process's own (``ROS_DOMAIN_ID``, set by conftest),
+    wrapped inside its band: every domain a test process uses is in its worker's band."""
+    base = int(os.environ["ROS_DOMAIN_ID"])
+    band = base // DOMAIN_BAND * DOMAIN_BAND
+    return band + (base - band + offset) % DOMAIN_BAND
+
+
 @cache
 def fixed_point(name: str, overrides: tuple[tuple[str, object], ...] = ()) -> tuple[Any, FixedPoint]:
     config, sim = build(name, **dict(overrides))
@@ -40,7 +53,7 @@ def record(tmp_path: Path, storage: str = "mcap", config: str = "biped_speed_reg
     proc = subprocess.run(
         [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / config), "--strides", str(strides),
          "--quiet", "--bag", str(bag), "--storage", storage, "--log-dir", str(tmp_path / "logs"),
-         "--domain-id", str((int(os.environ["ROS_DOMAIN_ID"]) + 50) % 230), *extra],
+         "--domain-id", str(domain(50)), *extra],
         capture_output=True, text=True, cwd=ROOT, timeout=300, env=env,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr

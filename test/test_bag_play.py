@@ -16,7 +16,6 @@ switches that go out back to back (same bag time) all come back.
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -32,7 +31,7 @@ from rosbags.highlevel import AnyReader
 from slip_sim.bags.writer import STAMPED_TYPES, BagRecorder
 from slip_sim.ros.launch import ProcessGroup, child_environment, node_command
 
-from support import ROOT, record
+from support import ROOT, domain, record
 
 pytestmark = pytest.mark.ros
 
@@ -43,11 +42,6 @@ NOT_COMPARED = {"/parameter_events", "/slip/recorder/matched", "/slip/run_config
 RATE = "5"
 
 Messages = dict[str, list[tuple[int, bytes]]]
-
-
-def domain(offset: int) -> int:
-    """A domain id of this test process's own, away from the recording's (ROS_DOMAIN_ID + 50)."""
-    return (int(os.environ["ROS_DOMAIN_ID"]) + offset) % 230
 
 
 @pytest.fixture(scope="module")

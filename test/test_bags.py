@@ -14,7 +14,7 @@ from rosbags.highlevel import AnyReader
 
 from slip_msgs_py import biped_wire as wire
 
-from support import ROOT, record
+from support import ROOT, domain, record
 
 pytestmark = pytest.mark.ros
 
@@ -147,12 +147,12 @@ def test_a_killed_recorder_bag_is_repaired(tmp_path: Path, storage: str) -> None
 
     from support import CONFIG
 
-    domain = (int(os.environ["ROS_DOMAIN_ID"]) + 90) % 230
+    dom = domain(90)
     bag = tmp_path / "killed"
     config = CONFIG / "biped.yaml"
-    env = child_environment(domain, str(tmp_path / "ros"))
+    env = child_environment(dom, str(tmp_path / "ros"))
     context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
+    rclpy.init(context=context, domain_id=dom)
     node = rclpy.create_node("slip_test_kill", context=context)
     try:
         with ProcessGroup(env, tmp_path / "logs") as group:
@@ -197,6 +197,7 @@ def test_a_killed_recorder_bag_is_repaired(tmp_path: Path, storage: str) -> None
     assert "slip_biped.config" in metadata and "biped.yaml" in metadata
 
 
+@pytest.mark.alone
 def test_real_time_mode_holds_fresh_commands(tmp_path: Path) -> None:
     """mode:=real_time at 1 kHz, paced to the wall clock: the run completes without a fall, the first
     command is waited for (no safety event at the start), and the command in use is about one tick old

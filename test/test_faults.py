@@ -19,15 +19,11 @@ from rosbags.highlevel import AnyReader
 from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import topics
 
-from support import CONFIG, ROOT
+from support import CONFIG, ROOT, domain
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 rclpy = pytest.importorskip("rclpy")
-
-
-def domain(offset: int) -> int:
-    return (int(os.environ["ROS_DOMAIN_ID"]) + offset) % 230
 
 
 def wait_for(condition: Callable[[], bool], spin: Callable[[], None], timeout: float, what: str) -> None:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from support import CONFIG, ROOT
+from support import CONFIG, ROOT, domain
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -80,7 +80,7 @@ def test_a_foxglove_client_receives_the_live_run(tmp_path: Path) -> None:
 
     port = _free_port()
     env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
-    env["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + 104) % 230)
+    env["ROS_DOMAIN_ID"] = str(domain(104))
     proc = subprocess.Popen(
         [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / "biped.yaml"), "--strides", "400", "--no-record",
          "--foxglove", str(port), "--log-dir", str(tmp_path / "logs")],

@@ -37,7 +37,7 @@ from slip_sim.ros import client as ros_client  # noqa: E402
 from slip_sim.ros.launch import ProcessGroup, child_environment, node_command  # noqa: E402
 from slip_sim.runtime.one_leg_plant import SlipPlant, run_slip  # noqa: E402
 
-from support import CONFIG, build  # noqa: E402
+from support import CONFIG, build, domain  # noqa: E402
 
 D = math.radians
 TRUNK_D = "trunk_slip_case_d.yaml"
@@ -255,8 +255,8 @@ def test_simulator_main_dispatches_on_the_configured_model(tmp_path: Path) -> No
 
 # ----------------------------------------------------------------------------------- ROS system
 def _domain(k: int) -> int:
-    """Own domain per system test: 200-229, a band the other test modules (10-199) do not use."""
-    return 200 + (os.getpid() % 10) * 3 + k
+    """Own domain per system test (slots 106-108 of this process's band)."""
+    return domain(106 + k)
 
 
 class Client:

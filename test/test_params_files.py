@@ -13,14 +13,14 @@ from pathlib import Path
 import pytest
 import yaml
 
-from support import CONFIG, ROOT
+from support import CONFIG, ROOT, domain
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
 def _env(offset: int) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
-    env["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + offset) % 230)
+    env["ROS_DOMAIN_ID"] = str(domain(offset))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return env
 

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from slip_msgs_py import biped_wire as wire
 from slip_sim.config import ConfigError, load_config
 
-from support import CONFIG
+from support import CONFIG, domain
 
 rclpy = pytest.importorskip("rclpy")
 
@@ -114,8 +114,8 @@ def nodes() -> Iterator[dict[str, Any]]:
     from slip_control.nodes.stride_layer import StrideLayerNode
     from slip_sim.nodes.simulator import SimulatorNode
 
-    domain = os.environ["ROS_DOMAIN_ID"]
-    os.environ["ROS_DOMAIN_ID"] = str((int(domain) + 200) % 230)
+    own = os.environ["ROS_DOMAIN_ID"]
+    os.environ["ROS_DOMAIN_ID"] = str(domain(200))
     config = str(CONFIG / "biped_speed_regulator.yaml")
     rclpy.init(args=["--ros-args", "-p", f"config:={config}"])
     made: dict[str, Any] = {"sim": SimulatorNode(), "rt": RealTimeNode("slip_real_time"),
@@ -130,7 +130,7 @@ def nodes() -> Iterator[dict[str, Any]]:
         for node in made.values():
             node.destroy_node()  # the simulator's controller manager with it
         rclpy.try_shutdown()
-        os.environ["ROS_DOMAIN_ID"] = domain  # later modules run in this process's own domain
+        os.environ["ROS_DOMAIN_ID"] = own  # later modules run in this process's own domain
 
 
 joint_names = st.lists(st.sampled_from([*wire.STATE_NAMES, "left_hip", "right_hip", "x", "", "mean_speed"]),

@@ -40,7 +40,7 @@ from slip_sim.runtime.biped_plant import BipedPlant  # noqa: E402
 from slip_sim.runtime.offline import run_sensed  # noqa: E402
 from slip_sim.runtime.sensors import BipedSensors, pitch_quaternion  # noqa: E402
 
-from support import CONFIG, ROOT, activated_system, build  # noqa: E402
+from support import CONFIG, ROOT, activated_system, build, domain  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -255,7 +255,7 @@ def test_sensor_messages_round_trip_to_the_readings() -> None:
 def _bringup(tmp_path: Path, name: str, *extra: str) -> tuple[subprocess.CompletedProcess[str], Path]:
     bag = tmp_path / name
     env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
-    env["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + 70) % 230)
+    env["ROS_DOMAIN_ID"] = str(domain(70))
     proc = subprocess.run(
         [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG_FILE), "--bag", str(bag),
          "--log-dir", str(tmp_path / f"{name}_logs"), "--quiet", *extra],
@@ -287,6 +287,7 @@ def test_bringup_runs_the_hardware_config_recorded_and_the_bag_is_analysed_from_
     assert 1.0 <= error["delay_ms"]["touchdown"]["mean"] <= 2.5
 
 
+@pytest.mark.alone
 def test_bringup_runs_the_hardware_config_in_real_time(tmp_path: Path) -> None:
     """Paced to the wall clock at 500 Hz (1 kHz is beyond this 2-core machine with the estimator in
     the loop; docs/hardware.md), recorded, no fall: the estimator keeps up."""

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from support import CONFIG, ROOT, build
+from support import CONFIG, ROOT, build, domain
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -38,7 +38,7 @@ def _bringup(tmp_path: Path, domain_offset: int, strides: int, *extra: str) -> t
     """``slip-bringup`` of the layered biped, recorded, its output piped (read it with :func:`_read_until`)."""
     bag = tmp_path / "run"
     env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
-    env["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + domain_offset) % 230)
+    env["ROS_DOMAIN_ID"] = str(domain(domain_offset))
     proc = subprocess.Popen(
         [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / "biped_speed_regulator.yaml"), "--strides",
          str(strides), "--perturb-at", str(strides + 10), "--bag", str(bag), "--log-dir", str(tmp_path / "logs"),

@@ -22,7 +22,7 @@ from slip_sim.bags.reader import bag_info, read_run
 from slip_sim.models import registry
 from slip_sim.runtime.offline import LawChange, run_layered
 
-from support import CONFIG, ROOT, build
+from support import CONFIG, ROOT, build, domain
 
 pytestmark = pytest.mark.ros
 
@@ -41,15 +41,15 @@ def test_scheduled_swaps_are_exact_printed_and_in_the_bag(tmp_path: Path, compos
     """A process per node, and composed (``--compose``: every node in one process on one executor): the
     same switches, the same bag, every stride the offline run's to 1e-9."""
     bag = tmp_path / "run"
-    domain = (int(os.environ["ROS_DOMAIN_ID"]) + (62 if compose else 60)) % 230
+    dom = domain(62 if compose else 60)
     proc = subprocess.run(
         [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / "biped_speed_regulator.yaml"), "--strides", "7",
          "--perturb-at", "7", "--bag", str(bag), "--log-dir", str(tmp_path / "logs"),
          "--layer", f"real_time:{STIFF}:{PARAMS}", "--switch-at", f"2:{STIFF},slip_real_time",
          "--switch-at", f"5:slip_real_time,{STIFF}", *(["--compose"] if compose else [])],
-        capture_output=True, text=True, cwd=ROOT, timeout=300, env=_child_env(domain))
+        capture_output=True, text=True, cwd=ROOT, timeout=300, env=_child_env(dom))
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert f"ROS domain id {domain} (ROS_DOMAIN_ID)" in proc.stdout  # the environment's domain, said
+    assert f"ROS domain id {dom} (ROS_DOMAIN_ID)" in proc.stdout  # the environment's domain, said
     assert "perturbation requested at stride 7 is outside the 7-stride run" in proc.stderr
     printed = [line for line in proc.stdout.splitlines() if "switch at stride" in line]
     assert len(printed) == 2, proc.stdout
@@ -95,7 +95,7 @@ def test_the_readme_swap_recipe_works_as_written(tmp_path: Path) -> None:
     config/ and .venv/); the domain is this test's own; background lines are killed by PID at the end."""
     (tmp_path / "config").symlink_to(CONFIG)
     (tmp_path / ".venv").symlink_to(Path(sys.executable).parent.parent)
-    env = _child_env((int(os.environ["ROS_DOMAIN_ID"]) + 70) % 230)
+    env = _child_env(domain(70))
     background: list[subprocess.Popen[bytes]] = []
     outputs: dict[str, str] = {}
     try:

@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from support import CONFIG, ROOT
+from support import CONFIG, ROOT, domain
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -26,7 +26,7 @@ STRIDES = 32
 
 def _env(offset: int) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
-    env["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + offset) % 230)
+    env["ROS_DOMAIN_ID"] = str(domain(offset))
     return env
 
 

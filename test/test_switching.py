@@ -19,7 +19,7 @@ from slip_sim.nodes.switching import LayerNodeInfo, ScheduledSwitch, SwitchError
 from slip_sim.ros.bringup import ExtraLayer, outside_the_run
 from slip_sim.runtime.offline import LawChange, run_layered
 
-from support import CONFIG, build
+from support import CONFIG, build, domain
 
 
 @pytest.mark.parametrize(("since", "ticks", "weight"), [
@@ -164,7 +164,7 @@ def test_a_layer_node_role_is_read_only_and_the_ramp_length_is_checked() -> None
     from slip_control.nodes.real_time import RealTimeNode
     from slip_sim.config import ConfigError
 
-    os.environ["ROS_DOMAIN_ID"] = str((int(os.environ["ROS_DOMAIN_ID"]) + 210) % 230)
+    os.environ["ROS_DOMAIN_ID"] = str(domain(210))
     rclpy.init(args=["--ros-args", "-p", "role:=event"])
     try:
         with pytest.raises(ConfigError, match="role:=event: this executable's role is real_time"):
