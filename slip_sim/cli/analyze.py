@@ -492,7 +492,7 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     else:
         print_sweep(spec, result.rows, summary)
         print(f"computed {summary['computed']} points, reused {summary['reused']}, on {summary['ran_on']}, "
-              f"{summary['seconds']:.1f} s ({spec.engine} engine); " + _written(result.out, args.no_plot))
+              f"{summary['seconds']:.1f} s ({spec.engine_label} engine); " + _written(result.out, args.no_plot))
     return 0
 
 
@@ -519,7 +519,7 @@ def run_basin(args: argparse.Namespace) -> int:
     print(f"  basin area {basin.area:.6g} {ux} x {uy} ({100 * basin.fraction:.2f} % of the grid, "
           f"cell {basin.cell:.4g})")
     print(f"computed {basin.computed}, reused {basin.reused}, on {basin.runner}, {summary['seconds']:.1f} s "
-          f"({spec.engine} engine); " + _written(result.out, args.no_plot))
+          f"({spec.engine_label} engine); " + _written(result.out, args.no_plot))
     return 0
 
 
