@@ -322,10 +322,17 @@ class Client:
             assert time.monotonic() < deadline, "timed out waiting for the ROS system"
             self.executor.spin_once(timeout_sec=0.05)
 
-    def drain(self, quiet: float = 0.5) -> None:
-        end = time.monotonic() + quiet
-        while time.monotonic() < end:
+    def drain(self, quiet: float = 0.5, limit: float = 20.0) -> None:
+        """Take messages until none has come for ``quiet`` s (a loaded machine delivers late), at most ``limit``."""
+        def count() -> int:
+            return len(self.states) + sum(len(v) for v in self.events.values())
+
+        deadline = time.monotonic() + limit
+        seen, end = count(), time.monotonic() + quiet
+        while time.monotonic() < min(end, deadline):
             self.executor.spin_once(timeout_sec=0.02)
+            if count() != seen:
+                seen, end = count(), time.monotonic() + quiet
 
     def run(self, ready: Callable[[], bool]) -> None:
         self.pause(False)
@@ -450,10 +457,14 @@ def test_ros_without_real_time_layer_safe_policy_equals_offline_and_reset(tmp_pa
         assert any("rejected command" in m for m in messages), messages
         assert any("fall" in m for m in messages), messages
         assert not any("watchdog" in m for m in messages), messages
+        fell_at = _t(client.events["fall"][-1])
         assert client.call(Trigger, topics.RESET, Trigger.Request()).success
         start = len(client.states)
-        client.run(lambda: len(client.states) > start)
-        first = client.states[start]
+        client.run(lambda: any(_t(m) == 0.0 for m in client.states[start:]))
+        # on a loaded machine states of the run before the reset can still be arriving: only those
+        backlog = list(itertools.takewhile(lambda m: _t(m) != 0.0, client.states[start:]))
+        assert all(0.0 < _t(m) <= fell_at + 2e-3 for m in backlog), [_t(m) for m in backlog]  # up to its last tick
+        first = client.states[start + len(backlog)]
         assert _t(first) == 0.0
         expected = SlipPlant(sim, section, 1e-3).state
         np.testing.assert_array_equal(wire.state_from(first), expected)
