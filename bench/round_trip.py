@@ -45,29 +45,42 @@ def _joint_state(size: int) -> object:
     return msg
 
 
-def serve(role: str) -> None:
-    """A child process: ``pong`` answers every ping; ``listen`` reads both topics (as the recorder)."""
-    import rclpy
-    from rclpy.experimental import EventsExecutor
+def answer_pings(node: object) -> None:
+    """Make ``node`` the "pong": it publishes every ping back at once."""
     from sensor_msgs.msg import JointState
 
     from slip_msgs_py import topics
 
+    pub = node.create_publisher(JointState, PONG, topics.RELIABLE)  # type: ignore[attr-defined]
+    context = node.context  # type: ignore[attr-defined]
+
+    def answer(msg: object) -> None:
+        if context.ok():  # a ping still queued when SIGTERM shut the context down goes unanswered
+            pub.publish(msg)
+
+    node.create_subscription(JointState, PING, answer, topics.RELIABLE)  # type: ignore[attr-defined]
+
+
+def serve(role: str) -> None:
+    """A child process: ``pong`` answers every ping; ``listen`` reads both topics (as the recorder)."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+    from sensor_msgs.msg import JointState
+
+    from slip_msgs_py import topics
+    from slip_sim.nodes.node_main import spin_with
+
     rclpy.init()
     node = rclpy.create_node(f"bench_{role}")
     if role == "pong":
-        pub = node.create_publisher(JointState, PONG, topics.RELIABLE)
-        node.create_subscription(JointState, PING, pub.publish, topics.RELIABLE)
+        answer_pings(node)
     else:
-        count = [0]
-        node.create_subscription(JointState, PING, lambda _m: count.__setitem__(0, count[0] + 1), topics.RELIABLE)
-        node.create_subscription(JointState, PONG, lambda _m: count.__setitem__(0, count[0] + 1), topics.RELIABLE)
-    executor = EventsExecutor()
-    executor.add_node(node)
+        for topic in (PING, PONG):
+            node.create_subscription(JointState, topic, lambda _m: None, topics.RELIABLE)
     try:
-        while rclpy.ok():  # not executor.spin(): it ignores SIGTERM in these wheels
-            executor.spin_once(timeout_sec=0.1)
-    except KeyboardInterrupt:
+        spin_with(EventsExecutor(), node)
+    except (KeyboardInterrupt, ExternalShutdownException):  # terminate() ends it
         pass
 
 
@@ -94,8 +107,7 @@ def measure(rounds: int, size: int, in_process: bool, listener: bool, domain: in
         executor.add_node(node)
         if in_process:
             pong = rclpy.create_node("bench_pong", context=context)
-            answer = pong.create_publisher(JointState, PONG, topics.RELIABLE)
-            pong.create_subscription(JointState, PING, answer.publish, topics.RELIABLE)
+            answer_pings(pong)
             executor.add_node(pong)
         got: list[int] = []
         node.create_subscription(JointState, PONG, lambda _m: got.append(1), topics.RELIABLE)
@@ -130,16 +142,13 @@ def measure(rounds: int, size: int, in_process: bool, listener: bool, domain: in
 
 
 def plant_step() -> float:
-    """The offline engine's wall time per 1 ms tick (the same plant and laws, no ROS)."""
-    from slip_sim.config import config_dir, load_config
-    from slip_sim.models import registry
-    from slip_sim.runtime.offline import run_layered
+    """The offline engine's wall time per 1 ms tick (the same plant and laws, no ROS): lockstep_rtf's
+    baseline."""
+    from lockstep_rtf import offline_rtf  # this script's folder is on sys.path
 
-    config = load_config(config_dir() / "biped_speed_regulator.yaml")
-    sim = registry.build(config)
-    start = time.perf_counter()
-    result = run_layered(sim, config.control.controller(), registry.to_internal(sim, config.guess), 1e-3, 5)
-    return (time.perf_counter() - start) / (result.strides[-1].time / 1e-3)
+    from slip_sim.config import config_dir
+
+    return 1e-3 / offline_rtf(config_dir() / "biped_speed_regulator.yaml", 5)
 
 
 def main() -> None:

@@ -32,6 +32,7 @@ from slip_msgs_py import one_leg_wire as wire  # noqa: E402
 from slip_msgs_py import topics  # noqa: E402
 from slip_sim.models import actuated_slip, registry, trunk_slip  # noqa: E402
 from slip_sim.models.registry import real_time_law, safe_law  # noqa: E402
+from slip_sim.nodes.node_main import drain  # noqa: E402
 from slip_sim.nodes.one_leg_simulator import configured_model  # noqa: E402
 from slip_sim.ros import client as ros_client  # noqa: E402
 from slip_sim.ros.launch import ProcessGroup, child_environment, node_command  # noqa: E402
@@ -324,15 +325,8 @@ class Client:
 
     def drain(self, quiet: float = 0.5, limit: float = 20.0) -> None:
         """Take messages until none has come for ``quiet`` s (a loaded machine delivers late), at most ``limit``."""
-        def count() -> int:
-            return len(self.states) + sum(len(v) for v in self.events.values())
-
-        deadline = time.monotonic() + limit
-        seen, end = count(), time.monotonic() + quiet
-        while time.monotonic() < min(end, deadline):
-            self.executor.spin_once(timeout_sec=0.02)
-            if count() != seen:
-                seen, end = count(), time.monotonic() + quiet
+        drain(lambda: self.executor.spin_once(timeout_sec=0.02),
+              lambda: len(self.states) + sum(len(v) for v in self.events.values()), quiet, limit, self.context.ok)
 
     def run(self, ready: Callable[[], bool]) -> None:
         self.pause(False)

@@ -13,11 +13,11 @@ many strides; the basin's work):
 
 ``accurate`` is the models' own ``sim.stride`` in a Python loop. ``fast`` is
 ``slip_sim.fast.fast_engine_for(sim)`` (a separate package; its import is guarded; the RK8 scheme for
-every model), called through :class:`FastAdapter`, which checks the shapes it returns. ``auto`` is fast
-when ``slip_sim.fast`` imports and supports the model, else accurate.
+the one-leg models, the replica for the biped), called through :class:`FastAdapter`, which checks the
+shapes it returns. ``auto`` is fast when ``slip_sim.fast`` imports and supports the model, else accurate.
 
 Every engine has a ``label`` naming what produced its strides ("accurate", "fast (rk8)", "fast
-(replica)"); the studies write it into their rows and summaries (:func:`engine_label`).
+(replica)"); the studies write it into their rows and summaries.
 """
 
 from __future__ import annotations
@@ -183,7 +183,3 @@ def make_engine(sim: Any, name: str) -> Engine:
         raise EngineError(f"fast engine: {why}")
     return FastAdapter(fast)
 
-
-def engine_label(sim: Any, name: str) -> str:
-    """What the engine ``name`` (as resolved) runs ``sim`` on: its ``label``."""
-    return make_engine(sim, name).label

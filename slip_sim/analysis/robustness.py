@@ -153,7 +153,6 @@ class Benchmark:
         self.spec = registry.spec_of(self.config.model)
         self.leg_length = self.spec.leg_length(self.config.physical)
         self.engine = make_engine(self.sim, resolve_engine(self.sim, "auto"))
-        self.engine_name = self.engine.label
         self.fp = find_fixed_point(self.engine.stride, registry.to_internal(self.sim, self.config.guess))
         self.horizon = horizon
 
@@ -261,7 +260,7 @@ def run_benchmark(
     bench = Benchmark(path, horizon)
     speed_unit, length_unit = units(bench.spec)
     report = RobustnessReport(
-        str(path), bench.config.model, bench.engine_name, bench.leg_length, length_unit, speed_unit,
+        str(path), bench.config.model, bench.engine.label, bench.leg_length, length_unit, speed_unit,
         registry.to_user(bench.sim, bench.fp.section), horizon,
         seeds=seeds, course_strides=course_strides, kick_strides=kick_strides, kick_every=kick_every,
     )

@@ -32,7 +32,7 @@ from slip_sim.analysis import grid
 from slip_sim.analysis.basin import BasinResult, BasinSpec, default_radius
 from slip_sim.analysis.basin import run_basin as basin_run
 from slip_sim.analysis.constrained import ModelFactory
-from slip_sim.analysis.engines import EngineError, engine_label, make_engine, resolve_engine
+from slip_sim.analysis.engines import Engine, EngineError, make_engine, resolve_engine
 from slip_sim.analysis.parallel import check_arguments
 from slip_sim.analysis.perturb import PerturbResult, columns, perturbation_response
 from slip_sim.analysis.return_map import FixedPoint, find_fixed_point
@@ -88,9 +88,10 @@ class Prepared:
             raise ConfigError(f"{self.config.source}: cannot read ({exc.strerror})") from None
         try:
             self.engine = resolve_engine(self.sim, request.engine)
-            self.engine_label = engine_label(self.sim, self.engine)  # the scheme too: "fast (rk8)"
+            self.stride_engine: Engine = make_engine(self.sim, self.engine)  # this process's, for the fixed point
         except EngineError as exc:
             raise ConfigError(str(exc)) from None
+        self.engine_label = self.stride_engine.label  # with the scheme: "fast (rk8)", in rows and summaries
         self.names: tuple[str, ...] = tuple(self.sim.section_names)
         self.degrees: tuple[bool, ...] = tuple(self.sim.section_in_degrees)
 
@@ -99,7 +100,7 @@ class Prepared:
 
     def fixed_point(self) -> FixedPoint:
         """The fixed point from the configured guess with the study's engine (FixedPointError if none)."""
-        return find_fixed_point(make_engine(self.sim, self.engine).stride, self.guess)
+        return find_fixed_point(self.stride_engine.stride, self.guess)
 
 
 def out_dir(out: str | Path | None, command: str, model: str) -> Path:

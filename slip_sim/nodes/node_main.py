@@ -68,12 +68,14 @@ def spin_then_drain(node: Node, taken: Callable[[], int], quiet: float = 0.5, li
     drain(lambda: executor.spin_once(timeout_sec=0.05), taken, quiet, limit)
 
 
-def drain(spin: Callable[[], None], taken: Callable[[], int], quiet: float = 0.5, limit: float = 60.0) -> None:
+def drain(spin: Callable[[], None], taken: Callable[[], int], quiet: float = 0.5, limit: float = 60.0,
+          ok: Callable[[], bool] = rclpy.ok) -> None:
     """Call ``spin`` until ``taken()`` (messages handled so far) has not changed for ``quiet`` s (at most
-    ``limit`` s): after a stop, what the publishers sent before it is still handled."""
+    ``limit`` s, while ``ok()``: the default context is up): after a stop, what the publishers sent
+    before it is still handled."""
     count = taken()
     last_new = start = time.monotonic()
-    while rclpy.ok() and time.monotonic() - last_new < quiet and time.monotonic() - start < limit:
+    while ok() and time.monotonic() - last_new < quiet and time.monotonic() - start < limit:
         spin()
         if taken() != count:
             count, last_new = taken(), time.monotonic()
