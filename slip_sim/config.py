@@ -19,6 +19,7 @@ in whichever section holds it (keys are unique across sections). Every problem r
 
 from __future__ import annotations
 
+import copy
 import math
 import sys
 from collections.abc import Iterable, Mapping
@@ -135,19 +136,30 @@ def parse_assignments(items: Iterable[str], flag: str) -> dict[str, object]:
     return out
 
 
+#: parsed YAML by its text: a study builds its model afresh from one file for every trial value of a free
+#: parameter, and parsing that file again was most of a constrained point's time (reading it is cheap)
+_PARSED: dict[str, Any] = {}
+
+
 def read_yaml(path: Path) -> dict[str, Any]:
+    """The mapping in a YAML file (a copy the caller may change); the same text is parsed once."""
     try:
         text = path.read_text()
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}: malformed YAML{where}") from None
+    if text not in _PARSED:
+        try:
+            parsed = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f" at line {mark.line + 1}" if mark is not None else ""
+            raise ConfigError(f"{path}: malformed YAML{where}") from None
+        if len(_PARSED) >= 64:
+            _PARSED.clear()
+        _PARSED[text] = parsed
+    data = copy.deepcopy(_PARSED[text])
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping with a 'model' key at the top level")
     return data

@@ -95,3 +95,24 @@ def test_dataclass_validates_on_creation() -> None:
         ActuatedSlipParameters(relative_stiffness=float("inf"))
     with pytest.raises(ParameterError, match="landing_angle_deg"):
         from_mapping(ActuatedSlipParameters, {"landing_angle_deg": -5})
+
+
+def test_a_file_is_parsed_once_and_an_edited_file_again(tmp_path: Path) -> None:
+    """read_yaml parses a file's text once (a study builds its model for every trial value from one
+    file); a caller changing its copy does not change the next read, and a file rewritten in place, at
+    the same size, is read afresh."""
+    from slip_sim.config import read_yaml
+
+    path = tmp_path / "a.yaml"
+    path.write_text((CONFIG / "actuated_slip.yaml").read_text())
+    first = read_yaml(path)
+    first["physical"]["relative_stiffness"] = -1.0
+    assert read_yaml(path)["physical"]["relative_stiffness"] != -1.0
+    assert load_config(path).physical.relative_stiffness > 0
+    text = path.read_text()
+    value = str(read_yaml(path)["physical"]["relative_stiffness"])
+    other = str(float(value) + 1.0)
+    edited = text.replace(f"relative_stiffness: {value}", f"relative_stiffness: {other}", 1)
+    assert edited != text and len(edited) == len(text)
+    path.write_text(edited)
+    assert load_config(path).physical.relative_stiffness == float(other)

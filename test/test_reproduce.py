@@ -42,6 +42,18 @@ def test_every_figure_is_written_with_csv_and_index(quick: Path) -> None:
     assert "FAILED" not in index
 
 
+@pytest.mark.slow
+def test_studies_side_by_side_give_the_rows_of_studies_one_after_another(
+        quick: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """With two workers a figure's sweeps run side by side, one study per process: Figs 3.2 and 2.3 are
+    then byte for byte what the one-process run (the fixture) wrote."""
+    capsys.readouterr()
+    assert main(["figures", "3.2", "2.3", "--quick", "--out", str(tmp_path), "--workers", "2"]) == 0
+    assert "Fig 3.2: 2 studies on a local pool of 2 processes" in capsys.readouterr().err
+    for stem in ("fig_3_2", "fig_2_3"):
+        assert (tmp_path / f"{stem}.csv").read_bytes() == (quick / f"{stem}.csv").read_bytes()
+
+
 @pytest.mark.parametrize("figure", ["2.3", "3.2", "3.8", "4.9", "5.6", "5.7"])
 @pytest.mark.slow
 def test_every_panel_is_labelled(quick: Path, figure: str) -> None:

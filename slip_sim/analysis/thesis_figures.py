@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from slip_sim.analysis.engines import EngineError
-from slip_sim.analysis.parallel import ParallelError
+from slip_sim.analysis.parallel import ParallelError, PoolRunner, default_workers
 from slip_sim.analysis.return_map import FixedPointError
 from slip_sim.analysis.studies import (
     BasinRequest,
@@ -719,27 +719,92 @@ def reproduce(recipes: Sequence[Recipe], out: Path, draw: Drawer, *, quick: bool
     out.mkdir(parents=True, exist_ok=True)
     outcomes: list[Outcome] = []
     done: set[str] = set()  # studies run in this call (shared between figures)
-    for n, recipe in enumerate(recipes, 1):
-        start = time.monotonic()
-        studies = recipe.studies(quick)
-        try:
-            for k, study in enumerate(studies, 1):
-                if study.key not in done:
-                    say(f"[{n}/{len(recipes)}] Fig {recipe.figure}: study {k}/{len(studies)} {study.key}")
-                    run_study(study, root / study.key, workers, fresh,
-                              partial(progress, study.command) if progress is not None else None)
-                    done.add(study.key)
-            data = load(studies, root)
-            write_csv(out / f"{recipe.stem}.csv", data)
-            draw(recipe, data, out / f"{recipe.stem}.png")
-            finding = recipe.finding(data)
-            outcomes.append(Outcome(recipe, finding, time.monotonic() - start))
-            say(f"[{n}/{len(recipes)}] Fig {recipe.figure}: {finding} ({time.monotonic() - start:.0f} s)")
-        except ReproduceError as exc:
-            outcomes.append(Outcome(recipe, "", time.monotonic() - start, str(exc)))
-            say(f"[{n}/{len(recipes)}] Fig {recipe.figure}: FAILED: {exc}")
-        write_index(out, outcomes[-1:], quick)  # after every figure: an interrupted run keeps what it drew
+    size = default_workers() if workers is None else workers
+    pool: _StudyPool | None = None
+    try:
+        for n, recipe in enumerate(recipes, 1):
+            start = time.monotonic()
+            studies = recipe.studies(quick)
+            head = f"[{n}/{len(recipes)}] Fig {recipe.figure}"
+            try:
+                pending = [s for s in studies if s.key not in done]
+                side = [s for s in pending if not isinstance(s.request, BasinRequest)] if size > 1 else []
+                if len(side) > 1:  # each its own chain: the studies side by side, one per process
+                    pool = pool or _StudyPool(size)
+                    pool.run(side, root, fresh, done, partial(_prefixed, say, head))
+                for k, study in enumerate(studies, 1):
+                    if study.key not in done:
+                        say(f"{head}: study {k}/{len(studies)} {study.key}")
+                        run_study(study, root / study.key, workers, fresh,
+                                  partial(progress, study.command) if progress is not None else None)
+                        done.add(study.key)
+                data = load(studies, root)
+                write_csv(out / f"{recipe.stem}.csv", data)
+                draw(recipe, data, out / f"{recipe.stem}.png")
+                finding = recipe.finding(data)
+                outcomes.append(Outcome(recipe, finding, time.monotonic() - start))
+                say(f"{head}: {finding} ({time.monotonic() - start:.0f} s)")
+            except ReproduceError as exc:
+                outcomes.append(Outcome(recipe, "", time.monotonic() - start, str(exc)))
+                say(f"{head}: FAILED: {exc}")
+            write_index(out, outcomes[-1:], quick)  # after every figure: an interrupted run keeps what it drew
+    except BaseException:
+        if pool is not None:
+            pool.runner.abort()
+        raise
+    if pool is not None:
+        pool.runner.close()
     return outcomes
+
+
+def _prefixed(say: Callable[[str], None], head: str, line: str) -> None:
+    say(f"{head}: {line}")
+
+
+def _study_task(task: tuple[Study, Path, bool]) -> tuple[str, float, str]:
+    """One study in a worker process, alone there: (key, seconds, error or "")."""
+    study, directory, fresh = task
+    start = time.monotonic()
+    try:
+        run_study(study, directory, 1, fresh)
+    except ReproduceError as exc:
+        return study.key, time.monotonic() - start, str(exc)
+    return study.key, time.monotonic() - start, ""
+
+
+class _StudyPool:
+    """Worker processes that each run whole studies. A sweep is one continuation chain, which one
+    process follows point by point; a figure's many sweeps (54 for Fig 3.6) therefore run side by side,
+    one per process. Every study is a pure function of its request and writes only its own directory,
+    so its rows are the same as when it runs alone."""
+
+    def __init__(self, size: int) -> None:
+        self.runner = PoolRunner(size)
+
+    def run(self, studies: Sequence[Study], root: Path, fresh: bool, done: set[str],
+            say: Callable[[str], None]) -> None:
+        """Run ``studies`` to the end (a failed one does not stop the others), add the finished ones to
+        ``done``; then the first failure, if any, as a :class:`ReproduceError`."""
+        pending = {self.runner.submit(_study_task, (s, root / s.key, fresh)): s for s in studies}
+        say(f"{len(studies)} studies on {self.runner.description}")
+        errors: list[str] = []
+        while pending:
+            try:
+                finished_now = self.runner.wait_any(set(pending))
+            except ParallelError as exc:  # not a study's own failure: a worker died or a task raised
+                for handle in pending:
+                    handle.cancel()
+                raise ReproduceError(str(exc)) from None
+            for handle, (key, seconds, error) in finished_now:
+                pending.pop(handle)
+                if error:
+                    errors.append(error)
+                else:
+                    done.add(key)
+                finished = len(studies) - len(pending)
+                say(f"study {finished}/{len(studies)} {key} {'FAILED' if error else 'done'} ({seconds:.0f} s)")
+        if errors:
+            raise ReproduceError(errors[0])
 
 
 def write_index(out: Path, outcomes: Sequence[Outcome], quick: bool) -> None:

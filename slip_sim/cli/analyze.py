@@ -251,7 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
         "OUT/studies/) and draw it with the thesis's axes, reference lines and biological shaded regions: "
         "OUT/fig_N_M.png, OUT/fig_N_M.csv (every row of its studies) and OUT/index.md (each figure with what "
         "the thesis claims and what the data say). A failed figure is reported and the others go on. "
-        "`figures all` takes about half an hour on 2 cores; --quick runs coarse grids in a few minutes.",
+        "`figures all` takes about 3 minutes on 2 cores; --quick runs coarse grids in under a minute.",
         epilog="Examples: slip-analyze figures 2.3 ; slip-analyze figures all --out figures ; "
         "slip-analyze figures --list",
     )
@@ -260,7 +260,9 @@ def build_parser() -> argparse.ArgumentParser:
     fg.add_argument("--out", default="slip-reproduce", metavar="DIR",
                     help="output directory (default ./slip-reproduce)")
     fg.add_argument("--quick", action="store_true", help="coarse grids (minutes for all; for tests and a first look)")
-    fg.add_argument("--workers", type=int, metavar="N", help="local worker processes per study (default: every core)")
+    fg.add_argument("--workers", type=int, metavar="N",
+                    help="local worker processes (default: every core): a basin study shares them; a figure's "
+                    "sweeps run side by side, one study per process")
     fg.add_argument("--fresh", action="store_true", help="recompute the studies instead of resuming them")
 
     se = sub.add_parser(
