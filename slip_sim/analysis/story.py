@@ -8,6 +8,8 @@ and (alpha, alpha_dot) (basin studies: back in the ch. 4 neighbourhood within 30
 (``slip-analyze story`` prints the table).
 
 "Survives" = returns to the ch. 4 neighbourhood within ``horizon`` strides without a fall, and stays.
+Everything runs on the biped's fast replica (the accurate engine's strides to the last bit), as in the
+tuner (:mod:`slip_sim.analysis.tune`).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from slip_sim.analysis.engines import make_engine, resolve_engine
 from slip_sim.analysis.return_map import find_fixed_point
 from slip_sim.analysis.survival import Response, largest, respond
 from slip_sim.analysis.thesis_figures import biped_slices, load, run_study
@@ -69,15 +72,16 @@ def story(path: Path, horizon: int, basin_grid: int = 0) -> LayerStory:
     if registry.MODEL_SPECS[config.model].legs != 2:
         raise ConfigError(f"{path}: the layer story is for biped configurations (got {config.model})")
     sim = registry.build(config)
-    fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
+    engine = make_engine(sim, resolve_engine(sim, "auto"))
+    fp = find_fixed_point(engine.stride, registry.to_internal(sim, config.guess))
     control = config.control
     layers = "real-time" + (" + speed feedback" if control.flight_speed_gain else "") + (
         " + transition regulator" if control.transition_regulator else "") + (
         " + speed regulator" if control.speed_regulator else "")
     error = (fp.stride.mean_speed - control.commanded_speed) if control.speed_regulator else None
-    responses = {name: respond(sim, fp, delta, horizon) for name, delta in PERTURBATIONS.items()}
-    speed_drop = largest(sim, fp, "speed_mps", 2.0, 0.01, horizon)
-    trunk_drop = largest(sim, fp, "trunk_angle_deg", 60.0, 0.25, horizon)
+    responses = {name: respond(sim, fp, delta, horizon, engine.stride) for name, delta in PERTURBATIONS.items()}
+    speed_drop = largest(sim, fp, "speed_mps", 2.0, 0.01, horizon, engine)
+    trunk_drop = largest(sim, fp, "trunk_angle_deg", 60.0, 0.25, horizon, engine)
     areas = basin_areas(path, basin_grid) if basin_grid else None
     return LayerStory(
         path.name, layers, registry.to_user(sim, fp.section), fp.max_abs_eigenvalue, fp.stride.mean_speed, error,

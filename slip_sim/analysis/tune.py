@@ -13,8 +13,10 @@ Objectives (smaller is better; the reported value is in the objective's own sign
   from (bisection to 5 mm, up to ``max_step``), the robustness benchmark's step
   (:mod:`slip_sim.analysis.robustness`).
 
-Strides run on the biped's fast replica (:mod:`slip_sim.fast`: the accurate engine's numbers to the last
-bit, ~80x faster); the fixed points on the accurate engine.
+Strides and the fixed points of the trials run on the biped's fast replica (:mod:`slip_sim.fast`: the
+accurate engine's numbers to the last bit, ~50x faster; the shipped configurations' fixed points and
+eigenvalues from it equal the accurate engine's bit for bit); the configuration's own fixed point, whose
+touchdown and liftoff events re-basing reads, on the accurate engine.
 
 Recovery and survival are :mod:`slip_sim.analysis.survival`'s, the same rule as the layer story's.
 
@@ -131,7 +133,7 @@ class Tuner:
         self._evaluated: dict[tuple[tuple[str, float], ...], Evaluation] = {}
         self._guess: np.ndarray | None = None
         base_sim = registry.build(self.base)
-        base_fp = self._fixed_point(base_sim, registry.to_internal(base_sim, self.base.guess))
+        base_fp = self._fixed_point(base_sim, registry.to_internal(base_sim, self.base.guess), accurate=True)
         if base_fp is None:
             raise TuneError(f"{path}: no periodic orbit from the configuration's guess")
         self.base_fp: FixedPoint = base_fp
@@ -141,9 +143,11 @@ class Tuner:
             raise TuneError(str(exc)) from None
 
     # ---------------------------------------------------------------------------------- pieces
-    def _fixed_point(self, sim: Any, guess: np.ndarray) -> FixedPoint | None:
+    def _fixed_point(self, sim: Any, guess: np.ndarray, accurate: bool = False) -> FixedPoint | None:
+        """The fixed point from ``guess`` (None if Newton fails); ``accurate``: on the accurate engine, whose
+        stride has the touchdown and liftoff events that re-basing reads."""
         try:
-            return find_fixed_point(sim.stride, guess)
+            return find_fixed_point(sim.stride if accurate else _engine(sim).stride, guess)
         except FixedPointError:
             return None
 
