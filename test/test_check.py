@@ -58,11 +58,12 @@ def test_old_name_says_what_replaced_it(capsys: pytest.CaptureFixture[str]) -> N
 
 @pytest.mark.slow
 def test_every_checked_number_is_reproduced(capsys: pytest.CaptureFixture[str]) -> None:
-    """The whole table, as ``./run.sh check`` prints it: every check passes."""
+    """The whole table, as ``./run.sh check`` prints it: every check passes, and the summary line counts
+    them all (the count test_docs compares with the counts the docs quote)."""
     total = sum(len(c.checks) for c in thesis_checks.CASES)
     assert total >= 60
-    assert check.main(["--json"]) == 0
-    rows = json.loads(capsys.readouterr().out)
-    assert len(rows) == total
-    failed = [f"{r['case']}: {r['quantity']} ours {r['ours']} reference {r['reference']}" for r in rows if not r["ok"]]
-    assert not failed, "\n".join(failed)
+    status = check.main([])
+    table = capsys.readouterr().out
+    failed = [line for line in table.splitlines() if line.rstrip().endswith(" NO") or "FAILED:" in line]
+    assert status == 0 and not failed, "\n".join(failed)
+    assert table.rstrip().endswith(f"{total} of {total} checked numbers reproduced")

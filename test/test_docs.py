@@ -21,7 +21,6 @@ README_MAX_LINES = 200
 #: Files whose check-table counts ("62 of 62 checked numbers") must match slip-check.
 COUNT_PAGES = [README, ROOT / "docs" / "thesis-results.md"]
 COUNT = re.compile(r"(\d+) of (\d+) checked numbers")
-SUMMARY = re.compile(r"^(\d+) of (\d+) checked numbers reproduced$", re.MULTILINE)
 
 FENCE = re.compile(r"^(```|~~~).*?^\1[ \t]*$", re.MULTILINE | re.DOTALL)
 INLINE_CODE = re.compile(r"`[^`\n]*`")
@@ -143,22 +142,11 @@ def test_every_command_is_in_the_readme() -> None:
 
 def test_quoted_counts_match_the_checks() -> None:
     """The counts quoted in the README and the thesis results equal the number of checks slip-check runs
-    (every check passing, as the docs claim; the slow test below runs them)."""
+    (every check passing, as the docs claim: test_check's slow test runs them all and checks that its
+    summary line counts this many)."""
     from slip_sim.analysis.thesis_checks import select
 
     total = sum(len(case.checks) for case in select(None))
     counts = quoted_counts()
     assert any(name == "README.md" for name, _, _ in counts), "the README quotes no check count"
     assert counts and all((passed, of) == (total, total) for _, passed, of in counts), (counts, total)
-
-
-@pytest.mark.slow
-def test_quoted_counts_are_what_slip_check_prints(capsys: pytest.CaptureFixture[str]) -> None:
-    from slip_sim.cli import check
-
-    assert check.main([]) == 0
-    summary = SUMMARY.findall(capsys.readouterr().out)
-    assert len(summary) == 1, summary
-    printed = (int(summary[0][0]), int(summary[0][1]))
-    counts = quoted_counts()
-    assert counts and all((passed, of) == printed for _, passed, of in counts), (counts, printed)
