@@ -90,10 +90,12 @@ def test_bad_bags_give_one_line(tmp_path: Path, content: str) -> None:
 
 def test_analyze_recovers_the_model_eigenvalue_from_a_perturbation_series(tmp_path: Path) -> None:
     """A ROS run with a series of small perturbations: the empirical return map's max |eig| is the
-    model's (config/biped.yaml: 0.915) within 0.02, and the report has the steady state and recoveries."""
+    model's (config/biped.yaml: 0.915) within 0.02, and the report has the steady state and recoveries.
+    The suite's longest recorded run (70 strides), so composed (`--compose`: the same nodes, topics and
+    bag in one process, twice as fast); the five-process bring-up records the test below."""
     bag = record(tmp_path, "mcap", "biped.yaml", strides=70, extra=(
-        "--perturb-at", "4", "--perturb-every", "8", "--perturb-count", "8", "--perturb-speed", "0.06",
-        "--perturb-trunk-deg", "1", "--perturb-trunk-rate-deg", "6"))
+        "--compose", "--perturb-at", "4", "--perturb-every", "8", "--perturb-count", "8", "--perturb-speed",
+        "0.06", "--perturb-trunk-deg", "1", "--perturb-trunk-rate-deg", "6"))
     proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "analyze", str(bag), "--json",
                            "--bootstrap", "100"], capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0, proc.stderr

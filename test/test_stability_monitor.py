@@ -5,6 +5,7 @@ counted, skipped and reported, and the node goes on."""
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import os
@@ -57,7 +58,8 @@ RUNS = {
 
 @pytest.fixture(scope="module", params=sorted(RUNS))
 def live(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, str]:
-    """A recorded bring-up with the monitor: (bag, monitor report, stdout)."""
+    """A recorded bring-up with the monitor: (bag, monitor report, stdout); ``slip-bag analyze --json`` of
+    the bag is :func:`bag_report`'s."""
     config, extra = RUNS[request.param]
     work = tmp_path_factory.mktemp(f"live_{request.param}")
     bag, report = work / "bag", work / "stability.json"
@@ -69,13 +71,21 @@ def live(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactor
     return bag, report, proc.stdout
 
 
-def test_live_monitor_reports_what_the_bag_analysis_does(live: tuple[Path, Path, str]) -> None:
-    bag, report, out = live
+@pytest.fixture(scope="module")
+def bag_report(live: tuple[Path, Path, str]) -> dict[str, Any]:
+    """``slip-bag analyze --json`` of the live run's bag, once for the tests that compare with it (a copy
+    each: they pop keys)."""
+    return _analyze(live[0])
+
+
+def test_live_monitor_reports_what_the_bag_analysis_does(live: tuple[Path, Path, str],
+                                                         bag_report: dict[str, Any]) -> None:
+    _bag, report, out = live
     assert out.count("slip-bringup: stability monitor: ") == STRIDES // 10  # every 10 strides
     assert f"stability monitor: {STRIDES} strides" in out and str(report) in out  # and in the summary
     monitor = json.loads(report.read_text())
     assert len(monitor["strides"]) == STRIDES and "model" in monitor  # the model compared, from --config
-    bag_report = _analyze(bag)
+    bag_report = copy.deepcopy(bag_report)
     if bag_report["run_model"] == "trunk-slip":  # the thesis's case (d): max|eig| 0.927 (Table 4.2)
         assert bag_report["model"]["max_abs_eigenvalue"] == pytest.approx(0.927, abs=5e-4)
         assert bag_report["return_map"]["max_abs_eigenvalue"] == pytest.approx(0.927, abs=0.03)
@@ -85,7 +95,8 @@ def test_live_monitor_reports_what_the_bag_analysis_does(live: tuple[Path, Path,
     _same_report(monitor, bag_report)
 
 
-def test_a_replayed_bag_into_the_monitor_gives_the_bag_analysis(live: tuple[Path, Path, str], tmp_path: Path) -> None:
+def test_a_replayed_bag_into_the_monitor_gives_the_bag_analysis(live: tuple[Path, Path, str],
+                                                               bag_report: dict[str, Any], tmp_path: Path) -> None:
     """No configuration given: the monitor takes it from the replayed /slip/run_config."""
     bag, _, _ = live
     report = tmp_path / "replayed.json"
@@ -106,7 +117,7 @@ def test_a_replayed_bag_into_the_monitor_gives_the_bag_analysis(live: tuple[Path
     assert monitor.returncode == 0, out
     replayed = json.loads(report.read_text())
     assert "model" in replayed, out
-    _same_report(replayed, _analyze(bag))
+    _same_report(replayed, copy.deepcopy(bag_report))
 
 
 def test_bad_stride_events_are_counted_skipped_and_reported(tmp_path: Path) -> None:

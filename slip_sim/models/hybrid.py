@@ -27,7 +27,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import brentq
 
 Vector = NDArray[np.float64]
 RightHandSide = Callable[[float, Vector, Vector], Vector]
@@ -249,6 +248,8 @@ def _locate(
         else:
             y_tau = rk4_step(closed_loop, t, y, tau)
         return ev.value(t + tau, y_tau, control(t + tau, y_tau))
+
+    from scipy.optimize import brentq  # here: scipy.optimize is 60 % of a node process's import time
 
     g_end = g(h)
     if g_end == 0.0:
