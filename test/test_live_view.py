@@ -32,9 +32,11 @@ def _free_port() -> int:
         return int(probe.getsockname()[1])
 
 
-async def _receive(port: int, deadline: float) -> tuple[dict[str, dict[str, object]], dict[str, list[bytes]]]:
+async def _receive(port: int, deadline: float, errors: list[str] | None = None) -> tuple[
+        dict[str, dict[str, object]], dict[str, list[bytes]]]:
     """Connect, subscribe to :data:`WANTED` as they are advertised, collect their messages until each has
-    enough (or the deadline, or the server closes): (advertised channels by topic, payloads by topic)."""
+    enough (or the deadline, or the server closes): (advertised channels by topic, payloads by topic); the
+    server's error statuses (such as "Unknown channel ID" for a refused subscription) go to ``errors``."""
     import websockets
 
     while True:
@@ -59,6 +61,8 @@ async def _receive(port: int, deadline: float) -> tuple[dict[str, dict[str, obje
                 break
             if isinstance(frame, str):
                 message = json.loads(frame)
+                if message.get("op") == "status" and message.get("level") == 2 and errors is not None:
+                    errors.append(str(message.get("message")))
                 if message.get("op") == "advertise":
                     subscriptions = []
                     for channel in message["channels"]:
@@ -86,7 +90,8 @@ def test_a_foxglove_client_receives_the_live_run(tmp_path: Path) -> None:
          "--foxglove", str(port), "--log-dir", str(tmp_path / "logs")],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT, env=env, start_new_session=True)
     try:
-        channels, received = asyncio.run(_receive(port, time.monotonic() + 120))
+        errors: list[str] = []
+        channels, received = asyncio.run(_receive(port, time.monotonic() + 120, errors))
     finally:
         # SIGTERM stops bring-up like Ctrl-C, also where SIGINT is ignored (a test run started in the background)
         os.killpg(proc.pid, signal.SIGTERM)
@@ -96,6 +101,7 @@ def test_a_foxglove_client_receives_the_live_run(tmp_path: Path) -> None:
             os.killpg(proc.pid, signal.SIGKILL)
             raise
     assert f"ws://localhost:{port}" in out, out
+    assert errors == [], errors  # every subscription taken (the server starts once its channels exist)
     for topic in WANTED:
         assert channels[topic]["encoding"] == "cdr" and channels[topic]["schemaEncoding"] == "ros2msg", channels[topic]
         assert len(received[topic]) >= 1, (topic, {t: len(v) for t, v in received.items()}, out)

@@ -68,11 +68,6 @@ class LiveViewNode(Node):
         self.next_state_ns = 0
         self.latest_ns = 0
         self.forwarded = 0
-        try:
-            self.server = foxglove.start_server(name="slip_biped", host=str(self.get_parameter("host").value),
-                                                port=port)
-        except Exception as exc:  # the port in use, a bad host: one line
-            raise ConfigError(f"cannot start the Foxglove server on port {port}: {exc}") from None
         self.channels: dict[str, Any] = {}
         self.forwarders: dict[str, Callable[[bytes], None]] = {}
         self.subscriptions_by_topic: dict[str, Subscription] = {}
@@ -86,6 +81,14 @@ class LiveViewNode(Node):
             qos: QoSProfile = topics.LATCHED if topic.latched else topics.RELIABLE
             self.subscriptions_by_topic[topic.name] = self.create_subscription(
                 get_message(topic.type_name), topic.name, self._receiver(topic.name), qos, raw=True)
+        # The server only once every channel exists: a client that connected while the channels were being
+        # created was sent a channel's advertisement before the server took subscriptions to it ("Unknown
+        # channel ID"), and never got that topic (3 of 26 loaded runs; foxglove-sdk 0.30.3)
+        try:
+            self.server = foxglove.start_server(name="slip_biped", host=str(self.get_parameter("host").value),
+                                                port=port)
+        except Exception as exc:  # the port in use, a bad host: one line
+            raise ConfigError(f"cannot start the Foxglove server on port {port}: {exc}") from None
         self.get_logger().info(f"Foxglove WebSocket server on ws://{self.get_parameter('host').value}:"
                                f"{self.server.port}")
 
