@@ -14,7 +14,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
-        (f"share/{PACKAGE}/config/ros", glob("config/ros/*.yaml")),
+        (f"share/{PACKAGE}/config/ros", glob("config/ros/*.yaml") + glob("config/ros/*.xml")),
         (f"share/{PACKAGE}/config/foxglove", glob("config/foxglove/*.json")),
     ],
     python_requires=">=3.10",

@@ -43,6 +43,7 @@ def ros_rtf(config_path: Path, strides: int, domain: int, record: bool = False, 
 
     from slip_msgs_py import biped_wire as wire
     from slip_msgs_py import topics
+    from slip_msgs_py.discovery import use_discovery_profile
     from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ROLES
     from slip_sim.ros import client as ros_client
     from slip_sim.ros.launch import Composition, ProcessGroup, child_environment, node_command, start_system
@@ -60,6 +61,7 @@ def ros_rtf(config_path: Path, strides: int, domain: int, record: bool = False, 
                 "output": str(log_dir / "bag"), "config": str(config_path)}))
         if isinstance(target, Composition):
             target.launch()
+        use_discovery_profile()  # as bring-up: the system's participants find this one at once
         rclpy.init()
         node = rclpy.create_node("slip_bench")
         try:

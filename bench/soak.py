@@ -44,6 +44,7 @@ def main() -> None:
 
     from slip_msgs_py import biped_wire as wire
     from slip_msgs_py import topics
+    from slip_msgs_py.discovery import use_discovery_profile
     from slip_sim.config import config_dir
     from slip_sim.nodes.switching import DEFAULT_LAYER_NODES, ROLES
     from slip_sim.ros import client as ros_client
@@ -70,6 +71,7 @@ def main() -> None:
         start_system(group, config, simulator_parameters={"wait_for_recorder": True})
         group.start("recorder", node_command("slip_sim.nodes.recorder", parameters={
             "output": str(bag), "config": str(config)}))
+        use_discovery_profile()  # as bring-up: the system's participants find this one at once
         rclpy.init()
         node = rclpy.create_node("slip_soak")
         strides: list[tuple[float, float]] = []  # (sim time, wall time) per stride

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 
+from slip_msgs_py.discovery import use_discovery_profile
+
 from support import DOMAIN_BAND
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -25,6 +27,7 @@ if _worker is not None:  # a worker: its own band (it inherited the controller's
 else:
     os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
 os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="slip_ros_log_"))
+use_discovery_profile()  # the test process's own participants find the system's as fast as they find each other
 
 
 # ------------------------------------------------------------------ tests that need the machine alone

@@ -52,7 +52,7 @@ def test_a_colcon_build_gives_the_ros2_run_layout(tmp_path: Path) -> None:
     share = prefix / "share" / "slip_biped"
     assert (share / "package.xml").is_file()
     assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / "slip_biped").is_file()
-    for pattern in ("config/*.yaml", "config/ros/*.yaml"):
+    for pattern in ("config/*.yaml", "config/ros/*.yaml", "config/ros/*.xml"):
         shipped = sorted(p.name for p in ROOT.glob(pattern))
         assert shipped and sorted(p.name for p in share.glob(pattern)) == shipped, pattern
     site = next((prefix / "lib").glob("python3*/site-packages"))

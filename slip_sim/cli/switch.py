@@ -60,8 +60,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(PROG, str(exc))
     import rclpy
 
+    from slip_msgs_py.discovery import use_discovery_profile
     from slip_sim.ros import client as ros_client
 
+    use_discovery_profile()
     rclpy.init(args=["--ros-args", "--disable-rosout-logs"], domain_id=domain)
     node = rclpy.create_node("slip_switch_cli")
     where = f"ROS_DOMAIN_ID {domain if domain is not None else 0}"

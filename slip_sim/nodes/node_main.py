@@ -14,6 +14,8 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
+from slip_msgs_py.discovery import use_discovery_profile
+
 N = TypeVar("N", bound=Node)
 _STOP: list[int] = []
 
@@ -93,6 +95,7 @@ def run_node(
     """``own_signals``: rclpy installs no SIGINT/SIGTERM handler (the context stays usable after a
     signal, so ``spin`` can finish its work, e.g. the recorder draining its queues); ``spin`` must
     then return on :func:`stop_requested`."""
+    use_discovery_profile()
     if own_signals:
         from rclpy.signals import SignalHandlerOptions
 

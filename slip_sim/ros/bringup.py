@@ -437,12 +437,14 @@ class Bringup:
 
         from slip_msgs_py import biped_wire as wire
         from slip_msgs_py import topics
+        from slip_msgs_py.discovery import use_discovery_profile
         from slip_sim.models import registry
         from slip_sim.nodes.recorder_watch import RecorderWatch
         from slip_sim.nodes.switching import DEFAULT_LAYER_NODES
         from slip_sim.ros import client as ros_client
 
         args = self.args
+        use_discovery_profile()
         # no rclpy signal handlers: SIGINT/SIGTERM raise KeyboardInterrupt here, and the context stays usable
         # to pause the simulator before the recorder drains (rclpy's handler would shut the context down)
         rclpy.init(args=["--ros-args", "--disable-rosout-logs"], signal_handler_options=SignalHandlerOptions.NO)
@@ -552,7 +554,6 @@ class Bringup:
             wait = time.monotonic() + (2.0 if args.monitor else 0.0)  # the monitor's status of the last stride
             while summary.stability_strides < len(summary.rows) and time.monotonic() < wait:
                 rclpy.spin_once(node, timeout_sec=0.05)
-            time.sleep(0.5)  # let the recorder take the last messages before everyone is stopped
         except (KeyboardInterrupt, RunEndedError):  # stop the robot first, so the recorder drains a quiet system
             ros_client.pause_quietly(node)
             raise

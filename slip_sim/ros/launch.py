@@ -76,8 +76,11 @@ NODE_MODULES = {
 
 def child_environment(domain_id: int, log_dir: str | None = None, network: bool = False) -> dict[str, str]:
     """The environment of a child ROS process."""
+    from slip_msgs_py.discovery import with_discovery_profile
+
     env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
     env["ROS_DOMAIN_ID"] = str(domain_id)
+    with_discovery_profile(env)
     if not network:
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.setdefault("ROS_LOG_DIR", log_dir or str(Path.cwd() / ".ros_log"))

@@ -49,6 +49,7 @@ from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from slip_msgs_py import topics
+from slip_msgs_py.discovery import use_discovery_profile
 from slip_sim.bags.errors import BagError
 from slip_sim.bags.reader import open_bag
 from slip_sim.nodes.recorder import get_message
@@ -351,6 +352,7 @@ def _play_on_ros(reader: Any, selection: Selection, rate: float, domain_id: int 
                  waits: tuple[float, float]) -> None:
     """Bring up the node on its own context, wait for subscribers, play, and always tear it down."""
     context = rclpy.Context()
+    use_discovery_profile()
     rclpy.init(context=context, domain_id=domain_id, args=["--ros-args", "--disable-rosout-logs"])
     node: Node | None = None
     try:
