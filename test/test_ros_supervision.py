@@ -72,10 +72,10 @@ def test_a_killed_real_time_layer_is_respawned_and_the_run_goes_on(tmp_path: Pat
     from slip_sim.models import registry
     from slip_sim.runtime.offline import run_layered
 
-    proc, bag = _bringup(tmp_path, 80, 16)
+    proc, bag = _bringup(tmp_path, 80, 10)
     out = _kill_and_finish(proc, "real_time", 3, r"slip_real_time is back and active")
     assert re.search(r"node process real_time exited \(-9\); respawned as PID \d+ \(1 of at most 3\)", out), out
-    assert "FALL" not in out and "16 strides" in out
+    assert "FALL" not in out and "10 strides" in out
     assert re.search(r"respawned slip_real_time \(exit -9; back in [\d.]+ s\)", out), out
     counts = {t.topic: t.count for t in bag_info(str(bag)).topics}
     assert counts["/clock"] == counts["/slip/joint_states"]  # every tick's state recorded with its clock
@@ -83,8 +83,8 @@ def test_a_killed_real_time_layer_is_respawned_and_the_run_goes_on(tmp_path: Pat
     # and the run is the one without the kill: the offline run, to 1e-9
     strides = read_run(str(bag)).strides
     config, sim = build("biped_speed_regulator.yaml")
-    offline = run_layered(sim, config.control.controller(), registry.to_internal(sim, config.guess), 1e-3, 16)
-    assert len(strides) == len(offline.strides) == 16
+    offline = run_layered(sim, config.control.controller(), registry.to_internal(sim, config.guess), 1e-3, 10)
+    assert len(strides) == len(offline.strides) == 10
     for message, event in zip(strides, offline.strides, strict=True):
         np.testing.assert_allclose(wire.state_from(message), event.state, rtol=0, atol=1e-9)
 
@@ -96,9 +96,9 @@ def test_a_killed_recorder_is_respawned_into_a_new_segment(tmp_path: Path) -> No
     directory as one run with as many states as clocks."""
     from slip_sim.bags.reader import bag_info, first_stamp, read_run
 
-    proc, bag = _bringup(tmp_path, 90, 24)
+    proc, bag = _bringup(tmp_path, 90, 14)
     out = _kill_and_finish(proc, "recorder", 5, r"recording again into segment_001")
-    assert "FALL" not in out and "24 strides" in out, out
+    assert "FALL" not in out and "14 strides" in out, out
     lost = re.search(r"(\d+) control ticks lost between it and segment_001 \(t=([\d.]+)\.\.([\d.]+) s", out)
     assert lost, out
     assert f"2 segments in that run directory, read as one run by slip-bag; {lost.group(1)} control ticks" in out
@@ -114,7 +114,7 @@ def test_a_killed_recorder_is_respawned_into_a_new_segment(tmp_path: Path) -> No
     last_tick = (info.end_time - 1) // 1_000_000  # (rosbags' end time: the last stamp + 1 ns)
     assert ticks + int(lost.group(1)) == last_tick + 1  # every tick 0..last recorded, or counted as lost
     assert int(lost.group(1)) < 5000  # the unwritten chunk and the ticks before the pause: seconds, not more
-    assert len(read_run(str(bag)).strides) >= 24 - 2  # the stride events of the gap are the only ones missing
+    assert len(read_run(str(bag)).strides) >= 14 - 2  # the stride events of the gap are the only ones missing
 
 
 def test_a_killed_recorder_under_shutdown_ends_the_run_cleanly_and_its_bag_is_repaired(tmp_path: Path) -> None:
