@@ -73,8 +73,8 @@ def live(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactor
 
 @pytest.fixture(scope="module")
 def bag_report(live: tuple[Path, Path, str]) -> dict[str, Any]:
-    """``slip-bag analyze --json`` of the live run's bag, once for the tests that compare with it (a copy
-    each: they pop keys)."""
+    """``slip-bag analyze --json`` of the live run's bag, once for both tests that compare with it (each
+    compares a copy: :func:`_same_report` pops keys)."""
     return _analyze(live[0])
 
 

@@ -259,7 +259,8 @@ def build_parser() -> argparse.ArgumentParser:
     fg.add_argument("--list", action="store_true", help="list the supported figures and exit")
     fg.add_argument("--out", default="slip-reproduce", metavar="DIR",
                     help="output directory (default ./slip-reproduce)")
-    fg.add_argument("--quick", action="store_true", help="coarse grids (minutes for all; for tests and a first look)")
+    fg.add_argument("--quick", action="store_true",
+                    help="coarse grids (about 20 s for all; for tests and a first look)")
     fg.add_argument("--workers", type=int, metavar="N",
                     help="local worker processes (default: every core): a basin study shares them; a figure's "
                     "sweeps run side by side, one study per process")
