@@ -290,9 +290,11 @@ def test_bringup_runs_the_hardware_config_recorded_and_the_bag_is_analysed_from_
 @pytest.mark.alone
 def test_bringup_runs_the_hardware_config_in_real_time(tmp_path: Path) -> None:
     """Paced to the wall clock at 500 Hz (1 kHz is beyond this 2-core machine with the estimator in
-    the loop; docs/hardware.md), recorded, no fall: the estimator keeps up."""
+    the loop; docs/hardware.md), recorded, no fall: the estimator keeps up. The share of ticks with a
+    fresh effort command was 0.897-0.967 in 20 runs on a 2-core Intel Xeon (2026-12-18), the misses spread
+    evenly over the run, hence 0.85 (0.9 failed a clean-clone run at 0.897)."""
     proc, bag = _bringup(tmp_path, "real_time", "--strides", "6", "--perturb-at", "9", "--mode", "real_time",
                          "--period", "2e-3")
     assert "FALL" not in proc.stdout
     counts = {t.topic: t.count for t in bag_info(str(bag)).topics}
-    assert counts[topics.EFFORT_COMMANDS.name] > 0.9 * counts[topics.CLOCK.name]
+    assert counts[topics.EFFORT_COMMANDS.name] > 0.85 * counts[topics.CLOCK.name]

@@ -18,6 +18,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+# The plant locates an event from its first stride on, with scipy.optimize, which slip_sim.models.hybrid
+# imports only there (it is most of a layer node's import time). Loaded with the plant, so a simulator in
+# real-time mode does not stall ~0.3 s at its first touchdown (the one-leg plant imports this module).
+import scipy.optimize  # noqa: F401
+
 from slip_control.laws.biped import BipedObservation
 from slip_sim.models.biped import LEG_INDEX, OTHER, Biped, observe, touchdown_height
 from slip_sim.models.common import Vector, as_state
