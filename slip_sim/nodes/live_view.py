@@ -83,7 +83,7 @@ class LiveViewNode(Node):
                 get_message(topic.type_name), topic.name, self._receiver(topic.name), qos, raw=True)
         # The server only once every channel exists: a client that connected while the channels were being
         # created was sent a channel's advertisement before the server took subscriptions to it ("Unknown
-        # channel ID"), and never got that topic (3 of 26 loaded runs; foxglove-sdk 0.30.3)
+        # channel ID"), and never got that topic (7 of 35 runs beside two CPU burners; foxglove-sdk 0.30.3)
         try:
             self.server = foxglove.start_server(name="slip_biped", host=str(self.get_parameter("host").value),
                                                 port=port)
