@@ -90,8 +90,8 @@ def test_pip_install_alone_gives_a_package_that_imports(tmp_path: Path) -> None:
     venv.create(env_dir, with_pip=True)
     python = env_dir / "bin" / "python"
     env = _clean_env()
-    # --no-compile: byte-compiling every installed module was a third of the test's CPU; what imports here
-    # compiles as it imports
+    # --no-compile: byte-compiling every installed module is work this test does not need (what it imports
+    # compiles as it imports)
     installed = subprocess.run([str(python), "-m", "pip", "install", "--disable-pip-version-check", "--no-compile",
                                 "-q", str(source)], capture_output=True, text=True, cwd=tmp_path, timeout=900, env=env)
     assert installed.returncode == 0, installed.stdout[-2000:] + installed.stderr[-2000:]

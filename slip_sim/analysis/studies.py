@@ -91,9 +91,13 @@ class Prepared:
             self.stride_engine: Engine = make_engine(self.sim, self.engine)  # this process's, for the fixed point
         except EngineError as exc:
             raise ConfigError(str(exc)) from None
-        self.engine_label = self.stride_engine.label  # with the scheme: "fast (rk8)", in rows and summaries
         self.names: tuple[str, ...] = tuple(self.sim.section_names)
         self.degrees: tuple[bool, ...] = tuple(self.sim.section_in_degrees)
+
+    @property
+    def engine_label(self) -> str:
+        """The engine with its scheme ("fast (rk8)"), as the rows and summaries name it."""
+        return self.stride_engine.label
 
     def sets(self) -> tuple[tuple[str, object], ...]:
         return tuple(sorted(self.overrides.items()))
