@@ -46,14 +46,17 @@ def fixed_point(name: str, overrides: tuple[tuple[str, object], ...] = ()) -> tu
 
 
 def record(tmp_path: Path, storage: str = "mcap", config: str = "biped_speed_regulator.yaml", strides: int = 2,
-           extra: tuple[str, ...] = ()) -> Path:
-    """Record a real bring-up run (simulator, three layer nodes, recorder: five processes) to a bag."""
+           extra: tuple[str, ...] = (), compose: bool = False) -> Path:
+    """Record a real bring-up run (simulator, three layer nodes, recorder: five processes) to a bag.
+
+    ``compose``: the same nodes in one process (``slip-bringup --compose``), for a test about what is in
+    the bag rather than about the processes: about half the CPU of five processes on two cores."""
     bag = tmp_path / f"run_{storage}"
     env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
     proc = subprocess.run(
         [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / config), "--strides", str(strides),
          "--quiet", "--bag", str(bag), "--storage", storage, "--log-dir", str(tmp_path / "logs"),
-         "--domain-id", str(domain(50)), *extra],
+         "--domain-id", str(domain(50)), *(("--compose",) if compose else ()), *extra],
         capture_output=True, text=True, cwd=ROOT, timeout=300, env=env,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr

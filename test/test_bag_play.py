@@ -46,6 +46,8 @@ Messages = dict[str, list[tuple[int, bytes]]]
 
 @pytest.fixture(scope="module")
 def original(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Recorded by five processes: a composed bag's messages from nodes of one process lack the CDR padding
+    they get between processes, so it would replay equal in content, not in bytes (docs/runtime.md)."""
     return record(tmp_path_factory.mktemp("original"), "mcap", strides=2)
 
 

@@ -27,8 +27,8 @@ pytestmark = pytest.mark.ros
 
 @pytest.fixture(scope="module")
 def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """One real recorded run (5-process bring-up, 4 strides) shared by every test here."""
-    return record(tmp_path_factory.mktemp("plots"), "mcap", strides=4)
+    """One real recorded run (composed bring-up, 4 strides) shared by every test here."""
+    return record(tmp_path_factory.mktemp("plots"), "mcap", strides=4, compose=True)
 
 
 @pytest.fixture(scope="module")

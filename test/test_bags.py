@@ -93,8 +93,8 @@ def test_analyze_recovers_the_model_eigenvalue_from_a_perturbation_series(tmp_pa
     model's (config/biped.yaml: 0.915) within 0.02, and the report has the steady state and recoveries.
     The suite's longest recorded run (70 strides), so composed (`--compose`: the same nodes, topics and
     bag in one process, twice as fast); the five-process bring-up records the test below."""
-    bag = record(tmp_path, "mcap", "biped.yaml", strides=70, extra=(
-        "--compose", "--perturb-at", "4", "--perturb-every", "8", "--perturb-count", "8", "--perturb-speed",
+    bag = record(tmp_path, "mcap", "biped.yaml", strides=70, compose=True, extra=(
+        "--perturb-at", "4", "--perturb-every", "8", "--perturb-count", "8", "--perturb-speed",
         "0.06", "--perturb-trunk-deg", "1", "--perturb-trunk-rate-deg", "6"))
     proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "analyze", str(bag), "--json",
                            "--bootstrap", "100"], capture_output=True, text=True, cwd=ROOT, timeout=300)
@@ -219,9 +219,10 @@ def test_real_time_mode_holds_fresh_commands(tmp_path: Path) -> None:
 @pytest.mark.parametrize(("config", "model"), [("trunk_slip_case_d.yaml", "trunk-slip"),
                                              ("actuated_slip.yaml", "actuated-slip")])
 def test_one_leg_bags_analyse_plot_and_animate(tmp_path: Path, config: str, model: str) -> None:
-    """The one-leg simulator's bag (its markers included) goes through every slip-bag command: the
-    analysis in the model's own section coordinates, with the hip work from the recorded torques."""
-    bag = record(tmp_path, "mcap", config, strides=4)
+    """The one-leg simulator's bag (its markers included; recorded composed) goes through every slip-bag
+    command: the analysis in the model's own section coordinates, with the hip work from the recorded
+    torques."""
+    bag = record(tmp_path, "mcap", config, strides=4, compose=True)
 
     def slip_bag(*args: str) -> subprocess.CompletedProcess[str]:
         return subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", *args], capture_output=True, text=True,

@@ -59,13 +59,14 @@ RUNS = {
 @pytest.fixture(scope="module", params=sorted(RUNS))
 def live(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, str]:
     """A recorded bring-up with the monitor: (bag, monitor report, stdout); ``slip-bag analyze --json`` of
-    the bag is :func:`bag_report`'s."""
+    the bag is :func:`bag_report`'s. Composed (the simulator, layers and recorder in one process; the
+    monitor in its own, reading the run over DDS as it would any run): half the CPU of six processes."""
     config, extra = RUNS[request.param]
     work = tmp_path_factory.mktemp(f"live_{request.param}")
     bag, report = work / "bag", work / "stability.json"
     proc = subprocess.run(
         [sys.executable, "-m", "slip_sim.cli.bringup", str(CONFIG / config), "--strides", str(STRIDES), *extra,
-         "--monitor", "--monitor-json", str(report), "--bag", str(bag), "--log-dir", str(work / "logs")],
+         "--compose", "--monitor", "--monitor-json", str(report), "--bag", str(bag), "--log-dir", str(work / "logs")],
         capture_output=True, text=True, cwd=ROOT, timeout=300, env=_env(95))
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return bag, report, proc.stdout
