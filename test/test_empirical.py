@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -101,6 +102,7 @@ def test_model_replay_follows_the_stride_map_and_separates_estimator_bias() -> N
     perturbed fixed point and the next one its stride; on the all-layers tuned config, small
     perturbations give the model's linearisation back and the bring-up size (0.06 m/s, 1 deg, 6 deg/s)
     gives a biased estimate (a non-normal map: the bias is the estimator's, not the plant's)."""
+    from slip_sim.analysis.engines import exact_engine
     from slip_sim.analysis.return_map import find_fixed_point
     from slip_sim.bags.analysis import MAP_NAMES, SectionSeries, model_series
     from slip_sim.config import config_dir, load_config
@@ -128,9 +130,15 @@ def test_model_replay_follows_the_stride_map_and_separates_estimator_bias() -> N
     gain, command = sim.controller.speed.gain, sim.controller.speed.commanded_speed
     assert_allclose(replay.sections[4, 8], command + gain * perturbed[8], atol=1e-12)  # v_des from the integral
 
+    replica = exact_engine(sim)  # the accurate engine's strides to the last bit, 100x faster
+    assert replica.label == "fast (replica)"
+    stepped = dataclasses.replace(series(1.0, 6), ground_steps=np.array([0.0, 0.0, -0.03, 0.0, 0.02, 0.0]))
+    for case in (series(1.0, 6), stepped):
+        assert model_series(sim, center, case, replica)[0].sections.tobytes() == model_series(
+            sim, center, case)[0].sections.tobytes()
     fits = {}
     for size in (0.01, 1.0):
-        replay = model_series(sim, center, series(size, 120))[0]
+        replay = model_series(sim, center, series(size, 120), replica)[0]
         fits[size] = fit_return_map(replay.sections, MAP_NAMES, replay.perturbations, bootstrap=0).max_abs_eigenvalue
     assert fits[0.01] == pytest.approx(fp.max_abs_eigenvalue, abs=0.01)  # 0.614
     assert fits[1.0] - fp.max_abs_eigenvalue > 0.1  # the bring-up size: biased upward (README)

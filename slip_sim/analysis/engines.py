@@ -15,6 +15,8 @@ many strides; the basin's work):
 ``slip_sim.fast.fast_engine_for(sim)`` (a separate package; its import is guarded; the RK8 scheme for
 the one-leg models, the replica for the biped), called through :class:`FastAdapter`, which checks the
 shapes it returns. ``auto`` is fast when ``slip_sim.fast`` imports and supports the model, else accurate.
+:func:`exact_engine` is the fast replica for every model that has one, else accurate: for results that
+must be the accurate engine's to the last digit (the bag analysis's comparison with the model).
 
 Every engine has a ``label`` naming what produced its strides ("accurate", "fast (rk8)", "fast
 (replica)"); the studies write it into their rows and summaries.
@@ -143,8 +145,8 @@ class FastAdapter:
         return IterateResult(returned, fell, final)
 
 
-def _fast_engine(sim: Any) -> tuple[Any, str]:
-    """(``slip_sim.fast``'s engine for ``sim`` or None, why not)."""
+def _fast_engine(sim: Any, exact: bool = False) -> tuple[Any, str]:
+    """(``slip_sim.fast``'s engine for ``sim`` or None, why not); ``exact``: its replica scheme."""
     try:
         from slip_sim.fast import fast_engine_for  # type: ignore[import-not-found, unused-ignore]
     except ImportError as exc:
@@ -152,7 +154,7 @@ def _fast_engine(sim: Any) -> tuple[Any, str]:
     except Exception as exc:  # a broken fast package must not take the accurate path down with it
         return None, f"slip_sim.fast failed to import ({type(exc).__name__}: {exc})"
     try:
-        fast = fast_engine_for(sim)
+        fast = fast_engine_for(sim, exact=exact)
     except Exception as exc:
         return None, f"slip_sim.fast failed for this model ({type(exc).__name__}: {exc})"
     if fast is None:
@@ -172,6 +174,14 @@ def resolve_engine(sim: Any, choice: str) -> str:
     if choice == "fast":
         raise EngineError(f"--engine fast: {why}")
     return "accurate"
+
+
+def exact_engine(sim: Any) -> Engine:
+    """The fastest engine whose strides are the accurate engine's to the last bit: the model's fast
+    replica (``fast_engine_for(sim, exact=True)``; ~7x faster for the bag analysis's model comparison,
+    numba compiling it on first use) where it has one, else the model's own stride map."""
+    fast, _ = _fast_engine(sim, exact=True)
+    return FastAdapter(fast) if fast is not None else AccurateEngine(sim)
 
 
 def make_engine(sim: Any, name: str) -> Engine:

@@ -17,6 +17,7 @@ import numpy as np
 from slip_control.estimation import BipedEstimatorParameters
 from slip_control.laws.biped import BipedObservation, LayeredController
 from slip_sim.analysis.empirical import NEIGHBOURHOOD
+from slip_sim.analysis.engines import exact_engine
 from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
 from slip_sim.bags.analysis import MAP_NAMES, PERTURBED, SectionSeries, model_series, stability
 from slip_sim.config import ConfigError, ModelConfig
@@ -312,12 +313,13 @@ def loop_eigenvalues(config: ModelConfig,
     replay: MapFit | None = None
     if model:
         sim = registry.build(config)
+        engine = exact_engine(sim)  # the fast replica: the accurate engine's strides, ~100x faster
         try:
-            fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
+            fp = find_fixed_point(engine.stride, registry.to_internal(sim, config.guess))
         except FixedPointError:
             fp = None
         if fp is not None:
             linear = fp.max_abs_eigenvalue
-            replay = _fit(*model_series(sim, np.asarray(fp.section, dtype=float), truth_series), bootstrap)
+            replay = _fit(*model_series(sim, np.asarray(fp.section, dtype=float), truth_series, engine), bootstrap)
     return LoopEigenvalues(config.source, strides, len(pushes), linear, replay,
                            _fit(truth_series, truth_fallen, bootstrap), sensed)

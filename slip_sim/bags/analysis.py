@@ -242,7 +242,8 @@ def stability(series: SectionSeries, bootstrap: int = 400) -> Stability:
     return Stability(steady, fit, found, problems, center)
 
 
-def model_series(sim: Any, fixed_section: np.ndarray, series: SectionSeries) -> tuple[SectionSeries, str]:
+def model_series(sim: Any, fixed_section: np.ndarray, series: SectionSeries,
+                 engine: Any = None) -> tuple[SectionSeries, str]:
     """The model's own sections under the bag's perturbations, in the bag's coordinates (``series.names``).
 
     From the model's fixed point, the perturbation the bag recorded at section k is added at section k
@@ -250,9 +251,10 @@ def model_series(sim: Any, fixed_section: np.ndarray, series: SectionSeries) -> 
     ground step at section k) gives section k+1, for as many sections as the bag
     has. Fed to :func:`stability`, it shows what the bag's *estimator* makes of the model itself with
     the same excitation, which separates a difference of plant (the 1 kHz hold, ROS) from a bias of the
-    estimate. Returns the series (shorter if the model falls) and the fall reason ("" if none)."""
+    estimate. ``engine``: whose strides (``stride(section, terrain=)``; default ``sim``'s own). Returns the
+    series (shorter if the model falls) and the fall reason ("" if none)."""
     found = layout(series_model(series))
-    stepped = GroundSteps(sim, [] if series.ground_steps is None else series.ground_steps.tolist())
+    stepped = GroundSteps(sim, [] if series.ground_steps is None else series.ground_steps.tolist(), engine)
     x = np.array(fixed_section, dtype=float)
     rows, times, t = [], [], 0.0
     reason = ""

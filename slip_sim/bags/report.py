@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from slip_sim.analysis.engines import exact_engine
 from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
 from slip_sim.bags.analysis import (
     SectionSeries,
@@ -36,7 +37,8 @@ from slip_sim.progress import CountedProgressSink
 if TYPE_CHECKING:
     from slip_sim.config import ModelConfig
 
-#: the longest bag whose perturbations are replayed on the model (accurate engine, ~30 ms a stride)
+#: the longest bag whose perturbations are replayed on the model (a biped stride: ~0.25 ms on the fast
+#: replica, ~30 ms on the accurate engine)
 REPLAY_MAX_STRIDES = 1000
 
 
@@ -45,21 +47,24 @@ def model_stability(model: tuple[ModelConfig, Any], series: SectionSeries | None
     """The model's fixed point and eigenvalues, for comparison with the bag (``error`` if it has no fixed
     point). With ``series`` (the bag's), also the bag's estimator applied to the model under the bag's
     perturbations (``same_estimator``: max|eig| and the recovery after each perturbation; ``skipped``
-    beyond :data:`REPLAY_MAX_STRIDES` strides)."""
+    beyond :data:`REPLAY_MAX_STRIDES` strides). The model's strides are those of :func:`exact_engine`: the
+    fast replica where the model has one (the accurate engine's numbers to the last bit), named in
+    ``engine``."""
     config, sim = model
+    engine = exact_engine(sim)
     try:
-        fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
+        fp = find_fixed_point(engine.stride, registry.to_internal(sim, config.guess))
     except FixedPointError as exc:
         return {"error": str(exc)}
     eig = sorted(fp.eigenvalues, key=lambda e: -abs(e))
     report: dict[str, Any] = {
         "max_abs_eigenvalue": fp.max_abs_eigenvalue, "eigenvalues": [[e.real, e.imag] for e in eig],
-        "fixed_point": dict(zip(sim.section_names, map(float, fp.section), strict=True))}
+        "fixed_point": dict(zip(sim.section_names, map(float, fp.section), strict=True)), "engine": engine.label}
     if series is not None and len(series.sections) > REPLAY_MAX_STRIDES:
         report["same_estimator"] = {"skipped": f"{len(series.sections)} strides (the replay runs up to "
-                                               f"{REPLAY_MAX_STRIDES}, ~30 ms a stride)"}
+                                               f"{REPLAY_MAX_STRIDES})"}
     elif series is not None:
-        replay, fell = model_series(sim, np.asarray(fp.section, dtype=float), series)
+        replay, fell = model_series(sim, np.asarray(fp.section, dtype=float), series, engine)
         found = stability(replay, bootstrap=bootstrap)
         same: dict[str, Any] = {"sections": len(replay.sections), "fell": fell, "problems": found.problems,
                                 "recovery_strides": [r.recovery_strides for r in found.recoveries]}
@@ -104,8 +109,8 @@ def analyze_run(run: RunMessages, model: tuple[ModelConfig, Any] | None, source:
                 bootstrap: int = 400, compare: bool = True) -> BagAnalysis:
     """The analysis of a run's messages (from a bag, or received by the stability monitor node):
     ``model`` (configuration, model) for the cost of transport and the comparison, ``source`` the
-    report's ``bag``; ``compare=False`` leaves out the model comparison (its replay takes ~30 ms a
-    stride)."""
+    report's ``bag``; ``compare=False`` leaves out the model comparison (a fixed point, its Jacobian and
+    the replay: ~0.5 s for a biped bag on the fast replica)."""
     assert run.layout is not None, "a run with strides has a layout"
     rows = stride_table(run.strides, run.states, float(model[1].weight) if model else None, run.layout)
     series = section_series(run.strides, run.desired_speed_updates, run.layout)

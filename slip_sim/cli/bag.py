@@ -166,7 +166,8 @@ def print_report(rows: list[StrideRecord], report: dict[str, Any], layout: RunLa
             print(f"model (stored configuration): no fixed point ({mo['error']})")
         else:
             diff = report["return_map"]["max_abs_eigenvalue"] - mo["max_abs_eigenvalue"]
-            print(f"model (stored configuration): max|eig| = {mo['max_abs_eigenvalue']:.4f}; bag - model = {diff:+.4f}")
+            print(f"model (stored configuration; {mo['engine']} engine): max|eig| = {mo['max_abs_eigenvalue']:.4f}; "
+                  f"bag - model = {diff:+.4f}")
             same = mo.get("same_estimator", {})
             if "skipped" in same:
                 print(f"model through this estimator: skipped, {same['skipped']}")
