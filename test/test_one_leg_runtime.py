@@ -307,11 +307,17 @@ class Client:
                               ros_client.string_array("deactivate_controllers", [])]
         return self.call(SetParameters, topics.SWITCH_CONTROLLER, request).results[0]
 
-    def perturb(self, d_speed: float, d_trunk_deg: float = 0.0, d_rate_deg: float = 0.0) -> Any:
+    def perturb(self, d_speed: float, d_trunk_deg: float = 0.0, d_rate_deg: float = 0.0,
+                at_stride: float | None = None) -> Any:
         request = SetParameters.Request()
         request.parameters = [ros_client.double("d_speed", d_speed),
                               ros_client.double("d_trunk_angle_deg", d_trunk_deg),
                               ros_client.double("d_trunk_rate_deg_s", d_rate_deg)]
+        if isinstance(at_stride, int):
+            request.parameters.append(Parameter(name="at_stride", value=ParameterValue(
+                type=ParameterType.PARAMETER_INTEGER, integer_value=at_stride)))
+        elif at_stride is not None:  # a wrong type, to be refused
+            request.parameters.append(ros_client.double("at_stride", at_stride))
         return self.call(SetParameters, topics.PERTURB, request).results[0]
 
     def pause(self, paused: bool) -> None:
@@ -420,16 +426,25 @@ def test_ros_trunk_slip_lockstep_equals_offline_then_watchdog(tmp_path: Path) ->
 
 @pytest.mark.ros
 def test_ros_actuated_slip_lockstep_equals_offline(tmp_path: Path) -> None:
-    """actuated_slip.yaml, period 1e-3 (dimensionless time): 3 strides, a speed perturbation at the
-    section ending stride 1, equal the offline run to 1e-9; a trunk perturbation is refused."""
+    """actuated_slip.yaml, period 1e-3 (dimensionless time): 3 strides with speed perturbations scheduled
+    before the run for the sections ending strides 1 and 2 (``at_stride``: exact however late the
+    simulator takes the request, as slip-bringup schedules them) equal the offline run to 1e-9; a trunk
+    perturbation, a second one for the same stride, one for a stride that has ended and a non-integer
+    stride are refused."""
     with slip_system(ACTUATED, tmp_path, _domain(1)) as (client, _):
         refused = client.perturb(0.0, 1.0)
         assert not refused.successful and "no trunk" in refused.reason
-        client.run_strides(1)
-        assert client.perturb(0.005).successful
-        client.run_strides(2)
+        assert client.perturb(0.005, at_stride=1).successful
+        assert client.perturb(-0.003, at_stride=2).successful
+        twice = client.perturb(0.001, at_stride=2)
+        assert not twice.successful and "already scheduled" in twice.reason
+        not_integer = client.perturb(0.001, at_stride=3.0)
+        assert not not_integer.successful and "integer" in not_integer.reason
+        client.run_strides(3)
+        ended = client.perturb(0.001, at_stride=1)
+        assert not ended.successful and "has ended" in ended.reason
         _, sim, section, law = _setup(ACTUATED)
-        offline = run_slip(sim, law, section, 1e-3, 3, {1: (0.005, 0.0, 0.0)})
+        offline = run_slip(sim, law, section, 1e-3, 3, {1: (0.005, 0.0, 0.0), 2: (-0.003, 0.0, 0.0)})
         _assert_same_events(client, offline, sim)
 
 

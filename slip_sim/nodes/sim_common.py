@@ -173,6 +173,9 @@ class SimulatorBase(Node):
             self.schedule = sorted((ScheduledSwitch.parse(str(e)) for e in entries), key=lambda s: s.stride)
         except SwitchError as exc:
             raise ConfigError(f"switch_schedule: {exc}") from None
+        #: ``/slip/perturb`` with ``at_stride``: stride -> the plant's perturbation, handed to the plant while
+        #: that stride runs (so it is applied at the section ending it); cleared by a reset
+        self.perturb_schedule: dict[int, tuple[float, float, float, float]] = {}
 
     def _create_switcher(self, model: str, roles: tuple[str, ...] | None = None) -> None:
         """The controller manager for the layer nodes of ``model``'s wire schema (``roles``: default
@@ -215,6 +218,7 @@ class SimulatorBase(Node):
     def _reset_plant(self) -> None:
         """Back to the configured initial section state (at start and on ``/slip/reset``)."""
         self._start_plant()
+        self.perturb_schedule = {}  # they were for the run that ended
         self.initial_event_pending = True
         self.commands.clear()
         self.tick_changes.clear()  # the "typical change per tick" of a switch report: this run's ticks only
@@ -327,10 +331,19 @@ class SimulatorBase(Node):
         return response
 
     def _on_perturb(self, request: SetParameters.Request, response: SetParameters.Response) -> SetParameters.Response:
+        """``d_*`` (:data:`PERTURB_SCALE`) at the next section, or with ``at_stride`` N (integer) at the
+        section ending stride N (the bag's stride index), however late the simulator's loop answers."""
         values = dict.fromkeys(PERTURB_SCALE, 0.0)
         numeric = (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_DOUBLE)
         limits = self.PERTURB_LIMITS
+        at_stride: int | None = None
         for p in request.parameters:
+            if p.name == "at_stride":
+                if p.value.type != ParameterType.PARAMETER_INTEGER:
+                    response.results = [SetParametersResult(successful=False, reason="at_stride takes an integer")]
+                    return response
+                at_stride = int(p.value.integer_value)
+                continue
             is_double = p.value.type == ParameterType.PARAMETER_DOUBLE
             value = p.value.double_value if is_double else float(p.value.integer_value)
             if p.name not in PERTURB_SCALE or p.value.type not in numeric or not math.isfinite(value):
@@ -343,12 +356,25 @@ class SimulatorBase(Node):
                 return response
             values[p.name] = value * PERTURB_SCALE[p.name]
         try:
-            self.plant.perturb(values["d_speed"], values["d_trunk_angle_deg"], values["d_trunk_rate_deg_s"],
-                               values["d_ground"])
+            perturbation = self.plant.checked_perturbation(values["d_speed"], values["d_trunk_angle_deg"],
+                                                           values["d_trunk_rate_deg_s"], values["d_ground"])
         except ValueError as exc:  # the plant refuses it (actuated-SLIP: no trunk)
             response.results = [SetParametersResult(successful=False, reason=str(exc))]
             return response
-        response.results = [SetParametersResult(successful=True, reason="applied at the next Poincare section")]
+        if at_stride is None:
+            self.plant.perturb(*perturbation)
+            response.results = [SetParametersResult(successful=True, reason="applied at the next Poincare section")]
+            return response
+        if at_stride < self.plant.stride_index:
+            reason = f"at_stride={at_stride}: that stride has ended (the run is in stride {self.plant.stride_index})"
+        elif at_stride in self.perturb_schedule:
+            reason = f"at_stride={at_stride}: a perturbation is already scheduled there"
+        else:
+            self.perturb_schedule[at_stride] = perturbation
+            response.results = [SetParametersResult(
+                successful=True, reason=f"scheduled at the section ending stride {at_stride}")]
+            return response
+        response.results = [SetParametersResult(successful=False, reason=reason)]
         return response
 
     # ----------------------------------------------------------------------------- the loop
@@ -438,6 +464,8 @@ class SimulatorBase(Node):
         """One lockstep control tick."""
         if self.schedule:
             self._scheduled_switches()
+        if self.perturb_schedule and self.plant.stride_index in self.perturb_schedule:
+            self.plant.perturb(*self.perturb_schedule.pop(self.plant.stride_index))
         if self.initial_event_pending:
             self.initial_event_pending = False
             start = PlantEvent("touchdown", self.plant.t, self.plant.state, self.INITIAL_LEG, self.plant.stride_index)

@@ -283,14 +283,23 @@ class Bringup:
         """--on-fall reset: reset the simulator after a fall and go on."""
         return bool(self.args.on_fall == "reset")
 
-    def perturbation_due(self, strides: int, at: int) -> bool:
-        """Request the next perturbation now (``strides`` completed, it is scheduled ``at``; none that
-        would land after the last stride)?"""
-        return bool(self.args.strides > strides >= at)
+    def schedule_perturbations(self, node: Any, schedule: list[tuple[int, tuple[float, float, float, float]]],
+                               done: int) -> None:
+        """Hand the simulator every perturbation of ``schedule`` from stride ``done`` on (the strides this
+        run had completed at the simulator's last reset, which restarted its count), each for the section
+        ending its stride: the simulator applies it there however late this process runs. None after the
+        last stride (warned at the start)."""
+        from slip_sim.ros import client as ros_client
 
-    def perturbation_outcome(self, answer: Any) -> str:
-        """The end of the line printed for a requested perturbation (``answer``: the service's result)."""
-        return "at the next section" if answer.successful else f"refused: {answer.reason}"
+        for at, (d_speed, d_trunk, d_rate, d_ground) in schedule:
+            if not done <= at < self.args.strides:
+                continue
+            answer = ros_client.perturb(node, d_speed, d_trunk, d_rate, d_ground, at_stride=at - done)
+            if not self.args.quiet or not answer.successful:
+                ground = f", ground step {d_ground:+g}{self.LENGTH_UNIT}" if d_ground else ""
+                outcome = f"at the section ending stride {at}" if answer.successful else f"refused: {answer.reason}"
+                print(f"{PROG}: perturbation d_speed={d_speed:+g}{self.SPEED_UNIT}, d_trunk={d_trunk:+g} deg, "
+                      f"d_trunk_rate={d_rate:+g} deg/s{ground} {outcome}", flush=True)
 
     def sim_time(self, rows: list[Any]) -> float:
         return float(sum(r.stride_time for r in rows))  # = rows[-1].time without resets
@@ -529,9 +538,10 @@ class Bringup:
                     summary.stability_strides = max(strides, summary.stability_strides)
 
             node.create_subscription(DiagnosticArray, topics.STABILITY.name, on_stability, topics.RELIABLE)
+            schedule = perturbation_schedule(args)
+            self.schedule_perturbations(node, schedule, 0)
             ros_client.pause(node, False)
             started = time.monotonic()
-            schedule = perturbation_schedule(args)
             while len(summary.rows) < args.strides and not summary.fall:
                 rclpy.spin_once(node, timeout_sec=0.1)
                 self.supervise(node, supervisor, watch, pub_diag, recorder)
@@ -539,14 +549,8 @@ class Bringup:
                     if not args.quiet:
                         print(f"{PROG}: {summary.fall}; reset to the initial state", flush=True)
                     ros_client.reset(node)
+                    self.schedule_perturbations(node, schedule, len(summary.rows))
                     summary.fall = ""
-                if schedule and self.perturbation_due(len(summary.rows), schedule[0][0]):
-                    _, (d_speed, d_trunk, d_rate, d_ground) = schedule.pop(0)
-                    answer = ros_client.perturb(node, d_speed, d_trunk, d_rate, d_ground)
-                    if not args.quiet:
-                        ground = f", ground step {d_ground:+g}{self.LENGTH_UNIT}" if d_ground else ""
-                        print(f"{PROG}: perturbation d_speed={d_speed:+g}{self.SPEED_UNIT}, d_trunk={d_trunk:+g} deg, "
-                              f"d_trunk_rate={d_rate:+g} deg/s{ground} {self.perturbation_outcome(answer)}", flush=True)
                 if args.duration is not None and summary.rows and summary.rows[-1].time >= args.duration:
                     break
             summary.wall = time.monotonic() - started
@@ -676,8 +680,8 @@ SERIES_SIGNS = ((1, 1, 1), (-1, 1, -1), (1, -1, -1), (-1, -1, 1))
 
 
 def perturbation_schedule(args: argparse.Namespace) -> list[tuple[int, tuple[float, float, float, float]]]:
-    """(strides completed when it is requested, (d_speed m/s, d_trunk deg, d_trunk_rate deg/s, d_ground m))
-    per perturbation; it is applied at the next section."""
+    """(the stride at whose ending section it is applied (the bag's stride index), (d_speed m/s, d_trunk
+    deg, d_trunk_rate deg/s, d_ground m)) per perturbation."""
     if args.perturb_at < 0:
         return []
     base = (args.perturb_speed, args.perturb_trunk_deg, args.perturb_trunk_rate_deg)

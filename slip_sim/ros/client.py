@@ -130,9 +130,14 @@ def pause_quietly(node: Node) -> None:
         pass
 
 
-def perturb(node: Node, d_speed: float = 0.0, d_trunk_angle_deg: float = 0.0,
-            d_trunk_rate_deg_s: float = 0.0, d_ground: float = 0.0) -> SetParametersResult:
+def perturb(node: Node, d_speed: float = 0.0, d_trunk_angle_deg: float = 0.0, d_trunk_rate_deg_s: float = 0.0,
+            d_ground: float = 0.0, at_stride: int | None = None) -> SetParametersResult:
+    """``/slip/perturb``: at the next section, or at the section ending stride ``at_stride`` (the
+    simulator's count since its start or last reset)."""
     request = SetParameters.Request()
     request.parameters = [double("d_speed", d_speed), double("d_trunk_angle_deg", d_trunk_angle_deg),
                           double("d_trunk_rate_deg_s", d_trunk_rate_deg_s), double("d_ground", d_ground)]
+    if at_stride is not None:
+        request.parameters.append(Parameter(name="at_stride", value=ParameterValue(
+            type=ParameterType.PARAMETER_INTEGER, integer_value=int(at_stride))))
     return call(node, SetParameters, topics.PERTURB, request).results[0]  # type: ignore[attr-defined]

@@ -123,9 +123,14 @@ class BipedPlant:
         """At the next Poincare section (just after the next left-touchdown impact), add ``d_speed`` to
         the hip speed, ``d_trunk_angle`` (rad) and ``d_trunk_rate`` (rad/s) to the trunk state, and
         raise the ground from that foot on by ``d_ground`` (m; |d_ground| below the leg length)."""
+        self.pending_perturbation = self.checked_perturbation(d_speed, d_trunk_angle, d_trunk_rate, d_ground)
+
+    def checked_perturbation(self, d_speed: float, d_trunk_angle: float, d_trunk_rate: float,
+                             d_ground: float) -> tuple[float, float, float, float]:
+        """The arguments of :meth:`perturb` as it stores them; ValueError for one it refuses."""
         if not abs(d_ground) < self.biped.params.leg_length:
             raise ValueError(f"d_ground={d_ground:g} m: a step must be smaller than the leg length")
-        self.pending_perturbation = (d_speed, d_trunk_angle, d_trunk_rate, d_ground)
+        return (d_speed, d_trunk_angle, d_trunk_rate, d_ground)
 
     def _apply_perturbation(self, d_speed: float, d_trunk_angle: float, d_trunk_rate: float, d_ground: float) -> None:
         if d_ground:

@@ -160,6 +160,11 @@ class SlipPlant:
         ``d_trunk_angle`` (rad), ``d_trunk_rate`` (rad/s) to the trunk state, and raise the ground from
         that foot on by ``d_ground`` (|d_ground| below the leg length); the foot stays where it landed,
         at the same landing angle."""
+        self.pending_perturbation = self.checked_perturbation(d_speed, d_trunk_angle, d_trunk_rate, d_ground)
+
+    def checked_perturbation(self, d_speed: float, d_trunk_angle: float, d_trunk_rate: float,
+                             d_ground: float) -> tuple[float, float, float, float]:
+        """The arguments of :meth:`perturb` as it stores them; ValueError for one it refuses."""
         values = (float(d_speed), float(d_trunk_angle), float(d_trunk_rate), float(d_ground))
         if not all(math.isfinite(v) for v in values):
             raise ValueError(f"perturbation {values} must be finite")
@@ -167,7 +172,7 @@ class SlipPlant:
             raise ValueError("actuated-SLIP has no trunk: only d_speed and d_ground can be perturbed")
         if not abs(values[3]) < self._leg_length:
             raise ValueError(f"d_ground={values[3]:g}: a step must be smaller than the leg length")
-        self.pending_perturbation = values
+        return values
 
     @property
     def _leg_length(self) -> float:
