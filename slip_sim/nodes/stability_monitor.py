@@ -18,13 +18,16 @@ field, or a stride index that does not increase is counted, skipped and reported
 never stops on a message.
 
 A stride is analysed once the joint states up to its stamp have arrived (the hip work of its row needs
-them); the last ones are analysed at shutdown.
+them); the last ones are analysed at shutdown. The model comparison runs on the model's fast replica,
+which a background thread loads as soon as the model is known (the first time after an install it
+compiles it, ~30 s for the biped), so the report at shutdown does not wait for it.
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
@@ -84,6 +87,7 @@ class StabilityMonitorNode(Node):
             self.model = stored_model({"slip_biped.config": text})
             if self.model is None:
                 raise ConfigError(f"config {config}: not a configuration that loads")
+            _load_replica(self.model)
         self.run = RunAccumulator(skip_bad_states=True)
         self.skipped: Counter[str] = Counter()
         self.taken = 0
@@ -157,6 +161,8 @@ class StabilityMonitorNode(Node):
             return
         try:
             self.model = stored_model(decode_run_config(data))
+            if self.model is not None:
+                _load_replica(self.model)
         except Exception as exc:  # a configuration that does not build: analysed without a model
             self._diagnostic(DiagnosticStatus.WARN, f"/slip/run_config unusable: {type(exc).__name__}: "
                              f"{str(exc)[:100]}")
@@ -239,6 +245,24 @@ class StabilityMonitorNode(Node):
             return
         seconds = time.monotonic() - started
         self.get_logger().info(f"wrote {self.json_out} ({len(run.strides)} strides, {seconds:.1f} s)")
+
+
+def _load_replica(model: tuple[Any, Any]) -> None:
+    """Load the model's fast replica (numba's cache, or a compilation) in a daemon thread: one stride from
+    the configuration's guess. The final report's engine then finds it ready (numba's compiler lock
+    makes it wait for a compilation still under way); a failure here is the report's to say."""
+    from slip_sim.analysis.engines import exact_engine
+    from slip_sim.models import registry
+
+    config, sim = model
+
+    def stride() -> None:
+        try:
+            exact_engine(sim).stride(registry.to_internal(sim, config.guess))
+        except Exception:  # the final report runs the same engine and reports what fails
+            pass
+
+    threading.Thread(target=stride, name="slip_replica_load", daemon=True).start()
 
 
 def _read(path: str) -> str:
