@@ -178,8 +178,8 @@ def resolve_engine(sim: Any, choice: str) -> str:
 
 def exact_engine(sim: Any) -> Engine:
     """The fastest engine whose strides are the accurate engine's to the last bit: the model's fast
-    replica (``fast_engine_for(sim, exact=True)``; ~7x faster for the bag analysis's model comparison,
-    numba compiling it on first use) where it has one, else the model's own stride map."""
+    replica (``fast_engine_for(sim, exact=True)``: a biped stride ~0.25 ms instead of ~30 ms; numba
+    compiles it on first use) where it has one, else the model's own stride map."""
     fast, _ = _fast_engine(sim, exact=True)
     return FastAdapter(fast) if fast is not None else AccurateEngine(sim)
 
