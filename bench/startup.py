@@ -20,10 +20,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from slip_msgs_py.discovery import PROFILE_VARIABLES
+
 ROOT = Path(__file__).resolve().parent.parent
 EMPTY_PROFILE = ('<?xml version="1.0" encoding="UTF-8"?>\n'
                  '<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"><profiles/></dds>\n')
-PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 
 
 def bringup_seconds(config: str, work: Path, domain: int, profile: Path | None) -> float:

@@ -314,8 +314,7 @@ class Client:
                               ros_client.double("d_trunk_angle_deg", d_trunk_deg),
                               ros_client.double("d_trunk_rate_deg_s", d_rate_deg)]
         if isinstance(at_stride, int):
-            request.parameters.append(Parameter(name="at_stride", value=ParameterValue(
-                type=ParameterType.PARAMETER_INTEGER, integer_value=at_stride)))
+            request.parameters.append(ros_client.integer("at_stride", at_stride))
         elif at_stride is not None:  # a wrong type, to be refused
             request.parameters.append(ros_client.double("at_stride", at_stride))
         return self.call(SetParameters, topics.PERTURB, request).results[0]

@@ -50,14 +50,17 @@ def double(name: str, value: float) -> Parameter:
     return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value)))
 
 
+def integer(name: str, value: int) -> Parameter:
+    return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=int(value)))
+
+
 def switch(node: Node, activate: Sequence[str] = (), deactivate: Sequence[str] = (),
            strict: bool = True, timeout: float = 10.0) -> SetParametersResult:
     request = SetParameters.Request()
     request.parameters = [
         string_array("activate_controllers", activate),
         string_array("deactivate_controllers", deactivate),
-        Parameter(name="strictness", value=ParameterValue(
-            type=ParameterType.PARAMETER_INTEGER, integer_value=STRICT if strict else BEST_EFFORT)),
+        integer("strictness", STRICT if strict else BEST_EFFORT),
     ]
     response = call(node, SetParameters, topics.SWITCH_CONTROLLER, request, timeout)
     return response.results[0]  # type: ignore[attr-defined]
@@ -138,6 +141,5 @@ def perturb(node: Node, d_speed: float = 0.0, d_trunk_angle_deg: float = 0.0, d_
     request.parameters = [double("d_speed", d_speed), double("d_trunk_angle_deg", d_trunk_angle_deg),
                           double("d_trunk_rate_deg_s", d_trunk_rate_deg_s), double("d_ground", d_ground)]
     if at_stride is not None:
-        request.parameters.append(Parameter(name="at_stride", value=ParameterValue(
-            type=ParameterType.PARAMETER_INTEGER, integer_value=int(at_stride))))
+        request.parameters.append(integer("at_stride", at_stride))
     return call(node, SetParameters, topics.PERTURB, request).results[0]  # type: ignore[attr-defined]
