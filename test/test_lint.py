@@ -7,7 +7,7 @@ import sys
 
 from support import ROOT
 
-PACKAGES = ["slip_sim", "slip_control", "slip_msgs_py", "bench"]
+PACKAGES = ["slip_sim", "slip_control", "slip_msgs_py", "bench", "tools"]
 
 
 def test_ruff() -> None:

@@ -1,0 +1,38 @@
+"""Compile (or load from numba's on-disk cache) the fast engine's kernels for every shipped
+configuration, both schemes, before anything needs them: ``./test.sh`` runs it ahead of the suite, so no
+test process, and no stability monitor in the middle of a live run, compiles a kernel on first use
+(about a minute for all of them on 2 cores; a second or two once cached).
+
+    .venv/bin/python tools/compile_kernels.py
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from slip_sim.config import config_dir, load_config
+from slip_sim.fast import fast_engine_for
+from slip_sim.models import registry
+
+
+def main() -> int:
+    start = time.perf_counter()
+    compiled = 0
+    for path in sorted(config_dir().glob("*.yaml")):
+        config = load_config(path)
+        sim = registry.build(config)
+        section = registry.to_internal(sim, config.guess)
+        for exact in (False, True):
+            engine = fast_engine_for(sim, exact=exact)
+            if engine is not None:
+                engine.stride(section)
+                engine.iterate(section[None, :], 1)
+                compiled += 1
+    print(f"slip_biped: fast-engine kernels ready ({compiled} engines, {time.perf_counter() - start:.1f} s)",
+          file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
