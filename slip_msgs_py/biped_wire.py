@@ -210,6 +210,13 @@ def event_fields(msg: JointState, required: Sequence[str] = ()) -> dict[str, flo
     return fields
 
 
+def fall_reason_from(msg: JointState) -> str:
+    """A fall event's reason (a :data:`FALL_REASONS` text) from its ``fall_reason`` code; '' if it has none
+    or an unknown one."""
+    code = event_fields(msg).get("fall_reason")
+    return next((text for text, value in FALL_REASONS.items() if value == code), "")
+
+
 def reference_update(stamp: Time, values: Mapping[str, float]) -> JointState:
     """An upper layer's reference update, stamped with the event it answers."""
     unknown = [k for k in values if k not in REFERENCE_NAMES]

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from slip_control.runtime.falls import FallDetector
 from slip_control.runtime.lockstep import wait_until
 from slip_control.runtime.references import ReferenceHolder
 from slip_control.runtime.safety import (
@@ -22,6 +23,7 @@ from slip_control.runtime.safety import (
 from slip_sim.closed_loop import registry
 from slip_sim.closed_loop.offline import run_layered, run_supervised
 from slip_sim.models.biped import hip_joint_angle
+from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
 from slip_sim.shared.signals import BipedObservation, BipedReferences
 
 from support import build
@@ -188,3 +190,34 @@ def test_a_silent_real_time_layer_hands_the_ticks_to_the_safe_policy_and_back() 
     assert all(run.efforts[k] == damper.command(run.observations[k]) for k in silent)  # on what the layers see
     assert run.efforts[320] != damper.command(run.observations[320])  # and the law's again after it
     assert not run.result.fallen and len(run.result.strides) == 2  # a 20 ms outage: the biped runs on
+
+
+# ------------------------------------------------------------------------- falls (the control side's)
+@pytest.mark.parametrize(("change", "reason"), [
+    ({}, ""),
+    ({1: 0.29}, "hip too low"),  # hip_floor 0.3 m
+    ({2: math.radians(91)}, "trunk beyond 90 deg"),
+    ({2: math.radians(-91)}, "trunk beyond 90 deg"),
+    ({3: math.radians(-1)}, "left leg angle out of range"),
+    ({4: math.radians(181)}, "right leg angle out of range"),
+    ({1: math.nan}, "hip too low"),
+])
+def test_the_fall_detector_applies_the_models_rule(change: dict[int, float], reason: str) -> None:
+    state = [0.0, 0.9, 0.05, math.radians(70), math.radians(110), 3.0, 0.0, 0.0, 0.0, 0.0]
+    for index, value in change.items():
+        state[index] = value
+    assert FallDetector(0.3).reason(state) == reason
+
+
+def test_the_fall_detector_on_the_state_sees_the_plants_fall_at_its_tick() -> None:
+    """Drives off from the fixed point: the biped falls; the detector, given each tick's state (what the
+    state message carries), reports nothing before the plant's fall and the plant's reason at it."""
+    config, sim = build("biped_speed_regulator.yaml")
+    plant = BipedPlant(sim, registry.to_internal(sim, config.guess), 1e-3)
+    detector = FallDetector(sim.hip_floor * sim.params.leg_length)
+    falls: list[PlantEvent] = []
+    while not plant.fallen and plant.tick < 5000:
+        assert detector.reason(plant.y[:10]) == "", plant.tick
+        falls = [e for e in plant.step((0.0, 0.0)) if e.kind == "fall"]
+    assert plant.fallen and falls
+    assert detector.reason(falls[0].state) == falls[0].reason.split(": ")[-1]

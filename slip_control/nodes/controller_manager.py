@@ -15,7 +15,9 @@ publishes what it measures and takes efforts; everything that decides what the d
   mode), the efforts are a passive damper on the hip encoders' rates, ``u = -b q_dot``
   (``safe_hip_damping``; :class:`slip_control.runtime.safety.HipDamper`), which needs no estimate. Each
   takeover and its end is a safety event on ``/slip/events/safety`` (the estimator's last state, the tick's stamp,
-  ``safe_policy``, ``watchdog_trips``, ``cause``), reported on ``/diagnostics`` (``slip_biped/controller_manager``).
+  ``safe_policy``, ``watchdog_trips``, ``cause``), reported on ``/diagnostics`` (``slip_biped/controller_manager``);
+* **falls**: when the estimator reports one (``/slip/events/fall``: the estimate shows it), the safe policy
+  (``cause`` 3) holds until the run restarts (the plant's clock goes back), whatever the real-time layer sends.
 
 So exactly one effort command answers each lockstep tick, whatever the layers do, from the first
 activation on: the effort publisher is made then, so a plant that waits for it (docs/hardware.md) starts
@@ -48,6 +50,7 @@ from slip_control.nodes.layer_node import USER_ERRORS, tick_settings
 from slip_control.nodes.switching import POLL_TICKS, SwitchHost, TickPosition
 from slip_control.runtime.lockstep import take_command, wait_until
 from slip_control.runtime.safety import (
+    CAUSE_FALL,
     CAUSE_NO_LAYER,
     CAUSE_WATCHDOG,
     HipDamper,
@@ -113,8 +116,6 @@ class ControllerManagerNode(Node):
         self.pub_efforts: Publisher | None = None
         self.pub_safety = self.create_publisher(JointState, topics.SAFETY.name, topics.RELIABLE)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.RELIABLE)
-        self.last_stamp = 0  # the newest tick's (ns)
-        self.strides = 0  # strides the estimator has completed
         self.host = SwitchHost(self, (*ROLES, ESTIMATOR_ROLE), "biped", self._position, self._diagnostic,
                                self.COMMAND_FIELDS, "N m", schedule=schedule, on_change=self._on_switched)
         self.ticks: deque[int] = deque()  # stamps (ns) of the ticks not processed yet
@@ -131,6 +132,7 @@ class ControllerManagerNode(Node):
         self.create_subscription(JointState, topics.HIP_TORQUE_CMD.name, self._on_command, topics.RELIABLE)
         self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_estimate, topics.NEWEST_ONLY)
         self.create_subscription(JointState, topics.STRIDE.name, self._on_stride, topics.RELIABLE)
+        self.create_subscription(JointState, topics.FALL.name, self._on_fall, topics.RELIABLE)
         self.executor_: Executor | None = None
         self.host.publish_active_layers()
 
@@ -150,6 +152,7 @@ class ControllerManagerNode(Node):
         """A new run (at start and when the plant's clock goes back: a reset)."""
         self.last_stamp = stamp
         self.strides = 0  # strides the estimator has completed
+        self.fallen = False  # the estimator reported a fall: the safe policy holds until the run restarts
         self.last_efforts: tuple[float, float] = (0.0, 0.0)
         self.commands.clear()
         self.newest = None
@@ -194,7 +197,7 @@ class ControllerManagerNode(Node):
             self.commands[stamp] = (u_l, u_r)
             return
         self.newest = (stamp, (u_l, u_r))
-        if self.host.active["real_time"]:  # real time: forward it now, the plant holds it
+        if self.host.active["real_time"] and not self.fallen:  # real time: forward it now, the plant holds it
             self._write(stamp, self.safety.commanded(stamp, (u_l, u_r)))
 
     def _on_estimate(self, msg: JointState) -> None:
@@ -205,6 +208,12 @@ class ControllerManagerNode(Node):
             self.strides = int(wire.event_fields(msg, required=("stride_index",))["stride_index"]) + 1
         except wire.WireError:
             return
+
+    def _on_fall(self, msg: JointState) -> None:
+        if not self.fallen:
+            self.fallen = True
+            self._diagnostic(DiagnosticStatus.ERROR, "the estimator reports a fall; safe policy until the run "
+                             "restarts", stamp_ns=wire.stamp_ns(msg.header.stamp))
 
     # ------------------------------------------------------------------------------ outputs
     def _write(self, stamp: int, efforts: tuple[float, float]) -> None:
@@ -242,7 +251,9 @@ class ControllerManagerNode(Node):
         self.last_stamp = stamp
         if self.host.schedule:
             self.host.scheduled_switches(self.strides)
-        if not self.host.active["real_time"]:
+        if self.fallen:
+            self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_FALL))
+        elif not self.host.active["real_time"]:
             self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_NO_LAYER))
         elif self.mode == "real_time":
             age = math.inf if self.newest is None else (stamp - self.newest[0]) * 1e-9

@@ -4,8 +4,10 @@ the robot measures, the ros2_control topics of :mod:`slip_msgs_py.hardware_wire`
 :class:`slip_control.estimation.BipedEstimator` on them once per control tick, and publishes exactly
 what the control layers read in truth mode: ``/slip/joint_states`` (the estimated state, with the
 references in effect) and ``/slip/events/{touchdown,liftoff,stride}`` stamped with the tick they were
-detected at. The control layers are unchanged; the real-time layer sends its torques to
-``/effort_controller/commands`` (``command_interface:=effort_controller``).
+detected at, and ``/slip/events/fall`` once when the estimate shows a fall (the model's rule on the
+estimate, :class:`slip_control.runtime.falls.FallDetector`: a robot knows no truth). The control layers
+are unchanged; the real-time layer sends its torques to ``/effort_controller/commands``
+(``command_interface:=effort_controller``).
 
 The estimator holds the references as the simulator does in truth mode (a robot's setpoint registers):
 after each event it publishes, it waits (lockstep; ``reference_timeout`` wall s at most) for the
@@ -47,6 +49,7 @@ from sensor_msgs.msg import Imu, JointState
 
 from slip_control.estimation import BipedEstimator, BipedEstimatorParameters, EstimatedEvent
 from slip_control.nodes.layer_node import USER_ERRORS, LayerNode, tick_settings
+from slip_control.runtime.falls import FallDetector
 from slip_control.runtime.references import ANSWERED_BY, ReferenceHolder
 from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import hardware_wire as hw
@@ -106,6 +109,8 @@ class EstimatorNode(LayerNode):
         biped = registry.build(config)
         self.estimator = BipedEstimator(self.estimator_parameters(), biped.params, self.period)
         self.references = ReferenceHolder(registry.initial_references(config))
+        self.falls = FallDetector(biped.hip_floor * biped.params.leg_length)
+        self.fallen = ""  # the reason of the fall the estimate showed ('' while running)
         self.queues: dict[str, deque[Any]] = {kind: deque() for kind in INPUTS}
         self.good_readings: BipedReadings | None = None
         self.last_clock: int | None = None
@@ -119,7 +124,7 @@ class EstimatorNode(LayerNode):
         self.state_msg: JointState | None = None
         self.pub_state = self.create_publisher(JointState, topics.JOINT_STATES.name, topics.RELIABLE)
         self.pub_events = {kind: self.create_publisher(JointState, topics.EVENT_TOPICS[kind].name, topics.RELIABLE)
-                           for kind in ANSWERED_BY}
+                           for kind in (*ANSWERED_BY, "fall")}
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.RELIABLE)
         self.create_subscription(Clock, topics.CLOCK.name, lambda m: self._arrive("clock", m), topics.RELIABLE)
         checks: dict[str, tuple[type, str, Callable[[Any], None]]] = {
@@ -241,9 +246,22 @@ class EstimatorNode(LayerNode):
             if self.mode == "lockstep":
                 self._await_update(ANSWERED_BY[event.kind], now)
         refs = self.references.refs
+        if not self.fallen and (reason := self.falls.reason(state)):
+            self._report_fall(reason, wire.state_message(now, state, good.stance_leg, legs, readings.hip_efforts,
+                                                         refs), good.stance_leg)
         self.state_msg = wire.state_message(now, state, good.stance_leg, legs, readings.hip_efforts, refs,
                                             self.state_msg)
         self.pub_state.publish(self.state_msg)
+
+    def _report_fall(self, reason: str, base: JointState, stance_leg: str | None) -> None:
+        """The estimate shows a fall (:class:`FallDetector`): once per run, on ``/slip/events/fall`` (its
+        ``fall_reason`` code) and ``/diagnostics``; the controller manager's safe policy takes over."""
+        self.fallen = reason
+        extras = {"fall_reason": wire.FALL_REASONS[reason]}
+        self.pub_events["fall"].publish(wire.event_message(base, stance_leg or "", self.stride_count, extras))
+        self._diagnostic(DiagnosticStatus.ERROR, f"the estimate shows a fall: {reason}", reason=reason)
+        self.get_logger().warning(f"t={wire.stamp_ns(base.header.stamp) * 1e-9:.3f} s: the estimate shows a fall "
+                                  f"({reason})")
 
     def strides(self, event: EstimatedEvent) -> int:
         """An event's ``stride_index``, counted as the simulator does: a stride event carries the index

@@ -92,10 +92,6 @@ class SimulatorNode(SimulatorBase):
         self.config = self._load_config("a biped model YAML, e.g. config/biped.yaml", ("biped",),
                                         "the simulator node runs the biped")
         self._read_common_parameters()
-        try:
-            self.safe_policy = HipDamper(float(self.get_parameter("safe_hip_damping").value))
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
         self.max_torque = float(self.get_parameter("max_hip_torque").value)
         if not (math.isfinite(self.max_torque) and self.max_torque > 0):
             raise ConfigError(f"max_hip_torque={self.max_torque}: must be a finite number > 0 (N m)")
@@ -134,9 +130,13 @@ class SimulatorNode(SimulatorBase):
         odom = topics.TRUTH_ODOM if self.hardware else topics.ODOM
         self.pub_odom = self.create_publisher(Odometry, odom.name, topics.RELIABLE)
         self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS.name, topics.RELIABLE)
-        #: the safe policy on the observation the state message carries (the layers' view of the robot)
-        self.safety = SafetySupervisor(lambda obs: self.safe_policy.command(obs), self._publish_safety)
         if not self.hardware:  # truth mode: this node holds the references the upper layers update
+            try:
+                safe_policy = HipDamper(float(self.get_parameter("safe_hip_damping").value))
+            except ValueError as exc:
+                raise ConfigError(str(exc)) from None
+            #: the safe policy on the observation the state message carries (the layers' view of the robot)
+            self.safety = SafetySupervisor(safe_policy.command, self._publish_safety)
             self.pub_safety = self.create_publisher(JointState, topics.SAFETY.name, topics.RELIABLE)
             self.create_subscription(
                 JointState, topics.EVENT_LAYER_REFERENCES.name,

@@ -504,12 +504,21 @@ class Bringup:
                 if not args.quiet:
                     print(self.format_row(row), flush=True)
 
+            # the fall that ends a run: the plant's (truth mode: the simulator's state is the control side's;
+            # hardware: its truth), or with --plant external, which may publish no truth, the estimate's
+            hardware = getattr(self.config, "interface", "truth") == "hardware"
+            estimated = hardware and args.plant == "external"
+            fall_topic = topics.TRUTH_EVENT_TOPICS["fall"] if hardware and not estimated else topics.FALL
+
             def on_fall(msg: JointState) -> None:
                 names = list(msg.name)
                 stride = int(msg.position[names.index("stride_index")]) if "stride_index" in names else None
-                summary.fall = (f"fell at t={wire.stamp_ns(msg.header.stamp) * 1e-9:.3f}{self.TIME_UNIT}"
+                summary.fall = (("the estimate shows a fall" if estimated else "fell")
+                                + f" at t={wire.stamp_ns(msg.header.stamp) * 1e-9:.3f}{self.TIME_UNIT}"
                                 + (f" in stride {stride}" if stride is not None else ""))
                 summary.falls += 1
+                if not summary.fall_reason:  # (the simulator's /diagnostics text names the phase too)
+                    summary.fall_reason = wire.fall_reason_from(msg)
 
             own_activation = [True]  # the first switch report answers the activation above (in the banner)
 
@@ -527,8 +536,7 @@ class Bringup:
                         print(self.switch_line(status), flush=True)
 
             node.create_subscription(JointState, topics.STRIDE.name, on_stride, topics.RELIABLE)
-            for fall in (topics.FALL, topics.TRUTH_EVENT_TOPICS["fall"]):  # a robot's estimator reports none
-                node.create_subscription(JointState, fall.name, on_fall, topics.RELIABLE)
+            node.create_subscription(JointState, fall_topic.name, on_fall, topics.RELIABLE)
             node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, on_diagnostics, topics.RELIABLE)
 
             def on_stability(msg: DiagnosticArray) -> None:
