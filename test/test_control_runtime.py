@@ -20,6 +20,7 @@ from slip_control.runtime.safety import (
     SafetySupervisor,
     Watchdog,
 )
+from slip_control.runtime.timing import TickTimer
 from slip_sim.closed_loop import registry
 from slip_sim.closed_loop.offline import run_layered, run_supervised
 from slip_sim.models.biped import hip_joint_angle
@@ -221,3 +222,27 @@ def test_the_fall_detector_on_the_state_sees_the_plants_fall_at_its_tick() -> No
         falls = [e for e in plant.step((0.0, 0.0)) if e.kind == "fall"]
     assert plant.fallen and falls
     assert detector.reason(falls[0].state) == falls[0].reason.split(": ")[-1]
+
+
+# ------------------------------------------------------------------------------- tick timing
+def test_the_tick_timer_counts_overruns_and_jitter_on_fake_clocks() -> None:
+    now, cpu = [0.0], [0.0]
+    timer = TickTimer(1e-3, clock=lambda: now[0], cpu_clock=lambda: cpu[0], window=4)
+    for start, latency, work in [(0.0, 2e-4, 1e-4), (1.0e-3, 3e-4, 1e-4), (2.5e-3, 1.5e-3, 2e-4), (3.0e-3, 1e-4, 0.0)]:
+        now[0] = start
+        timer.start()
+        now[0] += latency
+        cpu[0] += work
+        timer.written()
+    assert timer.due
+    s = timer.summary()
+    assert (s.ticks, s.overruns, s.total_overruns) == (4, 1, 1)  # the 1.5 ms tick missed its deadline
+    assert s.latency_max == pytest.approx(1.5e-3) and s.latency_p50 == pytest.approx(2e-4)
+    assert s.jitter_p99 == pytest.approx(5e-4)  # starts 1.0, 1.5, 0.5 ms apart: |1.5 - 1| = |0.5 - 1| = 0.5 ms
+    assert s.cpu_per_tick == pytest.approx(1e-4)
+    assert not timer.due and timer.summary().ticks == 0  # a new window
+
+
+def test_the_tick_timer_refuses_a_bad_period() -> None:
+    with pytest.raises(ValueError, match="period"):
+        TickTimer(0.0)

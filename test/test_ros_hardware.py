@@ -134,6 +134,58 @@ def test_the_estimator_node_holds_and_reports_nan_and_stale_readings(tick_time: 
         rclpy.try_shutdown()
 
 
+def test_the_chained_tick_hands_an_exception_to_the_safe_policy_and_goes_on() -> None:
+    """In this process: the controller manager with ``chain:=estimator,real_time`` runs the estimator's tick
+    and the real-time law in memory; a law that raises is the safe policy for its tick (a safety event
+    with cause 4, the exception's text on /diagnostics), and the law's command again at the next tick."""
+    from lifecycle_msgs.msg import Transition
+
+    from slip_control.nodes.controller_manager import ControllerManagerNode
+    from slip_control.runtime.safety import CAUSE_CHAIN, SafetyEvent
+
+    rclpy.init(args=["--ros-args", "-p", f"config:={CONFIG_FILE}", "-p", "mode:=real_time",
+                     "-p", "chain:=estimator,real_time"])
+    try:
+        node = ControllerManagerNode()
+        assert node.chain is not None
+        estimator, real_time = node.chain
+        for layer in (estimator, real_time):
+            for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+                layer.apply_transition(transition)
+        node.host.switcher.active["real_time"] = real_time.get_name()  # (what a switch through the service sets)
+        efforts: list[list[float]] = []
+        node.pub_efforts = type("Sink", (), {"publish": lambda self, m: efforts.append(list(m.data))})()
+        events: list[SafetyEvent] = []
+        node.safety.on_event = events.append
+        diagnostics: list[str] = []
+        node._diagnostic = lambda level, message, **values: diagnostics.append(message)  # type: ignore[method-assign]
+        config, sim = build(CONFIG_FILE.name)
+        y = BipedPlant(sim, registry.to_internal(sim, config.guess), 1e-3).state
+        sensors = BipedSensors(config.sensors, 1e-3)
+        answer = real_time.answer
+
+        def tick(k: int) -> None:
+            r = sensors.measure(k, y, (0.9, 0.9), (0.0, 0.0), (0.0, 0.0))
+            stamp = wire.seconds_to_ns(k * 1e-3)
+            node.process_chained((Clock(clock=wire.to_time(stamp)), *_sensor_messages(stamp, r)))
+
+        tick(0)
+        real_time.answer = lambda msg: (_ for _ in ()).throw(RuntimeError("boom"))  # type: ignore[method-assign]
+        tick(1)
+        rates = node.hip_rates  # the tick's encoder rates
+        real_time.answer = answer  # type: ignore[method-assign]
+        tick(2)
+        assert len(efforts) == 3 and events == [SafetyEvent(1_000_000, True, CAUSE_CHAIN),
+                                                 SafetyEvent(2_000_000, False, 0.0)]
+        assert efforts[1] == list(node.safe_policy.on_hip_rates(rates))
+        assert efforts[2] != efforts[1] and efforts[0] != efforts[1]
+        assert any("real-time law raised RuntimeError: boom" in m for m in diagnostics), diagnostics
+        assert node.timer.total_ticks == 0  # (timed from the run loop's start of a tick only)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
 @pytest.fixture(scope="module")
 def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Harness]:
     # a generous watchdog: on a loaded machine a tick's chain (estimator, upper layer, real-time layer)
@@ -286,14 +338,32 @@ def _bringup(tmp_path: Path, name: str, *extra: str) -> tuple[subprocess.Complet
 
 def test_bringup_runs_the_hardware_config_recorded_and_the_bag_is_analysed_from_the_estimator(
         tmp_path: Path) -> None:
-    """The shipped config/biped_hardware.yaml through slip-bringup (estimator started and activated with
-    the layers), recorded; slip-bag analyze reads the estimator's events and reports the estimation
-    error against the truth in the same bag."""
-    _, bag = _bringup(tmp_path, "lockstep", "--strides", "4", "--perturb-at", "9")
+    """The shipped config/biped_hardware.yaml through slip-bringup with the estimator and the real-time law
+    chained into the controller manager's tick (``--chain estimator,real_time``), recorded: the bag's layout
+    is the separate nodes' and its stride events are the offline run from sensors bit for bit (the separate
+    nodes' run is, too: ``test_hardware_lockstep_run_equals_the_offline_run_from_sensors``); slip-bag analyze
+    reads the estimator's events and reports the estimation error against the truth in the same bag."""
+    proc, bag = _bringup(tmp_path, "lockstep", "--strides", "4", "--perturb-at", "9", "--chain",
+                         "estimator,real_time")
+    logs = {p.stem for p in (tmp_path / "lockstep_logs").glob("*.log")}
+    assert "controller_manager" in logs and not logs & {"estimator", "real_time"}, logs  # (in the manager's)
     counts = {t.topic: t.count for t in bag_info(str(bag)).topics}
     # every tick: the robot's sensors, the real-time layer's command and the manager's effort command
     for topic in (*topics.SENSOR_TOPICS, topics.HIP_TORQUE_CMD, topics.EFFORT_COMMANDS, topics.TRUTH_JOINT_STATES):
         assert counts[topic.name] == counts[topics.CLOCK.name] > 2500, topic.name
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as reader:
+        strides = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(
+            connections=[c for c in reader.connections if c.topic == topics.STRIDE.name])]
+    config, sim = build(CONFIG_FILE.name)
+    offline = run_sensed(sim, config.control.controller(), registry.to_internal(sim, config.guess), 1e-3, 4,
+                         config.sensors, config.estimator)
+    detected = [e for e in offline.estimated_events if e.kind == "stride"]
+    assert len(strides) >= 3
+    for message, event in zip(strides, detected, strict=False):
+        assert wire.stamp_ns(message.header.stamp) == wire.seconds_to_ns(event.tick * 1e-3)
+        assert wire.event_fields(message)["mean_speed"] == event.mean_speed
     proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "analyze", str(bag), "--json"],
                           capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0, proc.stderr

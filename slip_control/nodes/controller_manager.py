@@ -32,6 +32,7 @@ import sys
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -46,10 +47,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from slip_control.nodes.estimator import EstimatorNode
 from slip_control.nodes.layer_node import USER_ERRORS, tick_settings
+from slip_control.nodes.real_time import RealTimeNode
 from slip_control.nodes.switching import POLL_TICKS, SwitchHost, TickPosition
 from slip_control.runtime.lockstep import take_command, wait_until
 from slip_control.runtime.safety import (
+    CAUSE_CHAIN,
     CAUSE_FALL,
     CAUSE_NO_LAYER,
     CAUSE_WATCHDOG,
@@ -59,6 +63,7 @@ from slip_control.runtime.safety import (
     Watchdog,
 )
 from slip_control.runtime.switching import ESTIMATOR_ROLE, ROLES, ScheduledSwitch, SwitchError
+from slip_control.runtime.timing import TickTimer
 from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import hardware_wire as hw
 from slip_msgs_py import topics
@@ -68,6 +73,9 @@ from slip_sim.shared.node_main import run_node, stop_requested
 
 NODE_NAME = "slip_controller_manager"
 DIAGNOSTIC_NAME = "slip_biped/controller_manager"
+TIMING_NAME = "slip_biped/controller_manager/timing"
+#: ``chain``: the layers run in the manager's tick (ros2_control's chained controllers)
+CHAINS = ("", "estimator,real_time")
 #: wall s between takes of the switch service while no tick is waiting
 IDLE_POLL_PERIOD = 0.02
 
@@ -94,6 +102,10 @@ class ControllerManagerNode(Node):
         self.declare_parameter("switch_schedule", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
             description="switches made at stride boundaries (the estimator's strides): "
             "STRIDE:ACTIVATE[,DEACTIVATE], nodes joined by +"))
+        self.declare_parameter("chain", "", ParameterDescriptor(
+            description="'estimator,real_time': run the estimator and the real-time layer in this process, in "
+            "each tick, in memory (read -> estimate -> real-time law -> write); '' (default): separate nodes",
+            read_only=True))
         path = str(self.get_parameter("config").value)
         if not path:
             raise ConfigError("parameter 'config' is required (a biped YAML with interface: hardware)")
@@ -102,6 +114,10 @@ class ControllerManagerNode(Node):
             raise ConfigError(f"{path}: slip-controller-manager runs interface: hardware; with interface: truth "
                               "the simulator hosts the controller manager")
         self.period, self.mode, tick_time = tick_settings(self)
+        chain = str(self.get_parameter("chain").value).replace(" ", "")
+        if chain not in CHAINS:
+            raise ConfigError(f"chain:={chain!r}: allowed {' or '.join(repr(c) for c in CHAINS)}")
+        self.chained = bool(chain)
         try:
             self.watchdog = Watchdog(float(self.get_parameter("watchdog_timeout").value),
                                      float(self.get_parameter("lockstep_timeout").value))
@@ -116,21 +132,33 @@ class ControllerManagerNode(Node):
         self.pub_efforts: Publisher | None = None
         self.pub_safety = self.create_publisher(JointState, topics.SAFETY.name, topics.RELIABLE)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.RELIABLE)
+        self.last_stamp = 0  # the newest tick's (ns); the switch host reads the position from the start
+        self.strides = 0
         self.host = SwitchHost(self, (*ROLES, ESTIMATOR_ROLE), "biped", self._position, self._diagnostic,
                                self.COMMAND_FIELDS, "N m", schedule=schedule, on_change=self._on_switched)
         self.ticks: deque[int] = deque()  # stamps (ns) of the ticks not processed yet
+        self.timer = TickTimer(self.period, paced=self.mode == "real_time")
+        self.pub_timing = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.RELIABLE)
         self.hip_rates: tuple[float, float] = (0.0, 0.0)  # the encoders' newest (rad/s)
         self.estimate: JointState | None = None  # the estimator's newest state message
         self.commands: dict[int, tuple[float, float]] = {}
         self.newest: tuple[int, tuple[float, float]] | None = None  # real time: the newest command
         self.rejected = 0
+        self.chain_failures = 0  # ticks the chained estimator or law raised in
         self.restart(0)
-        if tick_time == "clock":
-            self.create_subscription(Clock, topics.CLOCK.name, self._on_clock, topics.RELIABLE)
-        self.create_subscription(JointState, topics.HW_JOINT_STATES.name,
-                                 lambda m: self._on_joints(m, tick_time == "sensor_stamp"), topics.RELIABLE)
-        self.create_subscription(JointState, topics.HIP_TORQUE_CMD.name, self._on_command, topics.RELIABLE)
-        self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_estimate, topics.NEWEST_ONLY)
+        #: the chained layers (``chain``), nodes of this process: the estimator's tick and the law's answer
+        #: are called here, in memory; their topics still go out (the bag, the upper layers)
+        self.chain: tuple[EstimatorNode, RealTimeNode] | None = None
+        if self.chained:
+            estimator, real_time = EstimatorNode(cli_args=cli_args), RealTimeNode(cli_args=cli_args, chained=True)
+            self.chain = (estimator, real_time)
+        else:
+            if tick_time == "clock":
+                self.create_subscription(Clock, topics.CLOCK.name, self._on_clock, topics.RELIABLE)
+            self.create_subscription(JointState, topics.HW_JOINT_STATES.name,
+                                     lambda m: self._on_joints(m, tick_time == "sensor_stamp"), topics.RELIABLE)
+            self.create_subscription(JointState, topics.HIP_TORQUE_CMD.name, self._on_command, topics.RELIABLE)
+            self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_estimate, topics.NEWEST_ONLY)
         self.create_subscription(JointState, topics.STRIDE.name, self._on_stride, topics.RELIABLE)
         self.create_subscription(JointState, topics.FALL.name, self._on_fall, topics.RELIABLE)
         self.executor_: Executor | None = None
@@ -160,6 +188,8 @@ class ControllerManagerNode(Node):
 
     def destroy_node(self) -> None:
         self.host.destroy()
+        for node in self.chain or ():
+            node.destroy_node()
         super().destroy_node()
 
     # ---------------------------------------------------------------------------------- inputs
@@ -221,6 +251,19 @@ class ControllerManagerNode(Node):
         self.last_efforts = efforts
         if self.pub_efforts is not None:  # (not before the first activation)
             self.pub_efforts.publish(hw.effort_command(efforts))
+        self.timer.written()
+        if self.timer.due:
+            self._publish_timing()
+
+    def _publish_timing(self) -> None:
+        """The last window's tick timing on ``/diagnostics`` (``slip_biped/controller_manager/timing``); a
+        window with overruns is a WARN."""
+        summary = self.timer.summary()
+        level = DiagnosticStatus.WARN if summary.overruns else DiagnosticStatus.OK
+        values = summary.values()
+        self._diagnostic(level, f"tick latency p99 {values['latency_p99_ms']:.3f} ms, {summary.overruns} overruns "
+                         f"in {summary.ticks} ticks", status_name=TIMING_NAME,
+                         **{k: round(v, 4) for k, v in values.items()})
 
     def _diagnostic(self, level: bytes, message: str, status_name: str = DIAGNOSTIC_NAME, **values: object) -> None:
         array = DiagnosticArray()
@@ -243,14 +286,19 @@ class ControllerManagerNode(Node):
         self.get_logger().warning(f"t={event.stamp * 1e-9:.3f} s: safe policy {'on' if event.entered else 'off'}")
 
     # ------------------------------------------------------------------------------ the loop
-    def process(self, stamp: int) -> None:
-        """One tick: the switches due, then its efforts (module doc)."""
+    def _begin(self, stamp: int) -> None:
+        """A tick begins: a new run if the clock went back; the switches due."""
         if stamp < self.last_stamp:
             self.get_logger().info(f"clock went back to {stamp * 1e-9:.4f} s: a new run")
             self.restart(stamp)
+            self.timer.pause()
         self.last_stamp = stamp
         if self.host.schedule:
             self.host.scheduled_switches(self.strides)
+
+    def process(self, stamp: int) -> None:
+        """One tick of separate layer nodes: the switches due, then its efforts (module doc)."""
+        self._begin(stamp)
         if self.fallen:
             self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_FALL))
         elif not self.host.active["real_time"]:
@@ -267,6 +315,51 @@ class ControllerManagerNode(Node):
                 self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_WATCHDOG))
             else:
                 self._write(stamp, self.safety.commanded(stamp, command))
+
+    def process_chained(self, inputs: tuple[Any, ...]) -> None:
+        """One tick of the chain (``chain``): the estimator's tick (its state and events go out; in lockstep
+        it waits for the upper layers' answers), then the real-time law on that state, in memory, and the
+        efforts. An exception in either is the safe policy for the tick, reported with its text."""
+        assert self.chain is not None
+        estimator, real_time = self.chain
+        clock, joints = inputs[0], inputs[1]
+        stamp = wire.stamp_ns(clock.clock) if clock is not None else hw.stamp_of(joints)
+        self._begin(stamp)
+        rates = (float(joints.velocity[0]), float(joints.velocity[1]))
+        if all(math.isfinite(r) for r in rates):
+            self.hip_rates = rates
+        try:
+            estimator.process(*inputs)
+        except Exception as exc:  # a robot's loop goes on: the safe policy, reported
+            self._chain_failed("estimator", exc)
+            self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_CHAIN))
+            return
+        state = estimator.state_msg
+        fresh = state is not None and wire.stamp_ns(state.header.stamp) == stamp and estimator.active
+        if fresh:
+            self.estimate = state
+        if self.fallen:
+            self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_FALL))
+        elif not self.host.active["real_time"]:
+            self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_NO_LAYER))
+        elif not fresh:  # the estimator is inactive or has no estimate yet: no state to answer
+            self._report_trip("no state estimate for the real-time law")
+            self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_WATCHDOG))
+        else:
+            assert state is not None
+            try:
+                command = real_time.answer(state)
+            except Exception as exc:
+                self._chain_failed("real-time law", exc)
+                self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_CHAIN))
+                return
+            self._write(stamp, self.safety.commanded(stamp, command))
+
+    def _chain_failed(self, part: str, exc: Exception) -> None:
+        self.chain_failures += 1
+        if self.chain_failures == 1 or self.chain_failures % 100 == 0:
+            self._diagnostic(DiagnosticStatus.ERROR, f"chained tick: the {part} raised {type(exc).__name__}: {exc}; "
+                             "safe policy for the tick", failures=self.chain_failures)
 
     def _report_trip(self, what: str, age: float | None = None) -> None:
         if self.watchdog.trips % 100 == 1 or not self.safety.safe_mode:
@@ -292,13 +385,23 @@ class ControllerManagerNode(Node):
         assert executor is not None
         return wait_until(ready, timeout, lambda seconds: executor.spin_once(timeout_sec=seconds), every=poll)
 
+    def _next_tick(self) -> tuple[Any, ...] | int | None:
+        """The next tick to process: the chained estimator's inputs, or a tick stamp; None if none is ready."""
+        if self.chain is not None:
+            return self.chain[0].next_tick()
+        return self.ticks.popleft() if self.ticks else None
+
     def run(self, executor: Executor) -> None:
         """Process the ticks as they come, until shutdown; the switch service between ticks."""
         self.executor_ = executor
+        if self.chain is not None:  # the chained nodes' lifecycle services and lockstep waits spin this executor
+            self.chain[0].executor_ = executor
+            self.host.switcher.serving = executor
         processed = 0
         polled = 0.0
         while rclpy.ok() and not stop_requested():
-            if not self.ticks:
+            tick = self._next_tick()
+            if tick is None:
                 now = time.monotonic()
                 if now - polled > IDLE_POLL_PERIOD:  # a spin of the switch service costs ~0.15 ms: not per message
                     polled = now
@@ -307,13 +410,19 @@ class ControllerManagerNode(Node):
                 continue
             if processed % POLL_TICKS == 0 or self.watchdog.silent:
                 self.host.poll()
-            self.process(self.ticks.popleft())
+            self.timer.start()
+            if isinstance(tick, int):
+                self.process(tick)
+            else:
+                self.process_chained(tick)
             processed += 1
 
 
 def spin_manager(node: ControllerManagerNode) -> None:
     executor = EventsExecutor()
     executor.add_node(node)
+    for chained in node.chain or ():
+        executor.add_node(chained)
     node.run(executor)
 
 

@@ -40,7 +40,9 @@ class RealTimeNode(LayerNode):
     ROLE = "real_time"
     KEYS = ("trunk_kp", "trunk_kd", "leg_kp", "leg_kd", "stance_speed_gain", "flight_speed_gain")
 
-    def __init__(self, name: str = "slip_real_time", cli_args: list[str] | None = None) -> None:
+    def __init__(self, name: str = "slip_real_time", cli_args: list[str] | None = None, chained: bool = False) -> None:
+        #: chained into the controller manager's tick: it calls :meth:`answer` in memory (no state subscription)
+        self.chained = chained
         self.law = RealTimeLaw()
         self.ramp = ActivationRamp(0)
         self.command: JointState | None = None
@@ -80,17 +82,25 @@ class RealTimeNode(LayerNode):
             self.pub_effort = self.create_publisher(Float64MultiArray, topics.EFFORT_COMMANDS.name, topics.RELIABLE)
         else:
             self.pub = self.create_publisher(JointState, topics.HIP_TORQUE_CMD.name, topics.RELIABLE)
-        self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_state, topics.NEWEST_ONLY)
+        if not self.chained:
+            self.create_subscription(JointState, topics.JOINT_STATES.name, self._on_state, topics.NEWEST_ONLY)
 
     def _on_state(self, msg: JointState) -> None:
         if not self.active:
             return
         try:
-            obs, refs = wire.observation_from(msg)
+            self.answer(msg)
         except wire.WireError as exc:
             self.get_logger().error(str(exc))
-            return
-        torques = self.ramp.apply(wire.applied_torques(msg), self.law.torques(obs, refs))
+
+    def answer(self, msg: JointState) -> tuple[float, float]:
+        """The hip torques answering the state ``msg``, published (:class:`wire.WireError`: a bad state)."""
+        obs, refs = wire.observation_from(msg)
+        left, right = self.ramp.apply(wire.applied_torques(msg), self.law.torques(obs, refs))
+        self._publish(msg, (left, right))
+        return left, right
+
+    def _publish(self, msg: JointState, torques: tuple[float, float]) -> None:
         if self.to_effort_controller:
             self.effort = hw.effort_command(torques, self.effort)
             self.pub_effort.publish(self.effort)

@@ -23,6 +23,8 @@ from slip_sim.shared.signals import BipedObservation
 #: ``cause`` of a safety event: no active real-time layer, the watchdog (no / too old a command), or a fall
 #: the control side detected (:mod:`slip_control.runtime.falls`; the safe policy holds until the run restarts)
 CAUSE_NO_LAYER, CAUSE_WATCHDOG, CAUSE_FALL = 1.0, 2.0, 3.0
+#: ... or the chained estimator or real-time law raised in the tick (``slip-controller-manager chain:=...``)
+CAUSE_CHAIN = 4.0
 
 Command = TypeVar("Command")
 
@@ -101,7 +103,7 @@ class SafetyEvent:
 
     stamp: int
     entered: bool
-    cause: float  # CAUSE_NO_LAYER, CAUSE_WATCHDOG, CAUSE_FALL; 0 when it ends
+    cause: float  # CAUSE_NO_LAYER, CAUSE_WATCHDOG, CAUSE_FALL, CAUSE_CHAIN; 0 when it ends
 
 
 class SafetySupervisor(Generic[Command]):

@@ -35,6 +35,8 @@ from slip_sim.ros.supervision import POLICIES, ExitPolicy
 #: the options that describe the perturbation(s): one given means the user asked for them
 #: what ``--plant`` starts as the robot: slip-sim, or nothing (a plant of the user's)
 PLANTS = ("sim", "external")
+#: ``--chain``: the layers the controller manager runs in its tick (``slip-controller-manager chain:=``), or none
+CHAIN_CHOICES = ("estimator,real_time", "none")
 PERTURBATION_OPTIONS = ("perturb_at", "perturb_speed", "perturb_trunk_deg", "perturb_trunk_rate_deg", "perturb_ground",
                         "perturb_count", "perturb_every")
 
@@ -103,6 +105,12 @@ def build_parser() -> argparse.ArgumentParser:
                         help="sim: slip-sim is the robot (default); external: start the control side only (controller "
                         "manager, estimator, layers, recorder) for a plant of your own that publishes the hardware "
                         "topics of docs/hardware.md (a configuration with interface: hardware)")
+    parser.add_argument("--chain", choices=CHAIN_CHOICES, default=None,
+                        help="interface: hardware: 'estimator,real_time' runs the estimator and the real-time layer "
+                        "inside the controller manager's tick, in memory (ros2_control's chained controllers: one "
+                        "process from sensors to efforts; the event and stride layers, recorder and monitor stay "
+                        "nodes on topics); 'none': each in its own process. Default: chained with --mode real_time, "
+                        "separate in lockstep")
     parser.add_argument("--plant-timeout", type=float, default=60.0, metavar="S",
                         help="--plant external: wall s to wait for the plant's topics, and for each stride "
                         "(default 60)")
@@ -189,6 +197,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         if given_options(parser, argv, PERTURBATION_OPTIONS) or args.on_fall == "reset":
             fail(PROG, "--plant external: perturbations and --on-fall reset need the simulator's /slip/perturb and "
                  "/slip/reset (--plant sim)")
+    if config.interface == "hardware" and not one_leg:
+        chain = args.chain or ("estimator,real_time" if args.mode == "real_time" else "none")
+        args.chain = "" if chain == "none" else chain
+        if args.chain:
+            if not {"estimator", "real_time"} <= set(default_layers(config) if args.layers is None else
+                                                     [x.strip() for x in args.layers.split(",") if x]):
+                fail(PROG, "--chain estimator,real_time: needs the estimator and real_time layers (--layers)")
+            if any(x.partition(":")[0] in ("estimator", "real_time") for x in args.layer):
+                fail(PROG, "--chain estimator,real_time: a --layer of role estimator or real_time would run outside "
+                     "the chain; use --chain none")
+            if any(x.partition("=")[0] in ("estimator", "real_time") for x in args.on_exit):
+                fail(PROG, "--chain estimator,real_time: the estimator and the real-time layer are the controller "
+                     "manager's (--on-exit controller_manager=...); use --chain none")
+    elif args.chain not in (None, "none"):
+        fail(PROG, f"--chain {args.chain}: chaining is the controller manager's (interface: hardware); "
+             f"{path.name} has interface: {getattr(config, 'interface', 'truth')}")
+    else:
+        args.chain = ""
     if args.compose and args.on_exit:
         fail(PROG, "--compose: one process for every node, so --on-exit policies do not apply")
     roles = ONE_LEG_ROLES if one_leg else roles_of(config)

@@ -207,7 +207,8 @@ class Bringup:
         args = self.args
         sim_params = {"control_period": float(args.period), "wait_for_recorder": not args.no_record,
                       "mode": args.mode, **self.schedule_parameter()}
-        start_system(group, self.path, self.layers, sim_params, self.params_file(), plant=self.args.plant)
+        start_system(group, self.path, self.layers, sim_params, self.params_file(), plant=self.args.plant,
+                     chain=getattr(args, "chain", ""))
         self.start_extra_layers(group)
         self.start_monitor(group)
 

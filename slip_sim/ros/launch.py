@@ -108,7 +108,7 @@ def node_command(module: str, name: str | None = None, parameters: Mapping[str, 
 def start_system(
     group: ProcessGroup, config: str | Path, roles: Sequence[str] | None = None,
     simulator_parameters: Mapping[str, object] | None = None, params_file: str | None = None,
-    plant: str = "sim",
+    plant: str = "sim", chain: str = "",
 ) -> None:
     """Start the simulator and the layer nodes of ``roles`` (default: all), each with its default node
     name (:data:`slip_control.runtime.switching.DEFAULT_LAYER_NODES`) and ``config`` for its defaults
@@ -118,7 +118,8 @@ def start_system(
     (``slip-controller-manager``, process ``controller_manager``) gets the control settings
     (:data:`MANAGER_PARAMETERS`) and serves the switch service, and all roles include the estimator (given
     the simulator's ``control_period`` and ``mode``). ``plant="external"``: no simulator (a plant of the
-    user's publishes the hardware topics)."""
+    user's publishes the hardware topics). ``chain="estimator,real_time"``: those two run inside the controller
+    manager's process and tick (its ``chain`` parameter), not as processes of their own."""
     from slip_control.runtime.switching import DEFAULT_LAYER_NODES, ESTIMATOR_ROLE, ROLES
     from slip_sim.config import load_config
 
@@ -130,13 +131,18 @@ def start_system(
         layer_parameters = {ESTIMATOR_ROLE: {key: parameters[key] for key in ("control_period", "mode")
                                              if key in parameters}}
         manager = {key: value for key, value in parameters.items() if key in ("config", *MANAGER_PARAMETERS)}
+        if chain:
+            manager["chain"] = chain
         parameters.pop("switch_schedule", None)  # made by the controller manager
         group.start("controller_manager", node_command(NODE_MODULES["controller_manager"], parameters=manager,
                                                        params_file=params_file))
     if plant == "sim":
         group.start("simulator", node_command(NODE_MODULES["simulator"], parameters=parameters,
                                               params_file=params_file))
+    chained = set(chain.split(",")) if hardware and chain else set()
     for role in roles if roles is not None else (*ROLES, *((ESTIMATOR_ROLE,) if hardware else ())):
+        if role in chained:
+            continue
         group.start(role, node_command(NODE_MODULES[role], name=DEFAULT_LAYER_NODES[role], params_file=params_file,
                                        parameters={"config": str(config), **layer_parameters.get(role, {})}))
 
