@@ -339,14 +339,15 @@ def _bringup(tmp_path: Path, name: str, *extra: str) -> tuple[subprocess.Complet
 def test_bringup_runs_the_hardware_config_recorded_and_the_bag_is_analysed_from_the_estimator(
         tmp_path: Path) -> None:
     """The shipped config/biped_hardware.yaml through slip-bringup with the estimator and the real-time law
-    chained into the controller manager's tick (``--chain estimator,real_time``), recorded: the bag's layout
+    chained into the controller manager's tick (``--chain estimator,real_time``), composed with the simulator,
+    the upper layers and the recorder into one process (``--compose``), recorded: the bag's layout
     is the separate nodes' and its stride events are the offline run from sensors bit for bit (the separate
     nodes' run is, too: ``test_hardware_lockstep_run_equals_the_offline_run_from_sensors``); slip-bag analyze
     reads the estimator's events and reports the estimation error against the truth in the same bag."""
     proc, bag = _bringup(tmp_path, "lockstep", "--strides", "4", "--perturb-at", "9", "--chain",
-                         "estimator,real_time")
+                         "estimator,real_time", "--compose")
     logs = {p.stem for p in (tmp_path / "lockstep_logs").glob("*.log")}
-    assert "controller_manager" in logs and not logs & {"estimator", "real_time"}, logs  # (in the manager's)
+    assert not logs & {"estimator", "real_time", "controller_manager"}, logs  # (in the container's process)
     counts = {t.topic: t.count for t in bag_info(str(bag)).topics}
     # every tick: the robot's sensors, the real-time layer's command and the manager's effort command
     for topic in (*topics.SENSOR_TOPICS, topics.HIP_TORQUE_CMD, topics.EFFORT_COMMANDS, topics.TRUTH_JOINT_STATES):

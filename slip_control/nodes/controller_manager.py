@@ -145,6 +145,8 @@ class ControllerManagerNode(Node):
         self.newest: tuple[int, tuple[float, float]] | None = None  # real time: the newest command
         self.rejected = 0
         self.chain_failures = 0  # ticks the chained estimator or law raised in
+        self._processed = 0  # ticks processed (the switch service is taken every POLL_TICKS of them)
+        self._polled = 0.0  # monotonic s of the last idle take of the switch service
         self.restart(0)
         #: the chained layers (``chain``), nodes of this process: the estimator's tick and the law's answer
         #: are called here, in memory; their topics still go out (the bag, the upper layers)
@@ -391,31 +393,43 @@ class ControllerManagerNode(Node):
             return self.chain[0].next_tick()
         return self.ticks.popleft() if self.ticks else None
 
-    def run(self, executor: Executor) -> None:
-        """Process the ticks as they come, until shutdown; the switch service between ticks."""
+    def attach(self, executor: Executor) -> None:
+        """The executor this node (and its chained nodes: their lifecycle services, the estimator's lockstep
+        wait for the upper layers) is spun by."""
         self.executor_ = executor
-        if self.chain is not None:  # the chained nodes' lifecycle services and lockstep waits spin this executor
+        if self.chain is not None:
             self.chain[0].executor_ = executor
             self.host.switcher.serving = executor
-        processed = 0
-        polled = 0.0
-        while rclpy.ok() and not stop_requested():
-            tick = self._next_tick()
-            if tick is None:
-                now = time.monotonic()
-                if now - polled > IDLE_POLL_PERIOD:  # a spin of the switch service costs ~0.15 ms: not per message
-                    polled = now
-                    self.host.poll()
-                executor.spin_once(timeout_sec=IDLE_POLL_PERIOD)
-                continue
-            if processed % POLL_TICKS == 0 or self.watchdog.silent:
+
+    def work(self) -> bool:
+        """The loop's work without blocking: every tick that is ready (the switch service between ticks),
+        or, with none ready, the switch service at most every ``IDLE_POLL_PERIOD`` s. False if no tick was
+        ready. (Composed into the simulator's process, its loop calls this on every spin.)"""
+        tick = self._next_tick()
+        if tick is None:
+            now = time.monotonic()
+            if now - self._polled > IDLE_POLL_PERIOD:  # a spin of the switch service costs ~0.15 ms: not per message
+                self._polled = now
+                self.host.poll()
+            return False
+        while tick is not None:
+            if self._processed % POLL_TICKS == 0 or self.watchdog.silent:
                 self.host.poll()
             self.timer.start()
             if isinstance(tick, int):
                 self.process(tick)
             else:
                 self.process_chained(tick)
-            processed += 1
+            self._processed += 1
+            tick = self._next_tick()
+        return True
+
+    def run(self, executor: Executor) -> None:
+        """Process the ticks as they come, until shutdown; the switch service between ticks."""
+        self.attach(executor)
+        while rclpy.ok() and not stop_requested():
+            if not self.work():
+                executor.spin_once(timeout_sec=IDLE_POLL_PERIOD)
 
 
 def spin_manager(node: ControllerManagerNode) -> None:

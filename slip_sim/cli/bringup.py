@@ -186,8 +186,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(PROG, f"--foxglove {args.foxglove}: a TCP port in [1, 65535]")
     if args.monitor_json and not args.monitor:
         fail(PROG, "--monitor-json: needs --monitor")
-    if args.compose and config.interface == "hardware":
-        fail(PROG, "--compose: interface: hardware runs the state estimator in its own loop; run it without --compose")
     if args.plant == "external":
         if config.interface != "hardware":
             fail(PROG, f"--plant external: {path.name} has interface: {config.interface}; an external plant speaks "
@@ -215,6 +213,9 @@ def main(argv: Sequence[str] | None = None) -> int:
              f"{path.name} has interface: {getattr(config, 'interface', 'truth')}")
     else:
         args.chain = ""
+    if args.compose and config.interface == "hardware" and not args.chain:
+        fail(PROG, "--compose: with interface: hardware the estimator runs in its own loop unless it is chained into "
+             "the controller manager's tick; add --chain estimator,real_time")
     if args.compose and args.on_exit:
         fail(PROG, "--compose: one process for every node, so --on-exit policies do not apply")
     roles = ONE_LEG_ROLES if one_leg else roles_of(config)

@@ -1,5 +1,6 @@
-"""The composed runtime (``slip-bringup --compose``): the simulator, the layer nodes and the recorder as
-nodes of one process on one executor, the ROS 2 component-container idea.
+"""The composed runtime (``slip-bringup --compose``): the simulator, the layer nodes and the recorder (with
+``interface: hardware``, the controller manager with the estimator and the real-time layer chained into its
+tick) as nodes of one process on one executor, the ROS 2 component-container idea.
 
 ``python -m slip_sim.nodes.container SPEC``: ``SPEC`` is a JSON file, a list of ``{"name", "module",
 "args"}``, one per node: the node module bring-up would have started as a process and the ROS arguments
@@ -69,6 +70,16 @@ def _layer(module: str, cls: str) -> Callable[[list[str]], Node]:
     return build
 
 
+def _controller_manager(cli_args: list[str]) -> Node:
+    from slip_control.nodes.controller_manager import ControllerManagerNode
+
+    node = ControllerManagerNode(cli_args)
+    if node.chain is None:
+        raise ConfigError("composed with interface: hardware, the controller manager runs the estimator and the "
+                          "real-time layer in its tick (chain:=estimator,real_time)")
+    return node
+
+
 def _recorder(cli_args: list[str]) -> Node:
     from slip_sim.nodes.recorder import RecorderNode
 
@@ -79,9 +90,13 @@ def _finish_recorder(node: Any) -> None:
     node.finish()
 
 
-#: the node modules the container runs (the estimator of ``interface: hardware`` runs its own loop: not here)
+MANAGER = "slip_control.nodes.controller_manager"
+#: the node modules the container runs (``interface: hardware``: the controller manager with the estimator and
+#: the real-time layer chained into its tick, its work done by the simulator's loop; a separate estimator runs
+#: its own loop: not here)
 COMPOSABLE: dict[str, Composable] = {
     SIMULATOR: Composable(_simulator, destroy_switcher),
+    MANAGER: Composable(_controller_manager),
     "slip_control.nodes.real_time": Composable(_layer("slip_control.nodes.real_time", "RealTimeNode")),
     "slip_control.nodes.event_layer": Composable(_layer("slip_control.nodes.event_layer", "EventLayerNode")),
     "slip_control.nodes.stride_layer": Composable(_layer("slip_control.nodes.stride_layer", "StrideLayerNode")),
@@ -105,7 +120,14 @@ class Container:
             if node is not recorder:
                 executor.add_node(node)
         simulator = next(node for module, node in self.nodes if module == SIMULATOR)
-        simulator.switcher.serving = executor  # type: ignore[attr-defined]  # the layers' lifecycle services
+        manager = next((node for module, node in self.nodes if module == MANAGER), None)
+        if manager is not None:  # interface: hardware: the control side's manager serves the layers' lifecycles
+            for chained in manager.chain:  # type: ignore[attr-defined]
+                executor.add_node(chained)
+            manager.attach(executor)  # type: ignore[attr-defined]
+            simulator.companion = manager.work  # type: ignore[attr-defined]
+        else:
+            simulator.switcher.serving = executor  # type: ignore[attr-defined]  # the layers' lifecycle services
         side = SingleThreadedExecutor()
         if recorder is not None:
             side.add_node(recorder)

@@ -103,6 +103,9 @@ class SimulatorBase(Node):
     #: SIDE_WORK_PERIOD wall s: between ticks and while a tick waits for its command
     side_work: Callable[[], None] | None = None
     _side_work_at = 0.0
+    #: the work of a controller manager composed into this process (``interface: hardware``, the chained
+    #: manager's :meth:`work`): done after every spin, between ticks and while a tick waits for its command
+    companion: Callable[[], object] | None = None
 
     def __init__(self, cli_args: list[str] | None = None) -> None:
         super().__init__(NODE_NAME, cli_args=cli_args)
@@ -330,9 +333,13 @@ class SimulatorBase(Node):
         executor = self.executor_
         assert executor is not None
 
+        companion = self.companion
+
         def spin(seconds: float) -> None:
             self._do_side_work(time.monotonic())
             executor.spin_once(timeout_sec=seconds)
+            if companion is not None:
+                companion()
 
         return wait_until(ready, timeout, spin, every=every)
 
@@ -431,9 +438,11 @@ class SimulatorBase(Node):
             if self.switch_host is not None and (self.paused or self.plant.fallen or self.watchdog.silent
                                                  or self.plant.tick % POLL_TICKS == 0):
                 self.switch_host.poll()  # switch requests and announcements: only here, between two ticks
+            if self.companion is not None:
+                self.companion()
             if self.paused or self.plant.fallen:
                 self.wall_start = None
-                executor.spin_once(timeout_sec=0.02)
+                executor.spin_once(timeout_sec=0.002 if self.companion is not None else 0.02)
                 continue
             if self.wait_for_recorder:
                 if not self.spin_until(self._recorder_matched, 30.0):
