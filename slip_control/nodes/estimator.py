@@ -54,6 +54,7 @@ from slip_control.runtime.references import ANSWERED_BY, ReferenceHolder
 from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import hardware_wire as hw
 from slip_msgs_py import topics
+from slip_msgs_py.status_wire import ActiveLayers
 from slip_sim.closed_loop import registry
 from slip_sim.config import ConfigError, load_config
 from slip_sim.shared.node_main import run_node
@@ -165,7 +166,7 @@ class EstimatorNode(LayerNode):
                              reason=reason, count=count)
 
     def _on_active(self, msg: DiagnosticStatus) -> None:
-        self.active_layers = {kv.key: kv.value for kv in msg.values}
+        self.active_layers = dict(ActiveLayers.from_status(msg).layers)
 
     def _on_update(self, msg: JointState, layer: str) -> None:
         try:

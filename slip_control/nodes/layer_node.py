@@ -26,7 +26,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -37,6 +37,7 @@ from rclpy.parameter import Parameter
 
 from slip_control.laws.biped import BipedControlParameters
 from slip_msgs_py import topics
+from slip_msgs_py.status_wire import LayerAnnouncement
 from slip_sim.config import ConfigError, ModelConfig, load_config
 from slip_sim.shared.node_main import run_node, spin_with
 from slip_sim.shared.params import ParameterError, from_mapping, specs, to_mapping
@@ -110,10 +111,7 @@ class LayerNode(Node):
     def announce(self) -> None:
         """Publish (latched) who this node is: name, role, lifecycle state, model."""
         label = STATE_LABELS[self.lifecycle_state]
-        self.pub_announce.publish(DiagnosticStatus(
-            name=self.get_name(), message=label, hardware_id=self.ROLE,
-            values=[KeyValue(key="role", value=self.ROLE), KeyValue(key="state", value=label),
-                    KeyValue(key="model", value=self.wire_model())]))
+        self.pub_announce.publish(LayerAnnouncement(self.get_name(), self.ROLE, label, self.wire_model()).to_status())
 
     def load_defaults(self, path: str) -> Mapping[str, float]:
         """Load ``path`` (the ``config`` parameter; optional here: a biped YAML) into ``model_config``

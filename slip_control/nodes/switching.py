@@ -36,7 +36,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import Parameter, ParameterType, SetParametersResult
@@ -55,6 +55,7 @@ from slip_control.runtime.switching import (
 )
 from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import topics
+from slip_msgs_py.status_wire import ActiveLayers, ControllerEntry, LayerAnnouncement, SwitchPoint, SwitchReport
 
 #: wall seconds to wait for a layer node's lifecycle service to appear, and for its answer
 SERVICE_TIMEOUT = 3.0
@@ -150,9 +151,9 @@ class LayerSwitcher:
 
     # ------------------------------------------------------------------------ what is known
     def _on_announcement(self, msg: DiagnosticStatus) -> None:
-        values = {kv.key: kv.value for kv in msg.values}
-        name = str(msg.name)
-        info = LayerNodeInfo(name, values.get("role", ""), values.get("state", ""), values.get("model", ""))
+        announced = LayerAnnouncement.from_status(msg)
+        name = announced.name
+        info = LayerNodeInfo(name, announced.role, announced.state, announced.model)
         old = self.known.get(name)
         if old is None or (old.role, old.state, old.model, old.alive) != (info.role, info.state, info.model, True):
             info.seen_on_graph = old is not None and old.seen_on_graph and old.alive
@@ -203,13 +204,8 @@ class LayerSwitcher:
         for name in sorted(self.known):
             info = self.known[name]
             active = self.active.get(info.role) == name
-            status = DiagnosticStatus(
-                level=DiagnosticStatus.OK if info.alive else DiagnosticStatus.WARN, name=name, hardware_id=info.role,
-                message=("active" if active else info.state) + ("" if info.alive else " (not on the graph)"))
-            status.values = [KeyValue(key="role", value=info.role), KeyValue(key="state", value=info.state),
-                             KeyValue(key="active", value=str(active).lower()), KeyValue(key="model", value=info.model),
-                             KeyValue(key="alive", value=str(info.alive).lower())]
-            array.status.append(status)
+            entry = ControllerEntry(name, info.role, info.state, active, info.model, info.alive)
+            array.status.append(entry.to_status())
         self.pub_list.publish(array)
         self._changed = False
 
@@ -374,14 +370,10 @@ class SwitchHost:
         self.switcher.destroy()
 
     def publish_active_layers(self) -> None:
-        status = DiagnosticStatus(name="slip_biped/active_layers", hardware_id=self.node.get_name())
-        status.values = [KeyValue(key=role, value=name) for role, name in self.switcher.active.items()]
         last = self.last
-        if last is not None:
-            status.values += [KeyValue(key="tick", value=str(last.tick)), KeyValue(key="time", value=repr(last.time)),
-                              KeyValue(key="stride_index", value=str(last.stride_index))]
-        status.message = active_text(self.switcher.active)
-        self.pub_active.publish(status)
+        point = None if last is None else SwitchPoint(last.tick, last.time, last.stride_index)
+        self.pub_active.publish(ActiveLayers(dict(self.switcher.active), point).to_status(
+            self.node.get_name(), active_text(self.switcher.active)))
 
     def switch(self, activate: Sequence[str], deactivate: Sequence[str], strict: bool, source: str) -> str:
         """Apply a switch before the next tick (raises :class:`SwitchError`); it is reported on
@@ -435,11 +427,8 @@ class SwitchHost:
         (this tick's command minus the last one), beside the median change per tick before it."""
         jump = [float(c) - float(p) for c, p in zip(command, last, strict=True)]
         typical = statistics.median(self.tick_changes) if self.tick_changes else math.nan
-        values: dict[str, object] = {"tick": switch.tick, "time": repr(switch.time),
-                                     "stride_index": switch.stride_index, "source": switch.source,
-                                     "typical_tick_change": repr(typical)}
-        values.update({f"active_{role}": name for role, name in switch.active.items()})
-        values.update({f"jump_{name}": repr(j) for name, j in zip(self.command_fields, jump, strict=True)})
+        values = SwitchReport(switch.tick, switch.time, switch.stride_index, switch.source, dict(switch.active),
+                              dict(zip(self.command_fields, jump, strict=True)), typical).values()
         jumps = ", ".join(f"{name} {j:+.4g}" for name, j in zip(self.command_fields, jump, strict=True))
         self.diagnostic(DiagnosticStatus.OK, f"switch at tick {switch.tick}: {active_text(switch.active)}; "
                         f"command jump {jumps} {self.command_unit} (typical change per tick {typical:.3g})",

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from slip_msgs_py.status_wire import SwitchReport
 from slip_sim.bags.decode import ChunkDecoder, JointStateLayoutError, JointStates
 from slip_sim.bags.errors import BagError
 from slip_sim.bags.layouts import RunLayout, layout_of
@@ -159,17 +160,8 @@ class TopicInfo:
     count: int
 
 
-@dataclass(frozen=True)
-class LayerSwitch:
-    """One layer switch as the simulator reported it (``slip_biped/switch`` on /diagnostics)."""
-
-    tick: int  # the first control tick commanded by the new active set
-    time: float  # its sim time (s, or the model's time unit)
-    stride_index: int  # strides completed before it
-    source: str  # "service" (a /slip/switch_controller call) or "scheduled at stride N"
-    active: dict[str, str]  # role -> node name ('' = none)
-    jump: dict[str, float]  # command field -> this tick's command minus the last one
-    typical_change: float  # median change per tick (largest field) over the ticks before it; nan if none
+#: one layer switch as the controller manager reported it (``slip_biped/switch`` on /diagnostics)
+LayerSwitch = SwitchReport
 
 
 @dataclass(frozen=True)
@@ -233,10 +225,10 @@ def bag_info(path: str) -> BagInfo:
         try:
             active = [(timestamp, _status_text(reader.deserialize(raw, connection.msgtype)))
                       for connection, timestamp, raw in reader.messages(connections=layers)] if layers else None
-            switches = [_layer_switch(status)
+            switches = [SwitchReport.from_status(status)
                         for connection, _, raw in reader.messages(connections=diagnostics)
                         for status in reader.deserialize(raw, connection.msgtype).status  # type: ignore[attr-defined]
-                        if status.name == SWITCH_STATUS and any(kv.key == "tick" for kv in status.values)
+                        if status.name == SWITCH_STATUS and SwitchReport.is_report(status)
                         ] if diagnostics else []  # messages(connections=[]) would read every connection
             falls = _falls(reader, diagnostics)
         except Exception as exc:  # a truncated file surfaces mid-iteration
@@ -247,16 +239,6 @@ def bag_info(path: str) -> BagInfo:
                        [p.name for p in segments(path)] if is_run_directory(Path(path)) else [], falls)
     finally:
         reader.close()
-
-
-def _layer_switch(status: Any) -> LayerSwitch:
-    """A ``slip_biped/switch`` diagnostic status as a :class:`LayerSwitch`."""
-    values = {str(kv.key): str(kv.value) for kv in status.values}
-    return LayerSwitch(
-        int(values["tick"]), float(values["time"]), int(values["stride_index"]), values.get("source", ""),
-        {k.removeprefix("active_"): v for k, v in values.items() if k.startswith("active_")},
-        {k.removeprefix("jump_"): float(v) for k, v in values.items() if k.startswith("jump_")},
-        float(values.get("typical_tick_change", "nan")))
 
 
 def _status_text(status: Any) -> str:

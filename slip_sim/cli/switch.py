@@ -39,12 +39,13 @@ def build_parser() -> OneLineParser:
 
 def format_controllers(statuses: Sequence[object]) -> list[str]:
     """The ``--list`` table: one line per layer node."""
+    from slip_msgs_py.status_wire import ControllerEntry
+
     lines = [f"{'node':28s} {'role':10s} {'state':13s} {'active':6s} {'model':14s} on graph"]
     for status in statuses:
-        values = {kv.key: kv.value for kv in status.values}  # type: ignore[attr-defined]
-        lines.append(f"{status.name:28s} {values.get('role', ''):10s} {values.get('state', ''):13s} "  # type: ignore[attr-defined]
-                     f"{'yes' if values.get('active') == 'true' else 'no':6s} {values.get('model', ''):14s} "
-                     f"{'yes' if values.get('alive') == 'true' else 'NO'}")
+        e = ControllerEntry.from_status(status)
+        lines.append(f"{e.name:28s} {e.role:10s} {e.state:13s} {'yes' if e.active else 'no':6s} {e.model:14s} "
+                     f"{'yes' if e.alive else 'NO'}")
     return lines
 
 

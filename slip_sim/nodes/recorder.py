@@ -10,13 +10,14 @@ import importlib
 import sys
 from collections.abc import Callable, Sequence
 
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
 from slip_msgs_py import topics
+from slip_msgs_py.status_wire import RecorderMatched
 from slip_sim.bags.errors import RecordingError
 from slip_sim.bags.writer import BagRecorder
 from slip_sim.config import ConfigError, load_config, resolve_config_path
@@ -69,11 +70,8 @@ class RecorderNode(Node):
         if counts == self.reported:
             return
         self.reported = counts
-        status = DiagnosticStatus(name="slip_recorder", message="matched publishers per recorded topic",
-                                  hardware_id=str(self.recorder.path))  # which recorder (bag) reports
-        topics_counts = zip(self.subscriptions_by_topic, counts, strict=True)
-        status.values = [KeyValue(key=t, value=str(n)) for t, n in topics_counts]
-        self.pub_matched.publish(status)
+        matched = dict(zip(self.subscriptions_by_topic, counts, strict=True))
+        self.pub_matched.publish(RecorderMatched(str(self.recorder.path), matched).to_status())
 
     def _writer_for(self, topic: str) -> Callable[[bytes], None]:
         def write(data: bytes) -> None:

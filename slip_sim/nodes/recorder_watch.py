@@ -16,6 +16,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 
 from slip_msgs_py import topics
+from slip_msgs_py.status_wire import RecorderMatched
 
 RECORDER_NODE = "slip_recorder"  # slip-record's node name
 
@@ -30,8 +31,9 @@ class RecorderWatch:
         node.create_subscription(DiagnosticStatus, topics.RECORDER_STATUS.name, self._on_status, topics.LATCHED)
 
     def _on_status(self, msg: Any) -> None:
-        self.matched = {kv.key: int(kv.value) for kv in msg.values}
-        self.by_bag[str(msg.hardware_id)] = self.matched
+        report = RecorderMatched.from_status(msg)
+        self.matched = dict(report.counts)
+        self.by_bag[report.bag] = self.matched
 
     def has_matched(self, node: Node, played: Iterable[str] | None = None, bag: str | None = None) -> bool:
         """A report has come (from the recorder writing ``bag``, if given), and the recorder has matched

@@ -612,6 +612,7 @@ class Bringup:
         recorder: resume the simulator once it listens)."""
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
+        from slip_msgs_py.status_wire import ControllerEntry
         from slip_sim.ros import client as ros_client
 
         def report(level: bytes, message: str, **values: object) -> None:
@@ -623,8 +624,8 @@ class Bringup:
             array.status = [status]
             pub_diag.publish(array)
 
-        listed = {s.name: {kv.key: kv.value for kv in s.values} for s in watch.latest or ()}
-        active = [name for name, values in listed.items() if values.get("active") == "true"]
+        listed = {e.name: e for e in map(ControllerEntry.from_status, watch.latest or ())}
+        active = [name for name, entry in listed.items() if entry.active]
         for respawn in supervisor.check(active):
             if respawn.name in (MONITOR, LIVE_VIEW):
                 respawn.back_at = respawn.restarted_at
@@ -638,8 +639,8 @@ class Bringup:
                        f"{respawn.downtime:.2f} s after the recorder exited; the run resumed",
                        node=respawn.node, downtime_s=respawn.downtime)
         for respawn in supervisor.pending():
-            entry = listed.get(respawn.node, {})
-            fresh = entry.get("alive") == "true" and entry.get("state") == "unconfigured"
+            entry = listed.get(respawn.node)
+            fresh = entry is not None and entry.alive and entry.state == "unconfigured"
             if not fresh or time.monotonic() < respawn.next_try:
                 continue
             if (respawn.reactivate and not self.args.no_record and time.monotonic() < respawn.restarted_at
@@ -656,11 +657,13 @@ class Bringup:
 
     def switch_line(self, status: Any) -> str:
         """The line printed for a switch (a ``slip_biped/switch`` status on /diagnostics)."""
-        values = {kv.key: kv.value for kv in status.values}
-        if "tick" not in values:  # a refused scheduled switch
+        from slip_msgs_py.status_wire import SwitchReport
+
+        if not SwitchReport.is_report(status):  # a refused scheduled switch
             return f"{PROG}: {status.message}"
-        return (f"{PROG}: switch at stride {values['stride_index']}, t={float(values['time']):.3f}{self.TIME_UNIT} "
-                f"({values['source']}): {status.message.partition(': ')[2]}")
+        report = SwitchReport.from_status(status)
+        return (f"{PROG}: switch at stride {report.stride_index}, t={report.time:.3f}{self.TIME_UNIT} "
+                f"({report.source}): {status.message.partition(': ')[2]}")
 
     def print_summary(self, summary: RunSummary[Any]) -> None:
         args = self.args
