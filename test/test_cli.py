@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -105,6 +106,7 @@ def test_help_explains() -> None:
          "are the controller manager's"),
         (("config/biped_hardware.yaml", "--mode", "real_time", "--layer", "real_time:fast"), "outside the chain"),
         (("--compose", "--on-exit", "real_time=ignore"), "--compose: one process"),
+        (("--background-nice", "25"), "--background-nice 25: a niceness in [0, 19]"),
         (("--perturb-ground", "nan"), "--perturb-ground must be a finite number"),
         (("--perturb-ground", "-0.95"), "smaller than the leg length 0.9"),
     ],
@@ -115,6 +117,19 @@ def test_bringup_user_mistakes(args: tuple[str, ...], fragment: str) -> None:
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert fragment in proc.stderr.strip().splitlines()[-1]
+
+
+def test_a_process_group_starts_what_is_off_the_ticks_path_nicer(tmp_path: Path) -> None:
+    from slip_sim.ros.launch import ProcessGroup
+
+    base = os.getpriority(os.PRIO_PROCESS, 0)
+    sleeper = [sys.executable, "-c", "import time; time.sleep(5)"]
+    with ProcessGroup(dict(os.environ), tmp_path, niceness={"recorder": 7}) as group:
+        recorder, simulator = group.start("recorder", sleeper), group.start("simulator", sleeper)
+        assert os.getpriority(os.PRIO_PROCESS, recorder.process.pid) == min(19, base + 7)
+        assert os.getpriority(os.PRIO_PROCESS, simulator.process.pid) == base
+        again = group.restart(recorder)
+        assert os.getpriority(os.PRIO_PROCESS, again.process.pid) == min(19, base + 7)
 
 
 def test_bringup_refuses_a_bad_ros_domain_id_from_the_environment() -> None:

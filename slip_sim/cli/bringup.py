@@ -111,6 +111,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "process from sensors to efforts; the event and stride layers, recorder and monitor stay "
                         "nodes on topics); 'none': each in its own process. Default: chained with --mode real_time, "
                         "separate in lockstep")
+    parser.add_argument("--background-nice", type=int, default=10, metavar="N",
+                        help="--mode real_time: the recorder, the stability monitor and the live view run at this "
+                        "niceness (0-19; default 10, 0: as the rest), so the tick's path (the simulator, the "
+                        "real-time layer or the controller manager) gets the CPU first, as a robot gives its control "
+                        "loop a real-time priority; they keep up on average (a bag loses nothing)")
     parser.add_argument("--plant-timeout", type=float, default=60.0, metavar="S",
                         help="--plant external: wall s to wait for the plant's topics, and for each stride "
                         "(default 60)")
@@ -216,6 +221,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.compose and config.interface == "hardware" and not args.chain:
         fail(PROG, "--compose: with interface: hardware the estimator runs in its own loop unless it is chained into "
              "the controller manager's tick; add --chain estimator,real_time")
+    if not 0 <= args.background_nice <= 19:
+        fail(PROG, f"--background-nice {args.background_nice}: a niceness in [0, 19]")
     if args.compose and args.on_exit:
         fail(PROG, "--compose: one process for every node, so --on-exit policies do not apply")
     roles = ONE_LEG_ROLES if one_leg else roles_of(config)

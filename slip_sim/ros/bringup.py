@@ -41,6 +41,8 @@ RECORDER_MATCH_WAIT = 3.0
 MONITOR = "stability_monitor"
 #: the live view's process (``--foxglove``): respawned, not switched
 LIVE_VIEW = "live_view"
+#: the processes off a real-time tick's path: they yield the CPU to it (``--background-nice``)
+BACKGROUND = ("recorder", MONITOR, LIVE_VIEW)
 #: a ROS node name (no namespace)
 NODE_NAME_PATTERN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -331,6 +333,8 @@ class Bringup:
         if not args.network:
             os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         with ProcessGroup(env, log_dir) as group:
+            if args.mode == "real_time" and getattr(args, "background_nice", 0):
+                group.niceness = dict.fromkeys(BACKGROUND, args.background_nice)
             target = Composition(group) if args.compose else group
             self.start_nodes(target)
             if not args.no_record:

@@ -7,6 +7,7 @@ library path afresh, discovery is localhost-only and the domain id is the run's 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -212,6 +213,9 @@ class ProcessGroup:
     stop_first: tuple[str, ...] = ()
     stop_first_timeout: float = 60.0
     starts: dict[str, int] = field(default_factory=dict)  # name -> processes started under it
+    #: name -> the niceness increment its processes run at (restarts too): what is off a real-time tick's path
+    #: yields the CPU to what is on it, as a robot gives its control loop a real-time priority
+    niceness: dict[str, int] = field(default_factory=dict)
 
     def start(self, name: str, command: Sequence[str]) -> ManagedProcess:
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -226,6 +230,9 @@ class ProcessGroup:
             start_new_session=True,
         )
         log.close()
+        if self.niceness.get(name):
+            with contextlib.suppress(OSError):  # (already gone: its exit is seen as any other)
+                os.setpriority(os.PRIO_PROCESS, process.pid, os.getpriority(os.PRIO_PROCESS, 0) + self.niceness[name])
         managed = ManagedProcess(name, process, log_path, tuple(command))
         self.processes.append(managed)
         return managed
