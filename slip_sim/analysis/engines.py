@@ -14,7 +14,10 @@ many strides; the basin's work):
 ``accurate`` is the models' own ``sim.stride`` in a Python loop. ``fast`` is
 ``slip_sim.fast.fast_engine_for(sim)`` (a separate package; its import is guarded; the RK8 scheme for
 the one-leg models, the replica for the biped), called through :class:`FastAdapter`, which checks the
-shapes it returns. ``auto`` is fast when ``slip_sim.fast`` imports and supports the model, else accurate.
+shapes it returns. ``auto`` is fast when ``slip_sim.fast`` imports and supports the model, else accurate. ``rk8`` is the
+fast engine on its RK8 scheme for every model (``fast`` for actuated-SLIP and Trunk-SLIP; for the biped
+its opt-in RK8, ~3x the replica's speed, whose basin verdicts agree with the replica's on >= 99.5 % of
+the sampled states, :mod:`slip_sim.analysis.basin_volume`).
 :func:`exact_engine` is the fast replica for every model that has one, else accurate: for results that
 must be the accurate engine's to the last digit (the bag analysis's comparison with the model).
 
@@ -33,7 +36,7 @@ from numpy.typing import NDArray
 
 from slip_sim.models.common import StrideResult, Vector
 
-ENGINES = ("accurate", "fast", "auto")
+ENGINES = ("accurate", "fast", "auto", "rk8")
 
 
 class EngineError(RuntimeError):
@@ -155,8 +158,9 @@ class FastAdapter:
         return IterateResult(returned, fell, final)
 
 
-def _fast_engine(sim: Any, exact: bool = False) -> tuple[Any, str]:
-    """(``slip_sim.fast``'s engine for ``sim`` or None, why not); ``exact``: its replica scheme."""
+def _fast_engine(sim: Any, exact: bool = False, scheme: str | None = None) -> tuple[Any, str]:
+    """(``slip_sim.fast``'s engine for ``sim`` or None, why not); ``exact``: its replica scheme;
+    ``scheme``: that scheme for every model ("rk8")."""
     try:
         from slip_sim.fast import fast_engine_for  # type: ignore[import-not-found, unused-ignore]
     except ImportError as exc:
@@ -164,7 +168,7 @@ def _fast_engine(sim: Any, exact: bool = False) -> tuple[Any, str]:
     except Exception as exc:  # a broken fast package must not take the accurate path down with it
         return None, f"slip_sim.fast failed to import ({type(exc).__name__}: {exc})"
     try:
-        fast = fast_engine_for(sim, exact=exact)
+        fast = fast_engine_for(sim, exact=exact, scheme=scheme)
     except Exception as exc:
         return None, f"slip_sim.fast failed for this model ({type(exc).__name__}: {exc})"
     if fast is None:
@@ -173,11 +177,17 @@ def _fast_engine(sim: Any, exact: bool = False) -> tuple[Any, str]:
 
 
 def resolve_engine(sim: Any, choice: str) -> str:
-    """The engine ``choice`` resolves to for this model: 'accurate' or 'fast' (EngineError if impossible)."""
+    """The engine ``choice`` resolves to for this model: 'accurate', 'fast' or 'rk8' (EngineError if
+    impossible)."""
     if choice not in ENGINES:
         raise EngineError(f"unknown engine {choice!r}; choose one of: {', '.join(ENGINES)}")
     if choice == "accurate":
         return "accurate"
+    if choice == "rk8":
+        rk8, why = _fast_engine(sim, scheme="rk8")
+        if rk8 is None:
+            raise EngineError(f"--engine rk8: {why}")
+        return "rk8"
     fast, why = _fast_engine(sim)
     if fast is not None:
         return "fast"
@@ -195,10 +205,10 @@ def exact_engine(sim: Any) -> Engine:
 
 
 def make_engine(sim: Any, name: str) -> Engine:
-    """The engine ``name`` ('accurate' or 'fast', as resolved) for ``sim``."""
+    """The engine ``name`` ('accurate', 'fast' or 'rk8', as resolved) for ``sim``."""
     if name == "accurate":
         return AccurateEngine(sim)
-    fast, why = _fast_engine(sim)
+    fast, why = _fast_engine(sim, scheme="rk8" if name == "rk8" else None)
     if fast is None:
         raise EngineError(f"fast engine: {why}")
     return FastAdapter(fast)

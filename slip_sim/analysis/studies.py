@@ -390,7 +390,7 @@ def run_basin_study(request: BasinRequest, out: str | Path | None = None, *, fre
         raise ConfigError(f"--x and --y are both {axes[0].name}")
     if request.max_strides < 1:
         raise ConfigError(f"--max-strides {request.max_strides}: must be >= 1")
-    chunk = request.chunk if request.chunk is not None else (256 if prep.engine == "fast" else 8)
+    chunk = request.chunk if request.chunk is not None else (8 if prep.engine == "accurate" else 256)
     if chunk < 1:
         raise ConfigError(f"--chunk {chunk}: must be >= 1")
     radius = neighbourhood(prep, request.radius)

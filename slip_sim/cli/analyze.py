@@ -84,7 +84,8 @@ def _model_arguments(p: argparse.ArgumentParser, model: bool = True, engine: boo
         return
     p.add_argument("--engine", choices=ENGINES, default="auto",
                    help="stride engine: accurate (the models' own stride maps), fast (slip_sim.fast, numba), "
-                   "auto (fast if slip_sim.fast imports and supports the model, else accurate; default)")
+                   "auto (fast if slip_sim.fast imports and supports the model, else accurate; default), "
+                   "rk8 (the fast engine's RK8 scheme for every model, the biped's included: ~3x its replica)")
 
 
 def _study_arguments(p: argparse.ArgumentParser, command: str) -> None:

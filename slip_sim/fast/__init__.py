@@ -66,12 +66,12 @@ class FastEngine(Protocol):
         ...
 
 
-def fast_engine_for(sim: object, *, exact: bool = False) -> FastEngine | None:
+def fast_engine_for(sim: object, *, exact: bool = False, scheme: str | None = None) -> FastEngine | None:
     """The fast engine of ``sim = registry.build(config)``; None if unsupported (sampled control mode,
     a law the kernels do not implement, an unknown simulator).
 
     ``exact=False`` (default): actuated-SLIP and Trunk-SLIP on the RK8 scheme, the biped on the
     replica. ``exact=True``: the replica for every model (the accurate engine's numbers to the last bit,
-    ~10x slower than RK8)."""
-    engine: FastEngine | None = make_engine(sim, exact)
+    ~10x slower than RK8). ``scheme="rk8"``: RK8 for every model, the biped's opt-in one included."""
+    engine: FastEngine | None = make_engine(sim, exact, scheme)
     return engine

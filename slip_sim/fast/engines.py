@@ -404,14 +404,24 @@ class BipedEngine(_Engine):
 Engine = ActuatedSlipEngine | TrunkSlipEngine | BipedEngine
 
 
-def make_engine(sim: object, exact: bool = False) -> Engine | None:
+#: the schemes a caller may name (:func:`make_engine`'s ``scheme``)
+SCHEMES = ("replica", "rk8")
+
+
+def make_engine(sim: object, exact: bool = False, scheme: str | None = None) -> Engine | None:
     """The fast engine of a simulator from ``registry.build``, None when it has none (sampled control,
     a law or controller the kernels do not implement, another model). ``exact``: the replica scheme
-    for actuated-SLIP and Trunk-SLIP too (the biped always has it)."""
+    for actuated-SLIP and Trunk-SLIP too (the biped always has it). ``scheme`` ("replica" or "rk8")
+    names the scheme for every model instead (``"rk8"``: the biped's opt-in RK8 too)."""
+    if scheme is not None and scheme not in SCHEMES:
+        raise ValueError(f"fast engine scheme {scheme!r}: choose one of {', '.join(SCHEMES)}")
+    if scheme == "rk8" and exact:
+        raise ValueError("the rk8 scheme is not exact (the replica is)")
     settings = getattr(sim, "settings", None)
     if not isinstance(settings, IntegratorSettings) or settings.control_mode is not ControlMode.CONTINUOUS:
         return None
-    scheme = "replica" if exact else "rk8"
+    biped_scheme = scheme or "replica"
+    scheme = scheme or ("replica" if exact else "rk8")
     if type(sim) is ActuatedSlip:
         if type(sim.law) is not ConstantStanceTorque or not math.isfinite(sim.law.hip_torque):
             return None
@@ -419,5 +429,5 @@ def make_engine(sim: object, exact: bool = False) -> Engine | None:
     if type(sim) is TrunkSlip:
         return TrunkSlipEngine(sim, scheme) if TrunkSlipEngine.supported(sim) else None
     if type(sim) is Biped:
-        return BipedEngine(sim) if BipedEngine.supported(sim) else None
+        return BipedEngine(sim, biped_scheme) if BipedEngine.supported(sim) else None
     return None
