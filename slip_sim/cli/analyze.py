@@ -8,6 +8,7 @@ Examples::
     slip-analyze min-cot --range relative_stiffness=10:30:21 --landing-angle 69 --mean-speed 1.1
     slip-analyze stability --range relative_stiffness=17:23:25 --landing-angle 69 --mean-speed 1 --cot 0.13
     slip-analyze basin trunk-slip --x speed=3.5:5.5:100 --y trunk_angle_deg=-20:40:100
+    slip-analyze basin-volume all --samples 10000
     slip-analyze perturb biped --delta speed=-0.2 --strides 40
     slip-analyze figures 2.3 5.7 --quick
     slip-analyze story --basin-grid 0
@@ -56,6 +57,7 @@ from slip_sim.analysis.studies import (
 )
 from slip_sim.analysis.thesis_figures import RECIPES, ReproduceError, resolve
 from slip_sim.analysis.thesis_figures import reproduce as run_figure_recipes
+from slip_sim.cli import basin_volume as basin_volume_command
 from slip_sim.cli.common import EXIT_FAILED, EXIT_USAGE, OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.closed_loop import registry
 from slip_sim.config import MODELS, ConfigError, config_dir, default_output, load_config, parse_assignments
@@ -223,6 +225,8 @@ def build_parser() -> argparse.ArgumentParser:
     ba.add_argument("--chunk", type=int, metavar="N",
                     help="initial conditions per task (default 8 accurate, 256 fast); results do not depend on it")
     _study_arguments(ba, "basin")
+
+    basin_volume_command.add_parser(sub)
 
     pe = sub.add_parser(
         "perturb",
@@ -706,6 +710,7 @@ COMMANDS = {
     "sweep": run_sweep_command, "min-cot": run_sweep_command, "stability": run_sweep_command, "basin": run_basin,
     "perturb": run_perturb, "figures": run_figures, "reproduce": run_figures, "story": run_story,
     "sensed": run_sensed_command, "robustness": run_robustness,
+    "basin-volume": lambda args: basin_volume_command.run(args, PROG),
 }
 
 
