@@ -379,6 +379,29 @@ def measure(spec: VolumeSpec) -> VolumeResult:
     return result
 
 
+def volume_spec(path: Any, model: str, overrides: Mapping[str, object], center: Sequence[float], *,
+                samples: int, max_strides: int, engine: str = "rk8", seed: int = 0) -> VolumeSpec:
+    """The default box (:data:`HALF_WIDTHS`, Sobol, ``seed``) around ``center`` of the configuration file
+    ``path`` with ``overrides``; samples outside the domain counted (the tuner's trials never fail on it)."""
+    from pathlib import Path
+
+    from slip_sim.analysis.basin import default_radius
+    from slip_sim.analysis.engines import make_engine
+    from slip_sim.closed_loop import registry
+    from slip_sim.config import load_config
+
+    config = load_config(path, model=model, overrides=dict(overrides))
+    sim = registry.build(config)
+    names = tuple(sim.section_names)
+    widths = parse_half_widths(names, ())
+    return VolumeSpec(
+        model=model, config_text=Path(config.source).read_text(), sets=tuple(sorted(overrides.items())),
+        section_names=names, section_in_degrees=tuple(sim.section_in_degrees), center=tuple(map(float, center)),
+        half_widths=tuple(widths.get(n) for n in names), radius=default_radius(names), max_strides=max_strides,
+        sampler="sobol", seed=seed, engine=engine, engine_label=make_engine(sim, engine).label, outside="count",
+        samples=samples, config_name=str(config.source))
+
+
 # the study: a request in, a result (and its directory) out --------------------------------------------
 
 #: the configurations of ``basin-volume all``: the layered biped and the Trunk-SLIP feedback cases

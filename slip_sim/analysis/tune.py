@@ -11,7 +11,14 @@ Objectives (smaller is better; the reported value is in the objective's own sign
   sense (bisection to 0.01 m/s, up to ``max_drop``);
 - ``step-down``: minus the largest step down of the ground at the section's stance foot (m) it recovers
   from (bisection to 5 mm, up to ``max_step``), the robustness benchmark's step
-  (:mod:`slip_sim.analysis.robustness`).
+  (:mod:`slip_sim.analysis.robustness`);
+- ``basin-volume``: minus the share of the basin-volume box (:mod:`slip_sim.analysis.basin_volume`: its
+  default half-widths around the trial's fixed point, the layers' memory held) that returns to the
+  neighbourhood within ``volume_strides`` strides, on ``volume_samples`` seeded Sobol samples, the same
+  for every trial (common random numbers), on the RK8 scheme (its verdicts agree with the replica's on
+  >= 99.5 % of samples);
+- ``basin-volume+max-eig``: ``weight * max|eig| - (1 - weight) * share``, both in [0, 1] at a stable
+  orbit: local stability and basin size together.
 
 Strides and the fixed points of the trials run on the biped's fast replica (:mod:`slip_sim.fast`: the
 accurate engine's numbers to the last bit, ~50x faster; the shipped configurations' fixed points and
@@ -44,7 +51,8 @@ from slip_sim.analysis.survival import STEP_DOWN, PerturbationError, largest, pe
 from slip_sim.closed_loop import registry
 from slip_sim.config import ConfigError, load_config
 
-OBJECTIVES = ("max-eig", "recovery", "speed-drop", "step-down")
+OBJECTIVES = ("max-eig", "recovery", "speed-drop", "step-down", "basin-volume", "basin-volume+max-eig")
+VOLUME_OBJECTIVES = ("basin-volume", "basin-volume+max-eig")
 REBASED = {"trunk_regulator_gain_deg": "trunk_base_deg", "leg_regulator_gain_deg": "leg_base_deg"}
 PENALTY = 10.0
 
@@ -101,7 +109,8 @@ class Tuner:
 
     def __init__(self, path: str | Path, bounds: Sequence[Bound], objective: str,
                  perturbation: Mapping[str, float] | None = None, horizon: int = 40, max_drop: float = 2.0,
-                 progress: Callable[[str], None] | None = None, max_step: float = 0.45) -> None:
+                 progress: Callable[[str], None] | None = None, max_step: float = 0.45,
+                 volume_samples: int = 1024, volume_strides: int = 300, weight: float = 0.5) -> None:
         if objective not in OBJECTIVES:
             raise TuneError(f"objective {objective!r}: choose one of {', '.join(OBJECTIVES)}")
         self.path = Path(path)
@@ -127,6 +136,9 @@ class Tuner:
         if not 0.0 < max_step < leg:
             raise TuneError(f"--max-step {max_step:g}: must be in (0, the leg length {leg:g}) m")
         self.max_step = max_step
+        if volume_samples < 1 or volume_strides < 1 or not 0.0 <= weight <= 1.0:
+            raise TuneError("--volume-samples and --volume-strides must be >= 1, --weight in [0, 1]")
+        self.volume_samples, self.volume_strides, self.weight = volume_samples, volume_strides, weight
         self.progress = progress
         self.evaluations = 0
         self.history: list[tuple[dict[str, float], float]] = []
@@ -195,11 +207,23 @@ class Tuner:
             value = float(self._recovery(sim, fp, self.perturbation))
         elif self.objective == "speed-drop":
             value = -largest(sim, fp, "speed_mps", self.max_drop, 0.01, self.horizon, _engine(sim))
-        else:
+        elif self.objective == "step-down":
             value = -largest(sim, fp, STEP_DOWN, self.max_step, 0.005, self.horizon, _engine(sim))
+        else:
+            share = self.basin_share(keys, fp)
+            value = -share if self.objective == "basin-volume" else (
+                self.weight * fp.max_abs_eigenvalue - (1.0 - self.weight) * share)
         if value < PENALTY:
             self._guess = fp.section
         return self._record(Evaluation(keys, value, fp))
+
+    def basin_share(self, keys: Mapping[str, float], fp: FixedPoint) -> float:
+        """The share of the basin-volume box around ``fp`` that returns (the configuration with ``keys``)."""
+        from slip_sim.analysis.basin_volume import measure, volume_spec
+
+        spec = volume_spec(self.path, self.base.model, keys, fp.section, samples=self.volume_samples,
+                           max_strides=self.volume_strides)
+        return measure(spec).estimate.fraction
 
     def _record(self, evaluation: Evaluation) -> Evaluation:
         self.history.append((evaluation.values, evaluation.objective))

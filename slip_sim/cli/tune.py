@@ -6,6 +6,7 @@ Examples::
     slip-tune config/biped_transition.yaml --param trunk_regulator_gain_deg=0:3 \\
         --param leg_regulator_gain_deg=0:3 --objective recovery --perturb speed_mps=-0.2
     slip-tune config/biped_speed_regulator.yaml --param speed_integral_gain=0:0.5
+    slip-tune config/biped_speed_feedback.yaml --param flight_speed_gain=0:10 --objective basin-volume
 """
 
 from __future__ import annotations
@@ -42,7 +43,15 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--objective", choices=OBJECTIVES, default="max-eig",
                         help="max-eig (default): max |eigenvalue|; recovery: strides back into the ch. 4 "
                         "neighbourhood after --perturb; speed-drop: largest survivable speed drop (maximised); "
-                        "step-down: largest survivable step down of the ground (maximised; up to --max-step)")
+                        "step-down: largest survivable step down of the ground (maximised; up to --max-step); basin-volume: "
+                        "the share of the basin-volume box that returns (maximised, --volume-samples seeded Sobol "
+                        "samples, RK8); basin-volume+max-eig: --weight * max|eig| - (1 - --weight) * that share")
+    parser.add_argument("--volume-samples", type=int, default=1024, metavar="N",
+                        help="for the basin-volume objectives: samples per trial (default 1024)")
+    parser.add_argument("--volume-strides", type=int, default=300, metavar="N",
+                        help="for the basin-volume objectives: strides to return (default 300)")
+    parser.add_argument("--weight", type=float, default=0.5, metavar="W",
+                        help="for basin-volume+max-eig: the weight of max|eig| in [0, 1] (default 0.5)")
     parser.add_argument("--max-step", type=float, default=0.45, metavar="M",
                         help="for --objective step-down: the largest step tried, m (default 0.45, half the leg)")
     parser.add_argument("--perturb", action="append", default=[], metavar="NAME=DELTA",
@@ -68,7 +77,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         bounds = [parse_bound(text) for text in args.param]
         perturbation = {k: float(v) for k, v in parse_assignments(args.perturb, "--perturb").items()}  # type: ignore[arg-type]
         tuner = Tuner(args.config, bounds, args.objective, perturbation or None, args.horizon,
-                      progress=None if args.quiet else stderr_progress, max_step=args.max_step)
+                      progress=None if args.quiet else stderr_progress, max_step=args.max_step,
+                      volume_samples=args.volume_samples, volume_strides=args.volume_strides, weight=args.weight)
         result = tuner.run(seed=args.seed, maxiter=args.maxiter, popsize=args.popsize)
     except (TuneError, ConfigError, ValueError) as exc:
         fail(PROG, str(exc))
