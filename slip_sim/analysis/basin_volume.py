@@ -379,8 +379,8 @@ def measure(spec: VolumeSpec) -> VolumeResult:
     return result
 
 
-def volume_spec(path: Any, model: str, overrides: Mapping[str, object], center: Sequence[float], *,
-                samples: int, max_strides: int, engine: str = "rk8", seed: int = 0) -> VolumeSpec:
+def volume_spec(path: Any, model: str, overrides: Mapping[str, object],
+                center: Sequence[float] | NDArray[np.float64], *, samples: int, max_strides: int, engine: str = "rk8", seed: int = 0) -> VolumeSpec:
     """The default box (:data:`HALF_WIDTHS`, Sobol, ``seed``) around ``center`` of the configuration file
     ``path`` with ``overrides``; samples outside the domain counted (the tuner's trials never fail on it)."""
     from pathlib import Path
@@ -425,7 +425,7 @@ class VolumeRequest:
     chunk: int = 256
 
 
-def build_spec(request: VolumeRequest, prep: Any, center: Sequence[float]) -> VolumeSpec:
+def build_spec(request: VolumeRequest, prep: Any, center: Sequence[float] | NDArray[np.float64]) -> VolumeSpec:
     """The validated spec of a request around the fixed point ``center`` (internal units)."""
     from slip_sim.analysis.studies import neighbourhood
 
