@@ -380,7 +380,8 @@ def measure(spec: VolumeSpec) -> VolumeResult:
 
 
 def volume_spec(path: Any, model: str, overrides: Mapping[str, object],
-                center: Sequence[float] | NDArray[np.float64], *, samples: int, max_strides: int, engine: str = "rk8", seed: int = 0) -> VolumeSpec:
+                center: Sequence[float] | NDArray[np.float64], *, samples: int, max_strides: int,
+                engine: str = "rk8", seed: int = 0) -> VolumeSpec:
     """The default box (:data:`HALF_WIDTHS`, Sobol, ``seed``) around ``center`` of the configuration file
     ``path`` with ``overrides``; samples outside the domain counted (the tuner's trials never fail on it)."""
     from pathlib import Path

@@ -45,7 +45,8 @@ def build_parser() -> OneLineParser:
                         "neighbourhood after --perturb; speed-drop: largest survivable speed drop (maximised); "
                         "step-down: largest survivable step down of the ground (maximised; up to --max-step); "
                         "basin-volume: the share of the basin-volume box that returns (maximised, "
-                        "--volume-samples seeded Sobol samples, RK8); basin-volume+max-eig: --weight * max|eig| - (1 - --weight) * that share")
+                        "--volume-samples seeded Sobol samples, RK8); basin-volume+max-eig: "
+                        "--weight * max|eig| - (1 - --weight) * that share")
     parser.add_argument("--volume-samples", type=int, default=1024, metavar="N",
                         help="for the basin-volume objectives: samples per trial (default 1024)")
     parser.add_argument("--volume-strides", type=int, default=300, metavar="N",
