@@ -154,24 +154,12 @@ def area_of(spec: BasinSpec, mask: np.ndarray) -> tuple[float, float, float]:
 
 def run_basin(spec: BasinSpec, store: Any, *, workers: int | None = None, scheduler: str | None = None,
               progress: Any = None) -> BasinResult:
-    from slip_sim.analysis.parallel import drive, make_runner
+    from slip_sim.analysis.parallel import run_into_store
 
     reused = len(store.rows)
     tasks = chunks(spec, store.rows)
-    runner = make_runner(workers, scheduler, len(tasks))
-    computed = 0
-
-    def on_result(task: BasinTask, outcome: BasinOutcome) -> list[BasinTask]:
-        nonlocal computed
-        store.add(outcome.rows)
-        computed += len(outcome.rows)
-        if progress is not None:
-            progress.update(len(outcome.rows))
-        return []
-
-    description = runner.description
-    drive(runner, evaluate_chunk, tasks, on_result)
-    store.finish()
+    computed, description = run_into_store(evaluate_chunk, tasks, store, workers=workers, scheduler=scheduler,
+                                           parallel_tasks=len(tasks), progress=progress)
     mask, returned = assemble(spec, store.sorted_rows())
     area, fraction, cell = area_of(spec, mask)
     return BasinResult(mask, returned, area, fraction, cell, computed, reused, description)

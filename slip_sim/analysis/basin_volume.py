@@ -346,24 +346,12 @@ def assemble(spec: VolumeSpec, rows: Sequence[Mapping[str, str]]) -> VolumeResul
 def run_volume(spec: VolumeSpec, store: Any, *, workers: int | None = None, scheduler: str | None = None,
                progress: Any = None) -> VolumeResult:
     """Compute the missing samples (in parallel: local processes or Dask) into ``store`` and assemble."""
-    from slip_sim.analysis.parallel import drive, make_runner
+    from slip_sim.analysis.parallel import run_into_store
 
     reused = sum(1 for i in store.rows if i < spec.samples)
     tasks = chunks(spec, store.rows)
-    runner = make_runner(workers, scheduler, len(tasks))
-    computed = 0
-
-    def on_result(task: VolumeTask, outcome: VolumeChunk) -> list[VolumeTask]:
-        nonlocal computed
-        store.add(outcome.rows)
-        computed += len(outcome.rows)
-        if progress is not None:
-            progress.update(len(outcome.rows))
-        return []
-
-    description = runner.description
-    drive(runner, evaluate_chunk, tasks, on_result)
-    store.finish()
+    computed, description = run_into_store(evaluate_chunk, tasks, store, workers=workers, scheduler=scheduler,
+                                           parallel_tasks=len(tasks), progress=progress)
     result = assemble(spec, store.sorted_rows())
     result.computed, result.reused, result.runner = computed, reused, description
     return result

@@ -221,3 +221,25 @@ def drive(
         runner.abort()
         raise
     runner.close()
+
+
+def run_into_store(fn: Callable[[Task], Result], tasks: Iterable[Task], store: Any, *, workers: int | None,
+                   scheduler: str | None, parallel_tasks: int, progress: Any = None) -> tuple[int, str]:
+    """Run independent ``tasks`` (each result has ``rows``) on the runner for ``--workers`` /
+    ``--scheduler``, adding every result's rows to ``store`` as it arrives (and counting them on
+    ``progress``), then finish the store: (rows computed, where they ran)."""
+    runner = make_runner(workers, scheduler, parallel_tasks)
+    computed = 0
+
+    def on_result(task: Task, outcome: Any) -> list[Task]:
+        nonlocal computed
+        store.add(outcome.rows)
+        computed += len(outcome.rows)
+        if progress is not None:
+            progress.update(len(outcome.rows))
+        return []
+
+    description = runner.description
+    drive(runner, fn, tasks, on_result)
+    store.finish()
+    return computed, description
