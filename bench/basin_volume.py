@@ -90,15 +90,21 @@ def main() -> None:
         print(f"  {name:8s} {median:8.0f} samples/s (spread {min(values):.0f}-{max(values):.0f}), "
               f"{median / scipy_rate:6.0f}x scipy, returned {100 * shares[name]:.2f} %; 10^5 samples in "
               f"{TARGET_SAMPLES / median:.0f} s (target {TARGET_SECONDS:.0f} s)")
-    with tempfile.TemporaryDirectory(prefix="bench_volume_") as tmp:
-        request = bv.VolumeRequest(ModelRequest(model, path, engine="rk8"), samples=args.samples,
-                                   max_strides=args.max_strides)
-        start = time.perf_counter()
-        outcome = bv.run_volume_study(request, Path(tmp) / "study", workers=args.workers)
-        wall = time.perf_counter() - start
-    print(f"  study (run_volume_study, {args.workers} workers, rk8): {args.samples / wall:.0f} samples/s end to end "
-          f"({wall:.1f} s with start-up), 10^5 samples in {TARGET_SAMPLES / (args.samples / wall):.0f} s; "
-          f"{100 * outcome.result.estimate.fraction:.2f} % returned")
+    walls = {}
+    small = max(1, args.samples // 8)
+    for count in (small, args.samples):  # the difference is the marginal cost, without the pool's start-up
+        with tempfile.TemporaryDirectory(prefix="bench_volume_") as tmp:
+            request = bv.VolumeRequest(ModelRequest(model, path, engine="rk8"), samples=count,
+                                       max_strides=args.max_strides, chunk=max(1, min(256, count // 4)))
+            start = time.perf_counter()
+            outcome = bv.run_volume_study(request, Path(tmp) / "study", workers=args.workers)
+            walls[count] = time.perf_counter() - start
+    marginal = (args.samples - small) / max(1e-9, walls[args.samples] - walls[small])
+    startup = walls[small] - small / marginal
+    print(f"  study (run_volume_study, {args.workers} workers, rk8): {args.samples} samples in "
+          f"{walls[args.samples]:.1f} s, {small} in {walls[small]:.1f} s: {marginal:.0f} samples/s after a start-up "
+          f"of {startup:.1f} s; 10^5 samples in {startup + TARGET_SAMPLES / marginal:.0f} s "
+          f"(target {TARGET_SECONDS:.0f} s); {100 * outcome.result.estimate.fraction:.2f} % returned")
 
 
 if __name__ == "__main__":
