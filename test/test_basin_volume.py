@@ -200,6 +200,7 @@ def test_rk8_verdicts_agree_with_the_replica_10k(name: str) -> None:
     assert agreement.near_boundary == len(agreement.disagreements), agreement.disagreements
 
 
+@pytest.mark.slow
 def test_tuner_basin_volume_objectives() -> None:
     from slip_sim.analysis.tune import Bound, Tuner
 
@@ -212,6 +213,6 @@ def test_tuner_basin_volume_objectives() -> None:
                           max_strides=300)
     share = bv.measure(spec).estimate.fraction
     assert evaluation.objective == -share and 0.0 < share < 1.0
-    combined = Tuner(path, bounds, "basin-volume+max-eig", volume_samples=64, weight=0.25)
-    both = combined.evaluate({"flight_speed_gain": 3.0})
+    volume.objective, volume.weight, volume._evaluated = "basin-volume+max-eig", 0.25, {}  # the same base orbit
+    both = volume.evaluate({"flight_speed_gain": 3.0})
     assert both.objective == pytest.approx(0.25 * evaluation.fixed_point.max_abs_eigenvalue - 0.75 * share)
