@@ -9,7 +9,7 @@ compile the models' and laws' own scalar functions (right-hand sides, laws, even
 with the same phases and section definitions. Two schemes (``slip_sim.fast.kernels``):
 
 * replica (``fast_engine_for(sim, exact=True)``; the biped's default; its RK8 scheme is opt-in,
-  ``slip_sim.fast.engines.BipedEngine(sim, "rk8")``): the accurate engine's own
+  ``fast_engine_for(sim, scheme="rk8")``, ``--engine rk8`` in the studies): the accurate engine's own
   RK4 + Brent, compiled: the same numbers to the last bit, fixed points and eigenvalues included.
 * RK8 (actuated-SLIP and Trunk-SLIP default): stance on a fixed-step 8th-order scheme, exact
   ballistic flight with the accurate engine's event grid; ~10-20x faster than the replica. Fixed
