@@ -11,6 +11,7 @@ A configuration file has a ``model`` key and sections::
     estimator: {...}             # biped only, optional: the state estimator's settings
     interface: truth             # biped only: truth (default) | hardware (docs/hardware.md)
     terrain: {positions: [...], heights: [...], slope_deg: ...}   # optional: the ground of a run
+    mujoco: {...}                # biped only, optional: the MuJoCo plant's settings (docs/sim2sim.md)
 
 Angles are degrees in files (keys end in ``_deg``), radians in code. ``--set KEY=VALUE`` overrides a key
 in whichever section holds it (keys are unique across sections). Every problem raises
@@ -37,7 +38,7 @@ from slip_sim.shared.params import ParameterError, from_mapping, specs, unknown_
 
 MODELS = tuple(MODEL_SPECS)
 DEFAULT_CONFIG = {name: spec.default_config for name, spec in MODEL_SPECS.items()}
-SECTIONS = ("physical", "control", "guess", "integrator", "sensors", "estimator", "terrain")
+SECTIONS = ("physical", "control", "guess", "integrator", "sensors", "estimator", "terrain", "mujoco")
 #: the optional sections of a run from sensors (the registry's ``sensors`` / ``estimator`` dataclasses)
 SENSING_SECTIONS = ("sensors", "estimator")
 INTEGRATOR_KEYS = ("step", "control_mode", "control_period", "max_phase_time")
@@ -122,6 +123,9 @@ class ModelConfig:
     #: (one-leg models) or hip (the biped); flat when the file has no ``terrain`` section. Stride-map
     #: studies are on flat ground.
     terrain: Terrain = field(default_factory=Terrain)
+    #: the MuJoCo plant's settings (``slip_sim.plants.mujoco.params.MujocoParameters``; the defaults when the
+    #: file has no ``mujoco`` section), None for a model without a MuJoCo plant
+    mujoco: Any = None
 
 
 def _parse_value(text: str) -> object:
@@ -216,6 +220,10 @@ def load_config(
         owners.update({key: "control" for key in getattr(control_cls, "TEXT_KEYS", ())})
     owners.update({key: "integrator" for key in INTEGRATOR_KEYS})
     spec = MODEL_SPECS[file_model]
+    if spec.mujoco is not None:
+        owners.update({key: "mujoco" for key in [*specs(spec.mujoco), *spec.mujoco.TEXT_KEYS]})
+    elif sections["mujoco"]:
+        raise ConfigError(f"{where}: {file_model} has no 'mujoco' section (the MuJoCo plant is the biped's)")
     for sensing_section in SENSING_SECTIONS:
         cls = getattr(spec, sensing_section)
         if cls is not None:
@@ -256,12 +264,19 @@ def load_config(
                 interface == "hardware" or any(sections[s] for s in SENSING_SECTIONS)):
             sensing = [from_mapping(spec.sensors, sections["sensors"], f"{where} [sensors]"),
                        from_mapping(spec.estimator, sections["estimator"], f"{where} [estimator]")]
+        mujoco = None
+        if spec.mujoco is not None:
+            mujoco = spec.mujoco.from_section(sections["mujoco"], f"{where} [mujoco]")
+            try:
+                mujoco.substeps(integrator.control_period)
+            except ParameterError as exc:
+                raise ParameterError(f"{where} [mujoco]: {exc}") from None
     except ParameterError as exc:  # (each names the file and section)
         raise ConfigError(str(exc)) from None
     terrain = terrain_from_section(sections["terrain"] or None, where, spec.leg_length(physical))
     raw = {"model": file_model, "interface": interface, **{name: sections[name] for name in SECTIONS}}
     return ModelConfig(file_model, physical, control, guess, integrator, where, raw, sensing[0], sensing[1], interface,
-                       terrain)
+                       terrain, mujoco)
 
 
 def _integrator(section: Mapping[str, object], where: str) -> IntegratorSettings:

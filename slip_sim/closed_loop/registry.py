@@ -27,6 +27,7 @@ from slip_sim.models.biped import Biped, BipedParameters
 from slip_sim.models.common import StrideResult, Trajectory, Vector
 from slip_sim.models.hybrid import IntegratorSettings
 from slip_sim.models.trunk_slip import TrunkSlip, TrunkSlipParameters
+from slip_sim.plants.mujoco.params import MujocoParameters
 from slip_sim.runtime.sensors import BipedSensorParameters
 from slip_sim.shared.errors import ConfigError
 from slip_sim.shared.signals import BipedReferences
@@ -74,6 +75,8 @@ class ModelSpec:
     #: the ``sensors`` and ``estimator`` sections' dataclasses (the run from sensors), None: truth only
     sensors: type | None = None
     estimator: type | None = None
+    #: the ``mujoco`` section's dataclass (the model in MuJoCo, docs/sim2sim.md), None: no MuJoCo plant
+    mujoco: type | None = None
 
     @property
     def time_unit(self) -> str:
@@ -104,7 +107,7 @@ MODEL_SPECS: dict[str, ModelSpec] = {
             "biped", "biped", "biped.yaml", BipedParameters, BipedControlParameters,
             dimensionless=False, legs=2, has_trunk=True, leg_length=lambda physical: physical.leg_length,
             simulator=lambda physical, control, settings: Biped(physical, control.controller(), settings),
-            sensors=BipedSensorParameters, estimator=BipedEstimatorParameters,
+            sensors=BipedSensorParameters, estimator=BipedEstimatorParameters, mujoco=MujocoParameters,
         ),
     )
 }

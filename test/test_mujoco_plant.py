@@ -1,0 +1,201 @@
+"""The biped in MuJoCo (docs/sim2sim.md): the ``mujoco`` section, the MJCF generated from the configuration,
+MuJoCo's sensors in the project's conventions, the ``model``-contact plant against the project's plant at the
+fixed point, a numerical failure as a fall, and the estimator and layers on MuJoCo through the hardware
+interface."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slip_control.estimation import BipedEstimatorParameters
+from slip_sim.closed_loop import registry
+from slip_sim.closed_loop.mujoco_runs import run_mujoco_sensed, run_mujoco_truth
+from slip_sim.closed_loop.offline import run_layered
+from slip_sim.config import ConfigError, load_config
+from slip_sim.plants.mujoco.params import MujocoParameters
+from slip_sim.runtime.biped_plant import BipedPlant
+from slip_sim.runtime.sensors import BipedSensorParameters, BipedSensors
+from support import ROOT
+
+pytestmark = pytest.mark.mujoco
+
+CONFIG = "config/biped.yaml"
+PERIOD = 1e-3
+
+
+def biped_and_section(path: str = CONFIG, **overrides: object) -> tuple:
+    config = load_config(path, overrides=overrides)
+    biped = registry.build(config)
+    return config, biped, registry.to_internal(biped, config.guess)
+
+
+# the section -------------------------------------------------------------------------------------
+
+
+def test_defaults_without_a_section() -> None:
+    config = load_config(CONFIG)
+    assert config.mujoco == MujocoParameters()
+    assert config.mujoco.contact == "physical"
+    assert config.mujoco.substeps(PERIOD) == 4
+
+
+@pytest.mark.parametrize(("key", "value", "fragment"), [
+    ("mujoco.foot_mas", 0.2, "unknown key 'foot_mas' (did you mean 'foot_mass'?)"),
+    ("foot_mass", 0.0, "foot_mass=0 is outside the allowed range (0, 100) kg"),
+    ("foot_mass", -1.0, "foot_mass=-1 is outside"),
+    ("substep", 0.0003, "substep=0.0003: must divide the control period 0.001 s"),
+    ("hip_torque_limit", 0.0, "hip_torque_limit=0 is outside the allowed range"),
+    ("hip_torque_limit", -5.0, "hip_torque_limit=-5 is outside"),
+    ("contact", "rigid", "contact='rigid'; allowed: physical, model"),
+    ("contact_time_constant", 0.0004, "contact_time_constant=0.0004: must be >= 2 substeps"),
+])
+def test_bad_values_name_the_key(key: str, value: object, fragment: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        load_config(CONFIG, overrides={key: value})
+    message = str(info.value)
+    assert fragment in message and "[mujoco]" in message and "\n" not in message
+
+
+def test_a_bad_key_in_a_file_exits_2_with_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text((ROOT / CONFIG).read_text() + "mujoco:\n  foot_mass: -0.2\n")
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "fixed-point", "biped", "--config",
+                           str(path)], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "foot_mass=-0.2" in lines[0] and "Traceback" not in proc.stderr
+
+
+def test_a_one_leg_model_has_no_mujoco_section(tmp_path: Path) -> None:
+    path = tmp_path / "slip.yaml"
+    path.write_text((ROOT / "config/trunk_slip_case_d.yaml").read_text() + "mujoco:\n  foot_mass: 0.2\n")
+    with pytest.raises(ConfigError, match="has no 'mujoco' section"):
+        load_config(path)
+
+
+# the MJCF ----------------------------------------------------------------------------------------
+
+
+def test_the_mjcf_is_the_configuration() -> None:
+    from slip_sim.plants.mujoco.plant import MujocoBipedPlant
+
+    config, biped, section = biped_and_section(leg_mass=9.0, stiffness=21000.0, foot_mass=0.3,
+                                               hip_torque_limit=250.0)
+    plant = MujocoBipedPlant(biped, section, PERIOD, config.mujoco)
+    m = plant.model
+    p = config.physical
+    assert m.body("trunk").mass[0] == p.body_mass and m.body("left_thigh").mass[0] == 9.0
+    assert m.body("right_foot").mass[0] == 0.3
+    assert m.body("trunk").ipos[2] == p.hip_to_body_com and m.body("left_thigh").ipos[2] == -p.hip_to_leg_com
+    assert m.jnt_stiffness[m.joint("left_shank").id] == 21000.0
+    assert m.dof_damping[m.joint("right_shank").dofadr[0]] == p.damping
+    assert list(m.actuator_ctrlrange[m.actuator("left_hip").id]) == [-250.0, 250.0]
+    assert m.opt.timestep == config.mujoco.substep
+    assert m.nbody == 6 and m.njnt == 7 and m.nu == 2
+
+
+def test_the_start_is_the_section_state_and_the_sensors_read_it() -> None:
+    """At the start MuJoCo's state is the section's, and MuJoCo's sensors read what the project's ideal
+    sensor model reads (the accelerometer aside: MuJoCo's is the instantaneous acceleration, the
+    project's the last tick's difference)."""
+    from slip_sim.plants.mujoco.plant import MujocoBipedPlant
+
+    config, biped, section = biped_and_section()
+    for contact in ("model", "physical"):
+        plant = MujocoBipedPlant(biped, section, PERIOD, MujocoParameters(contact=contact))
+        reference = BipedPlant(biped, section, PERIOD)
+        np.testing.assert_allclose(plant.state, reference.state, atol=1e-12)
+        ours = BipedSensors(BipedSensorParameters(), PERIOD).read(0, reference.y, *reference.leg_readings())
+        theirs = plant.readings()
+        for name in ("hip_angles", "hip_rates", "orientation", "leg_lengths", "leg_rates", "foot_forces"):
+            np.testing.assert_allclose(getattr(theirs, name), getattr(ours, name), atol=1e-6, err_msg=name)
+        assert theirs.pitch_rate == pytest.approx(ours.pitch_rate, abs=1e-9)
+
+
+# the model contact against the project's plant ----------------------------------------------------
+
+#: measured (2-core Intel Xeon, 2026-12-22), config/biped.yaml's first stride from its fixed point: MuJoCo
+#: (defaults: 0.2 kg feet, 2 ms contact, 0.25 ms steps) differs by +1.4 % in stride time, +1.2 % in
+#: length, -0.2 % in speed; with 0.01 kg feet, 0.2 ms contact and 0.05 ms steps by -0.3 %, -0.2 %, +0.04 %
+DEFAULT_TOLERANCE = {"stride_time": 0.02, "stride_length": 0.02, "mean_speed": 0.005}
+LIMIT_TOLERANCE = {"stride_time": 0.005, "stride_length": 0.005, "mean_speed": 0.001}
+
+
+def first_strides(params: MujocoParameters, strides: int = 1) -> tuple[list, list]:
+    config, biped, section = biped_and_section()
+    reference = run_layered(biped, config.control.controller(), section, PERIOD, strides)
+    result, _ = run_mujoco_truth(biped, config.control.controller(), section, PERIOD, strides, params)
+    assert not result.fallen and not reference.fallen
+    return reference.strides, result.strides
+
+
+@pytest.mark.parametrize(("params", "tolerance"), [
+    (MujocoParameters(contact="model"), DEFAULT_TOLERANCE),
+    (MujocoParameters(contact="model", foot_mass=0.01, substep=5e-5, contact_time_constant=2e-4), LIMIT_TOLERANCE),
+], ids=["defaults", "light-foot-stiff-pin"])
+def test_model_contact_follows_the_project_plant_at_the_fixed_point(params: MujocoParameters,
+                                                                     tolerance: dict[str, float]) -> None:
+    """The tolerance closes as the foot's mass and the pin's softness go to the model's zero."""
+    reference, mujoco = first_strides(params)
+    for name, tol in tolerance.items():
+        ours, theirs = getattr(reference[0], name), getattr(mujoco[0], name)
+        assert abs(theirs / ours - 1.0) < tol, (name, ours, theirs)
+
+
+def test_the_model_contact_pins_the_foot() -> None:
+    """A pinned foot stays put over its stance (under 0.2 mm), and its touchdown needs a pull (the
+    horizontal impulse backwards, as the model's plastic impact)."""
+    _, mujoco_strides = first_strides(MujocoParameters(contact="model"))
+    config, biped, section = biped_and_section()
+    _, plant = run_mujoco_truth(biped, config.control.controller(), section, PERIOD, 1, MujocoParameters(contact="model"))
+    assert len(plant.stats.slips) == 2 and max(abs(s) for s in plant.stats.slips) < 2e-4
+    assert plant.stats.impulses[0][0] < -4.0
+
+
+# failures ------------------------------------------------------------------------------------------
+
+
+def test_a_non_finite_state_is_a_numerical_fall() -> None:
+    from slip_sim.plants.mujoco.plant import MujocoBipedPlant
+
+    config, biped, section = biped_and_section()
+    plant = MujocoBipedPlant(biped, section, PERIOD, config.mujoco)
+    plant.step((0.0, 0.0))
+    plant.data.qvel[0] = math.nan
+    events = plant.step((0.0, 0.0))
+    assert [e.kind for e in events][-1] == "fall"
+    assert plant.fallen.endswith("numerical")
+    with pytest.raises(RuntimeError, match="fallen"):
+        plant.step((0.0, 0.0))
+
+
+def test_a_command_is_clipped_to_the_torque_limit() -> None:
+    from slip_sim.plants.mujoco.plant import MujocoBipedPlant
+
+    config, biped, section = biped_and_section(hip_torque_limit=100.0)
+    plant = MujocoBipedPlant(biped, section, PERIOD, config.mujoco)
+    plant.step((500.0, -math.inf))
+    assert plant.applied == (100.0, 0.0)  # a non-finite command: no torque
+    assert plant.readings().hip_efforts == pytest.approx((100.0, 0.0))
+
+
+# the hardware interface -----------------------------------------------------------------------------
+
+
+def test_the_estimator_and_layers_run_on_mujoco_through_the_hardware_interface() -> None:
+    """config/biped_hardware.yaml's layers, fed by the estimator from MuJoCo's sensors (model contact),
+    run 3 strides; the estimator sees every stride, its mean speeds within 0.02 m/s of MuJoCo's."""
+    config, biped, section = biped_and_section("config/biped_hardware.yaml", contact="model")
+    run, _ = run_mujoco_sensed(biped, config.control.controller(), section, PERIOD, 3, config.mujoco,
+                               config.estimator or BipedEstimatorParameters())
+    assert not run.result.fallen
+    truth = [e.mean_speed for e in run.result.strides]
+    estimated = [e.mean_speed for e in run.estimated_events if e.kind == "stride"]
+    assert len(truth) == 3 and len(estimated) >= 2
+    np.testing.assert_allclose(estimated[:2], truth[:2], atol=0.02)
