@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from typing import Any
 
+from slip_sim.analysis.impact import DEFAULT_FRICTION, touchdown_impacts
 from slip_sim.analysis.return_map import FixedPoint
 from slip_sim.closed_loop import registry
 
 
-def fixed_point_report(config: Any, sim: Any, fp: FixedPoint) -> dict[str, Any]:
-    """The JSON-ready summary of a fixed point."""
+def fixed_point_report(config: Any, sim: Any, fp: FixedPoint, friction: float | None = None) -> dict[str, Any]:
+    """The JSON-ready summary of a fixed point; a biped's with its touchdowns' impulses and their
+    feasibility against ``friction`` (default: the configuration's ``mujoco`` friction)."""
     stride = fp.stride
     report: dict[str, Any] = {
         "model": config.model,
@@ -26,6 +28,11 @@ def fixed_point_report(config: Any, sim: Any, fp: FixedPoint) -> dict[str, Any]:
         "stride_length": stride.stride_length,
         "hip_work_per_stride": stride.hip_work,
     }
+    if friction is None:
+        friction = getattr(getattr(config, "mujoco", None), "friction", DEFAULT_FRICTION)
+    impacts = touchdown_impacts(stride.events, friction)
+    if impacts:
+        report["touchdown_impacts"] = [impact.report() for impact in impacts]
     if len(fp.section) == 2:
         report["contraction"] = fp.contraction
         report["singular_values"] = [float(s) for s in fp.singular_values]

@@ -34,6 +34,7 @@ from typing import Any
 from slip_sim.analysis import grid
 from slip_sim.analysis.engines import ENGINES, EngineError
 from slip_sim.analysis.parallel import ParallelError, SchedulerError, check_arguments
+from slip_sim.analysis.impact import ImpactFeasibility
 from slip_sim.analysis.reports import fixed_point_report
 from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
 from slip_sim.analysis.robustness import CONFIGS as ROBUSTNESS_CONFIGS
@@ -123,7 +124,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="find a periodic orbit by Newton's method and report its eigenvalues, CoT and speed",
         description="Find the fixed point of the stride-to-stride (Poincare) map by Newton's method with a "
         "line search, then its central-difference Jacobian, eigenvalues, contraction constant (eq 3.4, "
-        "2-D models), mechanical cost of transport, mean speed, stride time and length. "
+        "2-D models), mechanical cost of transport, mean speed, stride time and length; for the biped each "
+        "touchdown's impulse on the foot and whether a one-sided ground with the configuration's friction "
+        "(mujoco: friction, --set friction=MU) can deliver it (docs/conventions.md). "
         "Angles are in degrees at this interface except actuated-SLIP's velocity_angle_rad.",
         epilog="Examples: slip-analyze fixed-point actuated-slip --set relative_stiffness=12 ; "
         "slip-analyze fixed-point trunk-slip --config config/trunk_slip_case_c.yaml --json",
@@ -353,6 +356,10 @@ def print_table(report: dict[str, Any]) -> None:
     print(f"  cost of transport            {report['cost_of_transport']:.5f}")
     print(f"  mean speed                   {report['mean_speed']:.5f}")
     print(f"  stride time / length         {report['stride_time']:.5f} / {report['stride_length']:.5f}")
+    for impact in report.get("touchdown_impacts", []):
+        feasibility = ImpactFeasibility(impact["leg"], impact["impulse_x"], impact["impulse_y"], impact["friction"])
+        print(f"  {impact['leg'] + ' touchdown impulse':28s} ({impact['impulse_x']:+.3f}, {impact['impulse_y']:+.3f})"
+              f" N s: {feasibility.verdict()}")
 
 
 def run_fixed_point(args: argparse.Namespace) -> int:

@@ -343,6 +343,22 @@ def impact(state: Vector, leg: str, p: Constants, foot_x: float | None = None, f
     return np.array(y[:5] + impact_rates(y, LEG_INDEX[leg], foot_x, foot_y, p))
 
 
+def touchdown_impulse(pre: Vector, post: Vector, leg: str, p: Constants, foot_x: float,
+                      foot_y: float = 0.0) -> tuple[float, float]:
+    """The ground's impulse on the foot of ``leg`` at (foot_x, foot_y) in the plastic touchdown from the
+    state ``pre`` to ``post`` (x, y; N s, + forward, + up): ``M (q_dot+ - q_dot-) = J^T lambda`` gives the
+    constraint's impulse ``lambda``, which acts on the foot along ``(sin phi, -cos phi)``, across the leg (the
+    massless spring leaves the axial direction free). On flat ground its y is the normal impulse: negative,
+    the ground would have to pull the foot (docs/conventions.md, the impact's feasibility)."""
+    q = as_state(pre[:10])
+    index = LEG_INDEX[leg]
+    jac = contact_jacobian(q, index, foot_x, foot_y)
+    generalized = mass_matrix(q, p) @ (np.asarray(post[5:10], dtype=float) - np.asarray(pre[5:10], dtype=float))
+    lam = float(jac @ generalized) / float(jac @ jac)
+    phi = float(q[index])
+    return lam * math.sin(phi), -lam * math.cos(phi)
+
+
 # conserved quantities of the impact (5.18-5.21 as corrected in docs/conventions.md) --------------------
 
 
@@ -588,8 +604,10 @@ class Biped:
                 return fail(TRIP_REASON, t, y)
             foot_x = foot_position(as_state(y), LEG_INDEX[swing], l0)
             foot_y = ground_height(foot_x, ground)
+            pre = y
             y = np.concatenate([impact(y, swing, self._p, foot_x, foot_y), y[10:]])
-            events.append(GaitEvent("touchdown", t, y[:10].copy(), swing))
+            events.append(GaitEvent("touchdown", t, y[:10].copy(), swing,
+                                    impulse=touchdown_impulse(pre, y, swing, self._p, foot_x, foot_y)))
             leg = swing
             if leg == "right":
                 ctrl.on_touchdown(leg, float(y[5]))

@@ -25,6 +25,8 @@ class GaitEvent:
     state: Vector
     leg: str = ""  # "left"/"right" for the biped, "" otherwise
     reason: str = ""  # why a fall happened
+    #: a biped's touchdown: the ground's impulse on the foot (x, y; N s) in the plastic impact, None otherwise
+    impulse: tuple[float, float] | None = None
 
 
 @dataclass

@@ -23,7 +23,7 @@ import numpy as np
 # real-time mode does not stall ~0.3 s at its first touchdown (the one-leg plant imports this module).
 import scipy.optimize  # noqa: F401
 
-from slip_sim.models.biped import LEG_INDEX, OTHER, Biped, observe, touchdown_height
+from slip_sim.models.biped import LEG_INDEX, OTHER, Biped, observe, touchdown_height, touchdown_impulse
 from slip_sim.models.common import Vector, as_state
 from slip_sim.models.hybrid import ControlMode, ControlSignal, integrate_phase
 from slip_sim.models.terrain import TRIP_REASON, Terrain, tripped
@@ -48,6 +48,9 @@ class PlantEvent:
     perturbation: tuple[float, float, float] = (0.0, 0.0, 0.0)
     #: "stride": the step (m, + up) put into the ground at this section's foot, 0 if none
     ground_step: float = 0.0
+    #: "touchdown" and "stride": the ground's impulse on the landing foot (x, y; N s) in the plastic impact
+    #: (``slip_sim.models.biped.touchdown_impulse``; y < 0: the ground would have to pull)
+    impulse: tuple[float, float] = (0.0, 0.0)
 
     @property
     def mean_speed(self) -> float:
@@ -182,7 +185,9 @@ class BipedPlant:
                 if tripped(touchdown_height(as_state(self.y), LEG_INDEX[leg], l0, self._ground), self._ground):
                     events.append(self._fall(TRIP_REASON))
                     break
+                pre = self.y
                 self.y = np.concatenate([self.biped.impact(self.y, leg, self.foot_x, self.foot_y), self.y[10:]])
+                impulse = touchdown_impulse(pre, self.y, leg, self.biped.params.constants(), self.foot_x, self.foot_y)
                 self.stance_leg = leg
                 self.phase_start = self.t
                 if leg == "left":
@@ -191,8 +196,8 @@ class BipedPlant:
                         applied = self.pending_perturbation
                         self._apply_perturbation(*applied)
                         self.pending_perturbation = None
-                    events.append(self._stride_done(applied))
-                events.append(PlantEvent("touchdown", self.t, self.state, leg, self.stride_index))
+                    events.append(self._stride_done(applied, impulse))
+                events.append(PlantEvent("touchdown", self.t, self.state, leg, self.stride_index, impulse=impulse))
             else:
                 events.append(self._fall(res.event))
                 break
@@ -200,13 +205,14 @@ class BipedPlant:
         self.t = t_stop if not self.fallen else self.t
         return events
 
-    def _stride_done(self, perturbation: tuple[float, float, float, float]) -> PlantEvent:
+    def _stride_done(self, perturbation: tuple[float, float, float, float],
+                     impulse: tuple[float, float] = (0.0, 0.0)) -> PlantEvent:
         t0, x0, w0 = self.stride_start
         section = self.biped.section_of(self.y)
         event = PlantEvent(
             "stride", self.t, self.state, "left", self.stride_index, section=section,
             stride_time=self.t - t0, stride_length=float(self.y[0]) - x0, hip_work=float(self.y[10]) - w0,
-            perturbation=perturbation[:3], ground_step=perturbation[3],
+            perturbation=perturbation[:3], ground_step=perturbation[3], impulse=impulse,
         )
         self.stride_index += 1
         self.stride_start = (self.t, float(self.y[0]), float(self.y[10]))
