@@ -45,6 +45,7 @@ setup(
             "slip-live-view = slip_sim.nodes.live_view:main",
             "slip-bag = slip_sim.cli.bag:main",
             "slip-sim = slip_sim.nodes.simulator:main",
+            "slip-mujoco-plant = slip_sim.nodes.mujoco_plant:main",
             "slip-real-time = slip_control.nodes.real_time:main",
             "slip-estimator = slip_control.nodes.estimator:main",
             "slip-controller-manager = slip_control.nodes.controller_manager:main",

@@ -34,7 +34,7 @@ from slip_sim.ros.supervision import POLICIES, ExitPolicy
 
 #: the options that describe the perturbation(s): one given means the user asked for them
 #: what ``--plant`` starts as the robot: slip-sim, or nothing (a plant of the user's)
-PLANTS = ("sim", "external")
+PLANTS = ("sim", "external", "mujoco")
 PERTURBATION_OPTIONS = ("perturb_at", "perturb_speed", "perturb_trunk_deg", "perturb_trunk_rate_deg", "perturb_ground",
                         "perturb_count", "perturb_every")
 
@@ -102,7 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--plant", choices=PLANTS, default="sim",
                         help="sim: slip-sim is the robot (default); external: start the control side only (controller "
                         "manager, estimator, layers, recorder) for a plant of your own that publishes the hardware "
-                        "topics of docs/hardware.md (a configuration with interface: hardware)")
+                        "topics of docs/hardware.md (a configuration with interface: hardware); mujoco: "
+                        "slip-mujoco-plant is the robot, the biped in MuJoCo (docs/sim2sim.md; interface: hardware)")
     parser.add_argument("--plant-timeout", type=float, default=60.0, metavar="S",
                         help="--plant external: wall s to wait for the plant's topics, and for each stride "
                         "(default 60)")
@@ -180,10 +181,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(PROG, "--monitor-json: needs --monitor")
     if args.compose and config.interface == "hardware":
         fail(PROG, "--compose: interface: hardware runs the state estimator in its own loop; run it without --compose")
+    if args.plant != "sim" and config.interface != "hardware":
+        fail(PROG, f"--plant {args.plant}: {path.name} has interface: {config.interface}; that plant speaks "
+             "the hardware topics of docs/hardware.md (use interface: hardware, e.g. config/biped_hardware.yaml)")
     if args.plant == "external":
-        if config.interface != "hardware":
-            fail(PROG, f"--plant external: {path.name} has interface: {config.interface}; an external plant speaks "
-                 "the hardware topics of docs/hardware.md (use interface: hardware, e.g. config/biped_hardware.yaml)")
         if not (math.isfinite(args.plant_timeout) and args.plant_timeout > 0):
             fail(PROG, f"--plant-timeout {args.plant_timeout:g}: must be a finite number of seconds > 0")
         if given_options(parser, argv, PERTURBATION_OPTIONS) or args.on_fall == "reset":

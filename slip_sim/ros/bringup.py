@@ -571,7 +571,7 @@ class Bringup:
             while summary.stability_strides < len(summary.rows) and time.monotonic() < wait:
                 rclpy.spin_once(node, timeout_sec=0.05)
         except (KeyboardInterrupt, RunEndedError):  # stop the robot first, so the recorder drains a quiet system
-            if args.plant == "sim":
+            if args.plant != "external":
                 ros_client.pause_quietly(node)
             raise
         finally:

@@ -67,12 +67,15 @@ def client_environment(domain_id: int | None, network: bool = False) -> int | No
 
 NODE_MODULES = {
     "simulator": "slip_sim.nodes.simulator",
+    "mujoco_plant": "slip_sim.nodes.mujoco_plant",
     "real_time": "slip_control.nodes.real_time",
     "event": "slip_control.nodes.event_layer",
     "stride": "slip_control.nodes.stride_layer",
     "estimator": "slip_control.nodes.estimator",
     "controller_manager": "slip_control.nodes.controller_manager",
 }
+#: the plants bring-up starts (as its process ``simulator``) by ``--plant``; ``external``: none
+PLANT_NODES = {"sim": "simulator", "mujoco": "mujoco_plant"}
 #: the parameters the simulator's settings give the controller manager (``interface: hardware``)
 MANAGER_PARAMETERS = ("control_period", "mode", "watchdog_timeout", "lockstep_timeout", "safe_hip_damping",
                       "switch_schedule")
@@ -118,7 +121,8 @@ def start_system(
     (``slip-controller-manager``, process ``controller_manager``) gets the control settings
     (:data:`MANAGER_PARAMETERS`) and serves the switch service, and all roles include the estimator (given
     the simulator's ``control_period`` and ``mode``). ``plant="external"``: no simulator (a plant of the
-    user's publishes the hardware topics)."""
+    user's publishes the hardware topics); ``plant="mujoco"``: ``slip-mujoco-plant`` in the simulator's
+    place (docs/sim2sim.md)."""
     from slip_control.runtime.switching import DEFAULT_LAYER_NODES, ESTIMATOR_ROLE, ROLES
     from slip_sim.config import load_config
 
@@ -133,8 +137,8 @@ def start_system(
         parameters.pop("switch_schedule", None)  # made by the controller manager
         group.start("controller_manager", node_command(NODE_MODULES["controller_manager"], parameters=manager,
                                                        params_file=params_file))
-    if plant == "sim":
-        group.start("simulator", node_command(NODE_MODULES["simulator"], parameters=parameters,
+    if plant in PLANT_NODES:
+        group.start("simulator", node_command(NODE_MODULES[PLANT_NODES[plant]], parameters=parameters,
                                               params_file=params_file))
     for role in roles if roles is not None else (*ROLES, *((ESTIMATOR_ROLE,) if hardware else ())):
         group.start(role, node_command(NODE_MODULES[role], name=DEFAULT_LAYER_NODES[role], params_file=params_file,

@@ -32,6 +32,7 @@ import numpy as np
 
 from slip_sim.models.biped import Biped, observe, section_values
 from slip_sim.models.common import Vector, as_state
+from slip_sim.models.terrain import Terrain
 from slip_sim.plants.mujoco.mjcf import SIDES, biped_mjcf
 from slip_sim.plants.mujoco.params import MujocoParameters
 from slip_sim.runtime.biped_plant import PlantEvent
@@ -92,6 +93,8 @@ class MujocoBipedPlant:
         self._pin = {side: m.equality(f"{side}_pin").id for side in SIDES} if self.pinned_contact else {}
         self._dt = float(m.opt.timestep)
         self._arm_time = PIN_ARM_TIME_CONSTANTS * params.contact_time_constant
+        #: the ground (flat, height 0 at the feet's centres), for the markers
+        self.terrain = Terrain()
         self._sensor = {m.sensor(i).name: (int(m.sensor_adr[i]), int(m.sensor_dim[i])) for i in range(m.nsensor)}
         self.reset(section)
 
@@ -206,9 +209,14 @@ class MujocoBipedPlant:
         """At the next left touchdown add ``d_speed`` to the hip's forward speed, ``d_trunk_angle`` (rad)
         and ``d_trunk_rate`` (rad/s) to the trunk's (the thighs keep their angles and rates from the
         ground). A ground step is not modelled here (ValueError)."""
+        self.pending_perturbation = self.checked_perturbation(d_speed, d_trunk_angle, d_trunk_rate, d_ground)[:3]
+
+    def checked_perturbation(self, d_speed: float, d_trunk_angle: float, d_trunk_rate: float,
+                             d_ground: float) -> tuple[float, float, float, float]:
+        """The arguments of :meth:`perturb` as it stores them; ValueError for a ground step."""
         if d_ground:
             raise ValueError("d_ground: the MuJoCo plant's ground is flat (a step is not modelled)")
-        self.pending_perturbation = (d_speed, d_trunk_angle, d_trunk_rate)
+        return (d_speed, d_trunk_angle, d_trunk_rate, 0.0)
 
     def _apply_perturbation(self, d_speed: float, d_trunk_angle: float, d_trunk_rate: float) -> None:
         d, q, v = self.data, self._qpos, self._dof
