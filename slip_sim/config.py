@@ -221,7 +221,7 @@ def load_config(
     owners.update({key: "integrator" for key in INTEGRATOR_KEYS})
     spec = MODEL_SPECS[file_model]
     if spec.mujoco is not None:
-        owners.update({key: "mujoco" for key in [*specs(spec.mujoco), *spec.mujoco.TEXT_KEYS]})
+        owners.update({key: "mujoco" for key in [*specs(spec.mujoco), *getattr(spec.mujoco, "TEXT_KEYS", ())]})
     elif sections["mujoco"]:
         raise ConfigError(f"{where}: {file_model} has no 'mujoco' section (the MuJoCo plant is the biped's)")
     for sensing_section in SENSING_SECTIONS:

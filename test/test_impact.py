@@ -16,6 +16,7 @@ from slip_sim.closed_loop import registry
 from slip_sim.closed_loop.offline import run_layered
 from slip_sim.config import load_config
 from slip_sim.models.biped import LEG_INDEX, contact_jacobian, impact, mass_matrix, touchdown_impulse
+
 from support import ROOT
 
 
@@ -56,7 +57,7 @@ def test_the_fixed_point_touchdown_needs_a_pull() -> None:
 
 
 def test_the_plants_touchdowns_carry_the_stride_maps_impulse() -> None:
-    config, biped, section, stride = fixed_point_stride()
+    config, biped, section, _ = fixed_point_stride()
     run = run_layered(biped, config.control.controller(), section, 1e-3, 1)
     touchdowns = [e for e in run.events if e.kind == "touchdown"]
     stride_event = run.strides[0]

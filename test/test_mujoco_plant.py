@@ -21,6 +21,7 @@ from slip_sim.config import ConfigError, load_config
 from slip_sim.plants.mujoco.params import MujocoParameters
 from slip_sim.runtime.biped_plant import BipedPlant
 from slip_sim.runtime.sensors import BipedSensorParameters, BipedSensors
+
 from support import ROOT
 
 pytestmark = pytest.mark.mujoco
@@ -106,7 +107,7 @@ def test_the_start_is_the_section_state_and_the_sensors_read_it() -> None:
     project's the last tick's difference)."""
     from slip_sim.plants.mujoco.plant import MujocoBipedPlant
 
-    config, biped, section = biped_and_section()
+    _, biped, section = biped_and_section()
     for contact in ("model", "physical"):
         plant = MujocoBipedPlant(biped, section, PERIOD, MujocoParameters(contact=contact))
         reference = BipedPlant(biped, section, PERIOD)
@@ -151,9 +152,8 @@ def test_model_contact_follows_the_project_plant_at_the_fixed_point(params: Mujo
 def test_the_model_contact_pins_the_foot() -> None:
     """A pinned foot stays put over its stance (under 0.2 mm), and its touchdown needs a pull (the
     horizontal impulse backwards, as the model's plastic impact)."""
-    _, mujoco_strides = first_strides(MujocoParameters(contact="model"))
-    config, biped, section = biped_and_section()
-    _, plant = run_mujoco_truth(biped, config.control.controller(), section, PERIOD, 1, MujocoParameters(contact="model"))
+    config, biped, section = biped_and_section(contact="model")
+    _, plant = run_mujoco_truth(biped, config.control.controller(), section, PERIOD, 1, config.mujoco)
     assert len(plant.stats.slips) == 2 and max(abs(s) for s in plant.stats.slips) < 2e-4
     assert plant.stats.impulses[0][0] < -4.0
 

@@ -17,6 +17,7 @@ from slip_sim.bags.reader import bag_info
 from slip_sim.closed_loop import registry
 from slip_sim.closed_loop.mujoco_runs import run_mujoco_sensed
 from slip_sim.config import load_config
+
 from support import ROOT, domain
 
 pytestmark = [pytest.mark.ros, pytest.mark.mujoco]

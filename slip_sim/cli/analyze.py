@@ -33,8 +33,8 @@ from typing import Any
 
 from slip_sim.analysis import grid
 from slip_sim.analysis.engines import ENGINES, EngineError
-from slip_sim.analysis.parallel import ParallelError, SchedulerError, check_arguments
 from slip_sim.analysis.impact import ImpactFeasibility
+from slip_sim.analysis.parallel import ParallelError, SchedulerError, check_arguments
 from slip_sim.analysis.reports import fixed_point_report
 from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
 from slip_sim.analysis.robustness import CONFIGS as ROBUSTNESS_CONFIGS

@@ -76,7 +76,7 @@ class ModelSpec:
     sensors: type | None = None
     estimator: type | None = None
     #: the ``mujoco`` section's dataclass (the model in MuJoCo, docs/sim2sim.md), None: no MuJoCo plant
-    mujoco: type | None = None
+    mujoco: Any = None
 
     @property
     def time_unit(self) -> str:

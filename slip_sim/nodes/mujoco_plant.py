@@ -49,7 +49,7 @@ class MujocoPlantNode(SimulatorNode):
     def _start_plant(self) -> None:
         super()._start_plant()
         try:
-            self.plant = MujocoBipedPlant(self.biped, self.initial_section, self.period, self.config.mujoco)  # type: ignore[assignment]
+            self.plant = MujocoBipedPlant(self.biped, self.initial_section, self.period, self.config.mujoco)
         except ParameterError as exc:  # the substep does not divide this control_period
             raise ConfigError(f"{self.config.source} [mujoco]: {exc}") from None
         self.sensors = MujocoSensors(self.plant)  # type: ignore[assignment]

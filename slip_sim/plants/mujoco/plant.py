@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import mujoco
+import mujoco  # type: ignore[import-untyped]
 import numpy as np
 
 from slip_sim.models.biped import Biped, observe, section_values
@@ -139,7 +139,7 @@ class MujocoBipedPlant:
             self._set_contact("left", True)
             self._set_contact("right", False)
         mujoco.mj_forward(m, d)
-        self.last_section = section_values(as_state(self.state))
+        self.last_section: Vector = np.array(section_values(as_state(self.state)))
 
     @property
     def time(self) -> float:

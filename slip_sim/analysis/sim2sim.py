@@ -1,0 +1,150 @@
+"""Sim-to-sim (docs/sim2sim.md): the unchanged estimator and layers of a biped configuration on the
+project's plant and on MuJoCo (``model`` and ``physical`` contact), all from ideal sensors, through the
+hardware interface; per run whether it survives, the gait over its last strides, the peak hip torque and
+the foot's slip per stance."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from slip_control.estimation import BipedEstimatorParameters
+from slip_sim.closed_loop import registry
+from slip_sim.closed_loop.mujoco_runs import run_mujoco_sensed
+from slip_sim.closed_loop.offline import SensedRun, run_sensed
+from slip_sim.config import load_config
+from slip_sim.plants.mujoco.params import CONTACT_MODES
+from slip_sim.runtime.sensors import BipedSensorParameters
+
+#: the five layered configurations of the issue: real-time layer only, + speed feedback, + transition
+#: regulator, + speed regulator, and the hardware configuration
+CONFIGS = ("biped.yaml", "biped_speed_feedback.yaml", "biped_transition.yaml", "biped_speed_regulator.yaml",
+           "biped_hardware.yaml")
+PROJECT = "project"
+#: the plants compared: the project's tick plant, then MuJoCo in each contact mode
+PLANTS = (PROJECT, *(f"mujoco {mode}" for mode in CONTACT_MODES[::-1]))
+#: the strides the gait statistics are taken over (the last of a run)
+LAST = 20
+#: the estimator of a configuration without an ``estimator`` section: a real force sensor needs contact
+#: thresholds (MuJoCo's foot reads a few N off the ground: its mass against the shank's stop), those of
+#: config/biped_hardware.yaml; the default 0 N reads the project's plant's exact 0 in the air only
+ESTIMATOR = BipedEstimatorParameters(contact_on=50.0, contact_off=20.0)
+
+
+@dataclass(frozen=True)
+class Sim2SimRow:
+    """One configuration on one plant: ``strides`` completed (of the run's ``target``), the fall's reason
+    ('' if none), and over the last :data:`LAST` strides (or all, if fewer) the mean speed and its spread
+    (std), stride time and length, the cost of transport; the peak hip torque commanded; the foot's mean
+    and largest |slip| per stance (m; the project's plant pins it: 0) and the stance foot's contact breaks."""
+
+    config: str
+    plant: str
+    target: int
+    strides: int
+    fall: str
+    mean_speed: float
+    speed_spread: float
+    stride_time: float
+    stride_length: float
+    cost_of_transport: float
+    peak_hip_torque: float
+    mean_slip: float
+    max_slip: float
+    contact_breaks: int
+    wall: float = 0.0  # s this run took
+
+    @property
+    def survived(self) -> bool:
+        return not self.fall and self.strides >= self.target
+
+
+@dataclass
+class Sim2SimTable:
+    rows: list[Sim2SimRow] = field(default_factory=list)
+    wall: float = 0.0
+
+
+def _summary(config_name: str, plant: str, target: int, run: SensedRun, weight: float, peak: float,
+             slips: Sequence[float], breaks: int, wall: float) -> Sim2SimRow:
+    strides = run.result.strides
+    last = strides[-LAST:]
+    speeds = np.array([e.mean_speed for e in last]) if last else np.array([math.nan])
+    length = float(np.mean([e.stride_length for e in last])) if last else math.nan
+    work = float(np.mean([e.hip_work for e in last])) if last else math.nan
+    slip = np.abs(np.asarray(slips, dtype=float)) if len(slips) else np.zeros(1)
+    return Sim2SimRow(
+        config_name, plant, target, len(strides), run.result.fallen, float(np.mean(speeds)), float(np.std(speeds)),
+        float(np.mean([e.stride_time for e in last])) if last else math.nan, length,
+        work / (weight * length) if last else math.nan, peak, float(np.mean(slip)), float(np.max(slip)), breaks, wall)
+
+
+def run_one(config_name: str, plant: str, strides: int, overrides: dict[str, object] | None = None) -> Sim2SimRow:
+    """One configuration (a shipped file name or a path) on one of :data:`PLANTS` for ``strides`` strides,
+    from ideal sensors (the project's sensor models with no noise, bias or latency; MuJoCo's sensors)."""
+    if plant not in PLANTS:
+        raise ValueError(f"plant {plant!r}; allowed: {', '.join(PLANTS)}")
+    config = load_config(config_name, overrides=overrides)
+    biped = registry.build(config)
+    section = registry.to_internal(biped, config.guess)
+    controller = config.control.controller()
+    estimator = config.estimator or ESTIMATOR
+    period = config.integrator.control_period
+    peak = [0.0]
+    torques = controller.torques
+
+    def recorded(obs: Any) -> tuple[float, float]:
+        u = torques(obs)
+        peak[0] = max(peak[0], abs(u[0]), abs(u[1]))
+        return u
+
+    controller.torques = recorded  # type: ignore[method-assign]
+    started = time.perf_counter()
+    if plant == PROJECT:
+        run = run_sensed(biped, controller, section, period, strides, BipedSensorParameters(), estimator)
+        slips: Sequence[float] = []
+        breaks = 0
+    else:
+        params = replace(config.mujoco, contact=plant.split()[1])
+        run, mujoco_plant = run_mujoco_sensed(biped, controller, section, period, strides, params, estimator)
+        slips, breaks = mujoco_plant.stats.slips, mujoco_plant.stats.contact_breaks
+    return _summary(config_name, plant, strides, run, biped.weight, peak[0], slips, breaks,
+                    time.perf_counter() - started)
+
+
+def sim2sim_table(configs: Sequence[str] = CONFIGS, plants: Sequence[str] = PLANTS, strides: int = 100,
+                  overrides: dict[str, object] | None = None,
+                  progress: Callable[[Sim2SimRow], None] | None = None) -> Sim2SimTable:
+    """Every configuration on every plant (:func:`run_one`); ``progress`` sees each row as it is done."""
+    table = Sim2SimTable()
+    started = time.perf_counter()
+    for config_name in configs:
+        for plant in plants:
+            row = run_one(config_name, plant, strides, overrides)
+            table.rows.append(row)
+            if progress is not None:
+                progress(row)
+    table.wall = time.perf_counter() - started
+    return table
+
+
+COLUMNS = ("config", "plant", "survives", "mean speed (spread) m/s", "stride time s", "stride length m", "CoT",
+           "peak hip torque N m", "foot slip per stance mm (max)", "contact breaks")
+
+
+def markdown_rows(table: Sim2SimTable) -> list[str]:
+    """The table in Markdown (docs/sim2sim.md's layout)."""
+    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + " --- |" * len(COLUMNS)]
+    for r in table.rows:
+        survives = f"{r.strides} strides" if r.survived else f"falls in stride {r.strides}: {r.fall}"
+        gait = (f"{r.mean_speed:.3f} ({r.speed_spread:.3f})", f"{r.stride_time:.4f}", f"{r.stride_length:.4f}",
+                f"{r.cost_of_transport:.4f}") if r.strides else ("-", "-", "-", "-")
+        lines.append("| " + " | ".join([r.config, r.plant, survives, *gait, f"{r.peak_hip_torque:.0f}",
+                                        f"{1e3 * r.mean_slip:.2f} ({1e3 * r.max_slip:.2f})",
+                                        str(r.contact_breaks)]) + " |")
+    return lines
