@@ -121,7 +121,7 @@ def test_the_start_is_the_section_state_and_the_sensors_read_it() -> None:
 
 # the model contact against the project's plant ----------------------------------------------------
 
-#: measured (2-core Intel Xeon, 2026-12-22), config/biped.yaml's first stride from its fixed point: MuJoCo
+#: measured (2-core AMD EPYC VM, 2026-12-22), config/biped.yaml's first stride from its fixed point: MuJoCo
 #: (defaults: 0.2 kg feet, 2 ms contact, 0.25 ms steps) differs by +1.4 % in stride time, +1.2 % in
 #: length, -0.2 % in speed; with 0.01 kg feet, 0.2 ms contact and 0.05 ms steps by -0.3 %, -0.2 %, +0.04 %
 DEFAULT_TOLERANCE = {"stride_time": 0.02, "stride_length": 0.02, "mean_speed": 0.005}
@@ -199,3 +199,38 @@ def test_the_estimator_and_layers_run_on_mujoco_through_the_hardware_interface()
     estimated = [e.mean_speed for e in run.estimated_events if e.kind == "stride"]
     assert len(truth) == 3 and len(estimated) >= 2
     np.testing.assert_allclose(estimated[:2], truth[:2], atol=0.02)
+
+
+# sim-to-sim ---------------------------------------------------------------------------------------------
+
+
+def test_sim2sim_rows_and_the_physical_contacts_finding() -> None:
+    """The table's rows for config/biped_hardware.yaml, 2 strides: the project's plant and MuJoCo's pinned
+    contact run them; in one-sided contact the foot skids at the first touchdown (> 5 mm) and the run
+    falls in its first stride (docs/sim2sim.md)."""
+    from slip_sim.analysis.sim2sim import PLANTS, markdown_rows, run_one, Sim2SimTable
+
+    rows = [run_one("biped_hardware.yaml", plant, 2) for plant in PLANTS]
+    project, model, physical = rows
+    assert project.survived and model.survived and not physical.survived
+    assert project.max_slip == 0.0 and model.max_slip < 5e-4 and physical.max_slip > 5e-3
+    assert physical.strides == 0 and physical.fall.endswith("hip too low")
+    assert abs(model.mean_speed - project.mean_speed) < 0.15
+    lines = markdown_rows(Sim2SimTable(rows))
+    assert len(lines) == 5 and "falls in stride 0" in lines[-1]
+
+
+def test_swing_retraction_moves_the_swing_legs_reference_back_before_the_expected_touchdown() -> None:
+    from slip_control.laws.retraction import SwingRetraction
+    from slip_sim.shared.signals import BipedObservation
+
+    retraction = SwingRetraction(rate=2.0, window=0.01, period=1e-3, leg_kp=100.0, leg_kd=10.0, first_flight=0.02)
+    torques = retraction.wrap(lambda obs: (0.0, 0.0))
+    stance = BipedObservation("left", 0.0, 0.0, 2.0, 0.0, 1.8, 0.0, 3.0)
+    flight = BipedObservation(None, 0.0, 0.0, 2.0, 0.0, 1.8, 0.0, 3.0)
+    assert torques(stance) == (0.0, 0.0)
+    early = [torques(flight) for _ in range(10)]  # 10 ms before the expected touchdown: held 20 mrad ahead
+    assert all(u == (0.0, pytest.approx(-100.0 * 0.02)) for u in early[:-1])
+    late = [torques(flight)[1] for _ in range(10)]  # then the reference moves back at 2 rad/s
+    assert late[-1] == pytest.approx(-100.0 * 0.0 + 10.0 * 2.0)
+    assert np.all(np.diff(late) > 0)

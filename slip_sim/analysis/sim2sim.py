@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from slip_control.estimation import BipedEstimatorParameters
+from slip_control.laws.retraction import SwingRetraction
 from slip_sim.closed_loop import registry
 from slip_sim.closed_loop.mujoco_runs import run_mujoco_sensed
 from slip_sim.closed_loop.offline import SensedRun, run_sensed
@@ -84,9 +85,12 @@ def _summary(config_name: str, plant: str, target: int, run: SensedRun, weight: 
         work / (weight * length) if last else math.nan, peak, float(np.mean(slip)), float(np.max(slip)), breaks, wall)
 
 
-def run_one(config_name: str, plant: str, strides: int, overrides: dict[str, object] | None = None) -> Sim2SimRow:
+def run_one(config_name: str, plant: str, strides: int, overrides: dict[str, object] | None = None,
+            retraction: tuple[float, float] | None = None) -> Sim2SimRow:
     """One configuration (a shipped file name or a path) on one of :data:`PLANTS` for ``strides`` strides,
-    from ideal sensors (the project's sensor models with no noise, bias or latency; MuJoCo's sensors)."""
+    from ideal sensors (the project's sensor models with no noise, bias or latency; MuJoCo's sensors).
+    ``retraction``: (rate rad/s, window s) of a swing-leg retraction in flight
+    (:class:`slip_control.laws.retraction.SwingRetraction`), none by default."""
     if plant not in PLANTS:
         raise ValueError(f"plant {plant!r}; allowed: {', '.join(PLANTS)}")
     config = load_config(config_name, overrides=overrides)
@@ -97,6 +101,9 @@ def run_one(config_name: str, plant: str, strides: int, overrides: dict[str, obj
     period = config.integrator.control_period
     peak = [0.0]
     torques = controller.torques
+    if retraction is not None:
+        law = controller.real_time
+        torques = SwingRetraction(retraction[0], retraction[1], period, law.leg_kp, law.leg_kd).wrap(torques)
 
     def recorded(obs: Any) -> tuple[float, float]:
         u = torques(obs)

@@ -57,6 +57,7 @@ from slip_sim.analysis.studies import (
 )
 from slip_sim.analysis.thesis_figures import RECIPES, ReproduceError, resolve
 from slip_sim.analysis.thesis_figures import reproduce as run_figure_recipes
+from slip_sim.cli import sim2sim
 from slip_sim.cli.common import EXIT_FAILED, EXIT_USAGE, OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.closed_loop import registry
 from slip_sim.config import MODELS, ConfigError, config_dir, default_output, load_config, parse_assignments
@@ -312,6 +313,8 @@ def build_parser() -> argparse.ArgumentParser:
     sy.add_argument("--json", default=None, metavar="FILE", help="also write the rows as JSON here")
     sy.add_argument("--basin-grid", type=int, default=60, metavar="N",
                     help="N x N initial conditions per basin slice (default 60; 0: no basins)")
+
+    sim2sim.add_parser(sub)
 
     ro = sub.add_parser(
         "robustness",
@@ -711,7 +714,7 @@ def run_sensed_command(args: argparse.Namespace) -> int:
 COMMANDS = {
     "sweep": run_sweep_command, "min-cot": run_sweep_command, "stability": run_sweep_command, "basin": run_basin,
     "perturb": run_perturb, "figures": run_figures, "reproduce": run_figures, "story": run_story,
-    "sensed": run_sensed_command, "robustness": run_robustness,
+    "sensed": run_sensed_command, "robustness": run_robustness, "sim2sim": sim2sim.run,
 }
 
 

@@ -4,9 +4,10 @@
 layers drive it unchanged; and :meth:`MujocoBipedPlant.readings`, the tick's measurements from MuJoCo's
 own sensors (docs/hardware.md's readings).
 
-A control period is ``substeps`` MuJoCo steps (``implicitfast``), each followed by a forward pass so the
-sensors, contacts and pin forces read belong to the state they describe (``mj_step`` leaves them one
-step old). The gait events are detected at the steps:
+A control period is ``substeps`` MuJoCo steps (``implicitfast``), each as ``mj_step2`` then ``mj_step1``, so
+the positions, velocities, contacts and their sensors read after it belong to the state they describe
+(``mj_step`` leaves them one step old); the acceleration stage's sensors (accelerometer, forces) are
+brought to the tick's end state when read. The gait events are detected at the steps:
 
 * ``physical`` contact: a foot is on the ground while MuJoCo has a contact on its sphere. The swing foot's
   first contact is a touchdown (in double support the stance leg lifts off at the same time); the stance
@@ -47,8 +48,6 @@ PIN_ARM_TIME_CONSTANTS = 5.0
 NUMERICAL = "numerical"
 #: s after a touchdown over which the foot's impulse is summed (:attr:`ContactStats.impulses`)
 IMPULSE_WINDOW = 0.01
-BAD_STATE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                      mujoco.mjtWarning.mjWARN_BADQACC)
 OTHER = {"left": "right", "right": "left"}
 
 
@@ -131,7 +130,8 @@ class MujocoBipedPlant:
         self._touchdown_foot_x = self.foot_position("left")[0]
         self._impulse: list[float] = [0.0, 0.0, 0.0]  # x, z, time left (s)
         self._armed = False
-        self._warnings = [int(d.warning[w].number) for w in BAD_STATE_WARNINGS]
+        self._time = float(d.time)  # MuJoCo's clock, as it should be
+        self._fresh = True
         self._swing_clear = True  # (the start is in stance)
         if self.pinned_contact:
             self._pin_at("left")
@@ -174,7 +174,15 @@ class MujocoBipedPlant:
         adr, dim = self._sensor[name]
         return self.data.sensordata[adr:adr + dim]
 
+    def _refresh(self) -> None:
+        """The acceleration stage (and its sensors: accelerometer, forces) of the state now; after a
+        tick it is its last step's."""
+        if not self._fresh:
+            mujoco.mj_forwardSkip(self.model, self.data, mujoco.mjtStage.mjSTAGE_VEL, 0)
+            self._fresh = True
+
     def _leg_force(self, side: str) -> float:
+        self._refresh()
         """The shank's force along the leg (N, + compressing): minus the foot sensor's z (the shank's
         force on the foot, in the foot's frame whose z points up the leg)."""
         return -float(self._sensor_values(f"{side}_foot_force")[2])
@@ -192,6 +200,7 @@ class MujocoBipedPlant:
         """The tick's measurements from MuJoCo's sensors (ideal: no noise, bias or latency), in the
         model's conventions (docs/hardware.md): hip encoders, IMU (its orientation as (x, y, z, w)), the
         legs' compression force, length and rate, and the hip torques applied over the last tick."""
+        self._refresh()
         w, qx, qy, qz = (float(v) for v in self._sensor_values("imu_quat"))
         accel = self._sensor_values("imu_accel")
         lengths, rates, forces = self.leg_readings()
@@ -288,10 +297,11 @@ class MujocoBipedPlant:
             mujoco.mj_step2(m, d)
             mujoco.mj_step1(m, d)
             self.t += dt
+            self._time += dt
             events += self._contact_events(dt)
         # the hip work of a held torque: u times the hip joint's travel (q = the motor's angle)
         self.hip_work += float(u[0] * (d.qpos[left_hip] - hips[0]) + u[1] * (d.qpos[right_hip] - hips[1]))
-        mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)  # the acceleration sensors, too
+        self._fresh = False  # the acceleration-stage sensors are the last step's (see readings())
         self.tick += 1
         self.t = self.tick * self.period
         reason = self._fall_reason()
@@ -301,9 +311,9 @@ class MujocoBipedPlant:
 
     def _fall_reason(self) -> str:
         d = self.data
-        # (MuJoCo resets a state whose position, velocity or acceleration went bad, and warns)
-        if any(d.warning[w].number > self._warnings[k] for k, w in enumerate(BAD_STATE_WARNINGS)) \
-                or not math.isfinite(float(d.qpos.sum() + d.qvel.sum())):
+        # MuJoCo resets a state whose position, velocity or acceleration went bad (and warns): its clock
+        # goes back to 0
+        if not (math.isfinite(d.time) and abs(d.time - self._time) < 0.5 * self._dt):
             return NUMERICAL
         state = self.state
         l0 = self.biped.params.leg_length
@@ -349,8 +359,8 @@ class MujocoBipedPlant:
                 self._pin_at(leg)
                 events += self._touchdown(leg)
             return events
-        geom = self._foot_geom[self.stance_leg or self.swing_leg]
-        touching = d.ncon > 0 and bool((d.contact.geom[:d.ncon] == geom).any())
+        # only the watched foot's contact is on (the other foot's swing passes through the ground)
+        touching = d.ncon > 0
         if self.stance_leg is None:
             if touching:
                 events += self._touchdown(self.swing_leg)
