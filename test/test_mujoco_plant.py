@@ -208,7 +208,7 @@ def test_sim2sim_rows_and_the_physical_contacts_finding() -> None:
     """The table's rows for config/biped_hardware.yaml, 2 strides: the project's plant and MuJoCo's pinned
     contact run them; in one-sided contact the foot skids at the first touchdown (> 5 mm) and the run
     falls in its first stride (docs/sim2sim.md)."""
-    from slip_sim.analysis.sim2sim import PLANTS, markdown_rows, run_one, Sim2SimTable
+    from slip_sim.analysis.sim2sim import PLANTS, Sim2SimTable, markdown_rows, run_one
 
     rows = [run_one("biped_hardware.yaml", plant, 2) for plant in PLANTS]
     project, model, physical = rows

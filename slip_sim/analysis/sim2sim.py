@@ -110,7 +110,7 @@ def run_one(config_name: str, plant: str, strides: int, overrides: dict[str, obj
         peak[0] = max(peak[0], abs(u[0]), abs(u[1]))
         return u
 
-    controller.torques = recorded  # type: ignore[method-assign]
+    controller.torques = recorded
     started = time.perf_counter()
     if plant == PROJECT:
         run = run_sensed(biped, controller, section, period, strides, BipedSensorParameters(), estimator)

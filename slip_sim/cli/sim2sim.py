@@ -15,13 +15,13 @@ from slip_sim.config import default_output, parse_assignments
 PROG = "slip-analyze sim2sim"
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "sim2sim", help="the control stack on the project's plant vs the biped in MuJoCo (model, physical contact)",
         description="For each biped configuration, the unchanged estimator and layers from ideal sensors through "
         "the hardware interface on the project's tick plant, on MuJoCo with the model's pinned contact and on "
         "MuJoCo with one-sided frictional contact: survives --strides strides or the stride and reason it falls, "
-        f"over the last 20 strides the mean speed (spread), stride time and length and cost of transport, the "
+        "over the last 20 strides the mean speed (spread), stride time and length and cost of transport, the "
         "peak hip torque, the foot's slip per stance and the stance foot's contact breaks. The MuJoCo settings "
         "are the configuration's mujoco section (--set friction=0.8 ...). Prints a Markdown table; progress on "
         "stderr.",
