@@ -234,3 +234,12 @@ def test_swing_retraction_moves_the_swing_legs_reference_back_before_the_expecte
     late = [torques(flight)[1] for _ in range(10)]  # then the reference moves back at 2 rad/s
     assert late[-1] == pytest.approx(-100.0 * 0.0 + 10.0 * 2.0)
     assert np.all(np.diff(late) > 0)
+
+
+def test_bringup_plant_mujoco_needs_the_hardware_interface() -> None:
+    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bringup", "config/biped.yaml", "--plant", "mujoco"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == ("slip-bringup: error: --plant mujoco: biped.yaml has interface: truth; that plant "
+                                   "speaks the hardware topics of docs/hardware.md (use interface: hardware, e.g. "
+                                   "config/biped_hardware.yaml)")

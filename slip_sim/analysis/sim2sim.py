@@ -86,14 +86,18 @@ def _summary(config_name: str, plant: str, target: int, run: SensedRun, weight: 
 
 
 def run_one(config_name: str, plant: str, strides: int, overrides: dict[str, object] | None = None,
-            retraction: tuple[float, float] | None = None) -> Sim2SimRow:
+            retraction: tuple[float, float] | None = None, nominal: bool = False) -> Sim2SimRow:
     """One configuration (a shipped file name or a path) on one of :data:`PLANTS` for ``strides`` strides,
     from ideal sensors (the project's sensor models with no noise, bias or latency; MuJoCo's sensors).
     ``retraction``: (rate rad/s, window s) of a swing-leg retraction in flight
-    (:class:`slip_control.laws.retraction.SwingRetraction`), none by default."""
+    (:class:`slip_control.laws.retraction.SwingRetraction`), none by default. ``nominal``: from the
+    configuration's ``sensors`` section instead (the project's sensor models on either plant's state)."""
     if plant not in PLANTS:
         raise ValueError(f"plant {plant!r}; allowed: {', '.join(PLANTS)}")
     config = load_config(config_name, overrides=overrides)
+    if nominal and config.sensors is None:
+        raise ValueError(f"{config_name}: no sensors section for nominal sensors")
+    sensors = config.sensors if nominal else None
     biped = registry.build(config)
     section = registry.to_internal(biped, config.guess)
     controller = config.control.controller()
@@ -107,32 +111,34 @@ def run_one(config_name: str, plant: str, strides: int, overrides: dict[str, obj
 
     def recorded(obs: Any) -> tuple[float, float]:
         u = torques(obs)
-        peak[0] = max(peak[0], abs(u[0]), abs(u[1]))
+        peak[0] = max(peak[0], abs(float(u[0])), abs(float(u[1])))
         return u
 
     controller.torques = recorded
     started = time.perf_counter()
     if plant == PROJECT:
-        run = run_sensed(biped, controller, section, period, strides, BipedSensorParameters(), estimator)
+        run = run_sensed(biped, controller, section, period, strides, sensors or BipedSensorParameters(), estimator)
         slips: Sequence[float] = []
         breaks = 0
     else:
         params = replace(config.mujoco, contact=plant.split()[1])
-        run, mujoco_plant = run_mujoco_sensed(biped, controller, section, period, strides, params, estimator)
+        run, mujoco_plant = run_mujoco_sensed(biped, controller, section, period, strides, params, estimator,
+                                              sensors=sensors)
         slips, breaks = mujoco_plant.stats.slips, mujoco_plant.stats.contact_breaks
-    return _summary(config_name, plant, strides, run, biped.weight, peak[0], slips, breaks,
+    return _summary(config_name, plant + (" (nominal sensors)" if nominal else ""), strides, run, biped.weight, peak[0], slips, breaks,
                     time.perf_counter() - started)
 
 
 def sim2sim_table(configs: Sequence[str] = CONFIGS, plants: Sequence[str] = PLANTS, strides: int = 100,
                   overrides: dict[str, object] | None = None,
-                  progress: Callable[[Sim2SimRow], None] | None = None) -> Sim2SimTable:
-    """Every configuration on every plant (:func:`run_one`); ``progress`` sees each row as it is done."""
+                  progress: Callable[[Sim2SimRow], None] | None = None, nominal: bool = False) -> Sim2SimTable:
+    """Every configuration on every plant (:func:`run_one`; ``nominal``: from each configuration's
+    ``sensors`` section); ``progress`` sees each row as it is done."""
     table = Sim2SimTable()
     started = time.perf_counter()
     for config_name in configs:
         for plant in plants:
-            row = run_one(config_name, plant, strides, overrides)
+            row = run_one(config_name, plant, strides, overrides, nominal=nominal)
             table.rows.append(row)
             if progress is not None:
                 progress(row)

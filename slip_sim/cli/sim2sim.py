@@ -32,6 +32,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plants", default=",".join(PLANTS), help=f"comma-separated, of: {', '.join(PLANTS)}")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a configuration key in every configuration (e.g. contact_time_constant=0.001)")
+    p.add_argument("--nominal", action="store_true",
+                   help="from each configuration's sensors section (the project's sensor models on either plant's "
+                   "state; config/biped_hardware.yaml has one) instead of ideal sensors")
     p.add_argument("--out", default=None, metavar="FILE",
                    help=f"also write the table here (e.g. {default_output('sim2sim.md')})")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -51,8 +54,11 @@ def run(args: argparse.Namespace) -> int:
     if bad or not plants:
         fail(PROG, f"--plants: unknown {bad}; allowed: {', '.join(PLANTS)}")
     configs = list(CONFIGS) if args.configs == ["all"] else args.configs
-    table = sim2sim_table(configs, plants, args.strides, parse_assignments(args.set, "--set"),
-                          None if args.quiet else _progress)
+    try:
+        table = sim2sim_table(configs, plants, args.strides, parse_assignments(args.set, "--set"),
+                              None if args.quiet else _progress, nominal=args.nominal)
+    except ValueError as exc:  # --nominal: a configuration without sensors
+        fail(PROG, str(exc))
     text = "\n".join(markdown_rows(table)) + "\n"
     print(text, end="")
     if args.out:

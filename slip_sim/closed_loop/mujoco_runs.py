@@ -19,6 +19,7 @@ from slip_sim.models.common import Vector
 from slip_sim.plants.mujoco.params import MujocoParameters
 from slip_sim.plants.mujoco.plant import MujocoBipedPlant
 from slip_sim.runtime.biped_plant import PlantEvent
+from slip_sim.runtime.sensors import BipedSensorParameters, BipedSensors
 from slip_sim.runtime.ticks import RunResult, run_ticks
 from slip_sim.shared.signals import BipedReadings
 
@@ -51,16 +52,29 @@ def run_mujoco_truth(biped: Biped, controller: LayeredController, section: Vecto
     return result, plant
 
 
+class ModelledSensorsInterface(MujocoHardwareInterface):
+    """The MuJoCo plant read through the project's sensor models (noise, bias, quantisation, latency:
+    ``slip_sim.runtime.sensors``) on MuJoCo's state and legs, instead of MuJoCo's own (ideal) sensors."""
+
+    def __init__(self, plant: MujocoBipedPlant, sensors: BipedSensorParameters) -> None:
+        super().__init__(plant)
+        self.suite = BipedSensors(sensors, plant.period, plant.biped.params.gravity)
+
+    def read(self) -> BipedReadings:
+        return self.suite.read(self.plant.tick, self.plant.state, *self.plant.leg_readings(), self.plant.applied)
+
+
 def run_mujoco_sensed(biped: Biped, controller: LayeredController, section: Vector, period: float, strides: int,
                       params: MujocoParameters, estimator: BipedEstimatorParameters,
                       perturbations: Mapping[int, tuple[float, ...]] | None = None,
-                      ) -> tuple[SensedRun, MujocoBipedPlant]:
+                      sensors: BipedSensorParameters | None = None) -> tuple[SensedRun, MujocoBipedPlant]:
     """``run_sensed`` on MuJoCo: every tick the runtime reads MuJoCo's sensors through the hardware
     interface, the estimator updates, its events go to the upper layers and its observation to the
     real-time law, whose efforts are written and held over the tick. The result's events are MuJoCo's
-    truth; ``estimated_events`` the estimator's."""
+    truth; ``estimated_events`` the estimator's. ``sensors``: read through the project's sensor models with
+    these parameters (:class:`ModelledSensorsInterface`) instead of MuJoCo's own."""
     plant = MujocoBipedPlant(biped, section, period, params)
-    hardware = MujocoHardwareInterface(plant)
+    hardware = (MujocoHardwareInterface(plant) if sensors is None else ModelledSensorsInterface(plant, sensors))
     controller.set_memory([float(v) for v in np.asarray(section, dtype=float)[7:]])
     state_estimator = BipedEstimator(estimator, biped.params, period)
     run = SensedRun(RunResult())
