@@ -171,6 +171,7 @@ def test_a_non_finite_state_is_a_numerical_fall() -> None:
     events = plant.step((0.0, 0.0))
     assert [e.kind for e in events][-1] == "fall"
     assert plant.fallen.endswith("numerical")
+    assert np.all(np.isfinite(events[-1].state)) and events[-1].state[0] > 0  # the last good state, not MuJoCo's reset
     with pytest.raises(RuntimeError, match="fallen"):
         plant.step((0.0, 0.0))
 

@@ -131,6 +131,7 @@ class MujocoBipedPlant:
         self._impulse: list[float] = [0.0, 0.0, 0.0]  # x, z, time left (s)
         self._armed = False
         self._time = float(d.time)  # MuJoCo's clock, as it should be
+        self._last_state = self.state  # at the last tick's end
         self._fresh = True
         self._swing_clear = True  # (the start is in stance)
         if self.pinned_contact:
@@ -315,7 +316,7 @@ class MujocoBipedPlant:
         # goes back to 0
         if not (math.isfinite(d.time) and abs(d.time - self._time) < 0.5 * self._dt):
             return NUMERICAL
-        state = self.state
+        state = self._last_state = self.state
         l0 = self.biped.params.leg_length
         if state[1] < self.biped.hip_floor * l0:
             return "hip too low"
@@ -426,5 +427,6 @@ class MujocoBipedPlant:
     def _fall(self, reason: str) -> PlantEvent:
         phase = f"{self.stance_leg} stance" if self.stance_leg else "flight"
         self.fallen = f"{phase}: {reason}"
-        return PlantEvent("fall", self.t, self.state if reason != NUMERICAL else np.full(10, np.nan),
+        # (a numerical failure: the last good state; MuJoCo has reset its own)
+        return PlantEvent("fall", self.t, self.state if reason != NUMERICAL else self._last_state,
                           self.stance_leg or "", self.stride_index, self.fallen)
