@@ -26,6 +26,7 @@ LAYERS: dict[str, tuple[int, str]] = {
     "slip_sim.progress": (0, "core"),
     "slip_sim.models": (0, "core"),
     "slip_sim.runtime": (0, "core"),
+    "slip_sim.plants": (0, "core"),
     "slip_sim.fast": (0, "core"),
     "slip_control": (0, "core"),
     "slip_control.laws": (0, "core"),
@@ -194,7 +195,7 @@ def strongly_connected(graph: dict[str, set[str]]) -> list[list[str]]:
 
 
 #: the plant side: models, tick plants and sensor models; they never import control
-PLANT = ("slip_sim.models", "slip_sim.runtime")
+PLANT = ("slip_sim.models", "slip_sim.runtime", "slip_sim.plants")
 #: the simulator nodes host, with ``interface: truth``, the control runtime's objects (the controller
 #: manager's front, references, watchdog, safe policy) in their process, and use nothing else of the control
 #: side; with ``interface: hardware`` the biped's is a plant only (test_ros_hardware checks its graph)

@@ -59,6 +59,8 @@ class Sim2SimRow:
     max_slip: float
     contact_breaks: int
     wall: float = 0.0  # s this run took
+    #: every completed stride's mean speed (m/s), in order
+    speeds: tuple[float, ...] = ()
 
     @property
     def survived(self) -> bool:
@@ -82,7 +84,8 @@ def _summary(config_name: str, plant: str, target: int, run: SensedRun, weight: 
     return Sim2SimRow(
         config_name, plant, target, len(strides), run.result.fallen, float(np.mean(speeds)), float(np.std(speeds)),
         float(np.mean([e.stride_time for e in last])) if last else math.nan, length,
-        work / (weight * length) if last else math.nan, peak, float(np.mean(slip)), float(np.max(slip)), breaks, wall)
+        work / (weight * length) if last else math.nan, peak, float(np.mean(slip)), float(np.max(slip)), breaks, wall,
+        tuple(float(e.mean_speed) for e in strides))
 
 
 def run_one(config_name: str, plant: str, strides: int, overrides: dict[str, object] | None = None,
@@ -125,7 +128,8 @@ def run_one(config_name: str, plant: str, strides: int, overrides: dict[str, obj
         run, mujoco_plant = run_mujoco_sensed(biped, controller, section, period, strides, params, estimator,
                                               sensors=sensors)
         slips, breaks = mujoco_plant.stats.slips, mujoco_plant.stats.contact_breaks
-    return _summary(config_name, plant + (" (nominal sensors)" if nominal else ""), strides, run, biped.weight, peak[0], slips, breaks,
+    name = plant + (" (nominal sensors)" if nominal else "")
+    return _summary(config_name, name, strides, run, biped.weight, peak[0], slips, breaks,
                     time.perf_counter() - started)
 
 

@@ -37,6 +37,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "state; config/biped_hardware.yaml has one) instead of ideal sensors")
     p.add_argument("--out", default=None, metavar="FILE",
                    help=f"also write the table here (e.g. {default_output('sim2sim.md')})")
+    p.add_argument("--figure", default=None, metavar="PNG",
+                   help="also draw each plant's mean speed stride by stride, a panel per configuration")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
@@ -64,6 +66,10 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(text)
+    if args.figure:
+        from slip_sim.figures.sim2sim import sim2sim_figure
+
+        print(f"figure {sim2sim_figure(table, Path(args.figure))}")
     if not args.quiet:
         print(f"{PROG}: {len(table.rows)} runs in {table.wall:.0f} s", file=sys.stderr)
     return 0
