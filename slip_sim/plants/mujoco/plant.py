@@ -94,7 +94,8 @@ class MujocoBipedPlant:
         self._arm_time = PIN_ARM_TIME_CONSTANTS * params.contact_time_constant
         #: the ground (flat, height 0 at the feet's centres), for the markers
         self.terrain = Terrain()
-        self._sensor = {m.sensor(i).name: (int(m.sensor_adr[i]), int(m.sensor_dim[i])) for i in range(m.nsensor)}
+        #: each sensor's first index in ``data.sensordata``
+        self._at = {m.sensor(i).name: int(m.sensor_adr[i]) for i in range(m.nsensor)}
         self.reset(section)
 
     # state -------------------------------------------------------------------------------------
@@ -171,10 +172,6 @@ class MujocoBipedPlant:
     def observation(self) -> BipedObservation:
         return observe(self.stance_leg, self.state)
 
-    def _sensor_values(self, name: str) -> np.ndarray:
-        adr, dim = self._sensor[name]
-        return self.data.sensordata[adr:adr + dim]
-
     def _refresh(self) -> None:
         """The acceleration stage (and its sensors: accelerometer, forces) of the state now; after a
         tick it is its last step's."""
@@ -182,36 +179,35 @@ class MujocoBipedPlant:
             mujoco.mj_forwardSkip(self.model, self.data, mujoco.mjtStage.mjSTAGE_VEL, 0)
             self._fresh = True
 
-    def _leg_force(self, side: str) -> float:
+    def _sensor_data(self) -> list[float]:
+        """MuJoCo's sensor readings of the state now (index them with ``self._at``)."""
         self._refresh()
-        """The shank's force along the leg (N, + compressing): minus the foot sensor's z (the shank's
-        force on the foot, in the foot's frame whose z points up the leg)."""
-        return -float(self._sensor_values(f"{side}_foot_force")[2])
+        values: list[float] = self.data.sensordata.tolist()
+        return values
 
     def leg_readings(self) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
-        """(lengths, rates, forces) of the (left, right) shanks from MuJoCo's sensors (the leg length is
-        l0 minus the shank's compression; the force is the shank's on the foot along the leg)."""
-        l0 = self.biped.params.leg_length
-        lengths = tuple(l0 - float(self._sensor_values(f"{side}_shank_pos")[0]) for side in SIDES)
-        rates = tuple(-float(self._sensor_values(f"{side}_shank_vel")[0]) for side in SIDES)
-        forces = tuple(self._leg_force(side) for side in SIDES)
-        return (lengths[0], lengths[1]), (rates[0], rates[1]), (forces[0], forces[1])
+        """(lengths, rates, forces) of the (left, right) shanks from MuJoCo's sensors: the leg length is
+        l0 minus the shank's compression; the force along the leg (+ compressing) is minus the foot
+        sensor's z (the shank's force on the foot, in the foot's frame whose z points up the leg)."""
+        return self._legs(self._sensor_data())
+
+    def _legs(self, s: list[float]) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+        l0, at = self.biped.params.leg_length, self._at
+        return ((l0 - s[at["left_shank_pos"]], l0 - s[at["right_shank_pos"]]),
+                (-s[at["left_shank_vel"]], -s[at["right_shank_vel"]]),
+                (-s[at["left_foot_force"] + 2], -s[at["right_foot_force"] + 2]))
 
     def readings(self) -> BipedReadings:
         """The tick's measurements from MuJoCo's sensors (ideal: no noise, bias or latency), in the
         model's conventions (docs/hardware.md): hip encoders, IMU (its orientation as (x, y, z, w)), the
         legs' compression force, length and rate, and the hip torques applied over the last tick."""
-        self._refresh()
-        w, qx, qy, qz = (float(v) for v in self._sensor_values("imu_quat"))
-        accel = self._sensor_values("imu_accel")
-        lengths, rates, forces = self.leg_readings()
+        s, at = self._sensor_data(), self._at
+        quat, accel = at["imu_quat"], at["imu_accel"]
+        lengths, rates, forces = self._legs(s)
         return BipedReadings(
-            self.tick,
-            (float(self._sensor_values("left_hip_pos")[0]), float(self._sensor_values("right_hip_pos")[0])),
-            (float(self._sensor_values("left_hip_vel")[0]), float(self._sensor_values("right_hip_vel")[0])),
-            (qx, qy, qz, w), float(self._sensor_values("imu_gyro")[1]), (float(accel[0]), float(accel[2])),
-            forces, lengths, rates,
-            (float(self._sensor_values("left_hip_effort")[0]), float(self._sensor_values("right_hip_effort")[0])))
+            self.tick, (s[at["left_hip_pos"]], s[at["right_hip_pos"]]), (s[at["left_hip_vel"]], s[at["right_hip_vel"]]),
+            (s[quat + 1], s[quat + 2], s[quat + 3], s[quat]), s[at["imu_gyro"] + 1], (s[accel], s[accel + 2]),
+            forces, lengths, rates, (s[at["left_hip_effort"]], s[at["right_hip_effort"]]))
 
     # perturbations -----------------------------------------------------------------------------
     def perturb(self, d_speed: float = 0.0, d_trunk_angle: float = 0.0, d_trunk_rate: float = 0.0,
