@@ -17,7 +17,7 @@ medians against (a).
 
 Measured (2-core AMD EPYC VM at a load average of 8-9.5 from other jobs, 2026-12-22, three runs): ratio of
 medians to ``mj_step x 4`` for ``plant.step`` 1.60-2.38 (physical) and 1.76-2.28 (model), with readings
-2.17-4.98 and 2.39-3.50; ``mj_step x 4`` itself 48-267 us there (~23 us idle). docs/sim2sim.md#speed.
+2.17-4.98 and 2.39-3.50; ``mj_step x 4`` itself 48-267 us there (~23 us idle). docs/sim2sim.md, "Speed".
 
     .venv/bin/python bench/mujoco_plant.py [--ticks 300] [--repeats 7]
 """
