@@ -244,3 +244,15 @@ def test_bringup_plant_mujoco_needs_the_hardware_interface() -> None:
     assert proc.stderr.strip() == ("slip-bringup: error: --plant mujoco: biped.yaml has interface: truth; that plant "
                                    "speaks the hardware topics of docs/hardware.md (use interface: hardware, e.g. "
                                    "config/biped_hardware.yaml)")
+
+
+@pytest.mark.slow
+def test_a_light_foot_runs_the_speed_regulator_100_strides_in_one_sided_contact() -> None:
+    """docs/sim2sim.md's smallest change: with a 0.02 kg foot the layers of config/biped_hardware.yaml on
+    MuJoCo's truth run 100 strides in physical contact at the commanded speed, the foot skidding."""
+    config, biped, section = biped_and_section("config/biped_hardware.yaml", contact="physical", foot_mass=0.02)
+    result, plant = run_mujoco_truth(biped, config.control.controller(), section, PERIOD, 100, config.mujoco)
+    assert not result.fallen and len(result.strides) == 100
+    speeds = [e.mean_speed for e in result.strides[-20:]]
+    assert abs(float(np.mean(speeds)) - config.control.commanded_speed) < 0.02
+    assert 0.02 < float(np.mean(np.abs(plant.stats.slips))) < 0.05 and plant.stats.contact_breaks > 100
