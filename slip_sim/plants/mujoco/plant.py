@@ -9,18 +9,20 @@ the positions, velocities, contacts and their sensors read after it belong to th
 (``mj_step`` leaves them one step old); the acceleration stage's sensors (accelerometer, forces) are
 brought to the tick's end state when read. The gait events are detected at the steps:
 
-* ``physical`` contact: a foot is on the ground while MuJoCo has a contact on its sphere. The swing foot's
-  first contact is a touchdown (in double support the stance leg lifts off at the same time); the stance
-  foot lifts off after it has been out of contact for ``LIFTOFF_DEBOUNCE`` (s). A shorter break is a
-  bounce, counted in :attr:`MujocoBipedPlant.contact_breaks`.
+* The swing foot passes through the ground from its liftoff until it is above the ground in the flight it
+  lands in, as the model's does (its massless shank is free in swing; a robot would retract it).
+* ``physical`` contact: a foot is on the ground while MuJoCo has a contact on its sphere (only the watched
+  foot's contact is on). The swing foot's first contact in flight is a touchdown; the stance foot lifts
+  off after it has been out of contact for ``LIFTOFF_DEBOUNCE`` (s). A shorter break is a bounce, counted
+  in :attr:`ContactStats.contact_breaks`.
 * ``model`` contact: in flight the swing foot's centre reaching the ground (z <= 0) is the touchdown; the
   foot is pinned there by its equality constraint. The pin is released (liftoff) when its vertical force
   turns negative after the stance has begun (the force exceeded ``PIN_ARM_FORCE`` after the touchdown's
   transient of ``PIN_ARM_TIME_CONSTANTS`` contact time constants: the touchdown's own impulse needs a
   pull, as the model's plastic impact does).
 
-A state that goes non-finite (or a MuJoCo warning of a bad acceleration) is a fall with reason
-``numerical``; the other falls are the model's (the hip below 0.3 l0, |alpha| > 90 deg, a leg angle out of
+A state that goes non-finite (MuJoCo resets it, and its clock) is a fall with reason ``numerical``, with
+the last good state; the other falls are the model's (the hip below 0.3 l0, |alpha| > 90 deg, a leg angle out of
 (0, 180) deg, a phase timeout)."""
 
 from __future__ import annotations
