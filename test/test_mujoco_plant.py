@@ -161,8 +161,10 @@ def test_the_model_contact_pins_the_foot() -> None:
 # failures ------------------------------------------------------------------------------------------
 
 
-def test_a_non_finite_state_is_a_numerical_fall() -> None:
+def test_a_non_finite_state_is_a_numerical_fall(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from slip_sim.plants.mujoco.plant import MujocoBipedPlant
+
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT here
 
     config, biped, section = biped_and_section()
     plant = MujocoBipedPlant(biped, section, PERIOD, config.mujoco)
@@ -174,6 +176,7 @@ def test_a_non_finite_state_is_a_numerical_fall() -> None:
     assert np.all(np.isfinite(events[-1].state)) and events[-1].state[0] > 0  # the last good state, not MuJoCo's reset
     with pytest.raises(RuntimeError, match="fallen"):
         plant.step((0.0, 0.0))
+    assert "Nan, Inf or huge value" in (tmp_path / "MUJOCO_LOG.TXT").read_text()
 
 
 def test_a_command_is_clipped_to_the_torque_limit() -> None:
