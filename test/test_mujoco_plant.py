@@ -164,9 +164,8 @@ def test_the_model_contact_pins_the_foot() -> None:
 def test_a_non_finite_state_is_a_numerical_fall(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from slip_sim.plants.mujoco.plant import MujocoBipedPlant
 
-    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT here
-
     config, biped, section = biped_and_section()
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT here
     plant = MujocoBipedPlant(biped, section, PERIOD, config.mujoco)
     plant.step((0.0, 0.0))
     plant.data.qvel[0] = math.nan
