@@ -107,6 +107,8 @@ def test_help_explains() -> None:
         (("config/biped_hardware.yaml", "--mode", "real_time", "--layer", "real_time:fast"), "outside the chain"),
         (("--compose", "--on-exit", "real_time=ignore"), "--compose: one process"),
         (("--background-nice", "25"), "--background-nice 25: a niceness in [0, 19]"),
+        (("config/biped_hardware.yaml", "--compose", "--chain", "estimator,real_time", "--plant", "external"),
+         "--compose: the container composes slip-sim"),
         (("--perturb-ground", "nan"), "--perturb-ground must be a finite number"),
         (("--perturb-ground", "-0.95"), "smaller than the leg length 0.9"),
     ],

@@ -34,6 +34,7 @@ from typing import Any
 
 from slip_sim.analysis import grid
 from slip_sim.analysis.engines import ENGINES, EngineError
+from slip_sim.analysis.impact import ImpactFeasibility
 from slip_sim.analysis.parallel import ParallelError, SchedulerError, check_arguments
 from slip_sim.analysis.reports import fixed_point_report
 from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
@@ -58,6 +59,7 @@ from slip_sim.analysis.studies import (
 from slip_sim.analysis.thesis_figures import RECIPES, ReproduceError, resolve
 from slip_sim.analysis.thesis_figures import reproduce as run_figure_recipes
 from slip_sim.cli import basin_volume as basin_volume_command
+from slip_sim.cli import sim2sim
 from slip_sim.cli.common import EXIT_FAILED, EXIT_USAGE, OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.closed_loop import registry
 from slip_sim.config import MODELS, ConfigError, config_dir, default_output, load_config, parse_assignments
@@ -126,7 +128,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="find a periodic orbit by Newton's method and report its eigenvalues, CoT and speed",
         description="Find the fixed point of the stride-to-stride (Poincare) map by Newton's method with a "
         "line search, then its central-difference Jacobian, eigenvalues, contraction constant (eq 3.4, "
-        "2-D models), mechanical cost of transport, mean speed, stride time and length. "
+        "2-D models), mechanical cost of transport, mean speed, stride time and length; for the biped each "
+        "touchdown's impulse on the foot and whether a one-sided ground with the configuration's friction "
+        "(mujoco: friction, --set friction=MU) can deliver it (docs/conventions.md). "
         "Angles are in degrees at this interface except actuated-SLIP's velocity_angle_rad.",
         epilog="Examples: slip-analyze fixed-point actuated-slip --set relative_stiffness=12 ; "
         "slip-analyze fixed-point trunk-slip --config config/trunk_slip_case_c.yaml --json",
@@ -315,6 +319,8 @@ def build_parser() -> argparse.ArgumentParser:
     sy.add_argument("--basin-grid", type=int, default=60, metavar="N",
                     help="N x N initial conditions per basin slice (default 60; 0: no basins)")
 
+    sim2sim.add_parser(sub)
+
     ro = sub.add_parser(
         "robustness",
         help="how large a disturbance of each kind a configuration survives, and how fast it recovers",
@@ -358,6 +364,10 @@ def print_table(report: dict[str, Any]) -> None:
     print(f"  cost of transport            {report['cost_of_transport']:.5f}")
     print(f"  mean speed                   {report['mean_speed']:.5f}")
     print(f"  stride time / length         {report['stride_time']:.5f} / {report['stride_length']:.5f}")
+    for impact in report.get("touchdown_impacts", []):
+        feasibility = ImpactFeasibility(impact["leg"], impact["impulse_x"], impact["impulse_y"], impact["friction"])
+        print(f"  {impact['leg'] + ' touchdown impulse':28s} ({impact['impulse_x']:+.3f}, {impact['impulse_y']:+.3f})"
+              f" N s: {feasibility.verdict()}")
 
 
 def run_fixed_point(args: argparse.Namespace) -> int:
@@ -709,7 +719,7 @@ def run_sensed_command(args: argparse.Namespace) -> int:
 COMMANDS = {
     "sweep": run_sweep_command, "min-cot": run_sweep_command, "stability": run_sweep_command, "basin": run_basin,
     "perturb": run_perturb, "figures": run_figures, "reproduce": run_figures, "story": run_story,
-    "sensed": run_sensed_command, "robustness": run_robustness,
+    "sensed": run_sensed_command, "robustness": run_robustness, "sim2sim": sim2sim.run,
     "basin-volume": lambda args: basin_volume_command.run(args, PROG),
 }
 

@@ -34,7 +34,7 @@ from slip_sim.ros.supervision import POLICIES, ExitPolicy
 
 #: the options that describe the perturbation(s): one given means the user asked for them
 #: what ``--plant`` starts as the robot: slip-sim, or nothing (a plant of the user's)
-PLANTS = ("sim", "external")
+PLANTS = ("sim", "external", "mujoco")
 #: ``--chain``: the layers the controller manager runs in its tick (``slip-controller-manager chain:=``), or none
 CHAIN_CHOICES = ("estimator,real_time", "none")
 PERTURBATION_OPTIONS = ("perturb_at", "perturb_speed", "perturb_trunk_deg", "perturb_trunk_rate_deg", "perturb_ground",
@@ -104,7 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--plant", choices=PLANTS, default="sim",
                         help="sim: slip-sim is the robot (default); external: start the control side only (controller "
                         "manager, estimator, layers, recorder) for a plant of your own that publishes the hardware "
-                        "topics of docs/hardware.md (a configuration with interface: hardware)")
+                        "topics of docs/hardware.md (a configuration with interface: hardware); mujoco: "
+                        "slip-mujoco-plant is the robot, the biped in MuJoCo (docs/sim2sim.md; interface: hardware)")
     parser.add_argument("--chain", choices=CHAIN_CHOICES, default=None,
                         help="interface: hardware: 'estimator,real_time' runs the estimator and the real-time layer "
                         "inside the controller manager's tick, in memory (ros2_control's chained controllers: one "
@@ -191,10 +192,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(PROG, f"--foxglove {args.foxglove}: a TCP port in [1, 65535]")
     if args.monitor_json and not args.monitor:
         fail(PROG, "--monitor-json: needs --monitor")
+    if args.plant != "sim" and config.interface != "hardware":
+        fail(PROG, f"--plant {args.plant}: {path.name} has interface: {config.interface}; that plant speaks "
+             "the hardware topics of docs/hardware.md (use interface: hardware, e.g. config/biped_hardware.yaml)")
     if args.plant == "external":
-        if config.interface != "hardware":
-            fail(PROG, f"--plant external: {path.name} has interface: {config.interface}; an external plant speaks "
-                 "the hardware topics of docs/hardware.md (use interface: hardware, e.g. config/biped_hardware.yaml)")
         if not (math.isfinite(args.plant_timeout) and args.plant_timeout > 0):
             fail(PROG, f"--plant-timeout {args.plant_timeout:g}: must be a finite number of seconds > 0")
         if given_options(parser, argv, PERTURBATION_OPTIONS) or args.on_fall == "reset":
@@ -218,6 +219,9 @@ def main(argv: Sequence[str] | None = None) -> int:
              f"{path.name} has interface: {getattr(config, 'interface', 'truth')}")
     else:
         args.chain = ""
+    if args.compose and args.plant != "sim":
+        fail(PROG, f"--compose: the container composes slip-sim with the control side; --plant {args.plant} runs "
+             "its plant in a process of its own (run it without --compose)")
     if args.compose and config.interface == "hardware" and not args.chain:
         fail(PROG, "--compose: with interface: hardware the estimator runs in its own loop unless it is chained into "
              "the controller manager's tick; add --chain estimator,real_time")
