@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ast
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -257,3 +258,83 @@ def test_no_import_cycles() -> None:
 def test_cycle_finder_finds_a_cycle() -> None:
     assert strongly_connected({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert strongly_connected({"a": {"b"}, "b": set()}) == []
+
+
+#: no class over this many lines or methods without a reason written at its top (its docstring has a line
+#: starting with LARGE_BECAUSE), or listed in LARGE_CLASSES
+MAX_CLASS_LINES = 300
+MAX_CLASS_METHODS = 20
+LARGE_BECAUSE = "Large because"
+SIZE_CHECKED = ("slip_sim", "slip_control")
+#: large classes in modules other changes are rewriting now (their split is issue 29's): the reason is here
+#: until it moves into the class's docstring (or the class is split and its entry goes)
+LARGE_CLASSES = {
+    "slip_sim.nodes.sim_common.SimulatorBase": "the simulator nodes' whole ROS side in one base (parameters, "
+    "services, the tick loop, switching, perturbations, the recorder handshake); being split",
+    "slip_sim.nodes.simulator.SimulatorNode": "the biped's simulator node (truth and hardware interfaces, "
+    "sensors, the composed runtime's hooks); being split with its base",
+    "slip_control.nodes.controller_manager.ControllerManagerNode": "the controller manager's ROS side (the "
+    "hardware interface, the chained fast path, switching, timing); being split",
+}
+
+
+@dataclass(frozen=True)
+class ClassSize:
+    name: str  # dotted, within its module (Outer.Inner)
+    lines: int
+    methods: int
+    reason: str  # its docstring's line starting with LARGE_BECAUSE, or ""
+
+    @property
+    def large(self) -> bool:
+        return self.lines > MAX_CLASS_LINES or self.methods > MAX_CLASS_METHODS
+
+
+def class_sizes(source: str) -> list[ClassSize]:
+    """Every class of ``source`` (nested ones too): its lines, its own methods (defs in its body), its reason."""
+    sizes: list[ClassSize] = []
+
+    def visit(node: ast.AST, prefix: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.ClassDef):
+                doc = ast.get_docstring(child) or ""
+                reason = next((line.strip() for line in doc.splitlines()
+                               if line.strip().startswith(LARGE_BECAUSE)), "")
+                methods = sum(isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) for n in child.body)
+                sizes.append(ClassSize(prefix + child.name, (child.end_lineno or child.lineno) - child.lineno + 1,
+                                       methods, reason))
+                visit(child, f"{prefix}{child.name}.")
+            else:
+                visit(child, prefix)
+
+    visit(ast.parse(source), "")
+    return sizes
+
+
+def large_classes() -> dict[str, ClassSize]:
+    """The classes of slip_sim and slip_control over the limits, by ``module.Class``."""
+    return {f"{module}.{size.name}": size for module, path in MODULES.items() if _under(module, SIZE_CHECKED)
+            for size in class_sizes(path.read_text()) if size.large}
+
+
+def test_no_class_is_large_without_a_reason_at_its_top() -> None:
+    found = [f"{name}: {size.lines} lines, {size.methods} methods (limits {MAX_CLASS_LINES}, {MAX_CLASS_METHODS}): "
+             f"split it, or say why at its top ('{LARGE_BECAUSE} ...' in its docstring)"
+             for name, size in large_classes().items() if not size.reason and name not in LARGE_CLASSES]
+    assert not found, "\n".join(found)
+
+
+def test_every_listed_large_class_is_still_large() -> None:
+    """An entry of LARGE_CLASSES whose class was split (or moved) goes."""
+    large = large_classes()
+    assert [name for name in LARGE_CLASSES if name not in large] == []
+
+
+def test_the_class_size_rule_counts_lines_methods_and_reasons() -> None:
+    many = "class Many:\n" + "".join(f"    def m{i}(self) -> None:\n        pass\n" for i in range(21))
+    long = "class Long:\n    '''Long.\n\n    Large because it must be.'''\n" + "    x = 1\n" * 300
+    small = "class Small:\n    class Inner:\n        def a(self) -> None: ...\n    def b(self) -> None: ...\n"
+    sizes = {s.name: s for s in class_sizes(many + long + small)}
+    assert (sizes["Many"].methods, sizes["Many"].large, sizes["Many"].reason) == (21, True, "")
+    assert (sizes["Long"].lines, sizes["Long"].large, sizes["Long"].reason) == (304, True, "Large because it must be.")
+    assert (sizes["Small"].methods, sizes["Small.Inner"].methods, sizes["Small"].large) == (1, 1, False)

@@ -30,7 +30,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeAlias
 
 from slip_sim.analysis import grid
 from slip_sim.analysis.engines import ENGINES, EngineError
@@ -69,6 +69,8 @@ from slip_sim.figures.thesis import draw as draw_figure
 from slip_sim.progress import Progress
 
 PROG = "slip-analyze"
+#: what ``add_subparsers`` returns: each subcommand's parser builder adds its parser to it
+Subcommands: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
 EXIT_INTERRUPTED = 130
 
 
@@ -123,6 +125,23 @@ def build_parser() -> argparse.ArgumentParser:
         "sweeps, the thesis's constrained studies, basins of attraction and perturbation responses.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=OneLineParser)
+    _fixed_point_parser(sub)
+    _sweep_parser(sub)
+    _min_cot_parser(sub)
+    _stability_parser(sub)
+    _basin_parser(sub)
+    basin_volume_command.add_parser(sub)
+    _perturb_parser(sub)
+    _figures_parser(sub)
+    _sensed_parser(sub)
+    _story_parser(sub)
+    sim2sim.add_parser(sub)
+    _robustness_parser(sub)
+    return parser
+
+
+def _fixed_point_parser(sub: Subcommands) -> None:
+    """The ``fixed-point`` subcommand."""
     fp = sub.add_parser(
         "fixed-point",
         help="find a periodic orbit by Newton's method and report its eigenvalues, CoT and speed",
@@ -139,6 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
     fp.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     fp.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
+
+def _sweep_parser(sub: Subcommands) -> None:
+    """The ``sweep`` subcommand."""
     sw = sub.add_parser(
         "sweep",
         help="fixed point, max|eig|, contraction, CoT and mean speed over a grid of configuration values",
@@ -168,6 +190,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="refinement steps of the minimum (bisection / golden section; default 8)")
     _study_arguments(sw, "sweep")
 
+
+def _min_cot_parser(sub: Subcommands) -> None:
+    """The ``min-cot`` subcommand."""
     mc = sub.add_parser(
         "min-cot",
         help="actuated-SLIP: minimum CoT over stable (hip torque, damping) at fixed landing angle and mean speed "
@@ -191,6 +216,9 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--refine", type=int, default=8, metavar="N", help="bisection steps to the edge (default 8)")
     _study_arguments(mc, "min-cot")
 
+
+def _stability_parser(sub: Subcommands) -> None:
+    """The ``stability`` subcommand."""
     st = sub.add_parser(
         "stability",
         help="actuated-SLIP: stability versus the --range keys at fixed landing angle, mean speed and CoT "
@@ -210,6 +238,9 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--cot", required=True, metavar="C", help="mechanical cost of transport (or START:STOP:N)")
     _study_arguments(st, "stability")
 
+
+def _basin_parser(sub: Subcommands) -> None:
+    """The ``basin`` subcommand."""
     ba = sub.add_parser(
         "basin",
         help="a 2-D slice of the basin of attraction (thesis Figs 4.8, 4.9, 5.7)",
@@ -230,8 +261,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="initial conditions per task (default 8 accurate, 256 fast); results do not depend on it")
     _study_arguments(ba, "basin")
 
-    basin_volume_command.add_parser(sub)
 
+def _perturb_parser(sub: Subcommands) -> None:
+    """The ``perturb`` subcommand."""
     pe = sub.add_parser(
         "perturb",
         help="the section states stride by stride after a perturbation of the fixed point (Figs 5.6, 5.9, 5.10)",
@@ -254,6 +286,9 @@ def build_parser() -> argparse.ArgumentParser:
     pe.add_argument("--no-plot", action="store_true", help="no figure.png")
     pe.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
+
+def _figures_parser(sub: Subcommands) -> None:
+    """The ``figures`` subcommand."""
     fg = sub.add_parser(
         "figures", aliases=["reproduce"],
         help="regenerate the thesis figures the models support: PNG + CSV each (Figs 2.3-2.6, 3.2-3.8, 4.6-4.9, "
@@ -277,6 +312,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "sweeps run side by side, one study per process")
     fg.add_argument("--fresh", action="store_true", help="recompute the studies instead of resuming them")
 
+
+def _sensed_parser(sub: Subcommands) -> None:
+    """The ``sensed`` subcommand."""
     se = sub.add_parser(
         "sensed",
         help="the biped run from sensors through the state estimator, next to the same run from the truth",
@@ -302,6 +340,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also draw the estimator's observation against the truth over the last stride "
                     "(trunk pitch, left leg angle, hip speed) into this PNG (not with --robustness)")
 
+
+def _story_parser(sub: Subcommands) -> None:
+    """The ``story`` subcommand."""
     sy = sub.add_parser(
         "story",
         help="does each control layer help? the layered biped configurations measured (thesis ch. 5)",
@@ -319,8 +360,9 @@ def build_parser() -> argparse.ArgumentParser:
     sy.add_argument("--basin-grid", type=int, default=60, metavar="N",
                     help="N x N initial conditions per basin slice (default 60; 0: no basins)")
 
-    sim2sim.add_parser(sub)
 
+def _robustness_parser(sub: Subcommands) -> None:
+    """The ``robustness`` subcommand."""
     ro = sub.add_parser(
         "robustness",
         help="how large a disturbance of each kind a configuration survives, and how fast it recovers",
@@ -347,7 +389,6 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--kick-every", type=int, default=6, help="strides between kicks (default 6)")
     ro.add_argument("--no-plot", action="store_true", help="no figure")
     ro.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    return parser
 
 
 def print_table(report: dict[str, Any]) -> None:

@@ -12,10 +12,10 @@ from __future__ import annotations
 import argparse
 import math
 import signal
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from slip_sim.cli.bringup_presenter import BringupPresenter
 from slip_sim.cli.common import OneLineParser, fail, given_options
 from slip_sim.closed_loop.registry import MODEL_SPECS
 from slip_sim.config import ConfigError, config_dir, load_config
@@ -25,16 +25,18 @@ from slip_sim.ros.bringup import (
     ExtraLayer,
     check_params_file,
     default_layers,
+    model_run,
     outside_the_run,
+    perturbation_schedule,
     roles_of,
 )
+from slip_sim.ros.bringup_events import RunWarning
+from slip_sim.ros.bringup_settings import PLANTS, BringupSettings
 from slip_sim.ros.launch import MAX_DOMAIN_ID
-from slip_sim.ros.one_leg_bringup import ONE_LEG_ROLES, SlipBringup
+from slip_sim.ros.one_leg_bringup import ONE_LEG_ROLES
 from slip_sim.ros.supervision import POLICIES, ExitPolicy
 
 #: the options that describe the perturbation(s): one given means the user asked for them
-#: what ``--plant`` starts as the robot: slip-sim, or nothing (a plant of the user's)
-PLANTS = ("sim", "external", "mujoco")
 #: ``--chain``: the layers the controller manager runs in its tick (``slip-controller-manager chain:=``), or none
 CHAIN_CHOICES = ("estimator,real_time", "none")
 PERTURBATION_OPTIONS = ("perturb_at", "perturb_speed", "perturb_trunk_deg", "perturb_trunk_rate_deg", "perturb_ground",
@@ -242,10 +244,37 @@ def main(argv: Sequence[str] | None = None) -> int:
             fail(PROG, f"--layers: unknown layer(s) {bad}; allowed: {', '.join(roles)}")
     extra, schedule = _extra_layers_and_schedule(args, roles, layers)
     asked = bool(given_options(parser, argv, PERTURBATION_OPTIONS))  # (the default one is no request)
+    kind = model_run(config)  # the biped's or the one-leg models' nodes, rows, table and units
+    presenter = BringupPresenter(kind, quiet=args.quiet)
     for warning in outside_the_run(args, schedule, perturbations_asked=asked):
-        print(f"{PROG}: warning: {warning}", file=sys.stderr)
-    bringup = SlipBringup if one_leg else Bringup
-    return bringup(args, path, config, layers, extra, args.switch_at).main()
+        presenter(RunWarning(warning))
+    try:
+        settings = settings_of(args, path, config, layers, extra)
+    except ValueError as exc:  # (the checks above come first: not reached from the command line)
+        fail(PROG, str(exc))
+    return Bringup(settings, presenter, kind).main()
+
+
+def settings_of(args: argparse.Namespace, path: Path, config: object, layers: Sequence[str],
+                extra: Sequence[ExtraLayer]) -> BringupSettings:
+    """The run's settings from the checked arguments (``args.chain`` resolved)."""
+    policies = {}
+    for item in args.on_exit:
+        name, _, policy = item.partition("=")
+        policies[name] = ExitPolicy(policy, args.respawn_delay, args.respawn_limit)
+    return BringupSettings(
+        config_path=path.resolve(), config=config, layers=tuple(layers), extra_layers=tuple(extra),
+        switch_schedule=tuple(args.switch_at), strides=args.strides, duration=args.duration, period=args.period,
+        mode=args.mode,
+        perturbations=() if args.plant == "external" else tuple(perturbation_schedule(args)),
+        reset_after_fall=args.on_fall == "reset", record=not args.no_record,
+        bag=Path(args.bag) if args.bag else None, storage=args.storage, compose=args.compose,
+        domain_id=args.domain_id, network=args.network, log_dir=Path(args.log_dir) if args.log_dir else None,
+        timeout=args.timeout, plant=args.plant, chain=args.chain, plant_timeout=args.plant_timeout,
+        background_nice=args.background_nice,
+        exit_policies=policies, respawn_delay=args.respawn_delay, respawn_limit=args.respawn_limit,
+        params_file=Path(args.params_file).resolve() if args.params_file else None, foxglove_port=args.foxglove,
+        monitor=args.monitor, monitor_json=Path(args.monitor_json).resolve() if args.monitor_json else None)
 
 
 def _extra_layers_and_schedule(args: argparse.Namespace, roles: Sequence[str], layers: Sequence[str]) -> tuple[

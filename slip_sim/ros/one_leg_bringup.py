@@ -6,21 +6,18 @@
 recorder unless ``--no-record``. There are no event-to-event or stride-to-stride layers for these
 models: ``--layers`` may name ``real_time`` or nothing (``--layers ''``: the safe policy runs, the
 runner falls). Speeds (``--perturb-speed``) and times are in the model's units (dimensionless for
-actuated-SLIP, like ``--period``).
+actuated-SLIP, like ``--period``). This module is their :class:`~slip_sim.ros.bringup_models.ModelRun`.
 """
 
 from __future__ import annotations
 
-import argparse
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from slip_sim.closed_loop import registry
-from slip_sim.closed_loop.registry import MODEL_SPECS
-from slip_sim.config import ModelConfig
-from slip_sim.ros.bringup import PROG, Bringup, ExtraLayer
+from slip_sim.closed_loop.registry import MODEL_SPECS, ModelSpec
+from slip_sim.ros.bringup_models import Launcher, ModelRun, StrideTable, Units
 
 
 @dataclass
@@ -45,6 +42,10 @@ def format_row(r: SlipStrideRow) -> str:
             + f" {r.stride_time:7.4f} {r.stride_length:7.4f} {r.mean_speed:7.4f} {r.hip_work:8.3f} {r.cot:6.4f}")
 
 
+def section_text(row: SlipStrideRow) -> str:
+    return ", ".join(f"{k}={v:.4f}" for k, v in row.section.items())
+
+
 def units(model: str) -> str:
     if MODEL_SPECS[model].dimensionless:
         return "dimensionless (m = g = l0 = 1): t, T in sqrt(l0/g), L in l0, speeds in sqrt(g l0), W in m g l0"
@@ -52,62 +53,48 @@ def units(model: str) -> str:
 
 
 ONE_LEG_ROLES = ("real_time",)
+REAL_TIME_MODULE = "slip_control.nodes.one_leg_real_time"
+#: the units of a dimensionless model's texts (actuated-SLIP: m = g = l0 = 1)
+DIMENSIONLESS = Units(" sqrt(l0/g)", " sqrt(g l0)", " l0")
 
 
-class SlipBringup(Bringup):
-    """slip-bringup for the one-leg models: their simulator and real-time layer, their stride table.
-    Times and speeds are printed in the model's units (said once, before the table); a fall ends the run."""
+def layer_module(role: str) -> str:
+    return REAL_TIME_MODULE
 
-    def __init__(self, args: argparse.Namespace, path: Path, config: ModelConfig, layers: list[str],
-                 extra_layers: Sequence[ExtraLayer] = (), schedule: Sequence[str] = ()) -> None:
-        super().__init__(args, path, config, layers, extra_layers, schedule)
-        dimensionless = MODEL_SPECS[config.model].dimensionless
-        self.TIME_UNIT = " sqrt(l0/g)" if dimensionless else " s"
-        self.SPEED_UNIT = " sqrt(g l0)" if dimensionless else " m/s"
-        self.LENGTH_UNIT = " l0" if dimensionless else " m"
 
-    def start_nodes(self, group: Any) -> None:
-        from slip_sim.ros.launch import node_command
+def start_nodes(run: Launcher, group: Any) -> None:
+    """The simulator, the monitor, the real-time layer (unless ``--layers ''``), the ``--layer`` nodes."""
+    from slip_sim.ros.launch import node_command
 
-        group.start("simulator", node_command("slip_sim.nodes.simulator", parameters={
-            "config": str(self.path), "control_period": float(self.args.period),
-            "wait_for_recorder": not self.args.no_record, **self.schedule_parameter()},
-            params_file=self.params_file()))
-        self.start_monitor(group)
-        if self.layers:
-            group.start("real_time", node_command(self.layer_module("real_time"), name="slip_real_time",
-                                                  parameters={"config": str(self.path)},
-                                                  params_file=self.params_file()))
-        self.start_extra_layers(group)
+    s = run.settings
+    group.start("simulator", node_command("slip_sim.nodes.simulator", parameters={
+        "config": str(s.config_path), "control_period": float(s.period),
+        "wait_for_recorder": s.record, **run.schedule_parameter()}, params_file=run.params_file()))
+    run.start_monitor(group)
+    if s.layers:
+        group.start("real_time", node_command(REAL_TIME_MODULE, name="slip_real_time",
+                                              parameters={"config": str(s.config_path)},
+                                              params_file=run.params_file()))
+    run.start_extra_layers(group)
 
-    def layer_module(self, role: str) -> str:
-        return "slip_control.nodes.one_leg_real_time"
 
-    def banner(self, reason: str, log_dir: Path) -> None:
-        print(f"{PROG}: {self.config.model}, {reason}; logs in {log_dir}")
-        print(f"{PROG}: units {units(self.config.model)}")
-        print(header(self.model.section_names))
+def one_leg_run(spec: ModelSpec, sim: Any) -> ModelRun:
+    """Times and speeds in the model's units (said once, before the table); ``sim``: its stride map."""
 
-    def stride_row(self, msg: Any) -> SlipStrideRow:
+    def stride_row(msg: Any) -> SlipStrideRow:
         import numpy as np
 
         from slip_msgs_py import one_leg_wire as wire
 
-        sim = self.model
         f = wire.event_fields(msg)
         section = registry.to_user(sim, sim.section_of(np.array(wire.state_from(msg))))
         return SlipStrideRow(int(f["stride_index"]), wire.stamp_ns(msg.header.stamp) * 1e-9, section,
                              f["stride_time"], f["stride_length"], f["mean_speed"], f["hip_work"],
                              f["hip_work"] / (sim.weight * f["stride_length"]))
 
-    def format_row(self, row: Any) -> str:
-        return format_row(row)
+    def intro(reason: str, log_dir: Path) -> list[str]:
+        return [f"{spec.name}, {reason}; logs in {log_dir}", f"units {units(spec.name)}"]
 
-    def summary_label(self) -> str:
-        return f"{self.config.model}, "
-
-    def rtf_note(self) -> str:
-        return ", sim time dimensionless" if MODEL_SPECS[self.config.model].dimensionless else ""
-
-    def section_text(self, row: Any) -> str:
-        return ", ".join(f"{k}={v:.4f}" for k, v in row.section.items())
+    table = StrideTable(intro, header(sim.section_names), format_row, section_text, summary_label=f"{spec.name}, ",
+                        rtf_note=", sim time dimensionless" if spec.dimensionless else "")
+    return ModelRun(DIMENSIONLESS if spec.dimensionless else Units(), table, layer_module, start_nodes, stride_row)
