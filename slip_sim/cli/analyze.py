@@ -70,7 +70,7 @@ from slip_sim.progress import Progress
 
 PROG = "slip-analyze"
 #: what ``add_subparsers`` returns: each subcommand's parser builder adds its parser to it
-Subcommands: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
+Subcommands: TypeAlias = "argparse._SubParsersAction[OneLineParser]"
 EXIT_INTERRUPTED = 130
 
 

@@ -55,8 +55,8 @@ from slip_sim.ros.supervision import RunEndedError
 from slip_sim.shared.errors import EXIT_FAILED, EXIT_USAGE
 
 #: (what this module offers beside the orchestrator, from its parts)
-__all__ = ["BACKGROUND", "HEADER", "LIVE_VIEW", "MONITOR", "NODE_NAME_PATTERN", "RECORDER_MATCH_WAIT", "Bringup", "ExtraLayer",
-           "PlantError", "RunSummary", "StrideRow", "check_params_file", "default_layers", "format_row",
+__all__ = ["BACKGROUND", "HEADER", "LIVE_VIEW", "MONITOR", "NODE_NAME_PATTERN", "RECORDER_MATCH_WAIT", "Bringup",
+           "ExtraLayer", "PlantError", "RunSummary", "StrideRow", "check_params_file", "default_layers", "format_row",
            "model_run", "outside_the_run", "perturbation_schedule", "roles_of"]
 
 PROG = "slip-bringup"

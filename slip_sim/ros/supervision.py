@@ -5,10 +5,11 @@ The defaults: a control layer or the estimator is respawned (0.5 s delay, at mos
 process) and, if it was active, re-activated through ``/slip/switch_controller`` once the simulator
 lists it again; meanwhile the simulator's lockstep wait and watchdog hold the safe policy. A dead
 recorder is respawned too, into a new segment of the run directory, with the simulator paused until it
-listens (the bring-up's :meth:`~slip_sim.ros.bringup.Bringup.next_segment`). A dead simulator ends the
+listens (:meth:`~slip_sim.ros.recorder_segments.RecorderSegments.next_segment`). A dead simulator ends the
 run (every other child stopped, the bag closed).
 
-This module decides; the bring-up acts (it owns the ROS node that calls the switch and pause services).
+This module decides; the bring-up's :class:`~slip_sim.ros.run_supervisor.RunSupervisor` acts (with the ROS node
+that calls the switch and pause services).
 """
 
 from __future__ import annotations
