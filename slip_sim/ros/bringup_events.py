@@ -3,7 +3,8 @@ sink the orchestrator (:class:`slip_sim.ros.bringup.Bringup`) is given. The orch
 command's presenter (:mod:`slip_sim.cli.bringup_presenter`) turns these into its lines.
 
 The supervision events carry their one-line ``message``: the same text goes to /diagnostics
-(``slip_biped/bringup``) and to the terminal.
+(``slip_biped/bringup``) and to the terminal. (The events look alike by shape, as small frozen dataclasses do:
+one per kind, so a sink can tell them apart by type.)
 """
 
 from __future__ import annotations
