@@ -275,6 +275,9 @@ LARGE_CLASSES = {
     "sensors, the composed runtime's hooks); being split with its base",
     "slip_control.nodes.controller_manager.ControllerManagerNode": "the controller manager's ROS side (the "
     "hardware interface, the chained fast path, switching, timing); being split",
+    "slip_sim.plants.mujoco.plant.MujocoBipedPlant": "the tick plant interface (reset, step, state, readings, "
+    "perturb) over one MuJoCo model plus its contact bookkeeping (pins, forces, impulses, the hybrid events); "
+    "just merged, its reason to move into its docstring",
 }
 
 
