@@ -65,3 +65,4 @@ slip_controller_manager:
     lockstep_timeout: 10.0
     safe_hip_damping: 5.0
     tick_time: "clock"
+    chain: ""
