@@ -315,8 +315,8 @@ class Bringup:
         self.schedule_perturbations(node, schedule, 0)
         if external:
             wait_for_plant(node, s.plant_timeout, lambda: _check_alive(group, math.inf))
-        else:
-            ros_client.pause(node, False)
+        else:  # the plant's first answer: a simulator still building its plant on a loaded machine takes seconds
+            ros_client.pause(node, False, timeout=max(10.0, s.timeout))
         started = time.monotonic()
         while len(summary.rows) < s.strides and not summary.fall:
             rclpy.spin_once(node, timeout_sec=0.1)

@@ -120,9 +120,10 @@ def reset(node: Node) -> None:
     call(node, Trigger, topics.RESET, Trigger.Request())
 
 
-def pause(node: Node, paused: bool) -> str:
-    """Pause or resume the simulator; its answer ("paused at t=...")."""
-    return str(call(node, SetBool, topics.PAUSE, SetBool.Request(data=paused)).message)  # type: ignore[attr-defined]
+def pause(node: Node, paused: bool, timeout: float = 10.0) -> str:
+    """Pause or resume the simulator; its answer ("paused at t=..."), within ``timeout`` s."""
+    request = SetBool.Request(data=paused)
+    return str(call(node, SetBool, topics.PAUSE, request, timeout=timeout).message)  # type: ignore[attr-defined]
 
 
 def pause_quietly(node: Node) -> None:
