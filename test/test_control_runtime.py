@@ -243,6 +243,16 @@ def test_the_tick_timer_counts_overruns_and_jitter_on_fake_clocks() -> None:
     assert not timer.due and timer.summary().ticks == 0  # a new window
 
 
+def test_a_dropped_tick_is_an_overrun_and_counted() -> None:
+    timer = TickTimer(1e-3, window=3)
+    for drop in (False, True, False):
+        timer.start()
+        timer.drop() if drop else timer.written()
+    s = timer.summary()
+    assert (s.ticks, s.overruns, s.dropped, s.total_ticks) == (3, 1, 1, 3)
+    assert s.latency_max < 1e-3  # the written ticks' only
+
+
 def test_the_tick_timer_refuses_a_bad_period() -> None:
     with pytest.raises(ValueError, match="period"):
         TickTimer(0.0)

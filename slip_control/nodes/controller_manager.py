@@ -264,7 +264,7 @@ class ControllerManagerNode(Node):
         level = DiagnosticStatus.WARN if summary.overruns else DiagnosticStatus.OK
         values = summary.values()
         self._diagnostic(level, f"tick latency p99 {values['latency_p99_ms']:.3f} ms, {summary.overruns} overruns "
-                         f"in {summary.ticks} ticks", status_name=TIMING_NAME,
+                         f"({summary.dropped} dropped) in {summary.ticks} ticks", status_name=TIMING_NAME,
                          **{k: round(v, 4) for k, v in values.items()})
 
     def _diagnostic(self, level: bytes, message: str, status_name: str = DIAGNOSTIC_NAME, **values: object) -> None:
@@ -318,10 +318,12 @@ class ControllerManagerNode(Node):
             else:
                 self._write(stamp, self.safety.commanded(stamp, command))
 
-    def process_chained(self, inputs: tuple[Any, ...]) -> None:
+    def process_chained(self, inputs: tuple[Any, ...], dropped: bool = False) -> None:
         """One tick of the chain (``chain``): the estimator's tick (its state and events go out; in lockstep
         it waits for the upper layers' answers), then the real-time law on that state, in memory, and the
-        efforts. An exception in either is the safe policy for the tick, reported with its text."""
+        efforts. An exception in either is the safe policy for the tick, reported with its text.
+        ``dropped`` (real time, a newer tick's inputs are already in): the estimate only (it integrates every
+        tick), no effort: the newest tick is answered, not a burst of stale ones."""
         assert self.chain is not None
         estimator, real_time = self.chain
         clock, joints = inputs[0], inputs[1]
@@ -340,7 +342,9 @@ class ControllerManagerNode(Node):
         fresh = state is not None and wire.stamp_ns(state.header.stamp) == stamp and estimator.active
         if fresh:
             self.estimate = state
-        if self.fallen:
+        if dropped:
+            self.timer.drop()
+        elif self.fallen:
             self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_FALL))
         elif not self.host.active["real_time"]:
             self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_NO_LAYER))
@@ -412,16 +416,18 @@ class ControllerManagerNode(Node):
                 self._polled = now
                 self.host.poll()
             return False
+        newest_only = self.chain is not None and self.mode == "real_time"
         while tick is not None:
+            following = self._next_tick() if newest_only else None
             if self._processed % POLL_TICKS == 0 or self.watchdog.silent:
                 self.host.poll()
             self.timer.start()
             if isinstance(tick, int):
                 self.process(tick)
             else:
-                self.process_chained(tick)
+                self.process_chained(tick, dropped=following is not None)
             self._processed += 1
-            tick = self._next_tick()
+            tick = following if following is not None else self._next_tick()
         return True
 
     def run(self, executor: Executor) -> None:

@@ -3,7 +3,9 @@ period after its inputs were complete (the plant's schedule: a tick starts when 
 tick is measured from then to its effort written. Counted and summarised, never absorbed:
 
 * **latency**: wall s from the tick's start to its effort written;
-* **overrun**: a tick whose effort was written after its deadline (it cost the next tick's time);
+* **overrun**: a tick whose effort was written after its deadline (it cost the next tick's time), or never
+  written because a newer tick's inputs were in before it was done (**dropped**: real time answers the
+  newest tick, as a robot's loop does);
 * **jitter** (real time only): how far the interval between two tick starts is from the control period
   (wall s);
 * **CPU**: this process's CPU s per tick (``time.process_time``: all its threads, the middleware's too).
@@ -40,7 +42,8 @@ class TimingSummary:
     latency_max: float
     jitter_p99: float  # wall s, |interval - period|
     cpu_per_tick: float  # CPU s
-    overruns: int  # in the window
+    overruns: int  # in the window (the dropped ones included)
+    dropped: int  # in the window
     total_ticks: int
     total_overruns: int
 
@@ -49,7 +52,8 @@ class TimingSummary:
         return {"ticks": float(self.ticks), "latency_p50_ms": self.latency_p50 * 1e3,
                 "latency_p99_ms": self.latency_p99 * 1e3, "latency_max_ms": self.latency_max * 1e3,
                 "jitter_p99_ms": self.jitter_p99 * 1e3, "cpu_per_tick_ms": self.cpu_per_tick * 1e3,
-                "overruns": float(self.overruns), "total_ticks": float(self.total_ticks),
+                "overruns": float(self.overruns), "dropped": float(self.dropped),
+                "total_ticks": float(self.total_ticks),
                 "total_overruns": float(self.total_overruns)}
 
 
@@ -66,6 +70,7 @@ class TickTimer:
     jitters: deque[float] = field(init=False)
     cpu: deque[float] = field(init=False)
     overruns: deque[bool] = field(init=False)
+    dropped: deque[bool] = field(init=False)
     total_ticks: int = field(init=False, default=0)
     total_overruns: int = field(init=False, default=0)
     _started: float | None = field(init=False, default=None)
@@ -77,6 +82,7 @@ class TickTimer:
             raise ValueError(f"period={self.period}: must be a finite number > 0 (s)")
         self.latencies, self.jitters = deque(maxlen=self.window), deque(maxlen=self.window)
         self.cpu, self.overruns = deque(maxlen=self.window), deque(maxlen=self.window)
+        self.dropped = deque(maxlen=self.window)
 
     def start(self) -> None:
         now = self.clock()
@@ -94,8 +100,19 @@ class TickTimer:
         self.cpu.append(self.cpu_clock() - self._started_cpu)
         self._started = None
         self.latencies.append(latency)
-        overrun = latency > self.period
+        self._count(latency > self.period, dropped=False)
+
+    def drop(self) -> None:
+        """The started tick gets no effort: a newer tick's inputs are in (an overrun, counted as dropped)."""
+        if self._started is None:
+            return
+        self.cpu.append(self.cpu_clock() - self._started_cpu)
+        self._started = None
+        self._count(True, dropped=True)
+
+    def _count(self, overrun: bool, dropped: bool) -> None:
         self.overruns.append(overrun)
+        self.dropped.append(dropped)
         self.total_ticks += 1
         self.total_overruns += overrun
 
@@ -106,15 +123,15 @@ class TickTimer:
     @property
     def due(self) -> bool:
         """A full window has passed since the last summary (:meth:`summary` starts a new one)."""
-        return len(self.latencies) >= self.window
+        return len(self.overruns) >= self.window
 
     def summary(self) -> TimingSummary:
         """The window's statistics; the window restarts."""
         latencies, jitters = list(self.latencies), list(self.jitters)
-        s = TimingSummary(len(latencies), percentile(latencies, 0.5), percentile(latencies, 0.99),
+        s = TimingSummary(len(self.overruns), percentile(latencies, 0.5), percentile(latencies, 0.99),
                           max(latencies, default=math.nan), percentile(jitters, 0.99),
                           sum(self.cpu) / len(self.cpu) if self.cpu else math.nan, sum(self.overruns),
-                          self.total_ticks, self.total_overruns)
-        for window in (self.latencies, self.jitters, self.cpu, self.overruns):
+                          sum(self.dropped), self.total_ticks, self.total_overruns)
+        for window in (self.latencies, self.jitters, self.cpu, self.overruns, self.dropped):
             window.clear()
         return s
