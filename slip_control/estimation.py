@@ -43,11 +43,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from slip_sim.models.biped import BipedParameters, Constants, body_horizontal_momentum, hip_joint_angle
+from slip_sim.models.biped import (
+    LEG_INDEX,
+    BipedParameters,
+    Constants,
+    body_horizontal_momentum,
+    derivatives,
+    hip_joint_angle,
+)
 from slip_sim.shared.params import ParameterError, Validated, param
 from slip_sim.shared.signals import BipedObservation, BipedReadings
 
 LEGS = ("left", "right")
+#: sub-tick timing: the most ticks a foot below ``contact_off`` is kept in stance because the model says it is
+#: still loaded (beyond them the force reading decides, as without sub-tick timing)
+LOADED_TICKS = 3
 
 
 @dataclass(frozen=True)
@@ -79,6 +89,8 @@ class EstimatedEvent:
     stride_time: float = math.nan  # "stride": its duration (s)
     stride_length: float = math.nan  # "stride": the distance the hip moved (m)
     hip_work: float = math.nan  # "stride": the hips' work (J)
+    #: the estimated instant of the event inside the ticks (s; sub-tick timing), or the detection tick's time
+    time: float = math.nan
 
 
 @dataclass
@@ -89,6 +101,9 @@ class BipedEstimator:
     model: BipedParameters
     period: float
     initial_stance: str | None = "left"  # the run starts just after a left touchdown
+    #: sub-tick event timing: events stamped with the estimated instant inside the tick and their speeds at
+    #: it, and a foot still loaded below ``contact_off`` kept in stance (False: events at the detection tick)
+    sub_tick: bool = True
     contact: list[bool] = field(init=False)
     alpha: float | None = field(init=False, default=None)
     x_dot: float = field(init=False, default=0.0)
@@ -109,6 +124,12 @@ class BipedEstimator:
     last_stamp: int | None = field(init=False, default=None)
     last_observation: BipedObservation | None = field(init=False, default=None)
     constants: Constants = field(init=False)  # the model's, for the momentum
+    #: per leg, its last two stance ticks as (time s, vertical ground force N, x_dot m/s, x_ddot m/s^2)
+    loaded: list[list[tuple[float, float, float, float]]] = field(init=False)
+    #: per leg, the ticks it has been kept in stance below ``contact_off`` because still loaded
+    kept: list[int] = field(init=False)
+    stride_start: float = field(init=False, default=0.0)  # s, the estimated instant the stride began
+    previous_x_dot: float = field(init=False, default=0.0)  # m/s, the last tick's
     total_mass: float = field(init=False, default=0.0)  # kg
 
     def __post_init__(self) -> None:
@@ -116,6 +137,8 @@ class BipedEstimator:
         self.stance_leg = self.initial_stance
         self.constants = self.model.constants()
         self.total_mass = self.model.body_mass + 2.0 * self.model.leg_mass
+        self.loaded = [[], []]
+        self.kept = [0, 0]
 
     def _contacts(self, forces: tuple[float, float]) -> list[bool]:
         on, off = self.parameters.contact_on, self.parameters.contact_off
@@ -146,9 +169,66 @@ class BipedEstimator:
         self.last_observation = observation
         return observation, events
 
+    def _stance_dynamics(self, i: int, angles: tuple[float, float, float, float, float, float],
+                         r: BipedReadings) -> tuple[float, float, float]:
+        """Leg ``i`` in stance at this tick: (x_dot, the vertical ground force, x_ddot), from the model with the
+        foot at the leg's end and the hip torques of the last tick (the model's liftoff function 5.23)."""
+        alpha, phi_l, phi_r, alpha_dot, phi_l_dot, phi_r_dot = angles
+        phi, phi_dot = (phi_l, phi_l_dot) if i == 0 else (phi_r, phi_r_dot)
+        length, rate = r.leg_lengths[i], r.leg_rates[i]
+        cos, sin = math.cos(phi), math.sin(phi)
+        x_dot = rate * cos - length * phi_dot * sin
+        z_dot = rate * sin + length * phi_dot * cos
+        # the hip placed where the force reading puts it (the spring force is the force sensor's, not the length's)
+        loaded = self.model.leg_length - (r.foot_forces[i] + self.model.damping * rate) / self.model.stiffness
+        y = (loaded * cos, loaded * sin, alpha, phi_l, phi_r, x_dot, z_dot, alpha_dot, phi_l_dot, phi_r_dot, 0.0, 0.0)
+        derivative, ground = derivatives(y, r.hip_efforts[0], r.hip_efforts[1], LEG_INDEX[LEGS[i]], 0.0, 0.0,
+                                         self.constants)
+        return x_dot, ground, derivative[5]
+
+    def _still_loaded(self, i: int, angles: tuple[float, float, float, float, float, float],
+                      r: BipedReadings) -> bool:
+        """Sub-tick: a foot whose force fell below ``contact_off`` but that still pushes on the ground has not
+        left yet: kept in stance (at most LOADED_TICKS ticks). Still pushing: the leg-length reading is compressed,
+        the model's vertical ground force
+        is positive now, and its zero extrapolated from the last two stance ticks is not more than half a
+        tick behind."""
+        # off the ground the leg springs to its rest length: compressed by more than contact_off would compress it
+        compressed = self.model.leg_length - r.leg_lengths[i] > self.parameters.contact_off / self.model.stiffness
+        if not compressed or len(self.loaded[i]) < 2 or self.kept[i] >= LOADED_TICKS:
+            return False
+        now = r.stamp * self.period
+        ahead = self._liftoff_instant(i, now + self.period)[0] > now - 0.5 * self.period
+        return ahead and self._stance_dynamics(i, angles, r)[1] > 0.0
+
+    def _liftoff_instant(self, i: int, now: float) -> tuple[float, float]:
+        """Sub-tick: (time, x_dot) of leg ``i``'s liftoff: the vertical ground force of its last two stance
+        ticks extrapolated to its zero, the speed extrapolated from the last stance tick to that instant."""
+        if len(self.loaded[i]) < 2:
+            return now, self.x_dot
+        (t1, g1, _, _), (t2, g2, x_dot, x_ddot) = self.loaded[i]
+        falling = g1 - g2
+        instant = t2 + self.period * g2 / falling if falling > 0.0 and g2 > 0.0 else t2
+        instant = min(max(instant, t2), now)
+        return instant, x_dot + (instant - t2) * x_ddot
+
+    def _touchdown_instant(self, i: int, angles: tuple[float, float, float, float, float, float],
+                           r: BipedReadings, now: float) -> tuple[float, float]:
+        """Sub-tick: (time, post-impact x_dot) of leg ``i``'s touchdown: the spring's deflection from the force
+        reading, ``(F + c L_dot) / k``, extrapolated back to zero at its rate ``-L_dot``; the speed extrapolated
+        back to that instant with the model's stance acceleration."""
+        m = self.model
+        deflection = (r.foot_forces[i] + m.damping * r.leg_rates[i]) / m.stiffness
+        rate = -r.leg_rates[i]
+        elapsed = deflection / rate if rate > 0.0 and deflection > 0.0 else 0.0
+        elapsed = min(elapsed, 2.0 * self.period)
+        x_dot, _, x_ddot = self._stance_dynamics(i, angles, r)
+        return now - elapsed, x_dot - elapsed * x_ddot
+
     def _update(self, r: BipedReadings, tick: int) -> tuple[BipedObservation, list[EstimatedEvent]]:
         p = self.parameters
         first = self.alpha is None
+        now = r.stamp * self.period  # the instant the readings were taken (earlier than ``tick`` by the latency)
         if self.alpha is None or p.pitch_filter_tau <= 0:
             alpha = r.pitch
         else:
@@ -158,11 +238,29 @@ class BipedEstimator:
         alpha_dot = r.pitch_rate
         phi = [hip_joint_angle(r.hip_angles[i], alpha) for i in range(2)]
         phi_dot = [-r.hip_rates[i] - alpha_dot for i in range(2)]
+        angles = (alpha, phi[0], phi[1], alpha_dot, phi_dot[0], phi_dot[1])
         # the first tick keeps the initial contact: just after the touchdown the spring is at rest (no force)
         contacts = list(self.contact) if first else self._contacts(r.foot_forces)
+        if self.sub_tick and not first:
+            for i in range(2):
+                keep = self.contact[i] and not contacts[i] and self._still_loaded(i, angles, r)
+                contacts[i] = contacts[i] or keep
+                self.kept[i] = self.kept[i] + 1 if keep else 0
         events: list[EstimatedEvent] = []
         lifted = [leg for i, leg in enumerate(LEGS) if self.contact[i] and not contacts[i]]
         landed = [leg for i, leg in enumerate(LEGS) if contacts[i] and not self.contact[i]]
+        instants: dict[tuple[str, str], tuple[float, float]] = {}
+        if self.sub_tick:
+            for leg in lifted:
+                instants["liftoff", leg] = self._liftoff_instant(LEGS.index(leg), now)
+            for leg in landed:
+                instants["touchdown", leg] = self._touchdown_instant(LEGS.index(leg), angles, r, now)
+            for i in range(2):  # the line the liftoff is extrapolated on: ticks above contact_off only
+                if contacts[i] and not self.kept[i]:
+                    x_dot, ground, x_ddot = self._stance_dynamics(i, angles, r)
+                    self.loaded[i] = [*self.loaded[i][-1:], (now, ground, x_dot, x_ddot)]
+                elif not contacts[i]:
+                    self.loaded[i] = []
         self.contact = contacts
         if landed:
             self.stance_leg = landed[-1]
@@ -188,21 +286,38 @@ class BipedEstimator:
             self.z += self.z_dot * self.period
         if not first:
             self.x += self.x_dot * self.period
-        self.angles = (alpha, phi[0], phi[1], alpha_dot, phi_dot[0], phi_dot[1])
-        if first and self.initial_stance is not None:
-            events.append(EstimatedEvent("touchdown", tick, self.initial_stance, self.x_dot))
+        self.angles = angles
+        if first:
+            self.stride_start, self.previous_x_dot = now, self.x_dot
+            if self.initial_stance is not None:
+                events.append(EstimatedEvent("touchdown", tick, self.initial_stance, self.x_dot, time=now))
         for leg in lifted:
-            events.append(EstimatedEvent("liftoff", tick, leg, self.x_dot))
+            at, x_dot = instants.get(("liftoff", leg), (now, self.x_dot))
+            events.append(EstimatedEvent("liftoff", tick, leg, x_dot, time=at))
+        # this tick's share of the stride's distance: the sub-tick estimate integrates the speed by the
+        # trapezoid rule and splits the tick at the touchdown instant (the flight speed before it)
+        piece = 0.5 * (self.previous_x_dot + self.x_dot) * self.period if self.sub_tick else self.x_dot * self.period
         for leg in landed:
+            at, x_dot = instants.get(("touchdown", leg), (now, self.x_dot))
             if leg == "left":
-                duration = self.stride_ticks * self.period
+                if self.sub_tick:
+                    self.stride_distance += (at - (now - self.period)) * self.previous_x_dot
+                    piece = 0.5 * (now - at) * (x_dot + self.x_dot)
+                    duration = at - self.stride_start
+                else:
+                    duration = self.stride_ticks * self.period
                 mean = self.stride_distance / duration if duration > 0 else math.nan
-                events.append(EstimatedEvent("stride", tick, leg, self.x_dot, mean, duration, self.stride_distance,
-                                             self.stride_work))
+                events.append(EstimatedEvent("stride", tick, leg, x_dot, mean, duration, self.stride_distance,
+                                             self.stride_work, time=at))
                 self.stride_distance, self.stride_ticks, self.stride_work = 0.0, 0, 0.0
-            events.append(EstimatedEvent("touchdown", tick, leg, self.x_dot))
-        self.stride_distance += self.x_dot * self.period
+                self.stride_start = at
+            events.append(EstimatedEvent("touchdown", tick, leg, x_dot, time=at))
+        if not first:
+            self.stride_distance += piece
+        elif not self.sub_tick:
+            self.stride_distance += self.x_dot * self.period
         self.stride_ticks += 1
+        self.previous_x_dot = self.x_dot
         # the torque applied over the last tick times the joint rate now (the plant's power u q_dot)
         self.stride_work += self.period * (r.hip_efforts[0] * r.hip_rates[0] + r.hip_efforts[1] * r.hip_rates[1])
         return BipedObservation(self.stance_leg, alpha, alpha_dot, phi[0], phi_dot[0], phi[1], phi_dot[1],

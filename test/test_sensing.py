@@ -55,8 +55,10 @@ def test_with_ideal_sensors_the_estimate_is_the_truth_but_for_the_flight_speed()
 
 
 def test_with_ideal_sensors_the_run_follows_the_truth_run() -> None:
-    """Events are detected at the first tick after the true event, so the upper layers see speeds up to
-    a tick late; after 10 strides the sections differ by < 0.1 (rad/s) and the speed by < 3e-3 m/s."""
+    """Events are detected at the first tick after the true event and stamped with the estimated instant
+    inside it (sub-tick timing), with the speeds at that instant: the first 6 strides' mean speeds equal the
+    truth run's to < 1e-3 m/s; after that both jitter within the tick-sampled loop's own band (the truth run's
+    spread, 0.01 m/s): the sections differ by < 0.1 (rad/s) and the mean speed by < 0.01 m/s."""
     config, run, section = _run("biped_speed_regulator.yaml", 10)
     _, sim = build("biped_speed_regulator.yaml")
     truth = run_layered(sim, config.control.controller(), section, 1e-3, 10)
@@ -64,7 +66,9 @@ def test_with_ideal_sensors_the_run_follows_the_truth_run() -> None:
     difference = np.abs(truth.sections - run.result.sections)
     assert np.max(difference[0]) < 5e-3
     assert np.max(difference) < 0.1
-    assert abs(truth.strides[-1].mean_speed - run.result.strides[-1].mean_speed) < 3e-3
+    speeds = np.array([[a.mean_speed, b.mean_speed] for a, b in zip(truth.strides, run.result.strides, strict=True)])
+    assert np.max(np.abs(speeds[:6, 0] - speeds[:6, 1])) < 1e-3
+    assert np.max(np.abs(speeds[:, 0] - speeds[:, 1])) < 0.01
     detected = [e.tick for e in run.estimated_events if e.kind == "touchdown"]
     true_ticks = [math.ceil(e.time / 1e-3) for e in run.result.events if e.kind == "touchdown"]
     assert detected[0] == 0  # the touchdown the run starts at, reported by the first update
@@ -72,7 +76,7 @@ def test_with_ideal_sensors_the_run_follows_the_truth_run() -> None:
     strides = [e for e in run.estimated_events if e.kind == "stride"]
     assert len(strides) == 9  # the run ends at the 10th true section, before the tick that detects it
     for estimated, true in zip(strides, run.result.strides, strict=False):
-        assert abs(estimated.stride_time - true.stride_time) <= 1e-3 + 1e-12  # detected on the tick grid
+        assert abs(estimated.stride_time - true.stride_time) < 1e-5  # the sub-tick instants
         assert abs(estimated.stride_length - true.stride_length) < 5e-3
         assert abs(estimated.hip_work - true.hip_work) < 0.05 * abs(true.hip_work) + 1.0
 

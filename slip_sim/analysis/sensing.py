@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from typing import Any
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -325,3 +326,51 @@ def loop_eigenvalues(config: ModelConfig,
             replay = _fit(*model_series(sim, np.asarray(fp.section, dtype=float), truth_series, engine), bootstrap)
     return LoopEigenvalues(config.source, strides, len(pushes), linear, replay,
                            _fit(truth_series, truth_fallen, bootstrap), sensed)
+
+
+#: the strides over which :func:`settling` measures the spread of the stride mean speed (1-based, inclusive)
+SETTLING_WINDOW = (61, 80)
+
+
+@dataclass(frozen=True)
+class SettlingRun:
+    """One run of :func:`settling`: the true mean speed of every stride, and how far each estimated liftoff
+    was from the true one (s; the estimator's instant, or the detection tick's time without sub-tick timing)."""
+
+    label: str
+    mean_speeds: np.ndarray  # m/s, per stride (true)
+    liftoff_errors: np.ndarray  # s, estimated minus true liftoff instant, per liftoff (empty from the truth)
+    fallen: str
+
+    def spread(self, window: tuple[int, int] = SETTLING_WINDOW) -> float:
+        """max - min of the stride mean speed over strides ``window`` (1-based, inclusive; nan if not run)."""
+        first, last = window
+        speeds = self.mean_speeds[first - 1:last]
+        return float(np.ptp(speeds)) if len(speeds) == last - first + 1 else math.nan
+
+
+def _settling_run(label: str, result: RunResult, estimated: Sequence[Any] = ()) -> SettlingRun:
+    true = [e for e in result.events if e.kind == "liftoff"]
+    found = [e for e in estimated if e.kind == "liftoff"]
+    errors = np.array([f.time - t.time for t, f in zip(true, found, strict=False)])
+    return SettlingRun(label, np.array([e.mean_speed for e in result.strides]), errors, result.fallen)
+
+
+def settling(config: ModelConfig, strides: int = SETTLING_WINDOW[1], period: float = 1e-3) -> tuple[SettlingRun, ...]:
+    """Does the sensed loop settle where the truth-fed one does? A biped configuration with a ``sensors``
+    section run ``strides`` strides from the truth (:func:`run_layered`), from ideal sensors (no noise,
+    bias or latency; the configuration's estimator, its contact thresholds included) with events at the
+    detection tick and with sub-tick event timing, and from the configured sensors with sub-tick timing
+    (docs/sensing.md, "Why the sensed loop did not settle")."""
+    if config.model != "biped" or config.sensors is None:
+        raise ConfigError(f"{config.source}: needs a biped configuration with a 'sensors' section")
+    sim = registry.build(config)
+    section = registry.to_internal(sim, config.guess)
+    runs = [_settling_run("truth", run_layered(sim, config.control.controller(), section, period, strides))]
+    for label, sensors, sub_tick in (("ideal sensors, events at the tick", BipedSensorParameters(), False),
+                                     ("ideal sensors, sub-tick events", BipedSensorParameters(), True),
+                                     ("configured sensors, sub-tick events", config.sensors, True)):
+        run = run_sensed(sim, config.control.controller(), section, period, strides, sensors, config.estimator,
+                         sub_tick=sub_tick)
+        runs.append(_settling_run(label, run.result, run.estimated_events))
+    return tuple(runs)

@@ -134,14 +134,16 @@ def run_sensed(
     estimator: BipedEstimatorParameters,
     perturbations: Mapping[int, tuple[float, float, float]] | None = None,
     keep_observations: bool = False,
+    sub_tick: bool = True,
 ) -> SensedRun:
     """:func:`run_layered` with the layers fed by the estimator from the sensor models instead of the
     truth: every tick the sensors read the plant, the estimator updates, its events go to the upper
-    layers and its observation to the real-time law."""
+    layers and its observation to the real-time law. ``sub_tick``: the estimator's sub-tick event timing
+    (False: events at the tick they are detected, :class:`slip_control.estimation.BipedEstimator`)."""
     plant = BipedPlant(biped, section, period)
     controller.set_memory([float(v) for v in np.asarray(section, dtype=float)[7:]])  # the estimator reports the
     suite = BipedSensors(sensors, period, biped.params.gravity)  # touchdown the run starts at (its first update)
-    state_estimator = BipedEstimator(estimator, biped.params, period)
+    state_estimator = BipedEstimator(estimator, biped.params, period, sub_tick=sub_tick)
     run = SensedRun(RunResult())
     applied = [(0.0, 0.0)]  # the hip torques over the last tick (what the drives report)
 
