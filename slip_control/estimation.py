@@ -13,7 +13,17 @@ pitch and rate, leg angles and rates from the ground, forward hip speed) and the
   ``-q_dot - alpha_dot``.
 * **Contact** per foot from the force reading with hysteresis: on above ``contact_on``, off below
   ``contact_off`` (N); a touchdown or liftoff is the tick the contact flag changes, a stride each
-  left touchdown (the Poincare section).
+  left touchdown (the Poincare section). With sub-tick timing (``sub_tick``, the default) a foot whose
+  force fell below ``contact_off`` stays in stance while it still pushes on the ground (its leg still
+  compressed, the model's vertical ground force 5.23 positive and its zero not yet passed: the foot leaves
+  at that force's zero, not at the spring force's, and a stance hip torque can hold it down while the spring
+  force is small or even negative).
+* **Event instants** (sub-tick): a touchdown at the spring's deflection ``(F + c L_dot) / k`` (from the force
+  reading) extrapolated back to zero at its rate, the speed extrapolated back to it with the model's stance
+  acceleration; a liftoff at the zero of the vertical ground force extrapolated from the last two stance
+  ticks, the speed extrapolated forward to it. Events carry the instant (``time``) and that speed
+  (``x_dot``); a stride's duration is between two touchdown instants and its distance the trapezoid
+  integral of the speed, split at them.
 * **Forward speed**: in stance, the stance foot is fixed, so the hip moves as the leg's end:
   ``x_dot = L_dot cos phi - L phi_dot sin phi`` (leg length sensing); in flight the whole body's
   horizontal momentum is conserved, so the last stance tick's momentum, plus the leg force's impulse
@@ -33,9 +43,9 @@ pitch and rate, leg angles and rates from the ground, forward hip speed) and the
 of order) are rejected and counted per reason in ``rejected``; the estimate of the last good tick is held
 and no event is detected from them.
 
-With ideal sensors (no noise, no latency, thresholds 0) the observation at every tick equals the
-truth's to rounding; the events come at the first tick after the true event (the truth's are at
-their exact times), which is where the residual difference of a sensed run comes from.
+With ideal sensors (no noise, no latency) the observation at every tick equals the truth's to rounding
+(but for the flight speed); the events are detected at the first tick after the true event and their
+estimated instants are within 2e-6 s of the true ones, their speeds within 2e-4 m/s (docs/sensing.md).
 """
 
 from __future__ import annotations
@@ -208,7 +218,7 @@ class BipedEstimator:
             return now, self.x_dot
         (t1, g1, _, _), (t2, g2, x_dot, x_ddot) = self.loaded[i]
         falling = g1 - g2
-        instant = t2 + self.period * g2 / falling if falling > 0.0 and g2 > 0.0 else t2
+        instant = t2 + (t2 - t1) * g2 / falling if falling > 0.0 and g2 > 0.0 else t2
         instant = min(max(instant, t2), now)
         return instant, x_dot + (instant - t2) * x_ddot
 
@@ -322,6 +332,12 @@ class BipedEstimator:
         self.stride_work += self.period * (r.hip_efforts[0] * r.hip_rates[0] + r.hip_efforts[1] * r.hip_rates[1])
         return BipedObservation(self.stance_leg, alpha, alpha_dot, phi[0], phi_dot[0], phi[1], phi_dot[1],
                                 self.x_dot), events
+
+    def event_state(self, event: EstimatedEvent) -> tuple[float, ...]:
+        """The state an event is published with: the last estimate, its forward speed the event's (at the
+        event's instant, with sub-tick timing), which is what the upper layers answer."""
+        x, z, a, pl, pr, _, z_dot, ad, pld, prd = self.state()
+        return (x, z, a, pl, pr, event.x_dot, z_dot, ad, pld, prd)
 
     def state(self) -> tuple[float, ...]:
         """The last estimate as the model's 10-state [x, z, alpha, phi_l, phi_r, x_dot, z_dot, alpha_dot,

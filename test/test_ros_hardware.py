@@ -166,6 +166,8 @@ def test_hardware_lockstep_run_equals_the_offline_run_from_sensors(system: Harne
         fields = wire.event_fields(message, required=("mean_speed", "stride_time", "hip_work"))
         assert fields["mean_speed"] == detected.mean_speed
         assert fields["stride_index"] == index
+        assert fields["event_time"] == detected.time  # the estimated instant inside the tick (sub-tick timing)
+        assert wire.state_from(message)[5] == detected.x_dot  # the speed at it, which the upper layers answer
     assert len(system.estimated) >= STRIDES - 1
 
 

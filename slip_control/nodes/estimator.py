@@ -4,8 +4,10 @@ the robot measures, the ros2_control topics of :mod:`slip_msgs_py.hardware_wire`
 :class:`slip_control.estimation.BipedEstimator` on them once per control tick, and publishes exactly
 what the control layers read in truth mode: ``/slip/joint_states`` (the estimated state, with the
 references in effect) and ``/slip/events/{touchdown,liftoff,stride}`` stamped with the tick they were
-detected at. The control layers are unchanged; the real-time layer sends its torques to
-``/effort_controller/commands`` (``command_interface:=effort_controller``).
+detected at (their estimated instant inside it in the extra field ``event_time``, s, and their state's
+forward speed the speed at that instant: :meth:`BipedEstimator.event_state`). The control layers are
+unchanged; the real-time layer sends its torques to ``/effort_controller/commands``
+(``command_interface:=effort_controller``).
 
 The estimator holds the references as the simulator does in truth mode (a robot's setpoint registers):
 after each event it publishes, it waits (lockstep; ``reference_timeout`` wall s at most) for the
@@ -234,7 +236,8 @@ class EstimatorNode(LayerNode):
             self.references.apply_all()
         state = self.estimator.state()
         for event in events:
-            base = wire.state_message(now, state, good.stance_leg if event.kind != "liftoff" else None, legs,
+            base = wire.state_message(now, self.estimator.event_state(event),
+                                      good.stance_leg if event.kind != "liftoff" else None, legs,
                                       readings.hip_efforts, self.references.refs)
             self.pub_events[event.kind].publish(wire.event_message(base, event.leg, self.strides(event),
                                                                    event_extras(event)))
@@ -274,11 +277,16 @@ class EstimatorNode(LayerNode):
         self.references.apply(layer, stamp)
 
 
+#: the extra field of the estimator's event messages with the event's estimated instant (s)
+EVENT_TIME_FIELD = "event_time"
+
+
 def event_extras(event: EstimatedEvent) -> dict[str, float]:
-    """A stride event's extra fields, as the simulator's (no perturbation is known to the estimator: 0)."""
-    if event.kind != "stride":
-        return {}
-    return wire.stride_fields(event.stride_time, event.stride_length, event.mean_speed, event.hip_work)
+    """An event's extra fields: a stride's as the simulator's (no perturbation is known to the estimator: 0),
+    then :data:`EVENT_TIME_FIELD`, the estimated instant of the event (s, sub-tick; the header is the tick's)."""
+    extras = {} if event.kind != "stride" else wire.stride_fields(event.stride_time, event.stride_length,
+                                                                 event.mean_speed, event.hip_work)
+    return {**extras, EVENT_TIME_FIELD: event.time}
 
 
 def spin_estimator(node: EstimatorNode) -> None:

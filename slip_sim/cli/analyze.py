@@ -292,6 +292,10 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--figure", default=None, metavar="PNG",
                     help="also draw the estimator's observation against the truth over the last stride "
                     "(trunk pitch, left leg angle, hip speed) into this PNG (not with --robustness)")
+    se.add_argument("--settling", default=None, metavar="PNG",
+                    help="instead: does the sensed loop settle? --strides (at least 80) from the truth, from ideal "
+                    "sensors with events at the tick and with sub-tick events, and from the configured sensors; "
+                    "prints the stride mean-speed spread over strides 61-80 and draws this PNG (about a minute)")
 
     sy = sub.add_parser(
         "story",
@@ -655,6 +659,27 @@ def run_robustness(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sensed_settling(config: Any, path: Path, args: argparse.Namespace) -> int:
+    """``sensed --settling PNG``: the settling study (docs/sensing.md) and its figure."""
+    from slip_sim.analysis.sensing import SETTLING_WINDOW, settling
+    from slip_sim.figures.sensing import settling_figure
+
+    if args.strides < SETTLING_WINDOW[1] or args.robustness or args.figure:
+        fail(f"{PROG} sensed", f"--settling needs --strides >= {SETTLING_WINDOW[1]} and neither --robustness "
+             "nor --figure")
+    runs = settling(config, args.strides)
+    first, last = SETTLING_WINDOW
+    for run in runs:
+        worst = max((abs(float(e)) for e in run.liftoff_errors), default=math.nan) * 1e3
+        window = [float(v) for v in run.mean_speeds[first - 1:last]]
+        print(f"{run.label}: stride mean-speed spread {run.spread():.4f} m/s over strides {first}-{last} "
+              f"({min(window, default=math.nan):.3f}-{max(window, default=math.nan):.3f}); "
+              f"largest liftoff error {worst:.3g} ms" + (f"; fell: {run.fallen}" if run.fallen else ""))
+    settling_figure(runs, Path(args.settling), f"{path.name}: does the sensed loop settle?")
+    print(f"figure {args.settling}")
+    return 0
+
+
 def run_sensed_command(args: argparse.Namespace) -> int:
     """``sensed``: a run from sensors next to the run from the truth."""
     from slip_sim.analysis.sensing import sensed_run
@@ -665,6 +690,8 @@ def run_sensed_command(args: argparse.Namespace) -> int:
     config = load_config(path, overrides=parse_assignments(args.set, "--set"))
     if args.robustness and args.figure:
         fail(f"{PROG} sensed", "--figure draws a run, not --robustness")
+    if args.settling:
+        return _sensed_settling(config, path, args)
     if args.robustness:
         from slip_sim.analysis.sensing import robustness
 

@@ -4,6 +4,9 @@
   against the truth over a stretch of ticks (:class:`~slip_sim.analysis.sensing.ObservationTrace`):
   trunk pitch, left leg angle and forward hip speed against time, the true stance phases shaded per leg
   and the ticks where the estimated stance leg is wrong marked (docs/sensing.md).
+- :func:`settling_figure` (``slip-analyze sensed --settling FILE``): the stride mean speed of runs from the
+  truth and from sensors (:func:`~slip_sim.analysis.sensing.settling`), and how far each estimated liftoff
+  is from the true one.
 
 Angles are radians inside, degrees on the figure (the labels say so).
 """
@@ -20,7 +23,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
 from slip_msgs_py.markers import LEFT_COLOR, RIGHT_COLOR
-from slip_sim.analysis.sensing import ObservationTrace
+from slip_sim.analysis.sensing import SETTLING_WINDOW, ObservationTrace, SettlingRun
 
 DPI = 120
 TRUE_COLOR = (0.1, 0.1, 0.1)
@@ -72,6 +75,42 @@ def observation_figure(trace: ObservationTrace, path: Path | None = None, title:
     axes[-1].set_xlabel("time (s)")
     if title:
         axes[0].set_title(title, fontsize=10)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=DPI)
+    return fig
+
+
+#: the runs of :func:`slip_sim.analysis.sensing.settling` in order: their colours and line styles
+SETTLING_STYLES = ((TRUE_COLOR, "-"), ((0.8, 0.1, 0.1), "-"), ((0.1, 0.45, 0.8), "--"), ((0.2, 0.6, 0.2), ":"))
+
+
+def settling_figure(runs: tuple[SettlingRun, ...], path: Path | None = None, title: str = "") -> Figure:
+    """Top: the true stride mean speed of each run against the stride, the spread over
+    :data:`SETTLING_WINDOW` in the legend. Bottom: the estimated minus the true liftoff instant (ms) of each
+    run from sensors, per liftoff."""
+    fig = Figure(figsize=(8.0, 6.4))
+    FigureCanvasAgg(fig)
+    top, bottom = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2)
+    first, last = SETTLING_WINDOW
+    top.axvspan(first - 0.5, last + 0.5, color=(0.5, 0.5, 0.5), alpha=0.12, lw=0)
+    for run, (color, style) in zip(runs, SETTLING_STYLES, strict=False):
+        strides = np.arange(1, len(run.mean_speeds) + 1)
+        top.plot(strides, run.mean_speeds, style, color=color, lw=1.2,
+                 label=f"{run.label}: spread {run.spread():.3f} m/s over strides {first}-{last}")
+        if len(run.liftoff_errors):
+            bottom.plot(np.arange(1, len(run.liftoff_errors) + 1), run.liftoff_errors * 1e3, style, color=color,
+                        lw=1.0, marker=".", ms=3, label=run.label)
+    top.set_xlabel("stride")
+    top.set_ylabel("stride mean speed (m/s)")
+    top.legend(loc="best", fontsize=8)
+    bottom.set_xlabel("liftoff")
+    bottom.set_ylabel("estimated - true liftoff (ms)")
+    bottom.legend(loc="best", fontsize=8)
+    for ax in (top, bottom):
+        ax.grid(True, alpha=0.3)
+    if title:
+        top.set_title(title, fontsize=10)
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=DPI)
