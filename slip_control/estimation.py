@@ -134,8 +134,9 @@ class BipedEstimator:
     last_stamp: int | None = field(init=False, default=None)
     last_observation: BipedObservation | None = field(init=False, default=None)
     constants: Constants = field(init=False)  # the model's, for the momentum
-    #: per leg, its last two stance ticks as (time s, vertical ground force N, x_dot m/s, x_ddot m/s^2)
-    loaded: list[list[tuple[float, float, float, float]]] = field(init=False)
+    #: per leg, its last two stance ticks above ``contact_off`` as (time s, the estimated angles, the readings)
+    loaded: list[list[tuple[float, tuple[float, float, float, float, float, float], BipedReadings]]] = field(
+        init=False)
     #: per leg, the ticks it has been kept in stance below ``contact_off`` because still loaded
     kept: list[int] = field(init=False)
     stride_start: float = field(init=False, default=0.0)  # s, the estimated instant the stride began
@@ -216,7 +217,9 @@ class BipedEstimator:
         ticks extrapolated to its zero, the speed extrapolated from the last stance tick to that instant."""
         if len(self.loaded[i]) < 2:
             return now, self.x_dot
-        (t1, g1, _, _), (t2, g2, x_dot, x_ddot) = self.loaded[i]
+        (t1, angles1, r1), (t2, angles2, r2) = self.loaded[i]
+        g1 = self._stance_dynamics(i, angles1, r1)[1]
+        x_dot, g2, x_ddot = self._stance_dynamics(i, angles2, r2)
         falling = g1 - g2
         instant = t2 + (t2 - t1) * g2 / falling if falling > 0.0 and g2 > 0.0 else t2
         instant = min(max(instant, t2), now)
@@ -266,9 +269,8 @@ class BipedEstimator:
             for leg in landed:
                 instants["touchdown", leg] = self._touchdown_instant(LEGS.index(leg), angles, r, now)
             for i in range(2):  # the line the liftoff is extrapolated on: ticks above contact_off only
-                if contacts[i] and not self.kept[i]:
-                    x_dot, ground, x_ddot = self._stance_dynamics(i, angles, r)
-                    self.loaded[i] = [*self.loaded[i][-1:], (now, ground, x_dot, x_ddot)]
+                if contacts[i] and not self.kept[i]:  # evaluated when needed (a liftoff is near)
+                    self.loaded[i] = [*self.loaded[i][-1:], (now, angles, r)]
                 elif not contacts[i]:
                     self.loaded[i] = []
         self.contact = contacts
