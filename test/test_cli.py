@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -97,8 +98,17 @@ def test_help_explains() -> None:
         (("--switch-at", "5:slip_real_time_stiff,slip_real_time"), "not started by this run"),
         (("--switch-at", "five:slip_real_time"), "STRIDE:ACTIVATE"),
         (("--domain-id", "400"), "--domain-id"),
-        (("config/biped_hardware.yaml", "--compose"), "--compose: interface: hardware"),
+        (("config/biped_hardware.yaml", "--compose"), "--compose: with interface: hardware"),
+        (("--chain", "estimator,real_time"), "chaining is the controller manager's"),
+        (("config/biped_hardware.yaml", "--chain", "estimator,real_time", "--layers", "real_time,event"),
+         "needs the estimator and real_time layers"),
+        (("config/biped_hardware.yaml", "--mode", "real_time", "--on-exit", "real_time=ignore"),
+         "are the controller manager's"),
+        (("config/biped_hardware.yaml", "--mode", "real_time", "--layer", "real_time:fast"), "outside the chain"),
         (("--compose", "--on-exit", "real_time=ignore"), "--compose: one process"),
+        (("--background-nice", "25"), "--background-nice 25: a niceness in [0, 19]"),
+        (("config/biped_hardware.yaml", "--compose", "--chain", "estimator,real_time", "--plant", "external"),
+         "--compose: the container composes slip-sim"),
         (("--perturb-ground", "nan"), "--perturb-ground must be a finite number"),
         (("--perturb-ground", "-0.95"), "smaller than the leg length 0.9"),
     ],
@@ -109,6 +119,19 @@ def test_bringup_user_mistakes(args: tuple[str, ...], fragment: str) -> None:
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert fragment in proc.stderr.strip().splitlines()[-1]
+
+
+def test_a_process_group_starts_what_is_off_the_ticks_path_nicer(tmp_path: Path) -> None:
+    from slip_sim.ros.launch import ProcessGroup
+
+    base = os.getpriority(os.PRIO_PROCESS, 0)
+    sleeper = [sys.executable, "-c", "import time; time.sleep(5)"]
+    with ProcessGroup(dict(os.environ), tmp_path, niceness={"recorder": 7}) as group:
+        recorder, simulator = group.start("recorder", sleeper), group.start("simulator", sleeper)
+        assert os.getpriority(os.PRIO_PROCESS, recorder.process.pid) == min(19, base + 7)
+        assert os.getpriority(os.PRIO_PROCESS, simulator.process.pid) == base
+        again = group.restart(recorder)
+        assert os.getpriority(os.PRIO_PROCESS, again.process.pid) == min(19, base + 7)
 
 
 def test_bringup_refuses_a_bad_ros_domain_id_from_the_environment() -> None:

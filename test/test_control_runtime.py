@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from slip_control.runtime.falls import FallDetector
 from slip_control.runtime.lockstep import wait_until
 from slip_control.runtime.references import ReferenceHolder
 from slip_control.runtime.safety import (
@@ -19,9 +20,11 @@ from slip_control.runtime.safety import (
     SafetySupervisor,
     Watchdog,
 )
+from slip_control.runtime.timing import TickTimer
 from slip_sim.closed_loop import registry
 from slip_sim.closed_loop.offline import run_layered, run_supervised
 from slip_sim.models.biped import hip_joint_angle
+from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
 from slip_sim.shared.signals import BipedObservation, BipedReferences
 
 from support import build
@@ -188,3 +191,58 @@ def test_a_silent_real_time_layer_hands_the_ticks_to_the_safe_policy_and_back() 
     assert all(run.efforts[k] == damper.command(run.observations[k]) for k in silent)  # on what the layers see
     assert run.efforts[320] != damper.command(run.observations[320])  # and the law's again after it
     assert not run.result.fallen and len(run.result.strides) == 2  # a 20 ms outage: the biped runs on
+
+
+# ------------------------------------------------------------------------- falls (the control side's)
+@pytest.mark.parametrize(("change", "reason"), [
+    ({}, ""),
+    ({1: 0.29}, "hip too low"),  # hip_floor 0.3 m
+    ({2: math.radians(91)}, "trunk beyond 90 deg"),
+    ({2: math.radians(-91)}, "trunk beyond 90 deg"),
+    ({3: math.radians(-1)}, "left leg angle out of range"),
+    ({4: math.radians(181)}, "right leg angle out of range"),
+    ({1: math.nan}, "hip too low"),
+])
+def test_the_fall_detector_applies_the_models_rule(change: dict[int, float], reason: str) -> None:
+    state = [0.0, 0.9, 0.05, math.radians(70), math.radians(110), 3.0, 0.0, 0.0, 0.0, 0.0]
+    for index, value in change.items():
+        state[index] = value
+    assert FallDetector(0.3).reason(state) == reason
+
+
+def test_the_fall_detector_on_the_state_sees_the_plants_fall_at_its_tick() -> None:
+    """Drives off from the fixed point: the biped falls; the detector, given each tick's state (what the
+    state message carries), reports nothing before the plant's fall and the plant's reason at it."""
+    config, sim = build("biped_speed_regulator.yaml")
+    plant = BipedPlant(sim, registry.to_internal(sim, config.guess), 1e-3)
+    detector = FallDetector(sim.hip_floor * sim.params.leg_length)
+    falls: list[PlantEvent] = []
+    while not plant.fallen and plant.tick < 5000:
+        assert detector.reason(plant.y[:10]) == "", plant.tick
+        falls = [e for e in plant.step((0.0, 0.0)) if e.kind == "fall"]
+    assert plant.fallen and falls
+    assert detector.reason(falls[0].state) == falls[0].reason.split(": ")[-1]
+
+
+# ------------------------------------------------------------------------------- tick timing
+def test_the_tick_timer_counts_overruns_and_jitter_on_fake_clocks() -> None:
+    now, cpu = [0.0], [0.0]
+    timer = TickTimer(1e-3, clock=lambda: now[0], cpu_clock=lambda: cpu[0], window=4)
+    for start, latency, work in [(0.0, 2e-4, 1e-4), (1.0e-3, 3e-4, 1e-4), (2.5e-3, 1.5e-3, 2e-4), (3.0e-3, 1e-4, 0.0)]:
+        now[0] = start
+        timer.start()
+        now[0] += latency
+        cpu[0] += work
+        timer.written()
+    assert timer.due
+    s = timer.summary()
+    assert (s.ticks, s.overruns, s.total_overruns) == (4, 1, 1)  # the 1.5 ms tick missed its deadline
+    assert s.latency_max == pytest.approx(1.5e-3) and s.latency_p50 == pytest.approx(2e-4)
+    assert s.jitter_p99 == pytest.approx(5e-4)  # starts 1.0, 1.5, 0.5 ms apart: |1.5 - 1| = |0.5 - 1| = 0.5 ms
+    assert s.cpu_per_tick == pytest.approx(1e-4)
+    assert not timer.due and timer.summary().ticks == 0  # a new window
+
+
+def test_the_tick_timer_refuses_a_bad_period() -> None:
+    with pytest.raises(ValueError, match="period"):
+        TickTimer(0.0)

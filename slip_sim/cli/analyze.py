@@ -8,6 +8,7 @@ Examples::
     slip-analyze min-cot --range relative_stiffness=10:30:21 --landing-angle 69 --mean-speed 1.1
     slip-analyze stability --range relative_stiffness=17:23:25 --landing-angle 69 --mean-speed 1 --cot 0.13
     slip-analyze basin trunk-slip --x speed=3.5:5.5:100 --y trunk_angle_deg=-20:40:100
+    slip-analyze basin-volume all --samples 10000
     slip-analyze perturb biped --delta speed=-0.2 --strides 40
     slip-analyze figures 2.3 5.7 --quick
     slip-analyze story --basin-grid 0
@@ -29,10 +30,11 @@ import sys
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeAlias
 
 from slip_sim.analysis import grid
 from slip_sim.analysis.engines import ENGINES, EngineError
+from slip_sim.analysis.impact import ImpactFeasibility
 from slip_sim.analysis.parallel import ParallelError, SchedulerError, check_arguments
 from slip_sim.analysis.reports import fixed_point_report
 from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
@@ -56,6 +58,8 @@ from slip_sim.analysis.studies import (
 )
 from slip_sim.analysis.thesis_figures import RECIPES, ReproduceError, resolve
 from slip_sim.analysis.thesis_figures import reproduce as run_figure_recipes
+from slip_sim.cli import basin_volume as basin_volume_command
+from slip_sim.cli import sim2sim
 from slip_sim.cli.common import EXIT_FAILED, EXIT_USAGE, OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.closed_loop import registry
 from slip_sim.config import MODELS, ConfigError, config_dir, default_output, load_config, parse_assignments
@@ -65,6 +69,8 @@ from slip_sim.figures.thesis import draw as draw_figure
 from slip_sim.progress import Progress
 
 PROG = "slip-analyze"
+#: what ``add_subparsers`` returns: each subcommand's parser builder adds its parser to it
+Subcommands: TypeAlias = "argparse._SubParsersAction[OneLineParser]"
 EXIT_INTERRUPTED = 130
 
 
@@ -84,7 +90,8 @@ def _model_arguments(p: argparse.ArgumentParser, model: bool = True, engine: boo
         return
     p.add_argument("--engine", choices=ENGINES, default="auto",
                    help="stride engine: accurate (the models' own stride maps), fast (slip_sim.fast, numba), "
-                   "auto (fast if slip_sim.fast imports and supports the model, else accurate; default)")
+                   "auto (fast if slip_sim.fast imports and supports the model, else accurate; default), "
+                   "rk8 (the fast engine's RK8 scheme for every model, the biped's included: ~3x its replica)")
 
 
 def _study_arguments(p: argparse.ArgumentParser, command: str) -> None:
@@ -118,12 +125,31 @@ def build_parser() -> argparse.ArgumentParser:
         "sweeps, the thesis's constrained studies, basins of attraction and perturbation responses.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=OneLineParser)
+    _fixed_point_parser(sub)
+    _sweep_parser(sub)
+    _min_cot_parser(sub)
+    _stability_parser(sub)
+    _basin_parser(sub)
+    basin_volume_command.add_parser(sub)
+    _perturb_parser(sub)
+    _figures_parser(sub)
+    _sensed_parser(sub)
+    _story_parser(sub)
+    sim2sim.add_parser(sub)
+    _robustness_parser(sub)
+    return parser
+
+
+def _fixed_point_parser(sub: Subcommands) -> None:
+    """The ``fixed-point`` subcommand."""
     fp = sub.add_parser(
         "fixed-point",
         help="find a periodic orbit by Newton's method and report its eigenvalues, CoT and speed",
         description="Find the fixed point of the stride-to-stride (Poincare) map by Newton's method with a "
         "line search, then its central-difference Jacobian, eigenvalues, contraction constant (eq 3.4, "
-        "2-D models), mechanical cost of transport, mean speed, stride time and length. "
+        "2-D models), mechanical cost of transport, mean speed, stride time and length; for the biped each "
+        "touchdown's impulse on the foot and whether a one-sided ground with the configuration's friction "
+        "(mujoco: friction, --set friction=MU) can deliver it (docs/conventions.md). "
         "Angles are in degrees at this interface except actuated-SLIP's velocity_angle_rad.",
         epilog="Examples: slip-analyze fixed-point actuated-slip --set relative_stiffness=12 ; "
         "slip-analyze fixed-point trunk-slip --config config/trunk_slip_case_c.yaml --json",
@@ -132,6 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
     fp.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     fp.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
+
+def _sweep_parser(sub: Subcommands) -> None:
+    """The ``sweep`` subcommand."""
     sw = sub.add_parser(
         "sweep",
         help="fixed point, max|eig|, contraction, CoT and mean speed over a grid of configuration values",
@@ -161,6 +190,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="refinement steps of the minimum (bisection / golden section; default 8)")
     _study_arguments(sw, "sweep")
 
+
+def _min_cot_parser(sub: Subcommands) -> None:
+    """The ``min-cot`` subcommand."""
     mc = sub.add_parser(
         "min-cot",
         help="actuated-SLIP: minimum CoT over stable (hip torque, damping) at fixed landing angle and mean speed "
@@ -184,6 +216,9 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--refine", type=int, default=8, metavar="N", help="bisection steps to the edge (default 8)")
     _study_arguments(mc, "min-cot")
 
+
+def _stability_parser(sub: Subcommands) -> None:
+    """The ``stability`` subcommand."""
     st = sub.add_parser(
         "stability",
         help="actuated-SLIP: stability versus the --range keys at fixed landing angle, mean speed and CoT "
@@ -203,6 +238,9 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--cot", required=True, metavar="C", help="mechanical cost of transport (or START:STOP:N)")
     _study_arguments(st, "stability")
 
+
+def _basin_parser(sub: Subcommands) -> None:
+    """The ``basin`` subcommand."""
     ba = sub.add_parser(
         "basin",
         help="a 2-D slice of the basin of attraction (thesis Figs 4.8, 4.9, 5.7)",
@@ -223,6 +261,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="initial conditions per task (default 8 accurate, 256 fast); results do not depend on it")
     _study_arguments(ba, "basin")
 
+
+def _perturb_parser(sub: Subcommands) -> None:
+    """The ``perturb`` subcommand."""
     pe = sub.add_parser(
         "perturb",
         help="the section states stride by stride after a perturbation of the fixed point (Figs 5.6, 5.9, 5.10)",
@@ -245,6 +286,9 @@ def build_parser() -> argparse.ArgumentParser:
     pe.add_argument("--no-plot", action="store_true", help="no figure.png")
     pe.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
+
+def _figures_parser(sub: Subcommands) -> None:
+    """The ``figures`` subcommand."""
     fg = sub.add_parser(
         "figures", aliases=["reproduce"],
         help="regenerate the thesis figures the models support: PNG + CSV each (Figs 2.3-2.6, 3.2-3.8, 4.6-4.9, "
@@ -268,6 +312,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "sweeps run side by side, one study per process")
     fg.add_argument("--fresh", action="store_true", help="recompute the studies instead of resuming them")
 
+
+def _sensed_parser(sub: Subcommands) -> None:
+    """The ``sensed`` subcommand."""
     se = sub.add_parser(
         "sensed",
         help="the biped run from sensors through the state estimator, next to the same run from the truth",
@@ -297,6 +344,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "sensors with events at the tick and with sub-tick events, and from the configured sensors; "
                     "prints the stride mean-speed spread over strides 61-80 and draws this PNG (about a minute)")
 
+
+def _story_parser(sub: Subcommands) -> None:
+    """The ``story`` subcommand."""
     sy = sub.add_parser(
         "story",
         help="does each control layer help? the layered biped configurations measured (thesis ch. 5)",
@@ -314,6 +364,9 @@ def build_parser() -> argparse.ArgumentParser:
     sy.add_argument("--basin-grid", type=int, default=60, metavar="N",
                     help="N x N initial conditions per basin slice (default 60; 0: no basins)")
 
+
+def _robustness_parser(sub: Subcommands) -> None:
+    """The ``robustness`` subcommand."""
     ro = sub.add_parser(
         "robustness",
         help="how large a disturbance of each kind a configuration survives, and how fast it recovers",
@@ -340,7 +393,6 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--kick-every", type=int, default=6, help="strides between kicks (default 6)")
     ro.add_argument("--no-plot", action="store_true", help="no figure")
     ro.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    return parser
 
 
 def print_table(report: dict[str, Any]) -> None:
@@ -357,6 +409,10 @@ def print_table(report: dict[str, Any]) -> None:
     print(f"  cost of transport            {report['cost_of_transport']:.5f}")
     print(f"  mean speed                   {report['mean_speed']:.5f}")
     print(f"  stride time / length         {report['stride_time']:.5f} / {report['stride_length']:.5f}")
+    for impact in report.get("touchdown_impacts", []):
+        feasibility = ImpactFeasibility(impact["leg"], impact["impulse_x"], impact["impulse_y"], impact["friction"])
+        print(f"  {impact['leg'] + ' touchdown impulse':28s} ({impact['impulse_x']:+.3f}, {impact['impulse_y']:+.3f})"
+              f" N s: {feasibility.verdict()}")
 
 
 def run_fixed_point(args: argparse.Namespace) -> int:
@@ -731,7 +787,8 @@ def run_sensed_command(args: argparse.Namespace) -> int:
 COMMANDS = {
     "sweep": run_sweep_command, "min-cot": run_sweep_command, "stability": run_sweep_command, "basin": run_basin,
     "perturb": run_perturb, "figures": run_figures, "reproduce": run_figures, "story": run_story,
-    "sensed": run_sensed_command, "robustness": run_robustness,
+    "sensed": run_sensed_command, "robustness": run_robustness, "sim2sim": sim2sim.run,
+    "basin-volume": lambda args: basin_volume_command.run(args, PROG),
 }
 
 

@@ -12,10 +12,10 @@ from __future__ import annotations
 import argparse
 import math
 import signal
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from slip_sim.cli.bringup_presenter import BringupPresenter
 from slip_sim.cli.common import OneLineParser, fail, given_options
 from slip_sim.closed_loop.registry import MODEL_SPECS
 from slip_sim.config import ConfigError, config_dir, load_config
@@ -25,16 +25,20 @@ from slip_sim.ros.bringup import (
     ExtraLayer,
     check_params_file,
     default_layers,
+    model_run,
     outside_the_run,
+    perturbation_schedule,
     roles_of,
 )
+from slip_sim.ros.bringup_events import RunWarning
+from slip_sim.ros.bringup_settings import PLANTS, BringupSettings
 from slip_sim.ros.launch import MAX_DOMAIN_ID
-from slip_sim.ros.one_leg_bringup import ONE_LEG_ROLES, SlipBringup
+from slip_sim.ros.one_leg_bringup import ONE_LEG_ROLES
 from slip_sim.ros.supervision import POLICIES, ExitPolicy
 
 #: the options that describe the perturbation(s): one given means the user asked for them
-#: what ``--plant`` starts as the robot: slip-sim, or nothing (a plant of the user's)
-PLANTS = ("sim", "external")
+#: ``--chain``: the layers the controller manager runs in its tick (``slip-controller-manager chain:=``), or none
+CHAIN_CHOICES = ("estimator,real_time", "none")
 PERTURBATION_OPTIONS = ("perturb_at", "perturb_speed", "perturb_trunk_deg", "perturb_trunk_rate_deg", "perturb_ground",
                         "perturb_count", "perturb_every")
 
@@ -102,7 +106,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--plant", choices=PLANTS, default="sim",
                         help="sim: slip-sim is the robot (default); external: start the control side only (controller "
                         "manager, estimator, layers, recorder) for a plant of your own that publishes the hardware "
-                        "topics of docs/hardware.md (a configuration with interface: hardware)")
+                        "topics of docs/hardware.md (a configuration with interface: hardware); mujoco: "
+                        "slip-mujoco-plant is the robot, the biped in MuJoCo (docs/sim2sim.md; interface: hardware)")
+    parser.add_argument("--chain", choices=CHAIN_CHOICES, default=None,
+                        help="interface: hardware: 'estimator,real_time' runs the estimator and the real-time layer "
+                        "inside the controller manager's tick, in memory (ros2_control's chained controllers: one "
+                        "process from sensors to efforts; the event and stride layers, recorder and monitor stay "
+                        "nodes on topics); 'none': each in its own process. Default: chained with --mode real_time, "
+                        "separate in lockstep")
+    parser.add_argument("--background-nice", type=int, default=10, metavar="N",
+                        help="--mode real_time: the recorder, the stability monitor and the live view run at this "
+                        "niceness (0-19; default 10, 0: as the rest), so the tick's path (the simulator, the "
+                        "real-time layer or the controller manager) gets the CPU first, as a robot gives its control "
+                        "loop a real-time priority; they keep up on average (a bag loses nothing)")
     parser.add_argument("--plant-timeout", type=float, default=60.0, metavar="S",
                         help="--plant external: wall s to wait for the plant's topics, and for each stride "
                         "(default 60)")
@@ -178,17 +194,41 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(PROG, f"--foxglove {args.foxglove}: a TCP port in [1, 65535]")
     if args.monitor_json and not args.monitor:
         fail(PROG, "--monitor-json: needs --monitor")
-    if args.compose and config.interface == "hardware":
-        fail(PROG, "--compose: interface: hardware runs the state estimator in its own loop; run it without --compose")
+    if args.plant != "sim" and config.interface != "hardware":
+        fail(PROG, f"--plant {args.plant}: {path.name} has interface: {config.interface}; that plant speaks "
+             "the hardware topics of docs/hardware.md (use interface: hardware, e.g. config/biped_hardware.yaml)")
     if args.plant == "external":
-        if config.interface != "hardware":
-            fail(PROG, f"--plant external: {path.name} has interface: {config.interface}; an external plant speaks "
-                 "the hardware topics of docs/hardware.md (use interface: hardware, e.g. config/biped_hardware.yaml)")
         if not (math.isfinite(args.plant_timeout) and args.plant_timeout > 0):
             fail(PROG, f"--plant-timeout {args.plant_timeout:g}: must be a finite number of seconds > 0")
         if given_options(parser, argv, PERTURBATION_OPTIONS) or args.on_fall == "reset":
             fail(PROG, "--plant external: perturbations and --on-fall reset need the simulator's /slip/perturb and "
                  "/slip/reset (--plant sim)")
+    if config.interface == "hardware" and not one_leg:
+        chain = args.chain or ("estimator,real_time" if args.mode == "real_time" else "none")
+        args.chain = "" if chain == "none" else chain
+        if args.chain:
+            if not {"estimator", "real_time"} <= set(default_layers(config) if args.layers is None else
+                                                     [x.strip() for x in args.layers.split(",") if x]):
+                fail(PROG, "--chain estimator,real_time: needs the estimator and real_time layers (--layers)")
+            if any(x.partition(":")[0] in ("estimator", "real_time") for x in args.layer):
+                fail(PROG, "--chain estimator,real_time: a --layer of role estimator or real_time would run outside "
+                     "the chain; use --chain none")
+            if any(x.partition("=")[0] in ("estimator", "real_time") for x in args.on_exit):
+                fail(PROG, "--chain estimator,real_time: the estimator and the real-time layer are the controller "
+                     "manager's (--on-exit controller_manager=...); use --chain none")
+    elif args.chain not in (None, "none"):
+        fail(PROG, f"--chain {args.chain}: chaining is the controller manager's (interface: hardware); "
+             f"{path.name} has interface: {getattr(config, 'interface', 'truth')}")
+    else:
+        args.chain = ""
+    if args.compose and args.plant != "sim":
+        fail(PROG, f"--compose: the container composes slip-sim with the control side; --plant {args.plant} runs "
+             "its plant in a process of its own (run it without --compose)")
+    if args.compose and config.interface == "hardware" and not args.chain:
+        fail(PROG, "--compose: with interface: hardware the estimator runs in its own loop unless it is chained into "
+             "the controller manager's tick; add --chain estimator,real_time")
+    if not 0 <= args.background_nice <= 19:
+        fail(PROG, f"--background-nice {args.background_nice}: a niceness in [0, 19]")
     if args.compose and args.on_exit:
         fail(PROG, "--compose: one process for every node, so --on-exit policies do not apply")
     roles = ONE_LEG_ROLES if one_leg else roles_of(config)
@@ -204,10 +244,37 @@ def main(argv: Sequence[str] | None = None) -> int:
             fail(PROG, f"--layers: unknown layer(s) {bad}; allowed: {', '.join(roles)}")
     extra, schedule = _extra_layers_and_schedule(args, roles, layers)
     asked = bool(given_options(parser, argv, PERTURBATION_OPTIONS))  # (the default one is no request)
+    kind = model_run(config)  # the biped's or the one-leg models' nodes, rows, table and units
+    presenter = BringupPresenter(kind, quiet=args.quiet)
     for warning in outside_the_run(args, schedule, perturbations_asked=asked):
-        print(f"{PROG}: warning: {warning}", file=sys.stderr)
-    bringup = SlipBringup if one_leg else Bringup
-    return bringup(args, path, config, layers, extra, args.switch_at).main()
+        presenter(RunWarning(warning))
+    try:
+        settings = settings_of(args, path, config, layers, extra)
+    except ValueError as exc:  # (the checks above come first: not reached from the command line)
+        fail(PROG, str(exc))
+    return Bringup(settings, presenter, kind).main()
+
+
+def settings_of(args: argparse.Namespace, path: Path, config: object, layers: Sequence[str],
+                extra: Sequence[ExtraLayer]) -> BringupSettings:
+    """The run's settings from the checked arguments (``args.chain`` resolved)."""
+    policies = {}
+    for item in args.on_exit:
+        name, _, policy = item.partition("=")
+        policies[name] = ExitPolicy(policy, args.respawn_delay, args.respawn_limit)
+    return BringupSettings(
+        config_path=path.resolve(), config=config, layers=tuple(layers), extra_layers=tuple(extra),
+        switch_schedule=tuple(args.switch_at), strides=args.strides, duration=args.duration, period=args.period,
+        mode=args.mode,
+        perturbations=() if args.plant == "external" else tuple(perturbation_schedule(args)),
+        reset_after_fall=args.on_fall == "reset", record=not args.no_record,
+        bag=Path(args.bag) if args.bag else None, storage=args.storage, compose=args.compose,
+        domain_id=args.domain_id, network=args.network, log_dir=Path(args.log_dir) if args.log_dir else None,
+        timeout=args.timeout, plant=args.plant, chain=args.chain, plant_timeout=args.plant_timeout,
+        background_nice=args.background_nice,
+        exit_policies=policies, respawn_delay=args.respawn_delay, respawn_limit=args.respawn_limit,
+        params_file=Path(args.params_file).resolve() if args.params_file else None, foxglove_port=args.foxglove,
+        monitor=args.monitor, monitor_json=Path(args.monitor_json).resolve() if args.monitor_json else None)
 
 
 def _extra_layers_and_schedule(args: argparse.Namespace, roles: Sequence[str], layers: Sequence[str]) -> tuple[

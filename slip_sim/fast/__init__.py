@@ -9,7 +9,7 @@ compile the models' and laws' own scalar functions (right-hand sides, laws, even
 with the same phases and section definitions. Two schemes (``slip_sim.fast.kernels``):
 
 * replica (``fast_engine_for(sim, exact=True)``; the biped's default; its RK8 scheme is opt-in,
-  ``slip_sim.fast.engines.BipedEngine(sim, "rk8")``): the accurate engine's own
+  ``fast_engine_for(sim, scheme="rk8")``, ``--engine rk8`` in the studies): the accurate engine's own
   RK4 + Brent, compiled: the same numbers to the last bit, fixed points and eigenvalues included.
 * RK8 (actuated-SLIP and Trunk-SLIP default): stance on a fixed-step 8th-order scheme, exact
   ballistic flight with the accurate engine's event grid; ~10-20x faster than the replica. Fixed
@@ -66,12 +66,12 @@ class FastEngine(Protocol):
         ...
 
 
-def fast_engine_for(sim: object, *, exact: bool = False) -> FastEngine | None:
+def fast_engine_for(sim: object, *, exact: bool = False, scheme: str | None = None) -> FastEngine | None:
     """The fast engine of ``sim = registry.build(config)``; None if unsupported (sampled control mode,
     a law the kernels do not implement, an unknown simulator).
 
     ``exact=False`` (default): actuated-SLIP and Trunk-SLIP on the RK8 scheme, the biped on the
     replica. ``exact=True``: the replica for every model (the accurate engine's numbers to the last bit,
-    ~10x slower than RK8)."""
-    engine: FastEngine | None = make_engine(sim, exact)
+    ~10x slower than RK8). ``scheme="rk8"``: RK8 for every model, the biped's opt-in one included."""
+    engine: FastEngine | None = make_engine(sim, exact, scheme)
     return engine

@@ -7,6 +7,7 @@ library path afresh, discovery is localhost-only and the domain id is the run's 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -67,12 +68,15 @@ def client_environment(domain_id: int | None, network: bool = False) -> int | No
 
 NODE_MODULES = {
     "simulator": "slip_sim.nodes.simulator",
+    "mujoco_plant": "slip_sim.nodes.mujoco_plant",
     "real_time": "slip_control.nodes.real_time",
     "event": "slip_control.nodes.event_layer",
     "stride": "slip_control.nodes.stride_layer",
     "estimator": "slip_control.nodes.estimator",
     "controller_manager": "slip_control.nodes.controller_manager",
 }
+#: the plants bring-up starts (as its process ``simulator``) by ``--plant``; ``external``: none
+PLANT_NODES = {"sim": "simulator", "mujoco": "mujoco_plant"}
 #: the parameters the simulator's settings give the controller manager (``interface: hardware``)
 MANAGER_PARAMETERS = ("control_period", "mode", "watchdog_timeout", "lockstep_timeout", "safe_hip_damping",
                       "switch_schedule")
@@ -108,7 +112,7 @@ def node_command(module: str, name: str | None = None, parameters: Mapping[str, 
 def start_system(
     group: ProcessGroup, config: str | Path, roles: Sequence[str] | None = None,
     simulator_parameters: Mapping[str, object] | None = None, params_file: str | None = None,
-    plant: str = "sim",
+    plant: str = "sim", chain: str = "",
 ) -> None:
     """Start the simulator and the layer nodes of ``roles`` (default: all), each with its default node
     name (:data:`slip_control.runtime.switching.DEFAULT_LAYER_NODES`) and ``config`` for its defaults
@@ -118,7 +122,9 @@ def start_system(
     (``slip-controller-manager``, process ``controller_manager``) gets the control settings
     (:data:`MANAGER_PARAMETERS`) and serves the switch service, and all roles include the estimator (given
     the simulator's ``control_period`` and ``mode``). ``plant="external"``: no simulator (a plant of the
-    user's publishes the hardware topics)."""
+    user's publishes the hardware topics); ``plant="mujoco"``: ``slip-mujoco-plant`` in the simulator's
+    place (docs/sim2sim.md). ``chain="estimator,real_time"``: those two run inside the controller manager's
+    process and tick (its ``chain`` parameter), not as processes of their own."""
     from slip_control.runtime.switching import DEFAULT_LAYER_NODES, ESTIMATOR_ROLE, ROLES
     from slip_sim.config import load_config
 
@@ -130,13 +136,18 @@ def start_system(
         layer_parameters = {ESTIMATOR_ROLE: {key: parameters[key] for key in ("control_period", "mode")
                                              if key in parameters}}
         manager = {key: value for key, value in parameters.items() if key in ("config", *MANAGER_PARAMETERS)}
+        if chain:
+            manager["chain"] = chain
         parameters.pop("switch_schedule", None)  # made by the controller manager
         group.start("controller_manager", node_command(NODE_MODULES["controller_manager"], parameters=manager,
                                                        params_file=params_file))
-    if plant == "sim":
-        group.start("simulator", node_command(NODE_MODULES["simulator"], parameters=parameters,
+    if plant in PLANT_NODES:
+        group.start("simulator", node_command(NODE_MODULES[PLANT_NODES[plant]], parameters=parameters,
                                               params_file=params_file))
+    chained = set(chain.split(",")) if hardware and chain else set()
     for role in roles if roles is not None else (*ROLES, *((ESTIMATOR_ROLE,) if hardware else ())):
+        if role in chained:
+            continue
         group.start(role, node_command(NODE_MODULES[role], name=DEFAULT_LAYER_NODES[role], params_file=params_file,
                                        parameters={"config": str(config), **layer_parameters.get(role, {})}))
 
@@ -206,6 +217,9 @@ class ProcessGroup:
     stop_first: tuple[str, ...] = ()
     stop_first_timeout: float = 60.0
     starts: dict[str, int] = field(default_factory=dict)  # name -> processes started under it
+    #: name -> the niceness increment its processes run at (restarts too): what is off a real-time tick's path
+    #: yields the CPU to what is on it, as a robot gives its control loop a real-time priority
+    niceness: dict[str, int] = field(default_factory=dict)
 
     def start(self, name: str, command: Sequence[str]) -> ManagedProcess:
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -220,6 +234,9 @@ class ProcessGroup:
             start_new_session=True,
         )
         log.close()
+        if self.niceness.get(name):
+            with contextlib.suppress(OSError):  # (already gone: its exit is seen as any other)
+                os.setpriority(os.PRIO_PROCESS, process.pid, os.getpriority(os.PRIO_PROCESS, 0) + self.niceness[name])
         managed = ManagedProcess(name, process, log_path, tuple(command))
         self.processes.append(managed)
         return managed
