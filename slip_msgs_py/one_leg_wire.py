@@ -54,7 +54,7 @@ from slip_msgs_py.biped_wire import (
     to_time,
 )
 from slip_sim.closed_loop.registry import MODEL_SPECS
-from slip_sim.shared.signals import SlipObservation
+from slip_sim.shared.signals import OneLegObservation
 
 __all__ = [
     "ACTUATED_STATE_NAMES", "COMMAND_NAMES", "PERTURBATION_FIELDS", "STATE_NAMES", "STRIDE_FIELDS",
@@ -70,7 +70,7 @@ STRIDE_FIELDS = ("stride_time", "stride_length", "mean_speed", "hip_work", *PERT
 
 
 def state_message(
-    stamp: int, model: str, state: Sequence[float] | Any, obs: SlipObservation,
+    stamp: int, model: str, state: Sequence[float] | Any, obs: OneLegObservation,
     leg: tuple[float, float, float], torque: float, out: JointState | None = None,
 ) -> JointState:
     """The per-tick state message (``stamp`` in ns). ``state`` is the plant's state (Trunk-SLIP
@@ -115,7 +115,7 @@ def _finite(values: Sequence[float], what: str) -> None:
         raise WireError(f"{what}: non-finite value in {list(values)}")
 
 
-def observation_from(msg: JointState) -> SlipObservation:
+def observation_from(msg: JointState) -> OneLegObservation:
     """What the real-time layer needs, straight from one state message (no arithmetic: exact)."""
     model = model_of(msg)
     p, v = msg.position, msg.velocity
@@ -124,7 +124,7 @@ def observation_from(msg: JointState) -> SlipObservation:
     else:
         values = (0.0, 0.0, float(p[3]), float(v[3]), float(p[5]))
     _finite(values, "joint_states")
-    return SlipObservation(values[4] > 0.5, *values[:4])
+    return OneLegObservation(values[4] > 0.5, *values[:4])
 
 
 def state_from(msg: JointState) -> list[float]:

@@ -157,7 +157,7 @@ GAIN_CLASSES = {"slip-real-time": ("slip_control.laws.biped", "BipedControlParam
                 "slip-event-layer": ("slip_control.laws.biped", "BipedControlParameters"),
                 "slip-stride-layer": ("slip_control.laws.biped", "BipedControlParameters"),
                 "slip-estimator": ("slip_control.estimation", "BipedEstimatorParameters"),
-                "slip-monopod-real-time": ("slip_control.laws.trunk_slip", "TrunkSlipControlParameters")}
+                "slip-one-leg-real-time": ("slip_control.laws.trunk_slip", "TrunkSlipControlParameters")}
 
 
 def test_the_parameter_table_writes_ranges_as_the_errors_do() -> None:

@@ -36,9 +36,9 @@ from slip_sim.models import actuated_slip, trunk_slip  # noqa: E402
 from slip_sim.nodes.one_leg_simulator import configured_model  # noqa: E402
 from slip_sim.ros import client as ros_client  # noqa: E402
 from slip_sim.ros.launch import ProcessGroup, child_environment, node_command  # noqa: E402
-from slip_sim.runtime.one_leg_plant import SlipPlant  # noqa: E402
+from slip_sim.runtime.one_leg_plant import OneLegPlant  # noqa: E402
 from slip_sim.shared.node_main import drain  # noqa: E402
-from slip_sim.shared.signals import SlipObservation  # noqa: E402
+from slip_sim.shared.signals import OneLegObservation  # noqa: E402
 
 from support import CONFIG, build, domain  # noqa: E402
 
@@ -118,7 +118,7 @@ def test_energy_balance_per_stride(name: str, overrides: dict[str, float], secti
     """Undamped leg: touchdown-to-touchdown energy change = hip work - spring energy left at liftoff
     (the massless leg lifts off compressed) for the held torques, to ``tol`` (J / dimensionless)."""
     config, sim, guess, law = _setup(name, **overrides)
-    plant = SlipPlant(sim, guess if section is None else np.array(section), period)
+    plant = OneLegPlant(sim, guess if section is None else np.array(section), period)
     e_touchdown = _energy(config.model, sim, plant.y, 0.0)
     strides, spring = 0, math.nan
     while strides < 4 and not plant.fallen:
@@ -153,13 +153,13 @@ def test_perturbation_applies_at_the_next_section() -> None:
     np.testing.assert_allclose(kicked.strides[0].section, kicked_section, rtol=0, atol=1e-11)
     np.testing.assert_allclose(kicked.strides[1].section, asim.stride(kicked_section).section, rtol=0, atol=1e-11)
     with pytest.raises(ValueError, match="no trunk"):
-        SlipPlant(asim, asection, 1e-3).perturb(0.0, 0.1, 0.0)
+        OneLegPlant(asim, asection, 1e-3).perturb(0.0, 0.1, 0.0)
 
 
 def test_a_command_change_that_crosses_a_guard_fires_it_at_the_tick() -> None:
     """A large negative hip torque makes the vertical ground force negative at once: liftoff at the tick."""
     _, sim, section, law = _setup(TRUNK_D)
-    plant = SlipPlant(sim, section, 1e-3)
+    plant = OneLegPlant(sim, section, 1e-3)
     for _ in range(5):
         assert plant.step(law.command(plant.observation())) == []
     events = plant.step((-5000.0, D(67.0)))
@@ -173,9 +173,9 @@ def test_safe_policy_falls_and_a_fallen_plant_refuses_to_step() -> None:
     assert run.fallen.startswith(("stance", "flight"))
     assert run.events[-1].kind == "fall"
     assert all(e.hip_work == 0.0 for e in run.strides)
-    plant = SlipPlant(sim, section, 1e-3)
+    plant = OneLegPlant(sim, section, 1e-3)
     obs = plant.observation()
-    assert obs == SlipObservation(True, section[2], section[3], obs.leg_angle, obs.leg_rate)
+    assert obs == OneLegObservation(True, section[2], section[3], obs.leg_angle, obs.leg_rate)
     assert obs.leg_angle == pytest.approx(D(67.0), abs=1e-12)
     with pytest.raises(ValueError, match="beta"):
         plant.step((0.0, 4.0))
@@ -190,7 +190,7 @@ def test_safe_policy_falls_and_a_fallen_plant_refuses_to_step() -> None:
 @pytest.mark.parametrize("name", [TRUNK_D, ACTUATED])
 def test_wire_round_trip_is_exact(name: str) -> None:
     config, sim, section, law = _setup(name)
-    plant = SlipPlant(sim, section, 1e-3)
+    plant = OneLegPlant(sim, section, 1e-3)
     for _ in range(200):  # into flight
         plant.step(law.command(plant.observation()))
     for in_stance in (True, False):
@@ -232,7 +232,7 @@ def test_wire_rejects_bad_states() -> None:
     with pytest.raises(wire.WireError, match="expected the joint names"):
         wire.observation_from(msg)
     config, sim, section, _ = _setup(TRUNK_D)
-    plant = SlipPlant(sim, section, 1e-3)
+    plant = OneLegPlant(sim, section, 1e-3)
     msg = wire.state_message(0, config.model, plant.state, plant.observation(), plant.leg_readings(), 0.0)
     msg.velocity = list(msg.velocity[:3])
     with pytest.raises(wire.WireError, match="shorter"):
@@ -482,6 +482,6 @@ def test_ros_without_real_time_layer_safe_policy_equals_offline_and_reset(tmp_pa
         assert all(0.0 < _t(m) <= fell_at + 2e-3 for m in backlog), [_t(m) for m in backlog]  # up to its last tick
         first = client.states[start + len(backlog)]
         assert _t(first) == 0.0
-        expected = SlipPlant(sim, section, 1e-3).state
+        expected = OneLegPlant(sim, section, 1e-3).state
         np.testing.assert_array_equal(wire.state_from(first), expected)
 

@@ -181,14 +181,14 @@ def test_bad_readings_are_rejected_counted_and_the_last_estimate_held() -> None:
 
 def _trunk_slip(name: str, strides: int, sensors: dict[str, float] | None = None) -> tuple[Any, Any]:
     from slip_sim.closed_loop.offline import run_sensed_trunk_slip
-    from slip_sim.runtime.one_leg_plant import SlipPlant
+    from slip_sim.runtime.one_leg_plant import OneLegPlant
     from slip_sim.runtime.ticks import run_ticks
 
     config, sim = build(name)
     section = registry.to_internal(sim, config.guess)
     law = registry.real_time_law(config.model, config.physical, config.control)
-    truth = run_ticks(SlipPlant(sim, section, 1e-3), law.command, strides)
-    sensed = run_sensed_trunk_slip(SlipPlant(sim, section, 1e-3), law, strides,
+    truth = run_ticks(OneLegPlant(sim, section, 1e-3), law.command, strides)
+    sensed = run_sensed_trunk_slip(OneLegPlant(sim, section, 1e-3), law, strides,
                                    from_mapping(BipedSensorParameters, sensors or {}))
     return truth, sensed
 

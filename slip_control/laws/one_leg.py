@@ -24,11 +24,11 @@ from typing import Protocol
 
 from slip_control.laws.actuated_slip import ConstantStanceTorque
 from slip_control.laws.trunk_slip import ExproprioceptiveLegReset, LegReset, ProprioceptiveLegReset, TrunkSlipController
-from slip_sim.shared.signals import SlipObservation, StanceObservation
+from slip_sim.shared.signals import OneLegObservation, StanceObservation
 
 
-class SlipRealTimeLaw(Protocol):
-    def command(self, obs: SlipObservation) -> tuple[float, float]:
+class OneLegRealTimeLaw(Protocol):
+    def command(self, obs: OneLegObservation) -> tuple[float, float]:
         """(stance hip torque, landing angle for the coming touchdown)."""
         ...
 
@@ -49,7 +49,7 @@ class TrunkSlipRealTimeLaw:
 
     controller: TrunkSlipController
 
-    def command(self, obs: SlipObservation) -> tuple[float, float]:
+    def command(self, obs: OneLegObservation) -> tuple[float, float]:
         alpha, alpha_dot = obs.trunk_angle, obs.trunk_rate
         beta = self.controller.landing_angle(alpha)
         if obs.in_stance:
@@ -67,7 +67,7 @@ class ActuatedSlipRealTimeLaw:
     law: ConstantStanceTorque
     landing_angle: float
 
-    def command(self, obs: SlipObservation) -> tuple[float, float]:
+    def command(self, obs: OneLegObservation) -> tuple[float, float]:
         return float(self.law.stance_torque()), float(self.landing_angle)
 
 
@@ -78,5 +78,5 @@ class SafeLaw:
 
     reset: LegReset
 
-    def command(self, obs: SlipObservation) -> tuple[float, float]:
+    def command(self, obs: OneLegObservation) -> tuple[float, float]:
         return 0.0, float(self.reset.landing_angle(obs.trunk_angle))

@@ -1,4 +1,5 @@
-"""``slip-monopod-real-time``: the real-time layer of the one-leg models (Trunk-SLIP, actuated-SLIP).
+"""``slip-one-leg-real-time``: the real-time layer of the one-leg models (Trunk-SLIP, actuated-SLIP);
+``slip-monopod-real-time`` is its old name (an alias that says so).
 
 Answers every ``/slip/joint_states`` with the command of
 :mod:`slip_control.laws.one_leg` (stance hip torque ``hip`` effort, landing angle
@@ -11,7 +12,7 @@ rejected with the reason.
 
 A managed node, a :class:`slip_control.nodes.layer_node.LayerNode` (the state machine, the
 ``~/change_state`` / ``~/get_state`` services, the gains as validated parameters); only where its
-gains and their defaults come from is its own (:meth:`SlipRealTimeNode.load_defaults`). Its default
+gains and their defaults come from is its own (:meth:`OneLegRealTimeNode.load_defaults`). Its default
 name is the real-time role's (``slip_real_time``), so ``/slip/switch_controller`` and ``slip-bringup``
 activate it as they do the biped's.
 """
@@ -25,7 +26,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from slip_control.laws.one_leg import SlipRealTimeLaw
+from slip_control.laws.one_leg import OneLegRealTimeLaw
 from slip_control.laws.trunk_slip import FEEDBACK_CASES, TrunkSlipControlParameters
 from slip_control.nodes.layer_node import LayerNode, run_layer
 from slip_msgs_py import one_leg_wire as wire
@@ -39,14 +40,14 @@ from slip_sim.shared.params import ParameterError, from_mapping, to_mapping
 ACTUATED_KEYS = ("hip_torque", "landing_angle_deg")
 
 
-class SlipRealTimeNode(LayerNode):
+class OneLegRealTimeNode(LayerNode):
     """The one-leg real-time layer as a managed node."""
 
     ROLE = "real_time"
     CONFIG_DESCRIPTION = "trunk-slip or actuated-slip model YAML: the law and its default gains"
 
     def __init__(self, name: str = "slip_real_time", cli_args: list[str] | None = None) -> None:
-        self.law: SlipRealTimeLaw | None = None
+        self.law: OneLegRealTimeLaw | None = None
         self.command: JointState | None = None
         super().__init__(name, cli_args)
 
@@ -57,7 +58,7 @@ class SlipRealTimeNode(LayerNode):
         self.model_config = self.slip_config = load_config(path)
         self.model = self.slip_config.model
         if self.model not in ONE_LEG_MODELS:
-            raise ConfigError(f"{path}: slip-monopod-real-time runs {', '.join(ONE_LEG_MODELS)}; got {self.model} "
+            raise ConfigError(f"{path}: slip-one-leg-real-time runs {', '.join(ONE_LEG_MODELS)}; got {self.model} "
                               "(the biped's real-time layer is slip-real-time)")
         if MODEL_SPECS[self.model].control is not None:  # Trunk-SLIP: gains in the control section
             self.gains_class = TrunkSlipControlParameters
@@ -106,7 +107,14 @@ class SlipRealTimeNode(LayerNode):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return run_layer("slip-monopod-real-time", SlipRealTimeNode, argv)
+    return run_layer("slip-one-leg-real-time", OneLegRealTimeNode, argv)
+
+
+def main_old_name(argv: Sequence[str] | None = None) -> int:
+    """``slip-monopod-real-time``: the old name; says so on stderr and runs ``slip-one-leg-real-time``."""
+    print("slip-monopod-real-time: this executable is now slip-one-leg-real-time (same arguments); running it",
+          file=sys.stderr)
+    return main(argv)
 
 
 if __name__ == "__main__":

@@ -52,7 +52,7 @@ BASIN_SLICES = {"v-delta": "(v, delta) m/s x deg", "alpha": "(alpha, alpha_dot) 
 
 def basin_areas(path: Path, grid_size: int) -> dict[str, tuple[float, float]]:
     """Area and grid fraction of the (v, delta) and (alpha, alpha_dot) basin slices of a configuration
-    (a :class:`~slip_sim.analysis.thesis_figures.ReproduceError` if one fails)."""
+    (a :class:`~slip_sim.analysis.thesis_figures.FigureError` if one fails)."""
     studies = biped_slices(str(path.resolve()), n=grid_size)
     with tempfile.TemporaryDirectory(prefix="slip_story_") as tmp:
         for study in studies:

@@ -4,7 +4,7 @@ A figure is a :class:`Recipe`: the studies that compute its data (:mod:`slip_sim
 each in its own resumable directory ``OUT/studies/KEY``, shared by the figures that need the same data)
 and a one-line finding computed from the data next to what the thesis claims; its drawing, with the
 thesis's axes, reference lines and shaded biological regions, is :mod:`slip_sim.figures.thesis`.
-Output per figure (:func:`reproduce`): ``OUT/fig_2_3.png``, ``OUT/fig_2_3.csv`` (every row of its
+Output per figure (:func:`make_figures`): ``OUT/fig_2_3.png``, ``OUT/fig_2_3.csv`` (every row of its
 studies, with the study's key in a ``study`` column) and a section of ``OUT/index.md``.
 
 ``quick`` runs every study on a coarse grid (minutes for all figures; for tests and a first look);
@@ -95,7 +95,7 @@ class Recipe:
         return "fig_" + self.figure.replace(".", "_")
 
 
-class ReproduceError(Exception):
+class FigureError(Exception):
     """A study of a figure failed (the message says which and why)."""
 
 
@@ -648,7 +648,7 @@ def resolve(names: Sequence[str]) -> list[Recipe]:
 def run_study(study: Study, directory: Path, workers: int | None = None, fresh: bool = False,
               progress: StudyProgress | None = None) -> None:
     """Run (or resume) one study in ``directory`` (``results.csv`` and ``results.json``, no figure); a failure
-    is a :class:`ReproduceError` naming the study and its command line."""
+    is a :class:`FigureError` naming the study and its command line."""
     request = study.request
     try:
         if isinstance(request, PerturbRequest):
@@ -663,10 +663,10 @@ def run_study(study: Study, directory: Path, workers: int | None = None, fresh: 
             run_sweep_study(request, directory, fresh=fresh, workers=workers or None, progress=progress,
                             write_json=True)
     except FixedPointError as exc:
-        raise ReproduceError(f"study {study.key} (slip-analyze {' '.join(study.argv)}) failed: "
+        raise FigureError(f"study {study.key} (slip-analyze {' '.join(study.argv)}) failed: "
                              f"no fixed point: {exc}") from None
     except (ConfigError, EngineError, ParallelError) as exc:
-        raise ReproduceError(f"study {study.key} (slip-analyze {' '.join(study.argv)}) failed: {exc}") from None
+        raise FigureError(f"study {study.key} (slip-analyze {' '.join(study.argv)}) failed: {exc}") from None
 
 
 def load(studies: Sequence[Study], root: Path) -> Data:
@@ -706,7 +706,7 @@ class Outcome:
     error: str = ""
 
 
-def reproduce(recipes: Sequence[Recipe], out: Path, draw: Drawer, *, quick: bool = False, workers: int | None = None,
+def make_figures(recipes: Sequence[Recipe], out: Path, draw: Drawer, *, quick: bool = False, workers: int | None = None,
               fresh: bool = False, log: Callable[[str], None] | None = None,
               progress: FigureProgress | None = None) -> list[Outcome]:
     """Compute each recipe's studies, write its CSV, ``draw`` its PNG and its section of index.md into ``out``;
@@ -744,7 +744,7 @@ def reproduce(recipes: Sequence[Recipe], out: Path, draw: Drawer, *, quick: bool
                 finding = recipe.finding(data)
                 outcomes.append(Outcome(recipe, finding, time.monotonic() - start))
                 say(f"{head}: {finding} ({time.monotonic() - start:.0f} s)")
-            except ReproduceError as exc:
+            except FigureError as exc:
                 outcomes.append(Outcome(recipe, "", time.monotonic() - start, str(exc)))
                 say(f"{head}: FAILED: {exc}")
             write_index(out, outcomes[-1:], quick)  # after every figure: an interrupted run keeps what it drew
@@ -767,7 +767,7 @@ def _study_task(task: tuple[Study, Path, bool]) -> tuple[str, float, str]:
     start = time.monotonic()
     try:
         run_study(study, directory, 1, fresh)
-    except ReproduceError as exc:
+    except FigureError as exc:
         return study.key, time.monotonic() - start, str(exc)
     return study.key, time.monotonic() - start, ""
 
@@ -784,7 +784,7 @@ class _StudyPool:
     def run(self, studies: Sequence[Study], root: Path, fresh: bool, done: set[str],
             say: Callable[[str], None]) -> None:
         """Run ``studies`` to the end (a failed one does not stop the others), add the finished ones to
-        ``done``; then the first failure, if any, as a :class:`ReproduceError`."""
+        ``done``; then the first failure, if any, as a :class:`FigureError`."""
         pending = {self.runner.submit(_study_task, (s, root / s.key, fresh)): s for s in studies}
         say(f"{len(studies)} studies on {self.runner.description}")
         errors: list[str] = []
@@ -794,7 +794,7 @@ class _StudyPool:
             except ParallelError as exc:  # not a study's own failure: a worker died or a task raised
                 for handle in pending:
                     handle.cancel()
-                raise ReproduceError(str(exc)) from None
+                raise FigureError(str(exc)) from None
             for handle, (key, seconds, error) in finished_now:
                 pending.pop(handle)
                 if error:
@@ -804,7 +804,7 @@ class _StudyPool:
                 finished = len(studies) - len(pending)
                 say(f"study {finished}/{len(studies)} {key} {'FAILED' if error else 'done'} ({seconds:.0f} s)")
         if errors:
-            raise ReproduceError(errors[0])
+            raise FigureError(errors[0])
 
 
 def write_index(out: Path, outcomes: Sequence[Outcome], quick: bool) -> None:

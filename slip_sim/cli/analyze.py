@@ -56,8 +56,8 @@ from slip_sim.analysis.studies import (
     run_sweep_study,
     stability_request,
 )
-from slip_sim.analysis.thesis_figures import RECIPES, ReproduceError, resolve
-from slip_sim.analysis.thesis_figures import reproduce as run_figure_recipes
+from slip_sim.analysis.thesis_figures import RECIPES, FigureError, resolve
+from slip_sim.analysis.thesis_figures import make_figures as run_figure_recipes
 from slip_sim.cli import basin_volume as basin_volume_command
 from slip_sim.cli import sim2sim
 from slip_sim.cli.common import EXIT_FAILED, EXIT_USAGE, OneLineParser, exit_quietly_on_closed_pipe, fail
@@ -663,7 +663,7 @@ def run_story(args: argparse.Namespace) -> int:
             print(f"{path.name}: no fixed point ({exc})", file=sys.stderr)
         except (ConfigError, OSError) as exc:
             fail(f"{PROG} story", str(exc))
-        except ReproduceError as exc:  # a basin slice failed
+        except FigureError as exc:  # a basin slice failed
             print(f"{PROG} story: {path.name}: {exc}", file=sys.stderr)
             return EXIT_FAILED
     print("(recovery: strides back into the ch. 4 neighbourhood; in brackets the speed overshoot, m/s)")

@@ -15,13 +15,13 @@ import numpy as np
 from slip_control.estimation import BipedEstimator, BipedEstimatorParameters, EstimatedEvent
 from slip_control.laws.biped import LayeredController, RealTimeLaw
 from slip_control.laws.bumpless import ActivationRamp
-from slip_control.laws.one_leg import SlipRealTimeLaw
+from slip_control.laws.one_leg import OneLegRealTimeLaw
 from slip_control.runtime.safety import CAUSE_WATCHDOG, HipDamper, SafetyEvent, SafetySupervisor
 from slip_sim.models.biped import Biped
 from slip_sim.models.common import Vector
 from slip_sim.models.terrain import Terrain
 from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
-from slip_sim.runtime.one_leg_plant import SlipModel, SlipPlant
+from slip_sim.runtime.one_leg_plant import OneLegModel, OneLegPlant
 from slip_sim.runtime.sensors import BipedSensorParameters, BipedSensors, quantised
 from slip_sim.runtime.ticks import RunResult, run_ticks
 from slip_sim.shared.signals import BipedObservation
@@ -164,7 +164,7 @@ def run_sensed(
 
 
 def run_sensed_trunk_slip(plant: Any, law: Any, strides: int, sensors: BipedSensorParameters) -> RunResult:
-    """A Trunk-SLIP run (``plant``: a ``one_leg_plant.SlipPlant``) whose real-time ``law`` sees the trunk
+    """A Trunk-SLIP run (``plant``: a ``one_leg_plant.OneLegPlant``) whose real-time ``law`` sees the trunk
     through an IMU and the leg through the hip encoder, as a robot would.
 
     Of ``sensors`` the IMU keys (``imu_pitch_*``, ``gyro_*``) and the hip encoder's
@@ -198,8 +198,8 @@ def run_sensed_trunk_slip(plant: Any, law: Any, strides: int, sensors: BipedSens
 
 
 def run_slip(
-    model: SlipModel,
-    law: SlipRealTimeLaw,
+    model: OneLegModel,
+    law: OneLegRealTimeLaw,
     section: Sequence[float] | Vector,
     period: float,
     strides: int,
@@ -212,7 +212,7 @@ def run_slip(
 
     ``perturbations[n] = (d_speed, d_trunk_angle, d_trunk_rate[, d_ground])`` is applied at the section
     that ends stride ``n`` (0-based); the ground is ``terrain`` (default flat)."""
-    return run_ticks(SlipPlant(model, section, period, terrain=terrain), law.command, strides, perturbations)
+    return run_ticks(OneLegPlant(model, section, period, terrain=terrain), law.command, strides, perturbations)
 
 
 class TickPlantInterface:

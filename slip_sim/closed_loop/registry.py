@@ -17,8 +17,8 @@ from slip_control.laws.biped import BipedControlParameters
 from slip_control.laws.one_leg import (
     ActuatedSlipRealTimeLaw,
     ExproprioceptiveLegReset,
+    OneLegRealTimeLaw,
     SafeLaw,
-    SlipRealTimeLaw,
     TrunkSlipRealTimeLaw,
 )
 from slip_control.laws.trunk_slip import TrunkSlipControlParameters
@@ -70,7 +70,7 @@ class ModelSpec:
     has_trunk: bool  # a trunk angle in the state (Trunk-SLIP, biped)
     leg_length: Callable[[Any], float]  # l0 of the physical parameters (1 in actuated-SLIP's units)
     simulator: Callable[[Any, Any, IntegratorSettings], Any]  # (physical, control, settings) -> stride map
-    real_time_law: Callable[[Any, Any], SlipRealTimeLaw] | None = None  # one-leg runtime: (physical, control)
+    real_time_law: Callable[[Any, Any], OneLegRealTimeLaw] | None = None  # one-leg runtime: (physical, control)
     safe_law: Callable[[Any, Any], SafeLaw] | None = None  # one-leg runtime: the simulator's safe policy
     #: the ``sensors`` and ``estimator`` sections' dataclasses (the run from sensors), None: truth only
     sensors: type | None = None
@@ -151,7 +151,7 @@ def to_user(sim: Simulator, section: Vector) -> dict[str, float]:
     }
 
 
-def real_time_law(model: str, physical: Any, control: Any) -> SlipRealTimeLaw:
+def real_time_law(model: str, physical: Any, control: Any) -> OneLegRealTimeLaw:
     """The one-leg runtime's configured real-time law of a one-leg model (physical, control sections)."""
     factory = spec_of(model).real_time_law
     if factory is None:

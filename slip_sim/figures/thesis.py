@@ -2,7 +2,7 @@
 thesis's axes, reference lines and shaded biological regions (matplotlib, Agg canvas, no pyplot state).
 
 :data:`DRAWERS` maps each figure number to its drawing (``(data, figure) -> None``); :func:`draw` writes
-a recipe's PNG (what :func:`slip_sim.analysis.thesis_figures.reproduce` calls per figure).
+a recipe's PNG (what :func:`slip_sim.analysis.thesis_figures.make_figures` calls per figure).
 """
 
 from __future__ import annotations

@@ -56,7 +56,7 @@ def _simulator(cli_args: list[str]) -> Node:
     from slip_sim.nodes import one_leg_simulator, simulator
 
     if one_leg_simulator.configured_model(cli_args) in registry.ONE_LEG_MODELS:
-        return one_leg_simulator.SlipSimulatorNode(cli_args)
+        return one_leg_simulator.OneLegSimulatorNode(cli_args)
     return simulator.SimulatorNode(cli_args)
 
 
@@ -101,7 +101,7 @@ COMPOSABLE: dict[str, Composable] = {
     "slip_control.nodes.event_layer": Composable(_layer("slip_control.nodes.event_layer", "EventLayerNode")),
     "slip_control.nodes.stride_layer": Composable(_layer("slip_control.nodes.stride_layer", "StrideLayerNode")),
     "slip_control.nodes.one_leg_real_time": Composable(
-        _layer("slip_control.nodes.one_leg_real_time", "SlipRealTimeNode")),
+        _layer("slip_control.nodes.one_leg_real_time", "OneLegRealTimeNode")),
     RECORDER: Composable(_recorder, _finish_recorder),
 }
 

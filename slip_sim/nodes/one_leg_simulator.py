@@ -5,7 +5,7 @@ dispatches on the configuration's model; the biped is the default).
 Lockstep, as for the biped: every control tick k it publishes ``/slip/joint_states`` (stamp ``k T``)
 and ``/clock``, waits for the active real-time layer's ``/slip/hip_torque_cmd`` stamped for that tick
 (names ``hip``, ``landing_angle``; :mod:`slip_msgs_py.one_leg_wire`), and steps
-:class:`slip_sim.runtime.one_leg_plant.SlipPlant` one period holding it; every touchdown, liftoff,
+:class:`slip_sim.runtime.one_leg_plant.OneLegPlant` one period holding it; every touchdown, liftoff,
 stride (each touchdown is a Poincare section) and fall inside the period is published at its exact
 time. There are no event-to-event or stride-to-stride layers for these models.
 
@@ -51,7 +51,7 @@ from slip_sim.models.common import Vector
 from slip_sim.nodes.sim_common import NODE_NAME as NODE_NAME  # the same node name for every model
 from slip_sim.nodes.sim_common import SimulatorBase, destroy_switcher, spin_simulator, stride_extras
 from slip_sim.runtime.biped_plant import PlantEvent
-from slip_sim.runtime.one_leg_plant import SlipPlant
+from slip_sim.runtime.one_leg_plant import OneLegPlant
 from slip_sim.shared.node_main import run_node
 
 
@@ -101,7 +101,7 @@ def configured_model(argv: Sequence[str]) -> str | None:
         return None
 
 
-class SlipSimulatorNode(SimulatorBase):
+class OneLegSimulatorNode(SimulatorBase):
     """The Trunk-SLIP / actuated-SLIP plant behind ROS topics and services (lockstep with a real-time layer)."""
 
     TIME_UNIT = ""  # the model's unit (s for Trunk-SLIP, sqrt(l0 / g) for actuated-SLIP)
@@ -140,7 +140,7 @@ class SlipSimulatorNode(SimulatorBase):
 
     # ---------------------------------------------------------------------------------- state
     def _start_plant(self) -> None:
-        self.plant = SlipPlant(self.sim, self.initial_section, self.period, terrain=self.config.terrain)
+        self.plant = OneLegPlant(self.sim, self.initial_section, self.period, terrain=self.config.terrain)
         self.last_torques = self.plant.last_command
 
     # ------------------------------------------------------------------------------ callbacks
@@ -203,5 +203,5 @@ class SlipSimulatorNode(SimulatorBase):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return run_node("slip-sim", SlipSimulatorNode, spin_simulator, (ConfigError, SwitchError), argv,
+    return run_node("slip-sim", OneLegSimulatorNode, spin_simulator, (ConfigError, SwitchError), argv,
                     destroy_switcher)

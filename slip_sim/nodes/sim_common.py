@@ -86,7 +86,7 @@ class SimulatorBase(Node):
     COMMAND_FIELDS: ClassVar[tuple[str, ...]] = ("left_hip", "right_hip")
     COMMAND_UNIT = "N m"
 
-    plant: Any  # BipedPlant or SlipPlant: t, tick, state, stride_index, fallen, step(), perturb()
+    plant: Any  # BipedPlant or OneLegPlant: t, tick, state, stride_index, fallen, step(), perturb()
     #: the controller manager's front, when this node hosts it (not with ``interface: hardware``)
     switch_host: SwitchHost | None = None
 

@@ -2,7 +2,7 @@
 
 :func:`slip_sim.cli.bringup.main` hands Trunk-SLIP and actuated-SLIP configurations here: the simulator
 (``slip-sim``, which runs the one-leg node for these models) and the one-leg real-time layer
-(``slip-monopod-real-time``, node ``slip_real_time``), each its own process, in lockstep, plus the
+(``slip-one-leg-real-time``, node ``slip_real_time``), each its own process, in lockstep, plus the
 recorder unless ``--no-record``. There are no event-to-event or stride-to-stride layers for these
 models: ``--layers`` may name ``real_time`` or nothing (``--layers ''``: the safe policy runs, the
 runner falls). Speeds (``--perturb-speed``) and times are in the model's units (dimensionless for
@@ -21,7 +21,7 @@ from slip_sim.ros.bringup_models import Launcher, ModelRun, StrideTable, Units
 
 
 @dataclass
-class SlipStrideRow:
+class OneLegStrideRow:
     index: int
     time: float
     section: dict[str, float]  # user units (registry.to_user)
@@ -37,12 +37,12 @@ def header(names: tuple[str, ...]) -> str:
             + f" {'T':>7} {'L':>7} {'vavg':>7} {'W':>8} {'CoT':>6}")
 
 
-def format_row(r: SlipStrideRow) -> str:
+def format_row(r: OneLegStrideRow) -> str:
     return (f"{r.index:6d} {r.time:8.3f} " + " ".join(f"{v:18.4f}" for v in r.section.values())
             + f" {r.stride_time:7.4f} {r.stride_length:7.4f} {r.mean_speed:7.4f} {r.hip_work:8.3f} {r.cot:6.4f}")
 
 
-def section_text(row: SlipStrideRow) -> str:
+def section_text(row: OneLegStrideRow) -> str:
     return ", ".join(f"{k}={v:.4f}" for k, v in row.section.items())
 
 
@@ -81,14 +81,14 @@ def start_nodes(run: Launcher, group: Any) -> None:
 def one_leg_run(spec: ModelSpec, sim: Any) -> ModelRun:
     """Times and speeds in the model's units (said once, before the table); ``sim``: its stride map."""
 
-    def stride_row(msg: Any) -> SlipStrideRow:
+    def stride_row(msg: Any) -> OneLegStrideRow:
         import numpy as np
 
         from slip_msgs_py import one_leg_wire as wire
 
         f = wire.event_fields(msg)
         section = registry.to_user(sim, sim.section_of(np.array(wire.state_from(msg))))
-        return SlipStrideRow(int(f["stride_index"]), wire.stamp_ns(msg.header.stamp) * 1e-9, section,
+        return OneLegStrideRow(int(f["stride_index"]), wire.stamp_ns(msg.header.stamp) * 1e-9, section,
                              f["stride_time"], f["stride_length"], f["mean_speed"], f["hip_work"],
                              f["hip_work"] / (sim.weight * f["stride_length"]))
 

@@ -67,9 +67,9 @@ def nodes_of(config_name: str) -> list[NodeSpec]:
 
     config = load_config(config_parameter(config_name))
     if MODEL_SPECS[config.model].legs == 1:
-        return [NodeSpec("slip_simulator", "slip_sim.nodes.one_leg_simulator:SlipSimulatorNode", "slip-sim"),
-                NodeSpec(DEFAULT_LAYER_NODES["real_time"], "slip_control.nodes.one_leg_real_time:SlipRealTimeNode",
-                         "slip-monopod-real-time")]
+        return [NodeSpec("slip_simulator", "slip_sim.nodes.one_leg_simulator:OneLegSimulatorNode", "slip-sim"),
+                NodeSpec(DEFAULT_LAYER_NODES["real_time"], "slip_control.nodes.one_leg_real_time:OneLegRealTimeNode",
+                         "slip-one-leg-real-time")]
     hardware = config.interface == "hardware"
     nodes = [NodeSpec("slip_simulator", "slip_sim.nodes.simulator:SimulatorNode", "slip-sim"),
              NodeSpec(DEFAULT_LAYER_NODES["real_time"], "slip_control.nodes.real_time:RealTimeNode", "slip-real-time"),

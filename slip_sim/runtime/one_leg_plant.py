@@ -1,7 +1,7 @@
 """The one-leg models (Trunk-SLIP, actuated-SLIP) advanced one control period at a time, as the
 simulator node and the offline run both do (the stride maps in ``slip_sim.models`` are for analysis).
 
-``SlipPlant.step((tau, beta))`` integrates one control period holding the command (zero-order hold):
+``OneLegPlant.step((tau, beta))`` integrates one control period holding the command (zero-order hold):
 ``tau`` is the stance hip torque, applied while the leg is in stance and ignored in flight (massless
 leg), ``beta`` the landing angle (rad, from the ground ahead of the hip) that sets the touchdown
 condition in flight. Touchdowns, liftoffs and falls inside the period are located at their exact
@@ -38,9 +38,9 @@ from slip_sim.models.hybrid import ControlMode, ControlSignal, Phase, PhaseResul
 from slip_sim.models.terrain import TRIP_REASON, Terrain, tripped
 from slip_sim.models.trunk_slip import TrunkSlip
 from slip_sim.runtime.biped_plant import PlantEvent
-from slip_sim.shared.signals import SlipObservation
+from slip_sim.shared.signals import OneLegObservation
 
-SlipModel = TrunkSlip | ActuatedSlip
+OneLegModel = TrunkSlip | ActuatedSlip
 
 
 def _crossed(direction: int, before: float, after: float) -> bool:
@@ -50,15 +50,15 @@ def _crossed(direction: int, before: float, after: float) -> bool:
     return down if direction < 0 else up if direction > 0 else down or up
 
 
-class SlipPlant:
+class OneLegPlant:
     """The simulated one-leg runner: state, contact phase, and one-period steps under a held command."""
 
-    def __init__(self, model: SlipModel, section: Sequence[float] | Vector, period: float,
+    def __init__(self, model: OneLegModel, section: Sequence[float] | Vector, period: float,
                  landing_angle: float | None = None, terrain: Terrain | None = None) -> None:
         if not (math.isfinite(period) and period > 0):
             raise ValueError(f"control period {period!r} must be a finite number > 0")
         if not isinstance(model, (TrunkSlip, ActuatedSlip)):
-            raise TypeError(f"SlipPlant runs TrunkSlip or ActuatedSlip, not {type(model).__name__}")
+            raise TypeError(f"OneLegPlant runs TrunkSlip or ActuatedSlip, not {type(model).__name__}")
         self.model = model
         self.trunk = isinstance(model, TrunkSlip)
         self.period = period
@@ -115,23 +115,23 @@ class SlipPlant:
             return float(self.y[0] - r0 * math.sin(self.y[2])), float(self.y[1] - r0 * math.cos(self.y[2]))
         return float(self.y[0]), float(self.y[1])
 
-    def observation(self) -> SlipObservation:
+    def observation(self) -> OneLegObservation:
         """What the real-time layer sees now (see :meth:`observe`)."""
         return self.observe(self.y, self.in_stance)
 
-    def observe(self, y: Vector, in_stance: bool) -> SlipObservation:
+    def observe(self, y: Vector, in_stance: bool) -> OneLegObservation:
         """The observation of the state ``y`` (stance on the current foot, or flight): contact, trunk
         angle/rate (0 in actuated-SLIP), leg angle/rate (in flight: the landing angle in effect, rate 0)."""
         alpha, alpha_dot = (float(y[2]), float(y[5])) if self.trunk else (0.0, 0.0)
         if not in_stance:
-            return SlipObservation(False, alpha, alpha_dot, self.landing_angle, 0.0)
+            return OneLegObservation(False, alpha, alpha_dot, self.landing_angle, 0.0)
         if isinstance(self.model, TrunkSlip):
             geometry = trunk_slip.leg_geometry(y, self.foot_x, self.foot_y, self.model.params.hip_to_com)
             _, _, cth, sth, theta_dot, _ = geometry
-            return SlipObservation(True, alpha, alpha_dot, math.atan2(sth, cth), float(theta_dot))
+            return OneLegObservation(True, alpha, alpha_dot, math.atan2(sth, cth), float(theta_dot))
         ahead, height = self.foot_x - float(y[0]), float(y[1]) - self.foot_y
         rate = (ahead * float(y[3]) + height * float(y[2])) / (ahead * ahead + height * height)
-        return SlipObservation(True, alpha, alpha_dot, actuated_slip.leg_angle(y, self.foot_x, self.foot_y), rate)
+        return OneLegObservation(True, alpha, alpha_dot, actuated_slip.leg_angle(y, self.foot_x, self.foot_y), rate)
 
     def leg_readings(self, y: Vector | None = None, in_stance: bool | None = None) -> tuple[float, float, float]:
         """(length, rate, spring force) of the leg (default: now); (rest length, 0, 0) in flight."""

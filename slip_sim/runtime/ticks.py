@@ -31,7 +31,7 @@ class RunResult:
 
 
 class TickPlant(Protocol):
-    """What :func:`run_ticks` needs of a tick plant (:class:`BipedPlant`, ``one_leg_plant.SlipPlant``)."""
+    """What :func:`run_ticks` needs of a tick plant (:class:`BipedPlant`, ``one_leg_plant.OneLegPlant``)."""
 
     stride_index: int
     fallen: str

@@ -60,7 +60,7 @@ class StanceObservation:
 
 
 @dataclass(frozen=True)
-class SlipObservation:
+class OneLegObservation:
     """What the real-time layer of a one-leg model sees (one state message), radians and rad/s.
 
     ``leg_angle`` is theta, the leg's angle from the ground ahead of the hip (beta at touchdown,
