@@ -23,7 +23,7 @@ setup(
     install_requires=[
         "ros-jazzy-rclpy[fastrtps]>=7.1", "ros-jazzy-common-interfaces>=5.3", "numpy>=2.0", "scipy>=1.13",
         "rosbags>=0.10", "pyyaml>=6.0", "matplotlib>=3.8", "pillow>=10.0", "numba>=0.60", "dask>=2024.1",
-        "distributed>=2024.1", "mcap>=1.1", "foxglove-sdk>=0.30",
+        "distributed>=2024.1", "mcap>=1.1", "foxglove-sdk>=0.30", "mujoco>=4.0",
     ],
     zip_safe=True,
     maintainer="slip_biped maintainers",

@@ -200,7 +200,8 @@ PLANT = ("slip_sim.models", "slip_sim.runtime", "slip_sim.plants")
 #: the simulator nodes host, with ``interface: truth``, the control runtime's objects (the controller
 #: manager's front, references, watchdog, safe policy) in their process, and use nothing else of the control
 #: side; with ``interface: hardware`` the biped's is a plant only (test_ros_hardware checks its graph)
-SIMULATOR_NODES = ("slip_sim.nodes.simulator", "slip_sim.nodes.one_leg_simulator", "slip_sim.nodes.sim_common")
+SIMULATOR_NODES = ("slip_sim.nodes.simulator", "slip_sim.nodes.one_leg_simulator", "slip_sim.nodes.sim_common",
+                   "slip_sim.nodes.mujoco_plant")
 SIMULATOR_NODES_MAY_USE = ("slip_control.runtime", "slip_control.nodes.switching")
 #: what the control side's core (laws, estimator, control runtime) may import of slip_sim: the shared core
 #: and the models' physics functions (model-based control: kinematics, momentum), never a plant or a node

@@ -244,13 +244,25 @@ def test_the_tick_timer_counts_overruns_and_jitter_on_fake_clocks() -> None:
 
 
 def test_a_dropped_tick_is_an_overrun_and_counted() -> None:
-    timer = TickTimer(1e-3, window=3)
-    for drop in (False, True, False):
+    """Dropped: by the loop (a newer tick is in), or by the next start (its effort never written)."""
+    now = [0.0]
+    timer = TickTimer(1e-3, clock=lambda: now[0], cpu_clock=lambda: 0.0, window=4)
+    for k, end in enumerate(("written", "drop", "none", "written")):
+        now[0] = k * 1e-3
         timer.start()
-        timer.drop() if drop else timer.written()
+        now[0] += 2e-4
+        if end == "written":
+            timer.written()
+        elif end == "drop":
+            timer.drop()
     s = timer.summary()
-    assert (s.ticks, s.overruns, s.dropped, s.total_ticks) == (3, 1, 1, 3)
-    assert s.latency_max < 1e-3  # the written ticks' only
+    assert (s.ticks, s.overruns, s.dropped, s.total_ticks) == (4, 2, 2, 4)
+    assert s.latency_max == pytest.approx(2e-4)  # the written ticks' only
+    lockstep = TickTimer(1e-3, clock=lambda: now[0], cpu_clock=lambda: 0.0, paced=False)
+    lockstep.start()
+    now[0] += 5e-3  # a lockstep tick that waits for the layers: by design, no overrun
+    lockstep.written()
+    assert lockstep.summary().overruns == 0
 
 
 def test_the_tick_timer_refuses_a_bad_period() -> None:

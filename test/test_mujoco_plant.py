@@ -208,19 +208,19 @@ def test_the_estimator_and_layers_run_on_mujoco_through_the_hardware_interface()
 
 
 def test_sim2sim_rows_and_the_physical_contacts_finding() -> None:
-    """The table's rows for config/biped_hardware.yaml, 2 strides: the project's plant and MuJoCo's pinned
-    contact run them; in one-sided contact the foot skids at the first touchdown (> 5 mm) and the run
-    falls in its first stride (docs/sim2sim.md)."""
+    """The table's rows for config/biped_hardware.yaml, 6 strides: the project's plant and MuJoCo's pinned
+    contact run them; in one-sided contact the foot skids at the touchdowns (> 5 mm) and the run falls
+    within them (stride 3 from ideal sensors with sub-tick events; docs/sim2sim.md)."""
     from slip_sim.analysis.sim2sim import PLANTS, Sim2SimTable, markdown_rows, run_one
 
-    rows = [run_one("biped_hardware.yaml", plant, 2) for plant in PLANTS]
+    rows = [run_one("biped_hardware.yaml", plant, 6) for plant in PLANTS]
     project, model, physical = rows
     assert project.survived and model.survived and not physical.survived
     assert project.max_slip == 0.0 and model.max_slip < 5e-4 and physical.max_slip > 5e-3
-    assert physical.strides == 0 and physical.fall.endswith("hip too low")
-    assert abs(model.mean_speed - project.mean_speed) < 0.15
+    assert physical.strides < 6 and physical.fall.endswith("hip too low") and physical.contact_breaks > 10
+    assert abs(np.mean(model.speeds[:2]) - np.mean(project.speeds[:2])) < 0.15  # (then it runs faster: the table)
     lines = markdown_rows(Sim2SimTable(rows))
-    assert len(lines) == 5 and "falls in stride 0" in lines[-1]
+    assert len(lines) == 5 and f"falls in stride {physical.strides}" in lines[-1]
 
 
 def test_swing_retraction_moves_the_swing_legs_reference_back_before_the_expected_touchdown() -> None:

@@ -137,11 +137,12 @@ def test_the_estimator_node_holds_and_reports_nan_and_stale_readings(tick_time: 
 def test_the_chained_tick_hands_an_exception_to_the_safe_policy_and_goes_on() -> None:
     """In this process: the controller manager with ``chain:=estimator,real_time`` runs the estimator's tick
     and the real-time law in memory; a law that raises is the safe policy for its tick (a safety event
-    with cause 4, the exception's text on /diagnostics), and the law's command again at the next tick."""
+    with cause 4, the exception's text on /diagnostics), and the law's command again at the next tick; a
+    real-time node outside the chain switched in gets no tick: the safe policy, reported."""
     from lifecycle_msgs.msg import Transition
 
     from slip_control.nodes.controller_manager import ControllerManagerNode
-    from slip_control.runtime.safety import CAUSE_CHAIN, SafetyEvent
+    from slip_control.runtime.safety import CAUSE_CHAIN, CAUSE_NO_LAYER, SafetyEvent
 
     rclpy.init(args=["--ros-args", "-p", f"config:={CONFIG_FILE}", "-p", "mode:=real_time",
                      "-p", "chain:=estimator,real_time"])
@@ -175,12 +176,16 @@ def test_the_chained_tick_hands_an_exception_to_the_safe_policy_and_goes_on() ->
         rates = node.hip_rates  # the tick's encoder rates
         real_time.answer = answer  # type: ignore[method-assign]
         tick(2)
-        assert len(efforts) == 3 and events == [SafetyEvent(1_000_000, True, CAUSE_CHAIN),
-                                                 SafetyEvent(2_000_000, False, 0.0)]
+        node.host.switcher.active["real_time"] = "slip_real_time_other"  # a node outside the chain switched in
+        tick(3)
+        assert len(efforts) == 4 and events == [SafetyEvent(1_000_000, True, CAUSE_CHAIN),
+                                                 SafetyEvent(2_000_000, False, 0.0),
+                                                 SafetyEvent(3_000_000, True, CAUSE_NO_LAYER)]
         assert efforts[1] == list(node.safe_policy.on_hip_rates(rates))
+        assert efforts[3] == list(node.safe_policy.on_hip_rates(node.hip_rates))
         assert efforts[2] != efforts[1] and efforts[0] != efforts[1]
         assert any("real-time law raised RuntimeError: boom" in m for m in diagnostics), diagnostics
-        assert node.timer.total_ticks == 0  # (timed from the run loop's start of a tick only)
+        assert any("slip_real_time_other is not the chained" in m for m in diagnostics), diagnostics
         node.destroy_node()
     finally:
         rclpy.try_shutdown()

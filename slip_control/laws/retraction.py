@@ -6,7 +6,7 @@ foot lands still swinging forward and the plastic impact needs the ground to pul
 With retraction the swing leg's PD tracks a reference that moves back at ``rate`` (rad/s) over the last
 ``window`` (s) before the touchdown expected from the previous flight's duration, reaching ``phi_des``
 then: ``phi_ref = phi_des + rate * min(window, T_prev - tau)``, ``phi_dot_ref = -rate`` inside the window
-(``tau`` the time since liftoff). The added hip torque is ``-k_p^phi (phi_ref - phi_des) + k_d^phi
+(``tau`` the time since liftoff). The added hip torque is ``-k_p^phi (phi_ref - phi_des) - k_d^phi
 phi_dot_ref`` (u = +tau off the ground). A first flight expects ``first_flight`` (0: it is not retracted)."""
 
 from __future__ import annotations

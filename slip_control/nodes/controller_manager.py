@@ -74,6 +74,8 @@ from slip_sim.shared.node_main import run_node, stop_requested
 NODE_NAME = "slip_controller_manager"
 DIAGNOSTIC_NAME = "slip_biped/controller_manager"
 TIMING_NAME = "slip_biped/controller_manager/timing"
+#: ns a fall event may be stamped after the newest tick (a later one is the run's before a reset)
+FALL_STALE_NS = 100_000_000
 #: ``chain``: the layers run in the manager's tick (ros2_control's chained controllers)
 CHAINS = ("", "estimator,real_time")
 #: wall s between takes of the switch service while no tick is waiting
@@ -138,7 +140,6 @@ class ControllerManagerNode(Node):
                                self.COMMAND_FIELDS, "N m", schedule=schedule, on_change=self._on_switched)
         self.ticks: deque[int] = deque()  # stamps (ns) of the ticks not processed yet
         self.timer = TickTimer(self.period, paced=self.mode == "real_time")
-        self.pub_timing = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, topics.RELIABLE)
         self.hip_rates: tuple[float, float] = (0.0, 0.0)  # the encoders' newest (rad/s)
         self.estimate: JointState | None = None  # the estimator's newest state message
         self.commands: dict[int, tuple[float, float]] = {}
@@ -242,6 +243,8 @@ class ControllerManagerNode(Node):
             return
 
     def _on_fall(self, msg: JointState) -> None:
+        if wire.stamp_ns(msg.header.stamp) > self.last_stamp + FALL_STALE_NS:  # the run before a reset's
+            return
         if not self.fallen:
             self.fallen = True
             self._diagnostic(DiagnosticStatus.ERROR, "the estimator reports a fall; safe policy until the run "
@@ -346,7 +349,10 @@ class ControllerManagerNode(Node):
             self.timer.drop()
         elif self.fallen:
             self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_FALL))
-        elif not self.host.active["real_time"]:
+        elif self.host.active["real_time"] != real_time.get_name():  # none, or a node outside the chain
+            if self.host.active["real_time"] and self.safety.safe_mode is False:
+                self._diagnostic(DiagnosticStatus.ERROR, f"the active real-time layer {self.host.active['real_time']} "
+                                 f"is not the chained {real_time.get_name()}; safe policy")
             self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_NO_LAYER))
         elif not fresh:  # the estimator is inactive or has no estimate yet: no state to answer
             self._report_trip("no state estimate for the real-time law")

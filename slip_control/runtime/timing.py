@@ -1,11 +1,11 @@
-"""A control tick's own timing, as a robot's control loop reports it: each tick's deadline is one control
-period after its inputs were complete (the plant's schedule: a tick starts when its sensors are in); the
-tick is measured from then to its effort written. Counted and summarised, never absorbed:
+"""A control tick's own timing, as a robot's control loop reports it: a tick starts when the loop takes
+its inputs (complete: the plant's schedule drives the ticks) and its deadline is one control period later;
+it is measured from then to its effort written. Counted and summarised, never absorbed:
 
 * **latency**: wall s from the tick's start to its effort written;
-* **overrun**: a tick whose effort was written after its deadline (it cost the next tick's time), or never
-  written because a newer tick's inputs were in before it was done (**dropped**: real time answers the
-  newest tick, as a robot's loop does);
+* **overrun** (real time only: in lockstep a tick waits for the layers by design): a tick whose effort was
+  written after its deadline (it cost the next tick's time), or never written before the next tick started
+  (**dropped**: real time answers the newest tick, as a robot's loop does);
 * **jitter** (real time only): how far the interval between two tick starts is from the control period
   (wall s);
 * **CPU**: this process's CPU s per tick (``time.process_time``: all its threads, the middleware's too).
@@ -85,6 +85,9 @@ class TickTimer:
         self.dropped = deque(maxlen=self.window)
 
     def start(self) -> None:
+        """A tick starts; the one before, if its effort was never written, is dropped."""
+        if self._started is not None:
+            self.drop()
         now = self.clock()
         if self.paced and self._previous_start is not None:
             self.jitters.append(abs(now - self._previous_start - self.period))
@@ -100,7 +103,7 @@ class TickTimer:
         self.cpu.append(self.cpu_clock() - self._started_cpu)
         self._started = None
         self.latencies.append(latency)
-        self._count(latency > self.period, dropped=False)
+        self._count(self.paced and latency > self.period, dropped=False)
 
     def drop(self) -> None:
         """The started tick gets no effort: a newer tick's inputs are in (an overrun, counted as dropped)."""
@@ -117,8 +120,11 @@ class TickTimer:
         self.total_overruns += overrun
 
     def pause(self) -> None:
-        """The plant stopped between ticks (paused, reset, a lockstep wait): the next interval is no jitter."""
-        self._previous_start = None
+        """The plant stopped or restarted (a reset): the interval into the tick just started, if any, and
+        into the next one are no jitter."""
+        if self._started is not None and self.jitters and self._previous_start == self._started:
+            self.jitters.pop()
+        self._previous_start = None if self._started is None else self._started
 
     @property
     def due(self) -> bool:

@@ -297,6 +297,8 @@ class MujocoBipedPlant:
             mujoco.mj_step1(m, d)
             self.t += dt
             self._time += dt
+            if not (math.isfinite(d.time) and abs(d.time - self._time) < 0.5 * dt):
+                break  # MuJoCo reset a bad state: no contact events from the reset one (a numerical fall below)
             events += self._contact_events(dt)
         # the hip work of a held torque: u times the hip joint's travel (q = the motor's angle)
         self.hip_work += float(u[0] * (d.qpos[left_hip] - hips[0]) + u[1] * (d.qpos[right_hip] - hips[1]))
@@ -346,7 +348,7 @@ class MujocoBipedPlant:
             return events
         if self.pinned_contact:
             if self.stance_leg is not None:
-                fz = float(d.efc_force[2])  # the one active pin's rows come first (x, y, z)
+                fz = self._pin_force(self.stance_leg)[1]
                 if fz > PIN_ARM_FORCE and self.t - self.phase_start >= self._arm_time:
                     self._armed = True
                 elif fz < 0 and self._armed:
@@ -401,19 +403,20 @@ class MujocoBipedPlant:
         self.phase_start = self.t
         self._touchdown_foot_x = self.foot_position(leg)[0]
         self._impulse = [0.0, 0.0, IMPULSE_WINDOW]
-        if leg == "left":
-            events.append(self._stride_done())
+        if leg == "left":  # the perturbation first: the stride event's section includes it (as BipedPlant's)
+            applied = self.pending_perturbation or (0.0, 0.0, 0.0)
             if self.pending_perturbation is not None:
                 self._apply_perturbation(*self.pending_perturbation)
                 self.pending_perturbation = None
+            events.append(self._stride_done(applied))
         events.append(PlantEvent("touchdown", self.t, self.state, leg, self.stride_index))
         return events
 
-    def _stride_done(self) -> PlantEvent:
+    def _stride_done(self, applied: tuple[float, float, float]) -> PlantEvent:
         t0, x0, w0 = self.stride_start
         state = self.state
         section = np.array(section_values(as_state(state)))
-        perturbation = self.pending_perturbation or (0.0, 0.0, 0.0)
+        perturbation = applied
         event = PlantEvent("stride", self.t, state, "left", self.stride_index, section=section,
                            stride_time=self.t - t0, stride_length=float(state[0]) - x0,
                            hip_work=self.hip_work - w0, perturbation=perturbation)
