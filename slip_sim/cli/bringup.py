@@ -112,8 +112,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="interface: hardware: 'estimator,real_time' runs the estimator and the real-time layer "
                         "inside the controller manager's tick, in memory (ros2_control's chained controllers: one "
                         "process from sensors to efforts; the event and stride layers, recorder and monitor stay "
-                        "nodes on topics); 'none': each in its own process. Default: chained with --mode real_time, "
-                        "separate in lockstep")
+                        "nodes on topics); 'none' (default): each in its own process. Chained, lockstep runs ~1.6x "
+                        "faster (~2.4x with --compose); see docs/hardware.md for real time")
     parser.add_argument("--background-nice", type=int, default=10, metavar="N",
                         help="--mode real_time: the recorder, the stability monitor and the live view run at this "
                         "niceness (0-19; default 10, 0: as the rest), so the tick's path (the simulator, the "
@@ -204,7 +204,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             fail(PROG, "--plant external: perturbations and --on-fall reset need the simulator's /slip/perturb and "
                  "/slip/reset (--plant sim)")
     if config.interface == "hardware" and not one_leg:
-        chain = args.chain or ("estimator,real_time" if args.mode == "real_time" else "none")
+        chain = args.chain or "none"  # (measured: on 2 cores chained real time at 1 kHz falls, docs/hardware.md)
         args.chain = "" if chain == "none" else chain
         if args.chain:
             if not {"estimator", "real_time"} <= set(default_layers(config) if args.layers is None else
