@@ -121,9 +121,27 @@ def reset(node: Node) -> None:
 
 
 def pause(node: Node, paused: bool, timeout: float = 10.0) -> str:
-    """Pause or resume the simulator; its answer ("paused at t=..."), within ``timeout`` s."""
-    request = SetBool.Request(data=paused)
-    return str(call(node, SetBool, topics.PAUSE, request, timeout=timeout).message)  # type: ignore[attr-defined]
+    """Pause or resume the simulator; its answer ("paused at t=..."), within ``timeout`` s. The request is
+    sent again every ``PAUSE_RETRY`` s on the same client (pausing is idempotent): a service can be
+    discovered before its response reader is matched with this client, and on a loaded machine that first
+    answer can be lost."""
+    client = node.create_client(SetBool, topics.PAUSE)
+    deadline = time.monotonic() + timeout
+    try:
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise ServiceError(f"service {topics.PAUSE} is not available")
+        while (left := deadline - time.monotonic()) > 0:
+            future = client.call_async(SetBool.Request(data=paused))
+            rclpy.spin_until_future_complete(node, future, executor=_executor(node), timeout_sec=min(PAUSE_RETRY, left))
+            if future.done() and future.result() is not None:
+                return str(future.result().message)
+        raise ServiceError(f"service {topics.PAUSE} did not answer within {timeout:g} s")
+    finally:
+        node.destroy_client(client)
+
+
+#: s between the requests of :func:`pause`
+PAUSE_RETRY = 5.0
 
 
 def pause_quietly(node: Node) -> None:
