@@ -119,7 +119,6 @@ class ControllerManagerNode(Node):
         chain = str(self.get_parameter("chain").value).replace(" ", "")
         if chain not in CHAINS:
             raise ConfigError(f"chain:={chain!r}: allowed {' or '.join(repr(c) for c in CHAINS)}")
-        self.chained = bool(chain)
         try:
             self.watchdog = Watchdog(float(self.get_parameter("watchdog_timeout").value),
                                      float(self.get_parameter("lockstep_timeout").value))
@@ -152,7 +151,7 @@ class ControllerManagerNode(Node):
         #: the chained layers (``chain``), nodes of this process: the estimator's tick and the law's answer
         #: are called here, in memory; their topics still go out (the bag, the upper layers)
         self.chain: tuple[EstimatorNode, RealTimeNode] | None = None
-        if self.chained:
+        if chain:
             estimator, real_time = EstimatorNode(cli_args=cli_args), RealTimeNode(cli_args=cli_args, chained=True)
             self.chain = (estimator, real_time)
         else:
@@ -214,9 +213,7 @@ class ControllerManagerNode(Node):
             if self.rejected == 1 or self.rejected % 1000 == 0:
                 self._diagnostic(DiagnosticStatus.WARN, f"ignored /joint_states ({self.rejected}x): {exc}")
             return
-        rates = (float(msg.velocity[0]), float(msg.velocity[1]))
-        if all(math.isfinite(r) for r in rates):
-            self.hip_rates = rates
+        self._take_hip_rates(msg)
         if ticks:
             self._tick(hw.stamp_of(msg))
 
@@ -250,7 +247,17 @@ class ControllerManagerNode(Node):
             self._diagnostic(DiagnosticStatus.ERROR, "the estimator reports a fall; safe policy until the run "
                              "restarts", stamp_ns=wire.stamp_ns(msg.header.stamp))
 
+    def _take_hip_rates(self, joints: JointState) -> None:
+        """The hip encoders' rates of a ``/joint_states`` (kept unless finite): the safe policy's input."""
+        rates = (float(joints.velocity[0]), float(joints.velocity[1]))
+        if all(math.isfinite(r) for r in rates):
+            self.hip_rates = rates
+
     # ------------------------------------------------------------------------------ outputs
+    def _write_safe(self, stamp: int, cause: float) -> None:
+        """The safe policy's efforts for the tick (entering it, a safety event with ``cause``)."""
+        self._write(stamp, self.safety.safe(stamp, self.hip_rates, cause))
+
     def _write(self, stamp: int, efforts: tuple[float, float]) -> None:
         self.host.commanded(efforts, self.last_efforts)
         self.last_efforts = efforts
@@ -305,19 +312,19 @@ class ControllerManagerNode(Node):
         """One tick of separate layer nodes: the switches due, then its efforts (module doc)."""
         self._begin(stamp)
         if self.fallen:
-            self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_FALL))
+            self._write_safe(stamp, CAUSE_FALL)
         elif not self.host.active["real_time"]:
-            self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_NO_LAYER))
+            self._write_safe(stamp, CAUSE_NO_LAYER)
         elif self.mode == "real_time":
             age = math.inf if self.newest is None else (stamp - self.newest[0]) * 1e-9
             if self.watchdog.too_old(age):
                 self._report_trip("no fresh command from the real-time layer", age=age)
-                self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_WATCHDOG))
+                self._write_safe(stamp, CAUSE_WATCHDOG)
         else:
             command = self._await_command(stamp)
             if command is None:
                 self._report_trip("no command from the real-time layer")
-                self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_WATCHDOG))
+                self._write_safe(stamp, CAUSE_WATCHDOG)
             else:
                 self._write(stamp, self.safety.commanded(stamp, command))
 
@@ -332,14 +339,11 @@ class ControllerManagerNode(Node):
         clock, joints = inputs[0], inputs[1]
         stamp = wire.stamp_ns(clock.clock) if clock is not None else hw.stamp_of(joints)
         self._begin(stamp)
-        rates = (float(joints.velocity[0]), float(joints.velocity[1]))
-        if all(math.isfinite(r) for r in rates):
-            self.hip_rates = rates
+        self._take_hip_rates(joints)
         try:
             estimator.process(*inputs)
         except Exception as exc:  # a robot's loop goes on: the safe policy, reported
-            self._chain_failed("estimator", exc)
-            self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_CHAIN))
+            self._chain_failed(stamp, "estimator", exc)
             return
         state = estimator.state_msg
         fresh = state is not None and wire.stamp_ns(state.header.stamp) == stamp and estimator.active
@@ -348,26 +352,27 @@ class ControllerManagerNode(Node):
         if dropped:
             self.timer.drop()
         elif self.fallen:
-            self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_FALL))
+            self._write_safe(stamp, CAUSE_FALL)
         elif self.host.active["real_time"] != real_time.get_name():  # none, or a node outside the chain
             if self.host.active["real_time"] and self.safety.safe_mode is False:
                 self._diagnostic(DiagnosticStatus.ERROR, f"the active real-time layer {self.host.active['real_time']} "
                                  f"is not the chained {real_time.get_name()}; safe policy")
-            self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_NO_LAYER))
+            self._write_safe(stamp, CAUSE_NO_LAYER)
         elif not fresh:  # the estimator is inactive or has no estimate yet: no state to answer
             self._report_trip("no state estimate for the real-time law")
-            self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_WATCHDOG))
+            self._write_safe(stamp, CAUSE_WATCHDOG)
         else:
             assert state is not None
             try:
                 command = real_time.answer(state)
             except Exception as exc:
-                self._chain_failed("real-time law", exc)
-                self._write(stamp, self.safety.safe(stamp, self.hip_rates, CAUSE_CHAIN))
+                self._chain_failed(stamp, "real-time law", exc)
                 return
             self._write(stamp, self.safety.commanded(stamp, command))
 
-    def _chain_failed(self, part: str, exc: Exception) -> None:
+    def _chain_failed(self, stamp: int, part: str, exc: Exception) -> None:
+        """The chained ``part`` raised in the tick ``stamp``: the safe policy for it, reported."""
+        self._write_safe(stamp, CAUSE_CHAIN)
         self.chain_failures += 1
         if self.chain_failures == 1 or self.chain_failures % 100 == 0:
             self._diagnostic(DiagnosticStatus.ERROR, f"chained tick: the {part} raised {type(exc).__name__}: {exc}; "

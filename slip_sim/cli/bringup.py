@@ -207,9 +207,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         chain = args.chain or "none"  # (measured: on 2 cores chained real time at 1 kHz falls, docs/hardware.md)
         args.chain = "" if chain == "none" else chain
         if args.chain:
-            if not {"estimator", "real_time"} <= set(default_layers(config) if args.layers is None else
-                                                     [x.strip() for x in args.layers.split(",") if x]):
-                fail(PROG, "--chain estimator,real_time: needs the estimator and real_time layers (--layers)")
             if any(x.partition(":")[0] in ("estimator", "real_time") for x in args.layer):
                 fail(PROG, "--chain estimator,real_time: a --layer of role estimator or real_time would run outside "
                      "the chain; use --chain none")
@@ -242,6 +239,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         bad = [x for x in layers if x not in roles]
         if bad:
             fail(PROG, f"--layers: unknown layer(s) {bad}; allowed: {', '.join(roles)}")
+        if args.chain and not {"estimator", "real_time"} <= set(layers):
+            fail(PROG, "--chain estimator,real_time: needs the estimator and real_time layers (--layers)")
     extra, schedule = _extra_layers_and_schedule(args, roles, layers)
     asked = bool(given_options(parser, argv, PERTURBATION_OPTIONS))  # (the default one is no request)
     kind = model_run(config)  # the biped's or the one-leg models' nodes, rows, table and units

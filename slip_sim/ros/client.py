@@ -27,16 +27,26 @@ def _executor(node: Node) -> Executor:
     return node.executor or SingleThreadedExecutor(context=node.context)
 
 
-def call(node: Node, srv_type: type, name: str, request: object, timeout: float = 10.0) -> object:
+def call(node: Node, srv_type: type, name: str, request: object, timeout: float = 10.0,
+         resend_every: float | None = None) -> object:
+    """``request`` to the service ``name``, its answer within ``timeout`` s. ``resend_every`` (s; for an
+    idempotent request only): send it again on the same client that often while no answer has come (a
+    service can be discovered before its response reader is matched with this client, and on a loaded
+    machine that first answer can be lost)."""
     client = node.create_client(srv_type, name)
     try:
         if not client.wait_for_service(timeout_sec=timeout):
             raise ServiceError(f"service {name} is not available")
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, executor=_executor(node), timeout_sec=timeout)
-        if not future.done() or future.result() is None:
-            raise ServiceError(f"service {name} did not answer within {timeout} s")
-        return future.result()
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            future = client.call_async(request)
+            wait = left if resend_every is None else min(resend_every, left)
+            rclpy.spin_until_future_complete(node, future, executor=_executor(node), timeout_sec=wait)
+            if future.done() and future.result() is not None:
+                return future.result()
+            if resend_every is None:
+                break
+        raise ServiceError(f"service {name} did not answer within {timeout} s")
     finally:
         node.destroy_client(client)
 
@@ -121,23 +131,10 @@ def reset(node: Node) -> None:
 
 
 def pause(node: Node, paused: bool, timeout: float = 10.0) -> str:
-    """Pause or resume the simulator; its answer ("paused at t=..."), within ``timeout`` s. The request is
-    sent again every ``PAUSE_RETRY`` s on the same client (pausing is idempotent): a service can be
-    discovered before its response reader is matched with this client, and on a loaded machine that first
-    answer can be lost."""
-    client = node.create_client(SetBool, topics.PAUSE)
-    deadline = time.monotonic() + timeout
-    try:
-        if not client.wait_for_service(timeout_sec=timeout):
-            raise ServiceError(f"service {topics.PAUSE} is not available")
-        while (left := deadline - time.monotonic()) > 0:
-            future = client.call_async(SetBool.Request(data=paused))
-            rclpy.spin_until_future_complete(node, future, executor=_executor(node), timeout_sec=min(PAUSE_RETRY, left))
-            if future.done() and future.result() is not None:
-                return str(future.result().message)
-        raise ServiceError(f"service {topics.PAUSE} did not answer within {timeout:g} s")
-    finally:
-        node.destroy_client(client)
+    """Pause or resume the simulator; its answer ("paused at t=..."), within ``timeout`` s (the request is
+    resent every ``PAUSE_RETRY`` s: pausing is idempotent)."""
+    answer = call(node, SetBool, topics.PAUSE, SetBool.Request(data=paused), timeout, resend_every=PAUSE_RETRY)
+    return str(answer.message)  # type: ignore[attr-defined]
 
 
 #: s between the requests of :func:`pause`
