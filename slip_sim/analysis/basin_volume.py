@@ -112,11 +112,9 @@ def domain_violations(model: str, names: Sequence[str], center_user: Sequence[fl
         h = half_widths[name]
         unit = grid.section_unit(model, name)
         bound = f"{name} > {low:g}" if math.isinf(high) else f"{name} in ({low:g}, {high:g})"
-        if c - h <= low:
-            lines.append(f"--half-width {name}={h:g}: the box reaches {name} = {c - h:.4g} {unit}, outside the "
-                         f"model's domain ({bound})")
-        elif c + h >= high:
-            lines.append(f"--half-width {name}={h:g}: the box reaches {name} = {c + h:.4g} {unit}, outside the "
+        edge = c - h if c - h <= low else c + h if c + h >= high else None
+        if edge is not None:
+            lines.append(f"--half-width {name}={h:g}: the box reaches {name} = {edge:.4g} {unit}, outside the "
                          f"model's domain ({bound})")
     return lines
 

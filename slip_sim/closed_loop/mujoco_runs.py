@@ -6,40 +6,34 @@ Composed here, above both the plant (``slip_sim.plants.mujoco``) and control."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from slip_control.estimation import BipedEstimator, BipedEstimatorParameters
 from slip_control.laws.biped import LayeredController
-from slip_sim.closed_loop.offline import SensedRun, dispatch, dispatch_estimated, start_layers
+from slip_sim.closed_loop.offline import HeldEfforts, SensedRun, dispatch, dispatch_estimated, start_layers
 from slip_sim.models.biped import Biped
 from slip_sim.models.common import Vector
 from slip_sim.plants.mujoco.params import MujocoParameters
 from slip_sim.plants.mujoco.plant import MujocoBipedPlant
-from slip_sim.runtime.biped_plant import PlantEvent
 from slip_sim.runtime.sensors import BipedSensorParameters, BipedSensors
 from slip_sim.runtime.ticks import RunResult, run_ticks
 from slip_sim.shared.signals import BipedReadings
 
 
-class MujocoHardwareInterface:
+class MujocoHardwareInterface(HeldEfforts):
     """The MuJoCo plant behind :class:`slip_control.runtime.hardware.SystemInterface` (the hardware
     interface: ``read()`` is the tick's readings of MuJoCo's sensors)."""
 
+    plant: MujocoBipedPlant
+
     def __init__(self, plant: MujocoBipedPlant) -> None:
-        self.plant = plant
-        self.efforts: tuple[float, float] = (0.0, 0.0)
+        super().__init__(plant)
 
     def read(self) -> BipedReadings:
         return self.plant.readings()
-
-    def write(self, efforts: Sequence[float]) -> None:
-        self.efforts = (float(efforts[0]), float(efforts[1]))
-
-    def step(self) -> list[PlantEvent]:
-        return self.plant.step(self.efforts)
 
 
 def run_mujoco_truth(biped: Biped, controller: LayeredController, section: Vector, period: float, strides: int,

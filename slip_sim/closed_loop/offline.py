@@ -215,22 +215,34 @@ def run_slip(
     return run_ticks(OneLegPlant(model, section, period, terrain=terrain), law.command, strides, perturbations)
 
 
-class TickPlantInterface:
-    """The in-process tick plant behind :class:`slip_control.runtime.hardware.SystemInterface` (the truth
-    interface: ``read()`` is the observation the state message carries)."""
+class HeldEfforts:
+    """The ``write()`` and ``step()`` of :class:`slip_control.runtime.hardware.SystemInterface` for an
+    in-process tick plant (anything with ``step(efforts) -> events``): the written efforts are held over the
+    stepped tick. Its subclasses say what ``read()`` gives."""
 
-    def __init__(self, plant: BipedPlant) -> None:
+    def __init__(self, plant: Any) -> None:
         self.plant = plant
         self.efforts: tuple[float, float] = (0.0, 0.0)
-
-    def read(self) -> BipedObservation:
-        return self.plant.observation()
 
     def write(self, efforts: Sequence[float]) -> None:
         self.efforts = (float(efforts[0]), float(efforts[1]))
 
     def step(self) -> list[PlantEvent]:
-        return self.plant.step(self.efforts)
+        events: list[PlantEvent] = self.plant.step(self.efforts)
+        return events
+
+
+class TickPlantInterface(HeldEfforts):
+    """The in-process tick plant behind :class:`slip_control.runtime.hardware.SystemInterface` (the truth
+    interface: ``read()`` is the observation the state message carries)."""
+
+    plant: BipedPlant
+
+    def __init__(self, plant: BipedPlant) -> None:
+        super().__init__(plant)
+
+    def read(self) -> BipedObservation:
+        return self.plant.observation()
 
 
 @dataclass
