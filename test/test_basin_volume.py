@@ -11,13 +11,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from slip_sim.analysis import basin_cuts
 from slip_sim.analysis import basin_volume as bv
+from slip_sim.analysis.basin import BasinSpec, BasinTask
+from slip_sim.analysis.basin import evaluate_chunk as evaluate_slice
 from slip_sim.analysis.engine_agreement import compare
 from slip_sim.analysis.engines import exact_engine, make_engine, resolve_engine
+from slip_sim.analysis.grid import Axis
 from slip_sim.analysis.studies import ModelRequest, Prepared
+from slip_sim.analysis.tick_loops import TickLoopEngine
 from slip_sim.cli.analyze import main
 from slip_sim.closed_loop import registry
+from slip_sim.closed_loop.offline import run_layered
 from slip_sim.config import ConfigError, config_dir, load_config
+from slip_sim.runtime.sensors import BipedSensorParameters
 
 LAYERED = ("biped.yaml", "biped_speed_feedback.yaml", "biped_transition.yaml", "biped_speed_regulator.yaml",
            "trunk_slip_case_c.yaml", "trunk_slip_case_d.yaml", "trunk_slip_case_combined.yaml")
@@ -81,12 +88,65 @@ def test_bad_boxes_name_the_coordinate(items: tuple[str, ...], fragment: str) ->
 
 
 def test_cli_bad_input_is_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    for extra in (["--half-width", "speed=0"], ["--half-width", "right_leg_angle_deg=90"], ["--samples", "0"]):
+    for config, extra in (("biped.yaml", ["--half-width", "speed=0"]),
+                          ("biped.yaml", ["--half-width", "right_leg_angle_deg=90"]),
+                          ("biped.yaml", ["--samples", "0"]),
+                          ("biped.yaml", ["--loop", "sensed"]),  # no sensors section
+                          ("biped.yaml", ["--sensors-from", "biped_sensed.yaml"]),  # without --loop sensed
+                          ("trunk_slip_case_d.yaml", ["--loop", "ticks"])):  # the tick loops are the biped's
         with pytest.raises(SystemExit) as info:
-            main(["basin-volume", "biped.yaml", "--samples", "16", "--out", str(tmp_path), *extra])
+            main(["basin-volume", config, "--samples", "16", "--out", str(tmp_path), *extra])
         assert info.value.code == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("slip-analyze: error: --") and "Traceback" not in err[0]
+
+
+def tick_verdicts(spec: bv.VolumeSpec, loop: str, rows: np.ndarray, max_strides: int) -> list[tuple[int, int]]:
+    engine = TickLoopEngine(load_config(spec.config_name), loop, sensors=BipedSensorParameters(),
+                            estimator=load_config(str(config_dir() / "biped_sensed.yaml")).estimator)
+    result = engine.iterate(rows, max_strides, np.array(spec.center), np.array(spec.radius))
+    return list(zip(result.returned_at.tolist(), result.fell_at.tolist(), strict=True))
+
+
+def test_tick_loops_agree_with_the_stride_map_on_verdicts() -> None:
+    """The fixed point returns at once, a 1.2 m/s speed drop falls, a pushed trunk returns: the 1 kHz loop
+    from the truth and from ideal sensors give the stride map's verdicts, the return within a stride or two
+    of the map's (torques held per tick, the events on the tick grid)."""
+    spec = spec_of("biped_transition.yaml", 4, 20)
+    rows = np.tile(np.array(spec.center), (3, 1))
+    rows[1, 0] -= 1.2
+    rows[2, 5] += math.radians(8.0)
+    model = make_engine(registry.build(load_config(spec.config_name)), "rk8").iterate(
+        rows, 20, np.array(spec.center), np.array(spec.radius))
+    assert model.returned_at[0] == 1 and model.fell_at[1] > 0 and model.returned_at[2] > 1
+    for loop in ("ticks", "sensed"):
+        verdicts = tick_verdicts(spec, loop, rows, 20)
+        assert verdicts[0] == (1, -1), loop
+        assert verdicts[1][0] == -1 and abs(verdicts[1][1] - model.fell_at[1]) <= 1, loop
+        assert verdicts[2][1] == -1 and abs(verdicts[2][0] - model.returned_at[2]) <= 2, loop
+
+
+def test_until_ends_a_tick_run_at_its_event() -> None:
+    config = load_config(str(config_dir() / "biped.yaml"))
+    sim = registry.build(config)
+    section = registry.to_internal(sim, config.guess)
+    result = run_layered(sim, config.control.controller(), section, 1e-3, 10,
+                         until=lambda event: event.kind == "stride" and event.stride_index == 1)
+    assert len(result.strides) == 2 and not result.fallen
+
+
+@pytest.mark.slow
+def test_the_sensed_loop_returns_to_its_own_orbit() -> None:
+    """From the nominal sensors the loop settles 2-3 neighbourhood radii faster than the model's fixed
+    point (the sensors' biases), so the sensed study's neighbourhood is centred on its own orbit."""
+    spec = spec_of("biped_speed_feedback.yaml", 8, 30, loop="sensed",
+                   sensors_from=str(config_dir() / "biped_sensed.yaml"))
+    assert spec.target is not None and spec.study()["loop"] == "sensed"
+    offset = (np.array(spec.target) - np.array(spec.center)) / np.array(spec.radius)
+    assert 1.5 < offset[0] < 4.0  # speed, in neighbourhood radii
+    result = bv.measure(spec)
+    assert result.counts["returned"] >= 1 and sum(result.counts.values()) == 8
+    assert result.spec.engine_label.startswith("sensed loop (1000 Hz")
 
 
 def test_outside_samples_are_counted_not_dropped() -> None:
@@ -124,6 +184,11 @@ def test_study_outputs_and_numbers(study: Path) -> None:
         assert all(1 <= int(k) <= 300 for k in times)
         conv = summary[name]["convergence"]
         assert [c["n"] for c in conv] == [16, 32, 64, 96]
+        assert s["not_fallen_fraction"] == (s["returned"] + s["neither"]) / 96
+        cuts = json.loads((study / name / "cuts.json").read_text())
+        assert list(cuts) == ["speed_mps,velocity_angle_deg", "trunk_angle_deg,trunk_rate_deg_s"]
+        assert all(c["projection_share"] == s["fraction"] and c["cut_points"] == 1600 for c in cuts.values())
+        assert (study / name / "cuts.png").stat().st_size > 10_000
     assert (study / "figure.png").stat().st_size > 10_000
     assert "| `biped` | 96 |" in (study / "summary.md").read_text()
     assert (study / "summary.csv").read_text().count("\n") == 3
@@ -216,3 +281,39 @@ def test_tuner_basin_volume_objectives() -> None:
     volume.objective, volume.weight, volume._evaluated = "basin-volume+max-eig", 0.25, {}  # the same base orbit
     both = volume.evaluate({"flight_speed_gain": 3.0})
     assert both.objective == pytest.approx(0.25 * evaluation.fixed_point.max_abs_eigenvalue - 0.75 * share)
+
+
+def test_a_cut_is_the_basin_commands_slice_of_the_same_box() -> None:
+    """The cut's verdicts equal the ``basin`` command's on the same grid, engine, cap and neighbourhood."""
+    spec = spec_of("trunk_slip_case_d.yaml", 64, 60)
+    view = basin_cuts.cut(spec, "speed_mps", "trunk_angle_deg", points=6)
+    slice_spec = BasinSpec(spec.model, spec.config_text, spec.sets, spec.section_names, spec.section_in_degrees,
+                           Axis("speed_mps", tuple(view.x)), Axis("trunk_angle_deg", tuple(view.y)), spec.center,
+                           spec.radius, spec.max_strides, spec.engine, 64)
+    rows = evaluate_slice(BasinTask(slice_spec, tuple(range(slice_spec.size)))).rows
+    expected = np.zeros((6, 6))
+    for row in rows:
+        expected[int(row["iy"]), int(row["ix"])] = float(bool(row["in_basin"]))
+    assert np.array_equal(view.returned, expected)
+    assert 0.0 < view.share < 1.0 and view.center == (spec.center_user()[0], spec.center_user()[2])
+
+
+def test_a_projection_counts_every_sample_once() -> None:
+    spec = spec_of("trunk_slip_case_d.yaml", 200, 60)
+    rows = [{k: str(v) for k, v in r.items()} for r in bv.evaluate_chunk(bv.VolumeTask(spec, tuple(range(200)))).rows]
+    view = basin_cuts.projection(spec, rows, "speed_mps", "velocity_angle_deg", bins=4)
+    returned = sum(r["status"] == "returned" for r in rows)
+    assert view.samples == 200 and view.share == pytest.approx(returned / 200)
+    assert np.nanmin(view.returned) >= 0.0 and np.nanmax(view.returned) <= 1.0
+
+
+@pytest.mark.parametrize("items, fragment", [
+    (("speed",), "give two section components"),
+    (("speed,landing_angle",), "held at the fixed point"),
+    (("speed,nope",), "unknown section component"),
+])
+def test_bad_cuts_are_one_line(items: tuple[str, ...], fragment: str) -> None:
+    names = registry.build(load_config(str(config_dir() / "biped_transition.yaml"))).section_names
+    with pytest.raises(ConfigError) as info:
+        basin_cuts.parse_cuts(names, bv.parse_half_widths(names, ()), items)
+    assert fragment in str(info.value) and "\n" not in str(info.value)

@@ -26,6 +26,7 @@ biped configuration is measured in the same 7-D box of the physical section.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import warnings
@@ -37,8 +38,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from slip_sim.analysis import grid
-from slip_sim.analysis.constrained import ModelFactory
-from slip_sim.config import ConfigError
+from slip_sim.analysis.constrained import ModelFactory, config_file
+from slip_sim.analysis.tick_loops import TickLoopEngine, check_loop, loop_label
+from slip_sim.config import ConfigError, load_config
 
 SAMPLERS = ("sobol", "uniform")
 #: default box half-widths, user units, by section component (the biped's basin slices' extents for v,
@@ -55,6 +57,9 @@ DOMAIN: dict[str, tuple[float, float]] = {
     "left_leg_angle_deg": (0.0, 180.0), "right_leg_angle_deg": (0.0, 180.0), "landing_angle_deg": (0.0, 180.0),
 }
 OUTSIDE = ("reject", "count")
+#: the sensed loop's own orbit, the neighbourhood it returns to: the mean section over these strides of its
+#: unperturbed run from the model's fixed point (1-based, inclusive)
+ORBIT_STRIDES = (41, 60)
 Z95 = 1.959963984540054
 STATUSES = ("returned", "fell", "neither", "outside")
 
@@ -140,6 +145,22 @@ class VolumeSpec:
     samples: int
     chunk: int = 256
     config_name: str = ""
+    loop: str = "model"  # what iterates the samples (slip_sim.analysis.tick_loops.LOOPS)
+    sensors_text: str = ""  # the configuration whose sensors and estimator the sensed loop uses ("": its own)
+    sensors_name: str = ""
+    #: the neighbourhood's centre (internal units) when it is not the box's: the sensed loop's own orbit
+    target: tuple[float, ...] | None = None
+
+    def iterator(self, first_index: int) -> Any:
+        """What iterates samples from ``first_index`` on: the stride engine (``loop == "model"``) or the
+        tick loop (:class:`~slip_sim.analysis.tick_loops.TickLoopEngine`)."""
+        factory = self.factory()
+        config, _, engine = factory.build({})
+        if self.loop == "model":
+            return engine
+        source = load_config(config_file(self.sensors_text)) if self.sensors_text else config
+        return TickLoopEngine(config, self.loop, sensors=source.sensors, estimator=source.estimator,
+                              first_index=first_index, sensors_source=self.sensors_name)
 
     @property
     def sampled(self) -> tuple[int, ...]:
@@ -203,6 +224,9 @@ class VolumeSpec:
             "half_widths": dict(zip(self.section_names, self.half_widths, strict=True)),
             "radius": [r if math.isfinite(r) else None for r in self.radius], "max_strides": self.max_strides,
             "sampler": self.sampler, "seed": self.seed, "engine": self.engine_label, "outside": self.outside,
+            **({} if self.loop == "model" else {"loop": self.loop}),
+            **({} if self.target is None else {"target": list(self.target)}),
+            **({"sensors_sha256": hashlib.sha256(self.sensors_text.encode()).hexdigest()} if self.sensors_text else {}),
         }
 
 
@@ -225,9 +249,10 @@ def evaluate_chunk(task: VolumeTask) -> VolumeChunk:
     inside = spec.in_domain(user)
     returned = np.zeros(count, dtype=np.int64)
     fell = np.full(count, -1, dtype=np.int64)
-    _, _, engine = spec.factory().build({})
+    engine = spec.iterator(start)
     if inside.any():
-        result = engine.iterate(spec.to_internal(user[inside]), spec.max_strides, np.array(spec.center),
+        target = spec.center if spec.target is None else spec.target
+        result = engine.iterate(spec.to_internal(user[inside]), spec.max_strides, np.array(target),
                                 np.array(spec.radius))
         returned[inside], fell[inside] = result.returned_at, result.fell_at
     rows: list[dict[str, object]] = []
@@ -294,8 +319,10 @@ class VolumeResult:
     def summary(self) -> dict[str, Any]:
         times = np.repeat(np.array(list(self.return_times), dtype=float), list(self.return_times.values()))
         e = self.estimate
+        survived = self.counts.get("returned", 0) + self.counts.get("neither", 0)
         return {
             "samples": e.n, **self.counts, "fraction": e.fraction, "fraction_95": [e.low, e.high],
+            "not_fallen_fraction": survived / e.n if e.n else 0.0, "not_fallen_95": list(wilson(survived, e.n)),
             "volume": self.volume, "volume_95": list(self.volume_interval), "box_volume": self.box_volume,
             "box_unit": self.box_unit, "sampler": self.spec.sampler, "seed": self.spec.seed,
             "max_strides": self.spec.max_strides, "engine": self.spec.engine_label,
@@ -375,7 +402,6 @@ def volume_spec(path: Any, model: str, overrides: Mapping[str, object],
     from slip_sim.analysis.basin import default_radius
     from slip_sim.analysis.engines import make_engine
     from slip_sim.closed_loop import registry
-    from slip_sim.config import load_config
 
     config = load_config(path, model=model, overrides=dict(overrides))
     sim = registry.build(config)
@@ -410,6 +436,8 @@ class VolumeRequest:
     seed: int = 0
     outside: str = "reject"
     chunk: int = 256
+    loop: str = "model"  # slip_sim.analysis.tick_loops.LOOPS
+    sensors_from: str = ""  # a configuration file whose sensors and estimator the sensed loop uses
 
 
 def build_spec(request: VolumeRequest, prep: Any, center: Sequence[float] | NDArray[np.float64]) -> VolumeSpec:
@@ -426,6 +454,7 @@ def build_spec(request: VolumeRequest, prep: Any, center: Sequence[float] | NDAr
         raise ConfigError(f"--sampler {request.sampler}: choose one of {', '.join(SAMPLERS)}")
     if request.outside not in OUTSIDE:
         raise ConfigError(f"--outside-domain {request.outside}: choose one of {', '.join(OUTSIDE)}")
+    sensors_text, sensors_name = _sensors_source(request, prep)
     names = tuple(prep.names)
     widths = parse_half_widths(names, request.half_widths)
     if not widths:
@@ -435,13 +464,35 @@ def build_spec(request: VolumeRequest, prep: Any, center: Sequence[float] | NDAr
     problems = domain_violations(prep.model, names, center_user, widths)
     if problems and request.outside == "reject":
         raise ConfigError(problems[0] + "; narrow it, or --outside-domain count to count such samples")
-    return VolumeSpec(
+    spec = VolumeSpec(
         model=prep.model, config_text=prep.config_text, sets=prep.sets(), section_names=names,
         section_in_degrees=tuple(prep.degrees), center=tuple(float(v) for v in center),
         half_widths=tuple(widths.get(n) for n in names), radius=radius, max_strides=request.max_strides,
-        sampler=request.sampler, seed=request.seed, engine=prep.engine, engine_label=prep.engine_label,
+        sampler=request.sampler, seed=request.seed, engine=prep.engine,
+        engine_label=prep.engine_label if request.loop == "model" else loop_label(request.loop, 1e-3, sensors_name),
         outside=request.outside, samples=request.samples, chunk=request.chunk,
-        config_name=str(prep.config.source))
+        config_name=str(prep.config.source), loop=request.loop, sensors_text=sensors_text, sensors_name=sensors_name)
+    if request.loop != "sensed":
+        return spec
+    orbit = spec.iterator(0).steady_orbit(np.array(spec.center), ORBIT_STRIDES)
+    if orbit is None:
+        raise ConfigError(f"--loop sensed: {prep.config.source} from sensors falls within {ORBIT_STRIDES[1]} strides "
+                          "of its fixed point: no orbit to return to")
+    return dataclasses.replace(spec, target=tuple(float(v) for v in orbit))
+
+
+def _sensors_source(request: VolumeRequest, prep: Any) -> tuple[str, str]:
+    """(text, name) of ``--sensors-from`` ("", "" for the configuration's own), checked with ``--loop``."""
+    from pathlib import Path
+
+    if request.sensors_from and request.loop != "sensed":
+        raise ConfigError(f"--sensors-from {request.sensors_from}: only with --loop sensed")
+    if not request.sensors_from:
+        check_loop(request.loop, prep.model, prep.config.sensors is not None)
+        return "", ""
+    source = load_config(request.sensors_from)
+    check_loop(request.loop, prep.model, source.sensors is not None)
+    return Path(source.source).read_text(), Path(source.source).name
 
 
 @dataclass

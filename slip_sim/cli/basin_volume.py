@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from slip_sim.analysis.basin_cuts import check_points, parse_cuts, study_views, views_report
 from slip_sim.analysis.basin_volume import (
     ALL_CONFIGS,
     HALF_WIDTHS,
@@ -22,16 +23,20 @@ from slip_sim.analysis.basin_volume import (
     VolumeOutcome,
     VolumeRequest,
     markdown,
+    parse_half_widths,
     run_volume_study,
 )
 from slip_sim.analysis.engines import ENGINES
 from slip_sim.analysis.return_map import FixedPointError
 from slip_sim.analysis.studies import ModelRequest, StudyInterrupted
+from slip_sim.analysis.tick_loops import LOOPS
+from slip_sim.closed_loop import registry
 from slip_sim.config import config_dir, default_output, load_config
 from slip_sim.progress import Progress
 
 COMMAND = "basin-volume"
 DEFAULT_ENGINE = "rk8"
+MODEL_CHUNK, TICK_CHUNK = 256, 8  # samples per task: the stride engines' batches; a tick loop's ~1 s samples
 
 
 def add_parser(sub: Any) -> None:
@@ -69,12 +74,27 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--engine", choices=ENGINES, default=DEFAULT_ENGINE,
                    help=f"stride engine (default {DEFAULT_ENGINE}: the fast RK8 scheme, whose verdicts agree with the "
                    "replica's on >= 99.5 %% of samples; fast = the biped's replica)")
+    p.add_argument("--loop", choices=LOOPS, default="model",
+                   help="what carries a sample from section to section: model (default: the stride map, --engine), "
+                   "ticks (the biped's 1 kHz closed loop, torques held per tick, the layers fed the truth) or "
+                   "sensed (that loop through the sensor models and the state estimator); the tick loops step the "
+                   "accurate plant in Python, about 0.1 s a stride: use a few hundred samples and a lower "
+                   "--max-strides. The box's centre is the model's fixed point in every case")
+    p.add_argument("--sensors-from", metavar="CONFIG", default="",
+                   help="--loop sensed: the sensors and estimator of this configuration (e.g. "
+                   "config/biped_sensed.yaml, the nominal sensors) instead of the study configuration's own")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a configuration key")
-    p.add_argument("--chunk", type=int, default=256, metavar="N", help="samples per task (default 256)")
+    p.add_argument("--chunk", type=int, metavar="N",
+                   help=f"samples per task (default {MODEL_CHUNK}; {TICK_CHUNK} with a tick --loop)")
     p.add_argument("--out", metavar="DIR", help=f"output directory (default {default_output('slip-basin-volume')})")
     p.add_argument("--fresh", action="store_true", help="discard the results already in --out")
     p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: every core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask distributed cluster, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--cut", action="append", default=[], metavar="X,Y",
+                   help="a 2-D view to draw (OUT/NAME/cuts.png, cuts.json): the cut through the fixed point (the "
+                   "basin command's slice, in this box, engine and rule) beside the projection of the samples; "
+                   "default speed_mps,velocity_angle_deg and trunk_angle_deg,trunk_rate_deg_s; --loop model only")
+    p.add_argument("--cut-points", type=int, default=40, metavar="N", help="the cut's grid, N x N (default 40)")
     p.add_argument("--json", action="store_true", help="print the summaries as JSON")
     p.add_argument("--no-plot", action="store_true", help="no figure.png")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -92,10 +112,14 @@ def run(args: argparse.Namespace, prog: str) -> int:
     for path in config_paths(args.configs):
         config = load_config(path)
         name = Path(config.source).stem
+        names = registry.build(config).section_names
+        cuts = parse_cuts(names, parse_half_widths(names, args.half_width), args.cut)  # checked before the study
+        check_points(args.cut_points)
         request = VolumeRequest(
             ModelRequest(config.model, str(config.source), tuple(args.set), (), args.engine), samples=args.samples,
             max_strides=args.max_strides, half_widths=tuple(args.half_width), radius=tuple(args.radius),
-            sampler=args.sampler, seed=args.seed, outside=args.outside_domain, chunk=args.chunk)
+            sampler=args.sampler, seed=args.seed, outside=args.outside_domain, loop=args.loop,
+            chunk=args.chunk or (MODEL_CHUNK if args.loop == "model" else TICK_CHUNK), sensors_from=args.sensors_from)
 
         def progress(total: int, already: int, unit: str, name: str = name) -> Progress:
             return Progress(f"{prog} {COMMAND} {name}", total, already, unit, quiet=args.quiet)
@@ -111,6 +135,8 @@ def run(args: argparse.Namespace, prog: str) -> int:
             print(f"{prog}: {name}: no fixed point ({exc}); skipped", file=sys.stderr)
             continue
         done.append((name, outcome))
+        if not args.no_plot and args.loop == "model":
+            _draw_cuts(name, outcome, cuts, args.cut_points)
         if not args.quiet:
             s = outcome.result.summary()
             print(f"{prog}: {name}: {100 * s['fraction']:.2f} % returned ({100 * s['fraction_95'][0]:.2f}-"
@@ -131,6 +157,17 @@ def run(args: argparse.Namespace, prog: str) -> int:
     print(f"engine {', '.join(engines)}; per configuration {out}/NAME/results.csv; summary {out}/summary.md, "
           f"summary.csv, summary.json" + ("" if args.no_plot else f", figure {out / 'figure.png'}"))
     return 0
+
+
+def _draw_cuts(name: str, outcome: VolumeOutcome, cuts: list[tuple[str, str]], points: int) -> None:
+    """OUT/NAME/cuts.png and cuts.json: each cut beside the projection of the samples."""
+    from slip_sim.figures.basin_volume import cuts_figure
+
+    spec = outcome.result.spec
+    views = study_views(spec, outcome.out, cuts, points)
+    if views:
+        cuts_figure(f"{name}: {spec.samples} samples, {spec.engine_label}", views, outcome.out / "cuts.png")
+        (outcome.out / "cuts.json").write_text(json.dumps(views_report(views)) + "\n")
 
 
 def write_summaries(out: Path, done: list[tuple[str, VolumeOutcome]]) -> None:

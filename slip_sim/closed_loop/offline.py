@@ -90,18 +90,20 @@ def run_layered(
     law_changes: Mapping[int, LawChange] | None = None,
     record: list[tuple[float, ...]] | None = None,
     terrain: Terrain | None = None,
+    until: Callable[[PlantEvent], bool] | None = None,
 ) -> RunResult:
     """Run ``strides`` strides in sampled mode (hold per ``period``) from ``section`` on ``terrain``
     (default flat).
 
     ``perturbations[n] = (d_speed, d_trunk_angle, d_trunk_rate[, d_ground])`` is applied at the section
     that ends stride ``n`` (0-based). ``law_changes[k]``: the real-time law from tick ``k`` on
-    (:class:`SwitchedRealTime`); ``controller.real_time`` is replaced. ``record``: gets every tick's command."""
+    (:class:`SwitchedRealTime`); ``controller.real_time`` is replaced. ``record``: gets every tick's command.
+    ``until``: ends the run early (:func:`slip_sim.runtime.ticks.run_ticks`)."""
     plant = BipedPlant(biped, section, period, terrain)
     start_layers(controller, plant, np.asarray(section, dtype=float)[7:])
     command = (SwitchedRealTime(controller, plant, law_changes or {}, record)
                if law_changes or record is not None else controller.torques)
-    return run_ticks(plant, command, strides, perturbations, lambda event: dispatch(controller, event))
+    return run_ticks(plant, command, strides, perturbations, lambda event: dispatch(controller, event), until)
 
 
 def dispatch_estimated(controller: LayeredController, event: EstimatedEvent) -> None:
@@ -135,11 +137,13 @@ def run_sensed(
     perturbations: Mapping[int, tuple[float, float, float]] | None = None,
     keep_observations: bool = False,
     sub_tick: bool = True,
+    until: Callable[[PlantEvent], bool] | None = None,
 ) -> SensedRun:
     """:func:`run_layered` with the layers fed by the estimator from the sensor models instead of the
     truth: every tick the sensors read the plant, the estimator updates, its events go to the upper
     layers and its observation to the real-time law. ``sub_tick``: the estimator's sub-tick event timing
-    (False: events at the tick they are detected, :class:`slip_control.estimation.BipedEstimator`)."""
+    (False: events at the tick they are detected, :class:`slip_control.estimation.BipedEstimator`).
+    ``until``: ends the run early at a plant (truth) event (:func:`slip_sim.runtime.ticks.run_ticks`)."""
     plant = BipedPlant(biped, section, period)
     controller.set_memory([float(v) for v in np.asarray(section, dtype=float)[7:]])  # the estimator reports the
     suite = BipedSensors(sensors, period, biped.params.gravity)  # touchdown the run starts at (its first update)
@@ -159,7 +163,7 @@ def run_sensed(
         applied[0] = controller.torques(obs)
         return applied[0]
 
-    run.result = run_ticks(plant, command, strides, perturbations)
+    run.result = run_ticks(plant, command, strides, perturbations, until=until)
     return run
 
 

@@ -51,9 +51,11 @@ def run_ticks(
     strides: int,
     perturbations: Mapping[int, tuple[float, ...]] | None = None,
     on_event: Callable[[PlantEvent], None] | None = None,
+    until: Callable[[PlantEvent], bool] | None = None,
 ) -> RunResult:
     """Step ``plant`` one period at a time with ``command(plant.observation())`` held until ``strides``
-    strides are done or it falls; ``on_event`` sees every event (before a perturbation it triggers).
+    strides are done or it falls; ``on_event`` sees every event (before a perturbation it triggers);
+    ``until(event)`` true (asked after ``on_event``) ends the run at the end of that event's tick.
 
     ``perturbations[n] = (d_speed, d_trunk_angle, d_trunk_rate[, d_ground])`` is applied at the section
     that ends stride ``n`` (0-based)."""
@@ -61,7 +63,8 @@ def run_ticks(
     pending = dict(perturbations or {})
     if 0 in pending:
         plant.perturb(*pending.pop(0))
-    while plant.stride_index < strides and not plant.fallen:
+    done = False
+    while plant.stride_index < strides and not plant.fallen and not done:
         events = plant.step(command(plant.observation()))
         result.ticks += 1
         for event in events:
@@ -70,5 +73,6 @@ def run_ticks(
                 on_event(event)
             if event.kind == "stride" and event.stride_index + 1 in pending:
                 plant.perturb(*pending.pop(event.stride_index + 1))
+            done = done or (until is not None and until(event))
     result.fallen = plant.fallen
     return result
