@@ -7,7 +7,8 @@ sender and every receiver, so no module reads another's keys or parses its text:
 * :class:`ControllerEntry`: one status of ``/slip/controllers``, the controller manager's list;
 * :class:`ActiveLayers`: ``/slip/active_layers``, the active node per role and the last switch's tick;
 * :class:`SwitchReport`: a ``slip_biped/switch`` status on ``/diagnostics``, a switch and its command jump;
-* :class:`RecorderMatched`: ``/slip/recorder_status``, the publishers the recorder has matched per topic.
+* :class:`RecorderMatched`: ``/slip/recorder_status``, the publishers the recorder has matched per topic;
+* :class:`FallReport`: a ``slip_biped/fall`` status on ``/diagnostics``, a plant's fall and its reason.
 
 The decoders take any object with a DiagnosticStatus's fields (``name``, ``message``, ``hardware_id``,
 ``values`` of ``key``/``value``): rclpy's messages and a bag reader's alike."""
@@ -164,3 +165,34 @@ class RecorderMatched:
     @classmethod
     def from_status(cls, status: Any) -> RecorderMatched:
         return cls(str(status.hardware_id), {k: int(v) for k, v in status_values(status).items()})
+
+
+#: the /diagnostics status of a plant's fall (:class:`FallReport`), and of the simulator's other reports
+FALL_STATUS, SIMULATOR_STATUS = "slip_biped/fall", "slip_biped/simulator"
+#: how a fall's message starts (the human-readable text; before the typed report, bags had only this)
+FALL_MESSAGE_PREFIX = "fall: "
+
+
+@dataclass(frozen=True)
+class FallReport:
+    """A plant's report of its fall on ``/diagnostics``: the model's reason text ("left stance: hip too
+    low", the phase first where the model has phases) and the sim time it fell at."""
+
+    reason: str
+    time: float
+    source: str = ""  # the reporting node
+
+    def to_status(self) -> DiagnosticStatus:
+        return make_status(FALL_STATUS, FALL_MESSAGE_PREFIX + self.reason, self.source,
+                           {"reason": self.reason, "time": repr(self.time)}, level=DiagnosticStatus.ERROR)
+
+    @classmethod
+    def from_status(cls, status: Any) -> FallReport | None:
+        """The report in ``status``, or None if it reports no fall. A bag recorded before the typed report
+        has the reason only in a ``slip_biped/simulator`` status's message (read as the reason, time NaN)."""
+        if status.name == FALL_STATUS:
+            values = status_values(status)
+            return cls(values["reason"], float(values.get("time", "nan")), str(status.hardware_id))
+        if status.name == SIMULATOR_STATUS and str(status.message).startswith(FALL_MESSAGE_PREFIX):
+            return cls(str(status.message).removeprefix(FALL_MESSAGE_PREFIX), math.nan, str(status.hardware_id))
+        return None

@@ -257,7 +257,8 @@ def test_rk8_verdicts_agree_with_the_replica_small(name: str) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["biped.yaml"])  # the other configurations: docs/studies.md (~8 min)
+@pytest.mark.parametrize("name", [  # biped.yaml in every run; the others (~8 min of CPU) with -m study
+    name if name == "biped.yaml" else pytest.param(name, marks=pytest.mark.study) for name in LAYERED])
 def test_rk8_verdicts_agree_with_the_replica_10k(name: str) -> None:
     """The issue's check: >= 99.5 % of 10^4 samples; every disagreement within the radius of a boundary."""
     agreement = compare(spec_of(name, 10_000))

@@ -12,6 +12,7 @@ import pytest
 from slip_msgs_py.status_wire import (
     ActiveLayers,
     ControllerEntry,
+    FallReport,
     LayerAnnouncement,
     RecorderMatched,
     SwitchPoint,
@@ -31,6 +32,7 @@ def as_bag_message(status: Any) -> SimpleNamespace:
     ControllerEntry("slip_event_layer", "event", "active", True, "biped", True),
     ControllerEntry("slip_stride_layer", "stride", "inactive", False, "biped", False),
     RecorderMatched("/tmp/run/bag", {"/clock": 1, "/slip/joint_states": 2}),
+    FallReport("left stance: hip too low", 12.345678901234567, "slip_simulator"),
 ])
 def test_a_status_round_trips(value: Any) -> None:
     status = value.to_status()
@@ -58,3 +60,16 @@ def test_a_switch_report_round_trips_and_a_refused_switch_is_no_report() -> None
 def test_a_controller_entry_says_when_its_node_is_gone() -> None:
     status = ControllerEntry("slip_real_time", "real_time", "active", True, "biped", False).to_status()
     assert status.message == "active (not on the graph)" and status.level == status.WARN
+
+
+def test_a_fall_report_is_read_from_new_and_old_bags_and_nothing_else_is_one() -> None:
+    """A typed report, a bag recorded before it (the reason only in the simulator status's message), and
+    statuses that report no fall (another simulator status, the estimator's own fall text)."""
+    new = FallReport("flight: tripped: the swing foot struck the riser of a step up", 1.5, "slip_simulator")
+    assert FallReport.from_status(as_bag_message(new.to_status())) == new
+    old = make_status("slip_biped/simulator", "fall: right stance: phase timeout", "slip_simulator", {"time": 2.0})
+    legacy = FallReport.from_status(as_bag_message(old))
+    assert legacy is not None and legacy.reason == "right stance: phase timeout" and math.isnan(legacy.time)
+    for name, message in (("slip_biped/simulator", "lockstep: a command came late"),
+                          ("slip_biped/estimator", "the estimate shows a fall: hip too low")):
+        assert FallReport.from_status(make_status(name, message, "x", {})) is None

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from slip_msgs_py.status_wire import SwitchReport
+from slip_msgs_py.status_wire import FallReport, SwitchReport
 from slip_sim.bags.decode import ChunkDecoder, JointStateLayoutError, JointStates
 from slip_sim.bags.errors import BagError
 from slip_sim.bags.layouts import RunLayout, layout_of
@@ -29,7 +29,6 @@ from slip_sim.bags.topics import (
     CONFIG_KEY,
     CONFIG_PATH_KEY,
     DIAGNOSTICS_TOPIC,
-    FALL_PREFIX,
     FALL_TOPIC,
     STATE_TYPE,
     STATES_TOPIC,
@@ -198,10 +197,10 @@ def _falls(reader: Any, diagnostics: list[Any]) -> list[Fall]:
     events = [c for c in reader.connections if c.topic == FALL_TOPIC]
     if not events:
         return []
-    reports = [(timestamp, str(status.message).removeprefix(FALL_PREFIX))
+    reports = [(timestamp, report.reason)
                for connection, timestamp, raw in (reader.messages(connections=diagnostics) if diagnostics else ())
-               for status in reader.deserialize(raw, connection.msgtype).status
-               if str(status.message).startswith(FALL_PREFIX)]
+               for report in map(FallReport.from_status, reader.deserialize(raw, connection.msgtype).status)
+               if report is not None]
     found: list[Fall] = []
     for connection, timestamp, raw in reader.messages(connections=events):
         msg = reader.deserialize(raw, connection.msgtype)

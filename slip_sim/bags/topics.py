@@ -17,7 +17,6 @@ EVENT_TOPICS = (TOUCHDOWN_TOPIC, LIFTOFF_TOPIC, STRIDE_TOPIC, FALL_TOPIC)
 ACTIVE_LAYERS_TOPIC = "/slip/active_layers"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 SWITCH_STATUS = "slip_biped/switch"  # the /diagnostics status of a layer switch
-FALL_PREFIX = "fall: "  # how the simulator's /diagnostics report of a fall starts (then its reason)
 STRIDE_REFERENCES_TOPIC = "/slip/stride_layer/references"
 #: ``custom_data`` keys of the bag metadata: the model YAML text, and the path it was read from
 CONFIG_KEY = "slip_biped.config"

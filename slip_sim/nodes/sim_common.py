@@ -36,7 +36,7 @@ from slip_control.runtime.safety import Watchdog
 from slip_control.runtime.switching import ScheduledSwitch, SwitchError
 from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import topics
-from slip_sim.bags.topics import FALL_PREFIX
+from slip_msgs_py.status_wire import SIMULATOR_STATUS, FallReport
 from slip_sim.config import ConfigError, ModelConfig, load_config
 from slip_sim.nodes.recorder_watch import RECORDER_NODE, RecorderWatch
 from slip_sim.runtime.biped_plant import PlantEvent
@@ -246,18 +246,22 @@ class SimulatorBase(Node):
         """Real-time mode: wait for the tick's wall-clock time (only the biped has the mode)."""
 
     # --------------------------------------------------------------------------- reporting
-    def _diagnostic(self, level: bytes, message: str, status_name: str = "slip_biped/simulator",
+    def _diagnostic(self, level: bytes, message: str, status_name: str = SIMULATOR_STATUS,
                     **values: object) -> None:
-        array = DiagnosticArray()
-        array.header.stamp = wire.to_time(wire.seconds_to_ns(self.plant.t))
         status = DiagnosticStatus(level=level, name=status_name, message=message, hardware_id=NODE_NAME)
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        self._publish_status(status)
+
+    def _publish_status(self, status: DiagnosticStatus) -> None:
+        """One status on /diagnostics, stamped with the plant's time."""
+        array = DiagnosticArray()
+        array.header.stamp = wire.to_time(wire.seconds_to_ns(self.plant.t))
         array.status = [status]
         self.pub_diag.publish(array)
 
     def _report_fall(self, event: PlantEvent) -> None:
         self.get_logger().warning(f"fall at t={event.time:.4f}{self.TIME_UNIT}: {event.reason}")
-        self._diagnostic(DiagnosticStatus.ERROR, f"{FALL_PREFIX}{event.reason}", time=event.time)
+        self._publish_status(FallReport(event.reason, event.time, NODE_NAME).to_status())
 
     # --------------------------------------------------------------------------- services
     def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:

@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Any, Generic, Protocol, TypeVar
 
 from slip_control.runtime.switching import ESTIMATOR_ROLE, ROLES
-from slip_sim.bags.topics import FALL_PREFIX
 from slip_sim.config import default_output
 from slip_sim.ros.biped_bringup import HEADER, StrideRow, format_row
 from slip_sim.ros.bringup_events import (
@@ -400,17 +399,18 @@ class RunListener:
                         + f" at t={wire.stamp_ns(msg.header.stamp) * 1e-9:.3f}{self.kind.units.time}"
                         + (f" in stride {stride}" if stride is not None else ""))
         summary.falls += 1
-        if not summary.fall_reason:  # (the simulator's /diagnostics text names the phase too)
+        if not summary.fall_reason:  # (the plant's FallReport on /diagnostics names the phase too)
             summary.fall_reason = wire.fall_reason_from(msg)
         self.sink(Fell(summary.fall, summary.fall_reason))
 
     def on_diagnostics(self, msg: Any) -> None:
         from slip_msgs_py import topics
-        from slip_msgs_py.status_wire import SwitchReport
+        from slip_msgs_py.status_wire import FallReport, SwitchReport
 
         for status in msg.status:
-            if status.message.startswith(FALL_PREFIX):  # the simulator's text of the fall's reason
-                self.summary.fall_reason = status.message.removeprefix(FALL_PREFIX)
+            fall = FallReport.from_status(status)
+            if fall is not None:
+                self.summary.fall_reason = fall.reason
             if status.name != topics.SWITCH_STATUS:
                 continue
             self.summary.switches += 1
