@@ -1,4 +1,5 @@
-"""Every topic and service of the slip_biped runtime: name, type and QoS, in one place.
+"""Every topic and service of the slip_biped runtime: name, type and QoS, in one place (the bag tools read
+the names and types here too: this module imports without rclpy, its QoS profiles come with it on first use).
 
 Only common_interfaces types are used on the wire, so bags open in off-the-shelf tools. See the
 topic table of docs/runtime.md for each field's meaning and unit.
@@ -7,37 +8,19 @@ topic table of docs/runtime.md for each field's meaning and unit.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+#: the QoS profiles (:mod:`slip_msgs_py.qos`), reachable here as ``topics.RELIABLE`` etc. but imported (with
+#: rclpy) only when first used: the table itself imports without rclpy (the bag tools read it)
+QOS_PROFILES = ("RELIABLE", "NEWEST_ONLY", "LATCHED", "LATCHED_HISTORY", "CLOCK_QOS")
 
-#: Lockstep traffic: every message matters, keep a deep queue. The depth is also the publisher's
-#: history: a reliable KEEP_LAST writer drops samples a slow reader has not acknowledged once the
-#: history is full (depth 10 on /clock lost one message in a 30-stride run; 1000 lost 58 of 278,000
-#: in a 400-stride soak on a heavily loaded machine), so 10,000 = 10 s of slack at 1 kHz (~3 MB).
-RELIABLE = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10_000,
-    durability=DurabilityPolicy.VOLATILE,
-)
-#: The real-time layer's view of the state: only the newest matters. In lockstep there is one state in
-#: flight anyway; in real-time mode a layer that falls behind answers the newest state instead of
-#: working through a backlog (with a deep queue the command age grew to the queue depth).
-NEWEST_ONLY = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
-    durability=DurabilityPolicy.VOLATILE,
-)
-#: Latched state (configuration, active layers): late joiners get the last sample.
-LATCHED = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-#: Latched with history, for readers and re-publishers of every latched sample (the recorder, the
-#: player): switches that go out back to back (a replayed bag) all land.
-LATCHED_HISTORY = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-#: /clock (best-effort subscribers, depth 1, are compatible; the deep history is for the recorder).
-CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10_000)
+
+def __getattr__(name: str) -> Any:
+    if name in QOS_PROFILES:
+        from slip_msgs_py import qos
+
+        return getattr(qos, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @dataclass(frozen=True)
@@ -99,6 +82,9 @@ STABILITY = Topic("/slip/stability", "diagnostic_msgs/msg/DiagnosticArray",
 #: the run's configuration (std_msgs/String: a comment line with its path, then the YAML): written into every
 #: bag by the recorder, so a replayed bag publishes it
 RUN_CONFIG = Topic("/slip/run_config", "std_msgs/msg/String", "the run's configuration (from a replayed bag)")
+#: ``custom_data`` keys of a bag's metadata: the run's configuration YAML text, and the path it was read from
+CONFIG_KEY = "slip_biped.config"
+CONFIG_PATH_KEY = "slip_biped.config_path"
 
 #: the name of the /diagnostics status that reports a layer switch and its command jump
 SWITCH_STATUS = "slip_biped/switch"
@@ -125,6 +111,7 @@ ALL_TOPICS = (
     STABILITY,
 )
 EVENT_TOPICS = {"touchdown": TOUCHDOWN, "liftoff": LIFTOFF, "stride": STRIDE, "fall": FALL}
+EVENT_TOPIC_NAMES = tuple(topic.name for topic in EVENT_TOPICS.values())
 
 # ---------------------------------------------------------------- interface: hardware (biped)
 # What a ros2_control robot offers (slip_msgs_py.hardware_wire), and the truth beside it for evaluation.

@@ -12,12 +12,12 @@ import pytest
 from PIL import Image
 
 from slip_msgs_py import biped_wire as wire
+from slip_msgs_py.topics import JOINT_STATES, STRIDE
 from slip_sim.bags import series as reading
 from slip_sim.bags.analysis import StrideRecord, stride_table
 from slip_sim.bags.decode import JointStateDecoder, decode_each
 from slip_sim.bags.errors import BagError
 from slip_sim.bags.reader import open_bag, read_run
-from slip_sim.bags.topics import STATES_TOPIC, STRIDE_TOPIC
 from slip_sim.figures import bags as plots
 
 from support import ROOT, record
@@ -118,7 +118,7 @@ def test_a_long_run_is_reduced_and_its_start_drawn_in_full(bag: Path) -> None:
 def test_fast_joint_state_decoding_matches_rosbags(bag: Path) -> None:
     reader = open_bag(str(bag))
     try:
-        (connection,) = [c for c in reader.connections if c.topic == STATES_TOPIC]
+        (connection,) = [c for c in reader.connections if c.topic == JOINT_STATES.name]
         raws = [raw for _, _, raw in reader.messages(connections=[connection])][:500]
 
         def deserialize(raw: bytes) -> object:
@@ -207,7 +207,7 @@ def test_bag_without_states_or_markers(bag: Path, tmp_path: Path) -> None:
 
     empty = tmp_path / "events_only"
     with BagRecorder(empty, "mcap") as recorder:
-        recorder.add_topic(STRIDE_TOPIC, "sensor_msgs/msg/JointState")
+        recorder.add_topic(STRIDE.name, "sensor_msgs/msg/JointState")
     with pytest.raises(BagError, match="no /slip/joint_states"):
         plots.plot_bag(str(empty), None)
     with pytest.raises(BagError, match="no /slip/markers"):

@@ -114,20 +114,18 @@ def test_no_stride_pair_is_formed_across_a_recording_gap() -> None:
     assert np.abs(naive.jacobian - a).max() > 1e-3
 
 
-def test_the_bag_tools_topic_names_are_the_wire_schemas() -> None:
-    """slip_sim.bags names the topics without ROS; they are the wire schema's (slip_msgs_py.topics)."""
+def test_the_one_topic_table_imports_without_rclpy_and_the_bag_tools_use_it() -> None:
+    """slip_msgs_py.topics is the table the nodes and the bag tools share: it imports without rclpy (its
+    QoS profiles load rclpy on first use), and the bag tools' per-tick topics are its names."""
     from slip_msgs_py import topics
-    from slip_sim.bags import topics as bag_topics
     from slip_sim.bags.repair import TICK_TOPICS
     from slip_sim.bags.writer import RUN_CONFIG_TOPIC
 
+    probe = "import sys, slip_msgs_py.topics as t; print(t.JOINT_STATES.name, 'rclpy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.split() == ["/slip/joint_states", "False"]
     assert RUN_CONFIG_TOPIC == topics.RUN_CONFIG.name
-    pairs = [(bag_topics.STATES_TOPIC, topics.JOINT_STATES), (bag_topics.MARKERS_TOPIC, topics.MARKERS),
-             (bag_topics.STRIDE_TOPIC, topics.STRIDE), (bag_topics.ACTIVE_LAYERS_TOPIC, topics.ACTIVE_LAYERS),
-             (bag_topics.DIAGNOSTICS_TOPIC, topics.DIAGNOSTICS),
-             (bag_topics.STRIDE_REFERENCES_TOPIC, topics.STRIDE_LAYER_REFERENCES)]
-    assert all(name == topic.name for name, topic in pairs)
-    assert bag_topics.SWITCH_STATUS == topics.SWITCH_STATUS
+    assert topics.RELIABLE.depth == 10_000  # the QoS profiles, through the table
     per_tick = {topics.CLOCK, topics.JOINT_STATES, topics.HW_JOINT_STATES, topics.IMU, *topics.FOOT_WRENCHES,
                 topics.TRUTH_JOINT_STATES}
     assert set(TICK_TOPICS) == {t.name for t in per_tick}

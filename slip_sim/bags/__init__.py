@@ -8,7 +8,8 @@
 - :mod:`~slip_sim.bags.decode`: bulk decoding of ``sensor_msgs/JointState`` bytes at fixed offsets;
 - :mod:`~slip_sim.bags.writer` and :mod:`~slip_sim.bags.repair`: writing bags (the recorder) and
   recovering those of a killed recorder;
-- :mod:`~slip_sim.bags.topics` and :mod:`~slip_sim.bags.errors`: topic names and the errors.
+- :mod:`~slip_sim.bags.errors`: the errors. The topic names and types are the wire schema's one table,
+  :mod:`slip_msgs_py.topics`, which imports without rclpy.
 
 Functions here return results and raise :class:`BagError` (one line saying why); they never print.
 Long reads take a ``progress`` object (anything with ``update``, e.g. :class:`slip_sim.progress.Progress`).

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from slip_msgs_py import biped_wire as wire
+from slip_msgs_py.topics import STRIDE
 from slip_sim.analysis.empirical import (
     EmpiricalError,
     EmpiricalReturnMap,
@@ -30,7 +31,6 @@ from slip_sim.analysis.empirical import (
 from slip_sim.analysis.survival import GroundSteps
 from slip_sim.bags.decode import JointStates
 from slip_sim.bags.layouts import RunLayout, layout
-from slip_sim.bags.topics import STRIDE_TOPIC
 from slip_sim.models.biped import Biped  # section_of: the 7 physical section entries of a state
 
 #: the ground step's name among a recovery's perturbation entries
@@ -95,7 +95,7 @@ def stride_table(strides: list[Any], states: JointStates, weight: float | None,
     """One row per stride event (``states``: the run's joint states in ``layout``'s joint order);
     ``weight`` (N, m g) for the cost of transport (NaN without it).
     :class:`~slip_msgs_py.biped_wire.WireError` for stride events without that layout."""
-    layout.check(strides, STRIDE_TOPIC)
+    layout.check(strides, STRIDE.name)
     stamps, work = hip_work_series(states, layout)
     rows: list[StrideRecord] = []
     previous_work = 0.0
@@ -176,7 +176,7 @@ def section_series(strides: list[Any], desired_speed_updates: dict[int, float],
 
     ``desired_speed_updates`` (stamp ns -> m/s) are the stride layer's answers to each stride event:
     the desired speed in the next stride, which is the controller state the biped's map carries."""
-    layout.check(strides, STRIDE_TOPIC)
+    layout.check(strides, STRIDE.name)
     rows, perturbations, times, indices, steps = [], [], [], [], []
     for msg in strides:
         stamp = wire.stamp_ns(msg.header.stamp)

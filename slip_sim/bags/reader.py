@@ -21,21 +21,20 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from slip_msgs_py.status_wire import FallReport, SwitchReport
+from slip_msgs_py.topics import (
+    ACTIVE_LAYERS,
+    CONFIG_KEY,
+    CONFIG_PATH_KEY,
+    DIAGNOSTICS,
+    FALL,
+    JOINT_STATES,
+    STRIDE,
+    STRIDE_LAYER_REFERENCES,
+    SWITCH_STATUS,
+)
 from slip_sim.bags.decode import ChunkDecoder, JointStateLayoutError, JointStates
 from slip_sim.bags.errors import BagError
 from slip_sim.bags.layouts import RunLayout, layout_of
-from slip_sim.bags.topics import (
-    ACTIVE_LAYERS_TOPIC,
-    CONFIG_KEY,
-    CONFIG_PATH_KEY,
-    DIAGNOSTICS_TOPIC,
-    FALL_TOPIC,
-    STATE_TYPE,
-    STATES_TOPIC,
-    STRIDE_REFERENCES_TOPIC,
-    STRIDE_TOPIC,
-    SWITCH_STATUS,
-)
 from slip_sim.progress import CountedProgressSink
 
 if TYPE_CHECKING:
@@ -194,7 +193,7 @@ class Fall:
 
 def _falls(reader: Any, diagnostics: list[Any]) -> list[Fall]:
     """The fall events of a bag, each with the reason reported on /diagnostics closest in time (1 s)."""
-    events = [c for c in reader.connections if c.topic == FALL_TOPIC]
+    events = [c for c in reader.connections if c.topic == FALL.name]
     if not events:
         return []
     reports = [(timestamp, report.reason)
@@ -219,8 +218,8 @@ def bag_info(path: str) -> BagInfo:
         for c in reader.connections:  # a run directory has one connection per topic and segment
             counts[c.topic, c.msgtype] = counts.get((c.topic, c.msgtype), 0) + c.msgcount
         topics = [TopicInfo(topic, msgtype, n) for (topic, msgtype), n in sorted(counts.items())]
-        layers = [c for c in reader.connections if c.topic == ACTIVE_LAYERS_TOPIC]
-        diagnostics = [c for c in reader.connections if c.topic == DIAGNOSTICS_TOPIC]
+        layers = [c for c in reader.connections if c.topic == ACTIVE_LAYERS.name]
+        diagnostics = [c for c in reader.connections if c.topic == DIAGNOSTICS.name]
         try:
             active = [(timestamp, _status_text(reader.deserialize(raw, connection.msgtype)))
                       for connection, timestamp, raw in reader.messages(connections=layers)] if layers else None
@@ -231,7 +230,7 @@ def bag_info(path: str) -> BagInfo:
                         ] if diagnostics else []  # messages(connections=[]) would read every connection
             falls = _falls(reader, diagnostics)
         except Exception as exc:  # a truncated file surfaces mid-iteration
-            raise BagError(f"{path}: {ACTIVE_LAYERS_TOPIC} or {DIAGNOSTICS_TOPIC} unreadable "
+            raise BagError(f"{path}: {ACTIVE_LAYERS.name} or {DIAGNOSTICS.name} unreadable "
                            f"({type(exc).__name__}: {str(exc)[:80]}); try slip-bag repair") from None
         return BagInfo(path, reader.duration, reader.start_time, reader.end_time, reader.message_count,
                        stored_config(path).get(CONFIG_PATH_KEY), topics, active, switches,
@@ -263,9 +262,9 @@ class RunAccumulator:
     Raises :class:`~slip_msgs_py.biped_wire.WireError` when the joint states do not keep that layout, and
     :class:`BagError` when the names are no model's."""
 
-    TOPICS = (STRIDE_TOPIC, STATES_TOPIC, STRIDE_REFERENCES_TOPIC)
+    TOPICS = (STRIDE.name, JOINT_STATES.name, STRIDE_LAYER_REFERENCES.name)
 
-    def __init__(self, state_type: str = STATE_TYPE, skip_bad_states: bool = False) -> None:
+    def __init__(self, state_type: str = JOINT_STATES.type_name, skip_bad_states: bool = False) -> None:
         from rosbags.typesys import Stores, get_typestore
 
         self.skip_bad_states = skip_bad_states  # True (the live monitor): drop a bad state and go on
@@ -285,19 +284,19 @@ class RunAccumulator:
             self.states = _StateBuffer(len(self.layout.state_names))
             self.decoder = ChunkDecoder(lambda raw: self.deserialize(raw, self.state_type), self.layout.state_names)
 
-    def deserialize(self, raw: bytes, msgtype: str = STATE_TYPE) -> Any:
+    def deserialize(self, raw: bytes, msgtype: str = JOINT_STATES.type_name) -> Any:
         return self.typestore.deserialize_cdr(raw, msgtype)
 
-    def add(self, topic: str, raw: bytes, msgtype: str = STATE_TYPE) -> None:
+    def add(self, topic: str, raw: bytes, msgtype: str = JOINT_STATES.type_name) -> None:
         """One message of ``topic`` (joint states are decoded in chunks)."""
-        if topic == STATES_TOPIC:
+        if topic == JOINT_STATES.name:
             self.add_state(raw)
         else:
             self.add_decoded(topic, self.deserialize(raw, msgtype))
 
     def add_state(self, raw: bytes) -> None:
         if self.layout is None:
-            self._set_layout(self.deserialize(raw, self.state_type).name, STATES_TOPIC)
+            self._set_layout(self.deserialize(raw, self.state_type).name, JOINT_STATES.name)
         self.pending.append(raw)
         if len(self.pending) == CHUNK_MESSAGES:
             self._decode_pending()
@@ -306,10 +305,10 @@ class RunAccumulator:
         """A decoded stride event or stride-layer reference update."""
         from slip_msgs_py import biped_wire as wire
 
-        if topic == STRIDE_TOPIC:
-            self._set_layout(msg.name, STRIDE_TOPIC)
+        if topic == STRIDE.name:
+            self._set_layout(msg.name, STRIDE.name)
             self.strides.append(msg)
-        elif topic == STRIDE_REFERENCES_TOPIC and "desired_speed" in msg.name:
+        elif topic == STRIDE_LAYER_REFERENCES.name and "desired_speed" in msg.name:
             speed = msg.position[list(msg.name).index("desired_speed")]
             self.updates[wire.stamp_ns(msg.header.stamp)] = float(speed)
 
@@ -323,14 +322,14 @@ class RunAccumulator:
         except Exception as exc:
             if not self.skip_bad_states:
                 if isinstance(exc, JointStateLayoutError):
-                    raise wire.WireError(f"{STATES_TOPIC} message {exc.index}: expected the {self.layout.model} "
+                    raise wire.WireError(f"{JOINT_STATES.name} message {exc.index}: expected the {self.layout.model} "
                                          f"joint names {list(self.layout.state_names)}, got {exc.names[:20]}") from None
                 raise
             for raw in pending:  # one at a time: keep the good ones
                 try:
                     self.states.append(self.decoder.decode([raw]))
                 except Exception as bad:  # the layout's, or an undecodable message
-                    self.rejected.append(f"{STATES_TOPIC}: {type(bad).__name__}: {str(bad)[:80]}")
+                    self.rejected.append(f"{JOINT_STATES.name}: {type(bad).__name__}: {str(bad)[:80]}")
 
     def run(self) -> RunMessages:
         """Everything added so far (the joint states decoded up to the last one; views, no copy)."""
@@ -384,7 +383,7 @@ def read_run(path: str, progress: CountedProgressSink | None = None) -> RunMessa
         wanted = [c for c in reader.connections if c.topic in RunAccumulator.TOPICS]
         if progress is not None:
             progress.total = sum(c.msgcount for c in wanted)
-        state_type = next((c.msgtype for c in wanted if c.topic == STATES_TOPIC), STATE_TYPE)
+        state_type = next((c.msgtype for c in wanted if c.topic == JOINT_STATES.name), JOINT_STATES.type_name)
         run = RunAccumulator(state_type)
         for connection, _, raw in reader.messages(connections=wanted):
             run.add(connection.topic, raw, connection.msgtype)

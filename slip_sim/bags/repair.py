@@ -30,9 +30,9 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from slip_msgs_py.topics import CLOCK, JOINT_STATES, SENSOR_TOPICS, TRUTH_JOINT_STATES
 from slip_sim.bags.errors import RecordingError, RepairError
 from slip_sim.bags.reader import KILLED_SUFFIX, SEGMENT_PATTERN
-from slip_sim.bags.topics import STATES_TOPIC
 from slip_sim.bags.writer import RUN_CONFIG_TOPIC, BagRecorder, decode_run_config
 
 
@@ -56,8 +56,7 @@ class RepairReport:
 
 
 #: the topics published once per control tick, stamped with the tick (the repaired bag keeps whole ticks)
-TICK_TOPICS = ("/clock", STATES_TOPIC, "/joint_states", "/imu/data", "/left_foot/wrench", "/right_foot/wrench",
-               "/slip/truth/joint_states")
+TICK_TOPICS = tuple(topic.name for topic in (CLOCK, JOINT_STATES, *SENSOR_TOPICS, TRUTH_JOINT_STATES))
 
 
 Record = tuple[str, str, int, bytes]  # topic, type, timestamp ns, serialized message

@@ -17,11 +17,11 @@ from typing import Any
 import numpy as np
 
 from slip_msgs_py import biped_wire as wire
+from slip_msgs_py.topics import EVENT_TOPIC_NAMES, FALL, JOINT_STATES, LIFTOFF, STRIDE, TOUCHDOWN
 from slip_sim.bags.decode import ChunkDecoder, JointStateLayoutError, JointStates
 from slip_sim.bags.errors import BagError
 from slip_sim.bags.layouts import RunLayout, layout, layout_of
 from slip_sim.bags.reader import open_bag, topic_connections
-from slip_sim.bags.topics import EVENT_TOPICS, FALL_TOPIC, LIFTOFF_TOPIC, STATES_TOPIC, STRIDE_TOPIC, TOUCHDOWN_TOPIC
 from slip_sim.progress import CountedProgressSink
 
 MAX_POINTS_PER_LINE = 20_000
@@ -159,7 +159,7 @@ class StateReducer:
     def add(self, raw: bytes) -> None:
         """Take one raw message (decoded when a chunk is full)."""
         if self.layout is None:
-            self.layout = layout_of(self.deserialize(raw).name, f"{self.bag}: {STATES_TOPIC}")
+            self.layout = layout_of(self.deserialize(raw).name, f"{self.bag}: {JOINT_STATES.name}")
             self.decoder = ChunkDecoder(self.deserialize, self.layout.state_names, effort_required=False)
         self.pending.append(raw)
         if len(self.pending) >= self.chunk_size:
@@ -170,7 +170,7 @@ class StateReducer:
         try:
             return self.decoder.decode(chunk)
         except JointStateLayoutError as exc:
-            raise BagError(f"{self.bag}: {STATES_TOPIC} message {exc.index} does not have the slip_biped joint "
+            raise BagError(f"{self.bag}: {JOINT_STATES.name} message {exc.index} does not have the slip_biped joint "
                            f"layout (names {exc.names[:4]}...)") from None
 
     def flush(self) -> None:
@@ -215,18 +215,18 @@ def read_run_record(bag: str, max_points: int = MAX_POINTS_PER_LINE,
     messages as its ``total`` and counts those read."""
     reader = open_bag(bag)
     try:
-        states, state_count = topic_connections(reader, STATES_TOPIC)
+        states, state_count = topic_connections(reader, JOINT_STATES.name)
         if state_count < 2:
-            raise BagError(f"{bag}: no {STATES_TOPIC} recorded (nothing to plot)")
+            raise BagError(f"{bag}: no {JOINT_STATES.name} recorded (nothing to plot)")
         if progress is not None:
             progress.total = state_count
         reducer = StateReducer(bag, reader, states[0].msgtype, state_count, max_points)
-        events: dict[str, list[Any]] = {topic: [] for topic in EVENT_TOPICS}
-        wanted = [c for c in reader.connections if c.topic == STATES_TOPIC or c.topic in EVENT_TOPICS]
+        events: dict[str, list[Any]] = {topic: [] for topic in EVENT_TOPIC_NAMES}
+        wanted = [c for c in reader.connections if c.topic == JOINT_STATES.name or c.topic in EVENT_TOPIC_NAMES]
         read = 0
         try:
             for connection, _, raw in reader.messages(connections=wanted):
-                if connection.topic == STATES_TOPIC:
+                if connection.topic == JOINT_STATES.name:
                     reducer.add(raw)
                     read += 1
                     if progress is not None and read % PROGRESS_EVERY == 0:
@@ -237,7 +237,7 @@ def read_run_record(bag: str, max_points: int = MAX_POINTS_PER_LINE,
         except BagError:
             raise
         except Exception as exc:  # a truncated or corrupt file surfaces mid-iteration
-            raise BagError(f"{bag}: unreadable after {reducer.ticks} {STATES_TOPIC} messages "
+            raise BagError(f"{bag}: unreadable after {reducer.ticks} {JOINT_STATES.name} messages "
                            f"({type(exc).__name__}: {str(exc)[:80]})") from None
         if progress is not None and read % PROGRESS_EVERY:
             progress.update(read % PROGRESS_EVERY)
@@ -245,10 +245,10 @@ def read_run_record(bag: str, max_points: int = MAX_POINTS_PER_LINE,
     finally:
         reader.close()
     if series.ticks < 2:
-        raise BagError(f"{bag}: fewer than two {STATES_TOPIC} messages (nothing to plot)")
+        raise BagError(f"{bag}: fewer than two {JOINT_STATES.name} messages (nothing to plot)")
     try:
         return RunRecord(bag, series=series, head=head, bag_end=bag_end, events=_event_times(events),
-                         strides=_stride_sections(events[STRIDE_TOPIC]),
+                         strides=_stride_sections(events[STRIDE.name]),
                          model=reducer.layout.model if reducer.layout is not None else "biped")
     except (wire.WireError, KeyError, IndexError) as exc:
         raise BagError(f"{bag}: an event message does not have the slip_biped layout ({exc})") from None
@@ -268,9 +268,9 @@ def _event_times(events: Mapping[str, list[Any]]) -> RunEvents:
         return {leg: np.array([t for name, t in legs if name == leg]) for leg in ("left", "right")}
 
     return RunEvents(
-        per_leg(events[TOUCHDOWN_TOPIC]), per_leg(events[LIFTOFF_TOPIC]),
-        np.array([_stamp_s(m) for m in events[STRIDE_TOPIC]]), np.array([_stamp_s(m) for m in events[FALL_TOPIC]]),
-        np.array([_stamp_s(m) for m in events[STRIDE_TOPIC] if _is_perturbed(m)]),
+        per_leg(events[TOUCHDOWN.name]), per_leg(events[LIFTOFF.name]),
+        np.array([_stamp_s(m) for m in events[STRIDE.name]]), np.array([_stamp_s(m) for m in events[FALL.name]]),
+        np.array([_stamp_s(m) for m in events[STRIDE.name] if _is_perturbed(m)]),
     )
 
 
@@ -280,7 +280,7 @@ def _is_perturbed(stride: Any) -> bool:
 
 
 def _stride_sections(strides: list[Any]) -> StrideSections:
-    found = layout_of(strides[0].name, STRIDE_TOPIC) if strides else layout("biped")
+    found = layout_of(strides[0].name, STRIDE.name) if strides else layout("biped")
     sections = [found.table_section(found.section(m)) for m in strides]
     fields = [found.fields(m) for m in strides]
     return StrideSections(

@@ -24,8 +24,8 @@ from typing import Any
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
+from slip_msgs_py.topics import CONFIG_KEY, CONFIG_PATH_KEY, RUN_CONFIG
 from slip_sim.bags.errors import RecordingError
-from slip_sim.bags.topics import CONFIG_KEY, CONFIG_PATH_KEY
 
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 #: types whose CDR payload starts (after the 4-byte encapsulation header) with builtin_interfaces/Time
@@ -37,7 +37,7 @@ STAMPED_TYPES = {
 
 #: the run's configuration as a message too (std_msgs/String: a path comment line, then the YAML), written
 #: when the bag is opened, so a bag repaired after a crash (no metadata.yaml) still has it
-RUN_CONFIG_TOPIC = "/slip/run_config"
+RUN_CONFIG_TOPIC = RUN_CONFIG.name
 #: sqlite3: commit every this many messages (a killed recorder loses at most these; mcap: the last chunk)
 COMMIT_EVERY = 1000
 _PATH_PREFIX = f"# {CONFIG_PATH_KEY}: "

@@ -14,9 +14,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from slip_msgs_py.topics import JOINT_STATES
 from slip_sim.bags.errors import BagError
 from slip_sim.bags.reader import bag_info
-from slip_sim.bags.topics import STATES_TOPIC
 from slip_sim.cli.common import OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.progress import Progress
 
@@ -67,7 +67,7 @@ def analyze(path: str, as_json: bool, plots: str | None = None, bootstrap: int =
 
     from slip_sim.bags.report import analyze_bag, report_json
 
-    progress = reading_progress(f"{STATES_TOPIC} and the stride events")
+    progress = reading_progress(f"{JOINT_STATES.name} and the stride events")
     try:
         result = analyze_bag(path, bootstrap, progress)
     finally:
@@ -93,7 +93,7 @@ def plot(path: str, out: str | None) -> None:
     """Write the run figures and print their paths."""
     from slip_sim.figures.bags import plot_bag
 
-    progress = reading_progress(STATES_TOPIC)
+    progress = reading_progress(JOINT_STATES.name)
     try:
         written = plot_bag(path, out, progress)
     finally:

@@ -39,12 +39,12 @@ from matplotlib.patches import Circle
 
 from slip_msgs_py import biped_wire as wire
 from slip_msgs_py.markers import HIP_ID, LEFT_COLOR, NAMESPACE, RIGHT_COLOR
+from slip_msgs_py.topics import JOINT_STATES, MARKERS
 from slip_sim.analysis.empirical import NEIGHBOURHOOD
 from slip_sim.bags.analysis import StrideRecord
 from slip_sim.bags.errors import BagError
 from slip_sim.bags.reader import open_bag, topic_connections
 from slip_sim.bags.series import RunEvents, RunRecord, read_run_record
-from slip_sim.bags.topics import MARKERS_TOPIC, STATES_TOPIC
 from slip_sim.bags.writer import first_marker_stamp
 from slip_sim.progress import CountedProgressSink
 
@@ -193,7 +193,7 @@ def time_series_figure(run: RunRecord, detail: bool = False) -> Figure:
     if detail:
         notes.append(f"the first {t_last - t_first:.3f} s at full resolution")
     elif run.bag_end - t_last > 0.05:
-        notes.append(f"{STATES_TOPIC} ends at {t_last:.3f} s, the bag at {run.bag_end:.3f} s")
+        notes.append(f"{JOINT_STATES.name} ends at {t_last:.3f} s, the bag at {run.bag_end:.3f} s")
     title = f"{Path(run.bag).name}: {s.ticks} ticks, {t_last - t_first:.3f} s, {len(ev.stride)} strides"
     fig.suptitle(title + ("\n" + textwrap.fill("(" + "; ".join(notes) + ")", 110) if notes else ""))
     return fig
@@ -458,7 +458,7 @@ def _marker_messages(reader: Any, connections: list[Any], low: float, high: floa
             msg = reader.deserialize(raw, connection.msgtype)
             checked = wire.stamp_ns(msg.markers[0].header.stamp) == stamp
             if not checked:
-                raise BagError(f"{MARKERS_TOPIC}: unexpected message encoding (first marker stamp mismatch)")
+                raise BagError(f"{MARKERS.name}: unexpected message encoding (first marker stamp mismatch)")
         found.append((timestamp if stamp is None else stamp, raw))
     found.sort(key=lambda item: item[0])
     kept = [(t, raw) for t, raw in found if low * 1e9 <= t <= high * 1e9]
@@ -486,9 +486,9 @@ def animate_bag(bag: str, out: str, fps: float = 25.0, start: float | None = Non
         raise BagError(f"{target}: is a directory; give a GIF file name")
     reader = open_bag(bag)
     try:
-        connections, count = topic_connections(reader, MARKERS_TOPIC)
+        connections, count = topic_connections(reader, MARKERS.name)
         if count == 0:
-            raise BagError(f"{bag}: no {MARKERS_TOPIC} recorded (nothing to animate)")
+            raise BagError(f"{bag}: no {MARKERS.name} recorded (nothing to animate)")
         bag_start = reader.start_time * 1e-9
         low = bag_start if start is None else start - STAMP_SLACK_S
         try:
@@ -496,10 +496,10 @@ def animate_bag(bag: str, out: str, fps: float = 25.0, start: float | None = Non
         except BagError:
             raise
         except Exception as exc:  # a truncated or corrupt file surfaces mid-iteration
-            raise BagError(f"{bag}: {MARKERS_TOPIC} unreadable ({type(exc).__name__}: {str(exc)[:80]})") from None
+            raise BagError(f"{bag}: {MARKERS.name} unreadable ({type(exc).__name__}: {str(exc)[:80]})") from None
         if len(marker_t) == 0:
             where = f"t = {start:.3f} .. {start + seconds:.3f} s" if start is not None else "the bag's start"
-            raise BagError(f"{bag}: no {MARKERS_TOPIC} message near {where} (the bag spans {bag_start:.3f} .. "
+            raise BagError(f"{bag}: no {MARKERS.name} message near {where} (the bag spans {bag_start:.3f} .. "
                            f"{reader.end_time * 1e-9:.3f} s)")
         t0 = float(marker_t[0]) if start is None else start
         times = frame_times(t0, seconds, fps)
@@ -507,13 +507,13 @@ def animate_bag(bag: str, out: str, fps: float = 25.0, start: float | None = Non
         slack = max(period, 0.5 / fps)  # a frame needs a marker message within it
         times = times[(times <= marker_t[-1] + slack) & (times >= marker_t[0] - slack)]
         if len(times) == 0:
-            raise BagError(f"{bag}: no {MARKERS_TOPIC} message near t = {t0:.3f} s (markers near it: "
+            raise BagError(f"{bag}: no {MARKERS.name} message near t = {t0:.3f} s (markers near it: "
                            f"{marker_t[0]:.3f} .. {marker_t[-1]:.3f} s)")
         nearest = np.abs(marker_t[None, :] - times[:, None]).argmin(axis=1)
         decoded = {int(i): _shapes(reader.deserialize(raws[i], connections[0].msgtype)) for i in np.unique(nearest)}
     finally:
         reader.close()
-    drawing = _StickFigure(f"{Path(bag).name}: {MARKERS_TOPIC}")
+    drawing = _StickFigure(f"{Path(bag).name}: {MARKERS.name}")
     frames = []
     hip_x = 0.0
     for t, i in zip(times, nearest, strict=True):
