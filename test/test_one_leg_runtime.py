@@ -33,7 +33,7 @@ from slip_sim.closed_loop import registry  # noqa: E402
 from slip_sim.closed_loop.offline import run_slip  # noqa: E402
 from slip_sim.closed_loop.registry import real_time_law, safe_law  # noqa: E402
 from slip_sim.models import actuated_slip, trunk_slip  # noqa: E402
-from slip_sim.nodes.one_leg_simulator import configured_model  # noqa: E402
+from slip_sim.nodes.node_args import configured_model  # noqa: E402
 from slip_sim.ros import client as ros_client  # noqa: E402
 from slip_sim.ros.launch import ProcessGroup, child_environment, node_command  # noqa: E402
 from slip_sim.runtime.one_leg_plant import OneLegPlant  # noqa: E402
@@ -254,6 +254,12 @@ def test_simulator_main_dispatches_on_the_configured_model(tmp_path: Path) -> No
     assert configured_model(["x", "--ros-args", "--params-file", str(params)]) == "trunk-slip"
     assert configured_model(["x"]) is None
     assert configured_model(["x", "--ros-args", "-p", "config:=/no/such.yaml"]) is None
+    from slip_sim.nodes.one_leg_simulator import OneLegSimulatorNode
+    from slip_sim.nodes.simulator import SimulatorNode, simulator_class
+
+    assert simulator_class(["x", "--ros-args", "-p", f"config:={trunk}"]) is OneLegSimulatorNode
+    assert simulator_class(["x", "--ros-args", "-p", f"config:={CONFIG / 'biped.yaml'}"]) is SimulatorNode
+    assert simulator_class(["x"]) is SimulatorNode  # no configuration: the biped node reports it
 
 
 # ----------------------------------------------------------------------------------- ROS system

@@ -52,12 +52,9 @@ class Composable:
 
 
 def _simulator(cli_args: list[str]) -> Node:
-    from slip_sim.closed_loop import registry
-    from slip_sim.nodes import one_leg_simulator, simulator
+    from slip_sim.nodes.simulator import simulator_class
 
-    if one_leg_simulator.configured_model(cli_args) in registry.ONE_LEG_MODELS:
-        return one_leg_simulator.OneLegSimulatorNode(cli_args)
-    return simulator.SimulatorNode(cli_args)
+    return simulator_class(cli_args)(cli_args)
 
 
 def _layer(module: str, cls: str) -> Callable[[list[str]], Node]:

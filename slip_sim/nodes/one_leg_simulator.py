@@ -1,6 +1,6 @@
 """The simulator node for the one-leg models (Trunk-SLIP, actuated-SLIP): ``slip-sim`` runs it when its
-``config`` is a ``trunk-slip`` or ``actuated-slip`` YAML (:func:`slip_sim.nodes.simulator.main`
-dispatches on the configuration's model; the biped is the default).
+``config`` is a ``trunk-slip`` or ``actuated-slip`` YAML (:func:`slip_sim.nodes.simulator.simulator_class`
+picks the node class by the registry's number of legs of the configuration's model).
 
 Lockstep, as for the biped: every control tick k it publishes ``/slip/joint_states`` (stamp ``k T``)
 and ``/clock``, waits for the active real-time layer's ``/slip/hip_torque_cmd`` stamped for that tick
@@ -29,76 +29,22 @@ the next touchdown).
 
 from __future__ import annotations
 
-import itertools
-from collections.abc import Sequence
-from pathlib import Path
-
-import yaml
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from slip_control.runtime.safety import CAUSE_NO_LAYER, CAUSE_WATCHDOG, SafetyEvent, SafetySupervisor
-from slip_control.runtime.switching import SwitchError
 from slip_msgs_py import one_leg_wire as wire
 from slip_msgs_py import topics
 from slip_msgs_py.markers import one_leg_markers
 from slip_sim.closed_loop import registry
 from slip_sim.closed_loop.registry import MODEL_SPECS, ONE_LEG_MODELS
-from slip_sim.config import ConfigError, load_config
 from slip_sim.models.common import Vector
 from slip_sim.nodes.sim_common import NODE_NAME as NODE_NAME  # the same node name for every model
-from slip_sim.nodes.sim_common import SimulatorBase, destroy_switcher, spin_simulator, stride_extras
+from slip_sim.nodes.sim_common import SimulatorBase, stride_extras
 from slip_sim.runtime.biped_plant import PlantEvent
 from slip_sim.runtime.one_leg_plant import OneLegPlant
-from slip_sim.shared.node_main import run_node
-
-
-def _ros_arguments(argv: Sequence[str]) -> tuple[list[str], list[str]]:
-    """(``-p``/``--param`` assignments, ``--params-file`` paths) of a node's command line."""
-    assignments: list[str] = []
-    files: list[str] = []
-    for flag, value in itertools.pairwise(argv):
-        if flag in ("-p", "--param"):
-            assignments.append(value)
-        elif flag == "--params-file":
-            files.append(value)
-    return assignments, files
-
-
-def configured_path(argv: Sequence[str]) -> str | None:
-    """The simulator's ``config`` parameter as given on its command line (``-p config:=FILE``, the last
-    one wins, or a ``--params-file`` with ``ros__parameters: {config: FILE}``), or None."""
-    assignments, files = _ros_arguments(argv)
-    path: str | None = None
-    for name in files:
-        try:
-            data = yaml.safe_load(Path(name).read_text())
-        except (OSError, yaml.YAMLError):
-            continue
-        for section in (data or {}).values() if isinstance(data, dict) else ():
-            params = section.get("ros__parameters") if isinstance(section, dict) else None
-            if isinstance(params, dict) and isinstance(params.get("config"), str):
-                path = params["config"]
-    for item in assignments:
-        name, sep, value = item.partition(":=")
-        if sep and name.split(":")[-1] == "config":
-            parsed = yaml.safe_load(value) if value else ""
-            path = parsed if isinstance(parsed, str) else value
-    return path
-
-
-def configured_model(argv: Sequence[str]) -> str | None:
-    """The model of the configuration the command line names, or None (no config, unreadable: the
-    biped node reports the problem)."""
-    path = configured_path(argv)
-    if not path:
-        return None
-    try:
-        return load_config(path).model
-    except ConfigError:
-        return None
 
 
 class OneLegSimulatorNode(SimulatorBase):
@@ -200,8 +146,3 @@ class OneLegSimulatorNode(SimulatorBase):
         self.pub_events[event.kind].publish(wire.event_message(base, event.stride_index, extras))
         if event.kind == "fall":
             self._report_fall(event)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    return run_node("slip-sim", OneLegSimulatorNode, spin_simulator, (ConfigError, SwitchError), argv,
-                    destroy_switcher)

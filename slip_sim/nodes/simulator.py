@@ -58,6 +58,8 @@ from slip_msgs_py import topics
 from slip_msgs_py.markers import BipedGeometry, biped_markers
 from slip_sim.closed_loop import registry
 from slip_sim.config import ConfigError
+from slip_sim.nodes.node_args import configured_legs
+from slip_sim.nodes.one_leg_simulator import OneLegSimulatorNode
 from slip_sim.nodes.sim_common import NODE_NAME as NODE_NAME  # the same node name for every model
 from slip_sim.nodes.sim_common import SimulatorBase, destroy_switcher, spin_simulator, stride_extras
 from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
@@ -429,13 +431,17 @@ DRIVES_OFF = (0.0, 0.0)
 SPIN_MARGIN = 2e-4
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    from slip_sim.nodes import one_leg_simulator  # Trunk-SLIP / actuated-SLIP configs: the one-leg simulator node
+def simulator_class(argv: Sequence[str]) -> type[SimulatorBase]:
+    """The simulator node class of the model the command line's configuration names: by the registry's
+    number of legs (:func:`slip_sim.nodes.node_args.configured_legs`), the one-leg node for Trunk-SLIP and
+    actuated-SLIP, this module's for the biped."""
+    nodes: dict[int, type[SimulatorBase]] = {1: OneLegSimulatorNode, 2: SimulatorNode}
+    return nodes[configured_legs(argv)]
 
-    if one_leg_simulator.configured_model(sys.argv if argv is None else argv) in registry.ONE_LEG_MODELS:
-        return one_leg_simulator.main(argv)
-    return run_node("slip-sim", SimulatorNode, spin_simulator, (ConfigError, SwitchError), argv,
-                    destroy_switcher)
+
+def main(argv: Sequence[str] | None = None) -> int:
+    node = simulator_class(sys.argv if argv is None else argv)
+    return run_node("slip-sim", node, spin_simulator, (ConfigError, SwitchError), argv, destroy_switcher)
 
 
 if __name__ == "__main__":
