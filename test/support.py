@@ -6,6 +6,7 @@ import os
 import re
 import subprocess
 import sys
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from functools import cache
@@ -118,3 +119,48 @@ def activated_system(tmp_path_factory: Any, config: Path, simulator_parameters: 
         finally:
             harness.node.destroy_node()  # type: ignore[attr-defined]
             rclpy.try_shutdown()
+
+
+class RosTestClient:
+    """The one test client of a ROS system (:func:`activated_system`'s ``harness_factory``): a node in this
+    test process that records every ``/diagnostics`` status (``statuses``: name, message and its key/value
+    pairs), spins until a condition holds and drains what is queued. A module's harness subclasses it and
+    adds the subscriptions its tests read."""
+
+    def __init__(self, group: Any, node_name: str, timeout: float = 60.0) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from slip_msgs_py import topics
+
+        self.group = group
+        self.timeout = timeout
+        self.node = rclpy.create_node(node_name)
+        self.statuses: list[dict[str, str]] = []
+        self.diagnostics = self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name,
+                                                         self._on_diagnostics, topics.RELIABLE)
+
+    def _on_diagnostics(self, msg: Any) -> None:
+        for status in msg.status:
+            self.statuses.append({"name": status.name, "message": status.message,
+                                  **{kv.key: kv.value for kv in status.values}})
+            self.on_status(status)
+
+    def on_status(self, status: Any) -> None:
+        """A subclass's hook for each /diagnostics status."""
+
+    def spin_until(self, ready: Callable[[], bool], timeout: float | None = None) -> None:
+        import rclpy
+
+        deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        while not ready():
+            assert time.monotonic() < deadline, "timed out waiting for the ROS system"
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def drain(self, quiet: float = 0.5) -> None:
+        """Process every message still queued (the simulator is paused)."""
+        import rclpy
+
+        end = time.monotonic() + quiet
+        while time.monotonic() < end:
+            rclpy.spin_once(self.node, timeout_sec=0.02)

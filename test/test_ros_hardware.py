@@ -14,7 +14,6 @@ import os
 import re
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -23,7 +22,6 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
@@ -41,7 +39,7 @@ from slip_sim.ros.launch import ProcessGroup  # noqa: E402
 from slip_sim.runtime.biped_plant import BipedPlant  # noqa: E402
 from slip_sim.runtime.sensors import BipedSensors, pitch_quaternion  # noqa: E402
 
-from support import CONFIG, ROOT, activated_system, build, domain  # noqa: E402
+from support import CONFIG, ROOT, RosTestClient, activated_system, build, domain  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -51,37 +49,18 @@ STRIDES = 4
 SENSOR_KINDS = ("joints", "imu", "left", "right")
 
 
-class Harness:
-    """A client node that records the estimator's and the truth's events and every /diagnostics status."""
+class Harness(RosTestClient):
+    """The test client: the estimator's and the truth's stride events and the safety events."""
 
     def __init__(self, group: ProcessGroup) -> None:
-        self.group = group
-        self.node = rclpy.create_node("hardware_test_client")
+        super().__init__(group, "hardware_test_client", timeout=90.0)
         self.estimated: list[JointState] = []
         self.truth: list[JointState] = []
         self.safety: list[JointState] = []
-        self.statuses: list[dict[str, str]] = []
         self.node.create_subscription(JointState, topics.STRIDE.name, self.estimated.append, topics.RELIABLE)
         self.node.create_subscription(JointState, topics.TRUTH_EVENT_TOPICS["stride"].name, self.truth.append,
                                       topics.RELIABLE)
         self.node.create_subscription(JointState, topics.SAFETY.name, self.safety.append, topics.RELIABLE)
-        self.diagnostics = self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name,
-                                                         self._on_diagnostics, topics.RELIABLE)
-
-    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        self.statuses += [{"name": s.name, "message": s.message, **{kv.key: kv.value for kv in s.values}}
-                          for s in msg.status]
-
-    def spin_until(self, ready: object, timeout: float = 90.0) -> None:
-        deadline = time.monotonic() + timeout
-        while not ready():  # type: ignore[operator]
-            assert time.monotonic() < deadline, "timed out waiting for the ROS system"
-            rclpy.spin_once(self.node, timeout_sec=0.05)
-
-    def drain(self, quiet: float = 0.5) -> None:
-        end = time.monotonic() + quiet
-        while time.monotonic() < end:
-            rclpy.spin_once(self.node, timeout_sec=0.02)
 
 
 @pytest.mark.parametrize("tick_time", ["clock", "sensor_stamp"])

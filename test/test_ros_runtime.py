@@ -16,7 +16,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +25,6 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -39,7 +38,7 @@ from slip_sim.closed_loop.offline import LawChange, run_layered  # noqa: E402
 from slip_sim.ros import client as ros_client  # noqa: E402
 from slip_sim.ros.launch import NODE_MODULES, ProcessGroup, child_environment, node_command  # noqa: E402
 
-from support import CONFIG, activated_system, build, domain  # noqa: E402
+from support import CONFIG, RosTestClient, activated_system, build, domain  # noqa: E402
 
 pytestmark = pytest.mark.ros
 
@@ -47,31 +46,25 @@ CONFIG_FILE = CONFIG / "biped_speed_regulator.yaml"
 LAYERS = {role: DEFAULT_LAYER_NODES[role] for role in ROLES}  # the truth interface: no estimator
 
 
-class Harness:
-    """A client node that records every event and state message."""
+class Harness(RosTestClient):
+    """The test client: every event and state message, switch reports and late-command reports."""
 
     def __init__(self, group: ProcessGroup) -> None:
-        self.group = group
-        self.node = rclpy.create_node("slip_test_client")
+        super().__init__(group, "slip_test_client")
         self.messages: dict[str, list[JointState]] = {"touchdown": [], "liftoff": [], "stride": [], "fall": []}
         self.states: list[JointState] = []
         self.switches: list[dict[str, str]] = []  # the values of every slip_biped/switch report
         self.late: list[dict[str, str]] = []  # the simulator's late-command reports
-        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, self._on_diagnostics, topics.RELIABLE)
         for kind, topic in topics.EVENT_TOPICS.items():
             self.node.create_subscription(JointState, topic.name, self.messages[kind].append, topics.RELIABLE)
         self.node.create_subscription(JointState, topics.JOINT_STATES.name, self.states.append, topics.RELIABLE)
 
-    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        self.switches += [{kv.key: kv.value for kv in s.values} for s in msg.status if s.name == topics.SWITCH_STATUS]
-        self.late += [{kv.key: kv.value for kv in s.values} for s in msg.status
-                      if s.message.startswith("lockstep: a command came")]
-
-    def spin_until(self, ready: Callable[[], bool], timeout: float = 60.0) -> None:
-        deadline = time.monotonic() + timeout
-        while not ready():
-            assert time.monotonic() < deadline, "timed out waiting for the ROS system"
-            rclpy.spin_once(self.node, timeout_sec=0.05)
+    def on_status(self, status: Any) -> None:
+        values = {kv.key: kv.value for kv in status.values}
+        if status.name == topics.SWITCH_STATUS:
+            self.switches.append(values)
+        if status.message.startswith("lockstep: a command came"):
+            self.late.append(values)
 
     def run_strides(self, n: int) -> None:
         target = len(self.messages["stride"]) + n
@@ -84,12 +77,6 @@ class Harness:
         """Sim time where the paused simulator stands: the last published state started the tick that
         ran before the pause took effect, so its events (stamped later than that state) came before."""
         return wire.stamp_ns(self.states[-1].header.stamp) * 1e-9 + 1e-3
-
-    def drain(self, quiet: float = 0.5) -> None:
-        """Process every message still queued (the simulator is paused)."""
-        end = time.monotonic() + quiet
-        while time.monotonic() < end:
-            rclpy.spin_once(self.node, timeout_sec=0.02)
 
 
 @pytest.fixture(scope="module")
