@@ -26,7 +26,7 @@ from slip_sim.closed_loop import registry  # noqa: E402
 from slip_sim.config import load_config  # noqa: E402
 from slip_sim.fast import fast_engine_for  # noqa: E402
 from slip_sim.fast import kernels as kn  # noqa: E402
-from slip_sim.fast.engines import BipedEngine  # noqa: E402
+from slip_sim.fast.jit_engines import BipedEngine  # noqa: E402
 
 
 def per_stride(engine: object, section: np.ndarray, repeats: int) -> float:

@@ -1,4 +1,4 @@
-"""The estimation error of a hardware-interface bag (``slip_sim.bags.estimation``) on hand-made events."""
+"""The estimation error of a hardware-interface bag (``slip_sim.bags.estimation_error``) on hand-made events."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ def test_estimation_error_pairs_each_estimated_event_with_the_true_one_before_it
     """``slip-bag analyze``'s estimation error: detected 1-2 ticks after the truth, same leg; an event
     with no true one within 0.1 s is unpaired; the section error is estimated minus true."""
     from slip_msgs_py import biped_wire as wire
-    from slip_sim.bags.estimation import estimation_error
+    from slip_sim.bags.estimation_error import estimation_error
     from slip_sim.shared.signals import BipedReferences
 
     refs = BipedReferences(0.0, 2.0, 3.7)

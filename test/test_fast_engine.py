@@ -513,7 +513,7 @@ def test_the_biped_rk8_scheme_finds_the_accurate_fixed_point() -> None:
     """The biped's RK8 scheme (opt-in), at ~12 ms in stance and flight: the fixed point within 1e-8 of the
     accurate engine's (measured 6.2e-9, the accurate engine's own step error), its eigenvalue moduli
     within 1e-5 of them (measured 2.9e-6; 3e-8 from a 1 ms RK8 reference). Its speed: bench/biped_rk8.py."""
-    from slip_sim.fast.engines import BipedEngine
+    from slip_sim.fast.jit_engines import BipedEngine
 
     config, sim = build("biped.yaml")
     guess = registry.to_internal(sim, config.guess)

@@ -28,7 +28,7 @@ from slip_sim.bags.analysis import (
     stability,
     stride_table,
 )
-from slip_sim.bags.estimation import bag_estimation_error
+from slip_sim.bags.estimation_error import bag_estimation_error
 from slip_sim.bags.layouts import RunLayout
 from slip_sim.bags.reader import RunMessages, read_run, stored_config, stored_model
 from slip_sim.closed_loop import registry

@@ -207,7 +207,7 @@ def print_report(rows: list[StrideRecord], report: dict[str, Any], layout: RunLa
 
 def print_estimation(est: dict[str, Any]) -> None:
     """The estimator against the truth (a hardware-interface bag from the simulator)."""
-    from slip_sim.bags.estimation import MAX_DELAY
+    from slip_sim.bags.estimation_error import MAX_DELAY
 
     print(f"estimation error (the estimator's events above against the simulator's truth, {est['strides']} strides; "
           "estimated - true: mean / rms / max|.|):")

@@ -39,7 +39,7 @@ from typing import Protocol
 
 import numpy as np
 
-from slip_sim.fast.engines import IterateResult, make_engine
+from slip_sim.fast.jit_engines import IterateResult, make_engine
 from slip_sim.models.common import StrideResult
 
 __all__ = ["FastEngine", "IterateResult", "fast_engine_for"]

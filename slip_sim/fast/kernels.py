@@ -42,7 +42,7 @@ the model, phase and scheme codes are compile-time constants
 only its own formulas; RK8 takes ~60x fewer stance steps than the accurate RK4.
 
 Model parameters travel in one float64 array (slots ``P_*``, ``A_*``, ``T_*``, ``B_*`` below), so one
-compiled kernel serves every parameter value of a sweep; ``slip_sim.fast.engines`` builds it from a
+compiled kernel serves every parameter value of a sweep; ``slip_sim.fast.jit_engines`` builds it from a
 simulator. The ground profile in the stride's frame follows the model's slots (from ``A_SIZE``,
 ``T_SIZE``, ``B_SIZE``), packed as :mod:`slip_sim.models.terrain` packs it.
 """
