@@ -1,4 +1,7 @@
-"""Test-wide settings: localhost-only ROS 2 discovery, a unique domain per test process, a log dir.
+"""Test-wide settings: localhost-only ROS 2 discovery, a unique domain per test process, a log dir; and the
+test levels, one folder each: ``unit/`` (plain code in this process), ``integration/`` (processes and
+bags), ``system/`` (whole ROS systems). Each test gets its folder's marker (``-m unit`` runs that level),
+and a test in ``unit/`` that starts processes (the ``ros`` marker) is a collection error.
 
 A test process's domains lie in its own band of ``support.DOMAIN_BAND`` ids: pytest-xdist worker ``gwN``
 (``./test.sh`` runs two) in band ``N % 2``, a serial run in band 0. Inside the band the process's own
@@ -59,3 +62,22 @@ def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None) -> 
             fcntl.flock(machine, fcntl.LOCK_UN)
             if alone:
                 fcntl.flock(turnstile, fcntl.LOCK_UN)
+
+
+# ------------------------------------------------------------------ test levels, by folder
+LEVELS = ("unit", "integration", "system")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Each test gets the marker of its level's folder; a unit test must not start processes."""
+    misfiled = []
+    for item in items:
+        level = next((part for part in item.path.relative_to(Path(__file__).parent).parts if part in LEVELS), None)
+        if level is None:
+            misfiled.append(f"{item.nodeid}: not in a level's folder ({', '.join(LEVELS)})")
+            continue
+        item.add_marker(getattr(pytest.mark, level))
+        if level == "unit" and item.get_closest_marker("ros") is not None:
+            misfiled.append(f"{item.nodeid}: starts processes (marked ros) but lives in unit/")
+    if misfiled:
+        raise pytest.UsageError("tests outside their level:\n  " + "\n  ".join(misfiled))

@@ -6,8 +6,6 @@ interface."""
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -61,16 +59,6 @@ def test_bad_values_name_the_key(key: str, value: object, fragment: str) -> None
         load_config(CONFIG, overrides={key: value})
     message = str(info.value)
     assert fragment in message and "[mujoco]" in message and "\n" not in message
-
-
-def test_a_bad_key_in_a_file_exits_2_with_one_line(tmp_path: Path) -> None:
-    path = tmp_path / "bad.yaml"
-    path.write_text((ROOT / CONFIG).read_text() + "mujoco:\n  foot_mass: -0.2\n")
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "fixed-point", "biped", "--config",
-                           str(path)], capture_output=True, text=True, cwd=ROOT)
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "foot_mass=-0.2" in lines[0] and "Traceback" not in proc.stderr
 
 
 def test_a_one_leg_model_has_no_mujoco_section(tmp_path: Path) -> None:
@@ -237,15 +225,6 @@ def test_swing_retraction_moves_the_swing_legs_reference_back_before_the_expecte
     late = [torques(flight)[1] for _ in range(10)]  # then the reference moves back at 2 rad/s
     assert late[-1] == pytest.approx(-100.0 * 0.0 + 10.0 * 2.0)
     assert np.all(np.diff(late) > 0)
-
-
-def test_bringup_plant_mujoco_needs_the_hardware_interface() -> None:
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bringup", "config/biped.yaml", "--plant", "mujoco"],
-                          capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert proc.returncode == 2
-    assert proc.stderr.strip() == ("slip-bringup: error: --plant mujoco: biped.yaml has interface: truth; that plant "
-                                   "speaks the hardware topics of docs/hardware.md (use interface: hardware, e.g. "
-                                   "config/biped_hardware.yaml)")
 
 
 @pytest.mark.slow

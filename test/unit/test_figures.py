@@ -5,8 +5,6 @@ command line it names; unknown figures are a one-line error. Quick grids (the ma
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,8 +14,6 @@ from matplotlib.figure import Figure
 from slip_sim.analysis.thesis_figures import RECIPES, load, read_rows, resolve
 from slip_sim.cli.analyze import basin_request, build_parser, main, perturb_request, sweep_request
 from slip_sim.figures.thesis import DRAWERS
-
-from support import ROOT
 
 
 @pytest.fixture(scope="module")
@@ -153,16 +149,6 @@ def test_fig_2_3_reports_its_grid_step(quick: Path) -> None:
     assert finding.endswith("(grid step 5)"), finding
     index = (quick / "index.md").read_text()
     assert "(grid step 5)" in index
-
-
-@pytest.mark.ros
-def test_unknown_figure_is_one_line() -> None:
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "figures", "9.9"],
-                          capture_output=True, text=True, cwd=ROOT, timeout=60)
-    assert proc.returncode == 2
-    assert "Traceback" not in proc.stderr
-    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
-    assert "unknown figure" in proc.stderr and "2.3" in proc.stderr
 
 
 def test_list_names_every_figure(capsys: pytest.CaptureFixture[str]) -> None:

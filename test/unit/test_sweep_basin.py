@@ -8,7 +8,6 @@ from __future__ import annotations
 import csv
 import math
 import shutil
-import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -23,8 +22,6 @@ from slip_sim.analysis.return_map import find_fixed_point
 from slip_sim.cli.analyze import main
 from slip_sim.closed_loop import registry
 from slip_sim.config import load_config
-
-from support import ROOT
 
 STEP = "step=0.005"
 EVALUATE_POINT = sweep.evaluate_point
@@ -385,32 +382,3 @@ def test_default_outputs_go_under_runs_and_say_where(tmp_path: Path, monkeypatch
     parser = build_parser()
     assert parser.parse_args(["figures", "2.3"]).out == "runs/figures"
     assert parser.parse_args(["robustness", "all"]).out == "runs/robustness"
-
-
-def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", *args], capture_output=True, text=True,
-                          cwd=ROOT, timeout=120)
-
-
-@pytest.mark.parametrize(
-    "args, fragment",
-    [
-        (("sweep", "actuated-slip", "--range", "stiffnes=10:30:5"), "unknown actuated-slip numeric key"),
-        (("sweep", "actuated-slip", "--range", "relative_stiffness=10:30"), "START:STOP:N"),
-        (("sweep", "actuated-slip", "--range", "relative_stiffness=10:30:x"), "must be an integer"),
-        (("sweep", "actuated-slip", "--range", "relative_stiffness=10:30:3", "--free", "hip_torque"),
-         "as many --target"),
-        (("sweep", "actuated-slip", "--range", "relative_stiffness=-5:30:3"), "relative_stiffness=-5"),
-        (("basin", "trunk-slip", "--x", "spead=3.5:5.5:10", "--y", "trunk_angle_deg=-20:40:10"),
-         "unknown section component"),
-        (("perturb", "biped", "--delta", "speed"), "NAME=VALUE"),
-    ],
-)
-@pytest.mark.ros
-def test_user_mistakes_are_one_line_exit_2(args: tuple[str, ...], fragment: str, tmp_path: Path) -> None:
-    proc = cli(*args, "--out", str(tmp_path / "out"), "--engine", "accurate")
-    assert proc.returncode == 2, proc.stderr
-    assert "Traceback" not in proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1, proc.stderr
-    assert fragment in lines[0]

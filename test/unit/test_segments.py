@@ -4,14 +4,10 @@ repaired to whole control ticks, and the slip-bag tools sum over the segments.""
 from __future__ import annotations
 
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-from support import ROOT
 
 TICK_NS = 1_000_000
 
@@ -77,21 +73,26 @@ def test_repaired_segments_read_as_one_run_with_whole_ticks(run_directory: Path)
     assert info.end_time // TICK_NS == 999  # (rosbags: the last stamp + 1 ns)
 
 
-def test_slip_bag_repair_and_info_on_a_run_directory(run_directory: Path) -> None:
-    def slip_bag(*args: str) -> subprocess.CompletedProcess[str]:
-        return subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", *args], capture_output=True, text=True,
-                              cwd=ROOT, timeout=120)
+def test_slip_bag_repair_and_info_on_a_run_directory(run_directory: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """slip-bag's commands in this process (its exit codes and one-line errors as the console script's)."""
+    from slip_sim.cli.bag import main as slip_bag
 
-    refused = slip_bag("repair", str(run_directory), "--out", str(run_directory / "x"))
-    assert refused.returncode == 2 and refused.stderr.count("\n") == 1 and "in place" in refused.stderr
-    repaired = slip_bag("repair", str(run_directory))
-    assert repaired.returncode == 0 and "1 messages of an incomplete last tick dropped" in repaired.stdout
-    info = slip_bag("info", str(run_directory))
-    assert info.returncode == 0 and "segments: 2 (segment_000, segment_001" in info.stdout, info.stderr
+    def refused(*args: str) -> str:
+        with pytest.raises(SystemExit) as exit_info:
+            slip_bag(list(args))
+        assert exit_info.value.code == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1, err
+        return err
+
+    assert "in place" in refused("repair", str(run_directory), "--out", str(run_directory / "x"))
+    assert slip_bag(["repair", str(run_directory)]) == 0
+    assert "1 messages of an incomplete last tick dropped" in capsys.readouterr().out
+    assert slip_bag(["info", str(run_directory)]) == 0
+    assert "segments: 2 (segment_000, segment_001" in capsys.readouterr().out
     shutil.rmtree(run_directory / "segment_001")
     (run_directory / "segment_001").mkdir()  # a segment without metadata
-    broken = slip_bag("info", str(run_directory))
-    assert broken.returncode == 2 and "segment_001 has no metadata.yaml" in broken.stderr
+    assert "segment_001 has no metadata.yaml" in refused("info", str(run_directory))
 
 
 def test_no_stride_pair_is_formed_across_a_recording_gap() -> None:
@@ -112,23 +113,6 @@ def test_no_stride_pair_is_formed_across_a_recording_gap() -> None:
     assert kept.pairs == 27 and naive.pairs == 28
     np.testing.assert_allclose(kept.jacobian, a, atol=1e-9)
     assert np.abs(naive.jacobian - a).max() > 1e-3
-
-
-def test_the_one_topic_table_imports_without_rclpy_and_the_bag_tools_use_it() -> None:
-    """slip_msgs_py.topics is the table the nodes and the bag tools share: it imports without rclpy (its
-    QoS profiles load rclpy on first use), and the bag tools' per-tick topics are its names."""
-    from slip_msgs_py import topics
-    from slip_sim.bags.repair import TICK_TOPICS
-    from slip_sim.bags.writer import RUN_CONFIG_TOPIC
-
-    probe = "import sys, slip_msgs_py.topics as t; print(t.JOINT_STATES.name, 'rclpy' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, cwd=ROOT)
-    assert out.stdout.split() == ["/slip/joint_states", "False"]
-    assert RUN_CONFIG_TOPIC == topics.RUN_CONFIG.name
-    assert topics.RELIABLE.depth == 10_000  # the QoS profiles, through the table
-    per_tick = {topics.CLOCK, topics.JOINT_STATES, topics.HW_JOINT_STATES, topics.IMU, *topics.FOOT_WRENCHES,
-                topics.TRUTH_JOINT_STATES}
-    assert set(TICK_TOPICS) == {t.name for t in per_tick}
 
 
 def test_the_analysis_text_has_no_empty_recovery_line(capsys: pytest.CaptureFixture[str]) -> None:

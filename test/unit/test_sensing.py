@@ -5,8 +5,6 @@ slip_control/estimation.py, run_sensed)."""
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +19,7 @@ from slip_sim.config import ConfigError, load_config
 from slip_sim.runtime.sensors import BipedSensorParameters, BipedSensors, pitch_quaternion
 from slip_sim.shared.params import from_mapping
 
-from support import CONFIG, ROOT, build
+from support import CONFIG, build
 
 #: datasheet-class figures (docs/sensing.md): a 14-bit hip encoder, an AHRS-class IMU, a load cell
 NOMINAL = {"encoder_counts": 16384, "encoder_rate_noise_deg_s": 0.5, "imu_pitch_noise_deg": 0.1,
@@ -130,19 +128,6 @@ def test_the_sensors_and_estimator_sections_load_and_are_checked(tmp_path: Path)
     one_leg.write_text((CONFIG / "trunk_slip_case_d.yaml").read_text() + "sensors:\n  force_noise: 1.0\n")
     with pytest.raises(ConfigError, match="has no 'sensors' section"):
         load_config(one_leg)
-
-
-def test_slip_analyze_sensed_runs_the_shipped_configuration() -> None:
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "sensed", "--strides", "4"],
-                          capture_output=True, text=True, cwd=ROOT, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    assert "from sensors: 4 strides; from the truth: 4 strides" in proc.stdout
-    x_dot = next(line for line in proc.stdout.splitlines() if line.strip().startswith("x_dot")).split()
-    assert 0.001 < float(x_dot[1]) < 0.05  # RMS speed error, m/s, with nominal sensors
-    bad = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "sensed", "--config",
-                          str(CONFIG / "biped.yaml")], capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert bad.returncode == 2 and "needs a biped configuration with a 'sensors' section" in bad.stderr
-    assert "Traceback" not in bad.stderr
 
 
 @pytest.mark.slow

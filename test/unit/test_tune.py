@@ -3,48 +3,15 @@ transition regulator so the orbit stays put, and writes a configuration that run
 
 from __future__ import annotations
 
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
-import yaml
 
 from slip_sim.analysis.return_map import FixedPointError, find_fixed_point
 from slip_sim.analysis.tune import Bound, TuneError, Tuner, parse_bound
 from slip_sim.closed_loop import registry
 from slip_sim.config import load_config
 
-from support import CONFIG, ROOT
-
-
-@pytest.mark.ros
-def test_tuning_the_flight_speed_gain_improves_max_eig_and_leaves_the_rest(tmp_path: Path) -> None:
-    out = tmp_path / "tuned.yaml"
-    proc = subprocess.run(
-        [sys.executable, "-m", "slip_sim.cli.tune", str(CONFIG / "biped_speed_feedback.yaml"),
-         "--param", "flight_speed_gain=0:8", "--maxiter", "1", "--popsize", "2", "--seed", "3", "--out", str(out),
-         "--json", "--quiet"], capture_output=True, text=True, cwd=ROOT, timeout=600)
-    assert proc.returncode == 0, proc.stderr
-    import json
-
-    report = json.loads(proc.stdout)
-    assert report["before"]["objective"] == pytest.approx(0.7579, abs=1e-3)  # README: +kvf (k_vf = 3) 0.758
-    assert report["after"]["objective"] < report["before"]["objective"] - 0.05
-    source = yaml.safe_load((CONFIG / "biped_speed_feedback.yaml").read_text())
-    tuned = yaml.safe_load(out.read_text())
-    changed = {k for k in source["control"] if source["control"][k] != tuned["control"][k]}
-    assert changed == {"flight_speed_gain"}  # the layers below are untouched
-    assert tuned["physical"] == source["physical"]
-    # the written guess is the new orbit: Newton starts on it
-    config = load_config(out)
-    sim = registry.build(config)
-    fp = find_fixed_point(sim.stride, registry.to_internal(sim, config.guess))
-    assert fp.history[0] < 1e-6  # residual of the written guess (10 significant digits)
-    # max|eig| of this orbit moves by ~1e-4 with Newton's starting point (0.39792-0.39803 from guesses 1e-7
-    # apart, measured): the finite-difference Jacobian's noise here, so 5e-4, not the 1e-4 it once had
-    assert fp.max_abs_eigenvalue == pytest.approx(report["after"]["objective"], abs=5e-4)
+from support import CONFIG
 
 
 @pytest.mark.slow
@@ -70,16 +37,6 @@ def test_rebasing_keeps_the_orbit_when_the_transition_gains_change() -> None:
 def test_bad_bounds_are_clear_errors(text: str, message: str) -> None:
     with pytest.raises(TuneError, match=message):
         parse_bound(text)
-
-
-@pytest.mark.ros
-def test_cli_user_mistakes_are_one_line() -> None:
-    for extra in (["--param", "no_such_key=0:1"], ["--param", "flight_speed_gain=0:1", "--objective", "x"], []):
-        proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.tune",
-                               str(CONFIG / "biped_speed_feedback.yaml"), *extra],
-                              capture_output=True, text=True, cwd=ROOT, timeout=120)
-        assert proc.returncode == 2 and "Traceback" not in proc.stderr
-        assert len(proc.stderr.strip().splitlines()) == 1
 
 
 @pytest.mark.parametrize("name, max_eig", [

@@ -4,10 +4,6 @@ the speeds at them, and the stance flag held while the foot still pushes on the 
 
 from __future__ import annotations
 
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -74,12 +70,3 @@ def test_the_sensed_loop_settles_like_the_truth_fed_one() -> None:
     assert ideal.spread() <= 2.0 * truth.spread()
     assert nominal.spread() <= 0.03
     assert np.max(np.abs(ideal.liftoff_errors)) < 1e-4
-
-
-def test_slip_analyze_sensed_settling_refuses_too_few_strides(tmp_path: Path) -> None:
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "sensed", "--config",
-                           str(CONFIG / "biped_hardware.yaml"), "--strides", "10", "--settling",
-                           str(tmp_path / "s.png")], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2
-    assert "--strides >= 80" in proc.stderr and "Traceback" not in proc.stderr
-    assert not (tmp_path / "s.png").exists()

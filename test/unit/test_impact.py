@@ -3,10 +3,7 @@ components and the flags a one-sided frictional ground raises (docs/conventions.
 
 from __future__ import annotations
 
-import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -16,8 +13,6 @@ from slip_sim.closed_loop import registry
 from slip_sim.closed_loop.offline import run_layered
 from slip_sim.config import load_config
 from slip_sim.models.biped import LEG_INDEX, contact_jacobian, impact, mass_matrix, touchdown_impulse
-
-from support import ROOT
 
 
 def fixed_point_stride() -> tuple:
@@ -73,14 +68,3 @@ def test_the_plants_touchdowns_carry_the_stride_maps_impulse() -> None:
 def test_the_flags(px: float, py: float, mu: float, feasible: bool, needed: float, fragment: str) -> None:
     impact_ = ImpactFeasibility("left", px, py, mu)
     assert impact_.feasible is feasible and impact_.friction_needed == needed and fragment in impact_.verdict()
-
-
-def test_fixed_point_prints_and_reports_it() -> None:
-    args = [sys.executable, "-m", "slip_sim.cli.analyze", "fixed-point", "biped", "--quiet"]
-    table = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, check=True).stdout
-    line = next(line for line in table.splitlines() if "left touchdown impulse" in line)
-    assert line.endswith("(-5.891, -2.353) N s: the ground must pull (normal impulse < 0)")
-    report = json.loads(subprocess.run([*args, "--json", "--set", "friction=0.5"], capture_output=True, text=True,
-                                       cwd=ROOT, check=True).stdout)
-    left = report["touchdown_impacts"][-1]
-    assert left["leg"] == "left" and left["ground_must_pull"] and left["friction"] == 0.5

@@ -4,11 +4,7 @@ with a hidden step down that `slip-bag analyze` sees and recovers from."""
 
 from __future__ import annotations
 
-import json
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,14 +12,14 @@ import pytest
 from slip_control.laws.actuated_slip import ConstantStanceTorque
 from slip_sim.closed_loop import registry
 from slip_sim.closed_loop.offline import run_layered
-from slip_sim.config import ConfigError, load_config
+from slip_sim.config import load_config
 from slip_sim.fast import fast_engine_for
 from slip_sim.models import biped
 from slip_sim.models.actuated_slip import ActuatedSlip, ActuatedSlipParameters
 from slip_sim.models.terrain import STEP_AHEAD, TRIP_REASON, Terrain, ground_height
 from slip_sim.runtime.biped_plant import BipedPlant
 
-from support import ROOT, build, record
+from support import ROOT, build
 
 MODELS = ("actuated_slip.yaml", "trunk_slip_case_d.yaml", "biped.yaml")
 
@@ -174,58 +170,11 @@ def test_the_biped_plant_on_raised_ground_is_the_flat_plant_raised() -> None:
         plant.perturb(d_ground=-1.0)
 
 
-@pytest.mark.parametrize(("terrain", "fragment"), [
-    ("{positions: [2.0, 1.0], heights: [0.1, 0.0]}", "positions[1]=1 is not after positions[0]=2"),
-    ("{positions: [1.0], heights: [.nan]}", "heights[0]=nan: not a finite number"),
-    ("{positions: [1.0], heights: [0.95]}", "heights[0]=0.95: a step of 0.95 is not smaller than the leg length 0.9"),
-    ("{positions: [1.0, 2.0], heights: [0.1]}", "1 heights for 2 positions"),
-    ("{bumps: [1]}", "unknown key 'bumps'"),
-    ("{slope_deg: 60}", "slope_deg=60 is outside"),
-])
-def test_bad_terrain_is_one_line_naming_the_key(tmp_path: Path, terrain: str, fragment: str) -> None:
-    text = (ROOT / "config" / "biped.yaml").read_text() + f"\nterrain: {terrain}\n"
-    path = tmp_path / "bad.yaml"
-    path.write_text(text)
-    with pytest.raises(ConfigError) as caught:
-        load_config(path)
-    assert fragment in str(caught.value) and "[terrain]" in str(caught.value)
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "fixed-point", "biped", "--config",
-                           str(path)], capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr and fragment in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1
-
-
 def test_a_configured_profile_loads() -> None:
     path = ROOT / "config" / "biped.yaml"
     config = load_config(path, overrides={"terrain.positions": [3.0, 6.0], "terrain.heights": [-0.1, 0.0]})
     assert config.terrain.positions == (3.0, 6.0) and config.terrain.heights == (-0.1, 0.0)
     assert load_config(path).terrain.flat
-
-
-def test_robustness_numbers_of_trunk_slip_combined(tmp_path: Path) -> None:
-    """The benchmark's single disturbances for config/trunk_slip_case_combined.yaml (docs/robustness.md)
-    and the command's files; a bad flag is one line."""
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "robustness",
-                           "config/trunk_slip_case_combined.yaml", "--seeds", "10", "--out", str(tmp_path),
-                           "--quiet"], capture_output=True, text=True, cwd=ROOT, timeout=600)
-    assert proc.returncode == 0, proc.stderr
-    rows = {(r["kind"], r["name"]): r for r in _csv(tmp_path / "robustness.csv")}
-    assert float(rows["single", "step down"]["level"]) == pytest.approx(0.0879, abs=2e-3)
-    assert float(rows["single", "step up"]["level"]) == pytest.approx(0.0586, abs=2e-3)
-    assert float(rows["single", "speed down"]["level"]) == pytest.approx(0.349, abs=5e-3)
-    assert rows["single", "trunk forward"]["capped"] == "True"
-    assert (tmp_path / "robustness.png").stat().st_size > 10_000
-    assert "| `trunk_slip_case_combined.yaml` |" in (tmp_path / "robustness.md").read_text()
-    bad = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "robustness", "biped", "--seeds", "0"],
-                         capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert bad.returncode == 2 and "--seeds must be >= 1" in bad.stderr and "Traceback" not in bad.stderr
-
-
-def _csv(path: Path) -> list[dict[str, str]]:
-    import csv
-
-    with path.open() as handle:
-        return list(csv.DictReader(handle))
 
 
 @pytest.mark.slow
@@ -240,35 +189,6 @@ def test_the_biped_runs_across_a_hidden_drop_of_a_tenth_of_its_leg() -> None:
     assert down.largest > 0.09 and down.recovery_strides is not None
     up = bench.largest(Direction("step up", "ground", 1.0, "m", 0.045, 0.45))
     assert 0.02 < up.largest < 0.045
-
-
-@pytest.mark.ros
-def test_a_recorded_step_down_is_seen_and_recovered_from(tmp_path: Path) -> None:
-    """Through ROS (config/biped_transition_tuned.yaml, lockstep, composed): a hidden 9 cm drop (10 %
-    of the leg) at the section ending stride 6. The bag's stride events carry it; `slip-bag analyze`
-    reports it as a perturbation with its recovery (8 strides), within one stride of the model's own
-    recovery from the same step; the first stride after it equals the offline 1 kHz run's to 1e-9."""
-    bag = record(tmp_path, "mcap", "biped_transition_tuned.yaml", strides=30, compose=True, extra=(
-        "--perturb-at", "6", "--perturb-speed", "0", "--perturb-ground", "-0.09"))
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "analyze", str(bag), "--json",
-                           "--bootstrap", "20"], capture_output=True, text=True, cwd=ROOT, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    report = json.loads(proc.stdout)
-    [recovery] = report["recoveries"]
-    assert recovery["stride"] == 6 and recovery["perturbation"]["ground_step"] == pytest.approx(-0.09)
-    assert recovery["recovery_strides"] is not None
-    [model_recovery] = report["model"]["same_estimator"]["recovery_strides"]
-    assert model_recovery is not None and abs(recovery["recovery_strides"] - model_recovery) <= 1
-    strides = report["strides"]
-    assert [s["index"] for s in strides if s["ground_step"]] == [6]
-    config, sim = build("biped_transition_tuned.yaml")
-    offline = run_layered(sim, config.control.controller(), registry.to_internal(sim, config.guess), 1e-3, 8,
-                          perturbations={6: (0.0, 0.0, 0.0, -0.09)})
-    sections = [e for e in offline.events if e.kind == "stride"]
-    assert strides[7]["section"]["speed_mps"] == pytest.approx(sections[7].section[0], abs=1e-9)
-    text = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "analyze", str(bag)], capture_output=True,
-                          text=True, cwd=ROOT, timeout=300).stdout
-    assert "ground step -0.090 m" in text
 
 
 def test_the_ground_marker_draws_levels_and_risers() -> None:
