@@ -1,5 +1,5 @@
 """Compile (or load from numba's on-disk cache) the fast engine's kernels for every shipped
-configuration, both schemes, before anything needs them: ``./test.sh`` runs it ahead of the suite, so no
+configuration, every scheme (the biped's opt-in RK8, the basin-volume default, too), before anything needs them: ``./test.sh`` runs it ahead of the suite, so no
 test process, and no stability monitor in the middle of a live run, compiles a kernel on first use
 (about a minute for all of them on 2 cores; a second or two once cached).
 
@@ -23,8 +23,8 @@ def main() -> int:
         config = load_config(path)
         sim = registry.build(config)
         section = registry.to_internal(sim, config.guess)
-        for exact in (False, True):
-            engine = fast_engine_for(sim, exact=exact)
+        for options in ({"exact": False}, {"exact": True}, {"scheme": "rk8"}):  # rk8: the biped's opt-in scheme
+            engine = fast_engine_for(sim, **options)
             if engine is not None:
                 engine.stride(section)
                 engine.iterate(section[None, :], 1)

@@ -41,6 +41,9 @@ from slip_sim.plants.mujoco.params import MujocoParameters
 from slip_sim.runtime.biped_plant import PlantEvent
 from slip_sim.shared.signals import BipedObservation, BipedReadings
 
+#: the ``efc_type`` of an equality constraint's rows (the pins of ``contact: model``)
+EQUALITY = mujoco.mjtConstraint.mjCNSTR_EQUALITY
+
 #: s a stance foot must be out of contact before it counts as lifted off (physical contact)
 LIFTOFF_DEBOUNCE = 2e-3
 #: N: a pin's vertical force must have exceeded this, after the touchdown's transient (this many of the
@@ -246,9 +249,13 @@ class MujocoBipedPlant:
 
     def _pin_force(self, side: str) -> tuple[float, float]:
         """The pin's force on the foot (x, z), N (0, 0 while it is off)."""
-        d = self.data
-        rows = np.nonzero((d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
-                          & (d.efc_id[:d.nefc] == self._pin[side]))[0]
+        d, pin = self.data, self._pin[side]
+        # MuJoCo puts the equality rows first; one pin is active at a time, so its three rows are 0-2 (checked;
+        # otherwise searched: the search over every row cost 20 us of the tick's ~100 us, 2026-12-22)
+        if (d.nefc >= 3 and d.efc_type[0] == EQUALITY and d.efc_type[2] == EQUALITY and d.efc_id[0] == pin
+                and d.efc_id[2] == pin):
+            return float(d.efc_force[0]), float(d.efc_force[2])
+        rows = np.nonzero((d.efc_type[:d.nefc] == EQUALITY) & (d.efc_id[:d.nefc] == pin))[0]
         if len(rows) != 3:
             return 0.0, 0.0
         return float(d.efc_force[rows[0]]), float(d.efc_force[rows[2]])
