@@ -145,7 +145,12 @@ def recovery_strides(config: ModelConfig, d_speed: float, sensed: bool, at: int 
     run = _run(config, at + horizon, {at: (d_speed, 0.0, 0.0)}, sensed, period)
     if run.fallen or center is None:
         return None
-    sections = run.sections[at:]
+    return strides_to_recover(run.sections[at:], center)
+
+
+def strides_to_recover(sections: np.ndarray, center: np.ndarray) -> int | None:
+    """The strides until every later one of ``sections`` (from a perturbed section on) stays within
+    ``BAND`` x the ch. 4 neighbourhood of ``center``; None when the last one is not back yet."""
     inside = [all(abs(s[i] - center[i]) < BAND * w for i, w in NEIGHBOURHOOD_INDEX.items()) for s in sections]
     for k in range(len(inside)):
         if all(inside[k:]):
@@ -211,11 +216,16 @@ def excitation(strides: int, every: int = 5, first: int = 5,
 
 
 @dataclass
-class _RecordingController(LayeredController):
+class RecordingController(LayeredController):
     """The layered controller, noting the references after each stride update: the controller state the
     stride map carries (the landing angle set at the last liftoff, the desired speed of the next stride)."""
 
     after_stride: list[tuple[float, float]] = field(default_factory=list)
+
+    @classmethod
+    def of(cls, base: LayeredController) -> RecordingController:
+        """``base``'s layers, recording."""
+        return cls(base.real_time, base.references, base.transition, base.speed)
 
     def on_stride(self, mean_speed: float) -> None:
         super().on_stride(mean_speed)
@@ -236,13 +246,18 @@ def section_series_of_run(config: ModelConfig, strides: int, perturbations: Mapp
     fall, if it falls) and the fall reason ('' if none)."""
     sim = registry.build(config)
     section = registry.to_internal(sim, config.guess)
-    base = config.control.controller()
-    controller = _RecordingController(base.real_time, base.references, base.transition, base.speed)
+    controller = RecordingController.of(config.control.controller())
     if sensors is None:
         result = run_layered(sim, controller, section, period, strides, perturbations)
     else:
         result = run_sensed(sim, controller, section, period, strides, sensors,
                             estimator if estimator is not None else BipedEstimatorParameters(), perturbations).result
+    return section_series(result, controller), result.fallen
+
+
+def section_series(result: RunResult, controller: RecordingController) -> SectionSeries:
+    """A run's sections in the coordinates of a bag's return map, with the references ``controller``
+    noted after each stride and the perturbations the plant applied (:func:`section_series_of_run`)."""
     events = result.strides[:len(controller.after_stride)]  # from sensors the last section is not yet detected
     rows = np.array([[*e.section[:7], *controller.after_stride[i]] for i, e in enumerate(events)], dtype=float)
     pushed = np.zeros((len(events), len(MAP_NAMES)))
@@ -250,7 +265,7 @@ def section_series_of_run(config: ModelConfig, strides: int, perturbations: Mapp
         for value, index in zip(e.perturbation, PERTURBED.values(), strict=True):
             pushed[i, index] = value
     times = np.array([e.time for e in events])
-    return SectionSeries(times, rows.reshape(len(events), len(MAP_NAMES)), pushed), result.fallen
+    return SectionSeries(times, rows.reshape(len(events), len(MAP_NAMES)), pushed)
 
 
 @dataclass(frozen=True)
@@ -279,7 +294,8 @@ class LoopEigenvalues:
     sensed: tuple[MapFit, ...]  # the same run from each of the sensing levels asked for (run_sensed)
 
 
-def _fit(series: SectionSeries, fallen: str, bootstrap: int) -> MapFit:
+def fit_map(series: SectionSeries, fallen: str, bootstrap: int) -> MapFit:
+    """max |eig| of the empirical return map of ``series`` (the fit of ``slip-bag analyze``)."""
     found = stability(series, bootstrap=bootstrap)
     fit = found.return_map
     if fit is None:
@@ -310,7 +326,7 @@ def loop_eigenvalues(config: ModelConfig,
         raise ConfigError(f"{config.source}: needs a biped configuration")
     pushes = excitation(strides, every, size=size)
     truth_series, truth_fallen = section_series_of_run(config, strides, pushes, None, None, period)
-    sensed = tuple(_fit(*section_series_of_run(config, strides, pushes, sensors, estimator, period), bootstrap)
+    sensed = tuple(fit_map(*section_series_of_run(config, strides, pushes, sensors, estimator, period), bootstrap)
                    for sensors, estimator in sensing)
     linear: float | None = None
     replay: MapFit | None = None
@@ -323,9 +339,9 @@ def loop_eigenvalues(config: ModelConfig,
             fp = None
         if fp is not None:
             linear = fp.max_abs_eigenvalue
-            replay = _fit(*model_series(sim, np.asarray(fp.section, dtype=float), truth_series, engine), bootstrap)
+            replay = fit_map(*model_series(sim, np.asarray(fp.section, dtype=float), truth_series, engine), bootstrap)
     return LoopEigenvalues(config.source, strides, len(pushes), linear, replay,
-                           _fit(truth_series, truth_fallen, bootstrap), sensed)
+                           fit_map(truth_series, truth_fallen, bootstrap), sensed)
 
 
 #: the strides over which :func:`settling` measures the spread of the stride mean speed (1-based, inclusive)

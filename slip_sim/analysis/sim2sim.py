@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -15,11 +15,13 @@ import numpy as np
 
 from slip_control.estimation import BipedEstimatorParameters
 from slip_control.laws.retraction import SwingRetraction
+from slip_sim.analysis.sensing import RecordingController, excitation, fit_map, section_series, strides_to_recover
 from slip_sim.closed_loop import registry
 from slip_sim.closed_loop.mujoco_runs import run_mujoco_sensed
 from slip_sim.closed_loop.offline import SensedRun, run_sensed
-from slip_sim.config import load_config
+from slip_sim.config import ModelConfig, load_config
 from slip_sim.plants.mujoco.params import CONTACT_MODES
+from slip_sim.plants.mujoco.plant import MujocoBipedPlant
 from slip_sim.runtime.sensors import BipedSensorParameters
 
 #: the five layered configurations of the issue: real-time layer only, + speed feedback, + transition
@@ -88,6 +90,50 @@ def _summary(config_name: str, plant: str, target: int, run: SensedRun, weight: 
         tuple(float(e.mean_speed) for e in strides))
 
 
+@dataclass
+class PlantLoop:
+    """One configuration's closed loop through the hardware interface on one of :data:`PLANTS`, from ideal
+    sensors or (``sensors``) the configuration's sensor models: what every sim-to-sim run shares."""
+
+    config: ModelConfig
+    plant: str
+    biped: Any
+    section: np.ndarray
+    estimator: BipedEstimatorParameters
+    sensors: BipedSensorParameters | None
+
+    @classmethod
+    def of(cls, config_name: str, plant: str, overrides: dict[str, object] | None = None,
+           nominal: bool = False) -> PlantLoop:
+        if plant not in PLANTS:
+            raise ValueError(f"plant {plant!r}; allowed: {', '.join(PLANTS)}")
+        config = load_config(config_name, overrides=overrides)
+        if nominal and config.sensors is None:
+            raise ValueError(f"{config_name}: no sensors section for nominal sensors")
+        biped = registry.build(config)
+        return cls(config, plant, biped, registry.to_internal(biped, config.guess), config.estimator or ESTIMATOR,
+                   config.sensors if nominal else None)
+
+    @property
+    def period(self) -> float:
+        return float(self.config.integrator.control_period)
+
+    @property
+    def name(self) -> str:
+        """The plant as the tables name it."""
+        return self.plant + (" (nominal sensors)" if self.sensors is not None else "")
+
+    def run(self, controller: Any, strides: int, perturbations: Mapping[int, tuple[float, float, float]] | None = None
+            ) -> tuple[SensedRun, MujocoBipedPlant | None]:
+        """``strides`` strides with ``perturbations`` (``run_layered``'s); the MuJoCo plant, None on the project's."""
+        if self.plant == PROJECT:
+            return run_sensed(self.biped, controller, self.section, self.period, strides,
+                              self.sensors or BipedSensorParameters(), self.estimator, perturbations), None
+        params = replace(self.config.mujoco, contact=self.plant.split()[1])
+        return run_mujoco_sensed(self.biped, controller, self.section, self.period, strides, params, self.estimator,
+                                 perturbations, sensors=self.sensors)
+
+
 def run_one(config_name: str, plant: str, strides: int, overrides: dict[str, object] | None = None,
             retraction: tuple[float, float] | None = None, nominal: bool = False) -> Sim2SimRow:
     """One configuration (a shipped file name or a path) on one of :data:`PLANTS` for ``strides`` strides,
@@ -95,17 +141,9 @@ def run_one(config_name: str, plant: str, strides: int, overrides: dict[str, obj
     ``retraction``: (rate rad/s, window s) of a swing-leg retraction in flight
     (:class:`slip_control.laws.retraction.SwingRetraction`), none by default. ``nominal``: from the
     configuration's ``sensors`` section instead (the project's sensor models on either plant's state)."""
-    if plant not in PLANTS:
-        raise ValueError(f"plant {plant!r}; allowed: {', '.join(PLANTS)}")
-    config = load_config(config_name, overrides=overrides)
-    if nominal and config.sensors is None:
-        raise ValueError(f"{config_name}: no sensors section for nominal sensors")
-    sensors = config.sensors if nominal else None
-    biped = registry.build(config)
-    section = registry.to_internal(biped, config.guess)
-    controller = config.control.controller()
-    estimator = config.estimator or ESTIMATOR
-    period = config.integrator.control_period
+    loop = PlantLoop.of(config_name, plant, overrides, nominal)
+    controller = loop.config.control.controller()
+    period = loop.period
     peak = [0.0]
     torques = controller.torques
     if retraction is not None:
@@ -119,17 +157,10 @@ def run_one(config_name: str, plant: str, strides: int, overrides: dict[str, obj
 
     controller.torques = recorded
     started = time.perf_counter()
-    if plant == PROJECT:
-        run = run_sensed(biped, controller, section, period, strides, sensors or BipedSensorParameters(), estimator)
-        slips: Sequence[float] = []
-        breaks = 0
-    else:
-        params = replace(config.mujoco, contact=plant.split()[1])
-        run, mujoco_plant = run_mujoco_sensed(biped, controller, section, period, strides, params, estimator,
-                                              sensors=sensors)
-        slips, breaks = mujoco_plant.stats.slips, mujoco_plant.stats.contact_breaks
-    name = plant + (" (nominal sensors)" if nominal else "")
-    return _summary(config_name, name, strides, run, biped.weight, peak[0], slips, breaks,
+    run, mujoco_plant = loop.run(controller, strides)
+    slips: Sequence[float] = [] if mujoco_plant is None else mujoco_plant.stats.slips
+    breaks = 0 if mujoco_plant is None else mujoco_plant.stats.contact_breaks
+    return _summary(config_name, loop.name, strides, run, loop.biped.weight, peak[0], slips, breaks,
                     time.perf_counter() - started)
 
 
@@ -164,4 +195,62 @@ def markdown_rows(table: Sim2SimTable) -> list[str]:
         lines.append("| " + " | ".join([r.config, r.plant, survives, *gait, f"{r.peak_hip_torque:.0f}",
                                         f"{1e3 * r.mean_slip:.2f} ({1e3 * r.max_slip:.2f})",
                                         str(r.contact_breaks)]) + " |")
+    return lines
+
+
+# stability on each plant: max |eig| of the empirical return map, the recovery after a speed drop -------------
+#: the speed drop of the recovery test (m/s) and the section it is applied at (ending this stride)
+RECOVERY_DROP, RECOVERY_AT, RECOVERY_HORIZON = -0.2, 20, 40
+
+
+@dataclass(frozen=True)
+class StabilityRow:
+    """One configuration's stability on one plant: max |eig| (and its bootstrap std) of the empirical return
+    map of a ``strides``-stride run with the perturbation series of ``slip-analyze sensed --eig``
+    (:func:`slip_sim.analysis.sensing.excitation`; the fit of ``slip-bag analyze``), and the strides to
+    recover after :data:`RECOVERY_DROP` at stride :data:`RECOVERY_AT` (None: fell or not back within
+    :data:`RECOVERY_HORIZON`; the rule of ``slip-analyze robustness``)."""
+
+    config: str
+    plant: str
+    strides: int
+    max_abs_eigenvalue: float  # nan when the fit failed or the run fell first
+    eigenvalue_std: float
+    pairs: int
+    excited_fall: str  # '' if the excited run ran every stride
+    recovery: int | None
+    recovery_fall: str  # '' if neither the reference nor the perturbed run fell
+    wall: float = 0.0
+
+
+def stability_one(config_name: str, plant: str, strides: int = 100, overrides: dict[str, object] | None = None,
+                  nominal: bool = False, bootstrap: int = 200) -> StabilityRow:
+    """:class:`StabilityRow` of one configuration on one plant (three runs: excited, reference, perturbed)."""
+    loop = PlantLoop.of(config_name, plant, overrides, nominal)
+    started = time.perf_counter()
+    recorder = RecordingController.of(loop.config.control.controller())
+    excited, _ = loop.run(recorder, strides, excitation(strides))
+    fit = fit_map(section_series(excited.result, recorder), excited.result.fallen, bootstrap)
+    horizon = RECOVERY_AT + RECOVERY_HORIZON
+    reference, _ = loop.run(loop.config.control.controller(), horizon)
+    perturbed, _ = loop.run(loop.config.control.controller(), horizon, {RECOVERY_AT: (RECOVERY_DROP, 0.0, 0.0)})
+    fall = reference.result.fallen or perturbed.result.fallen
+    recovery = None if fall else strides_to_recover(perturbed.result.sections[RECOVERY_AT:],
+                                                    reference.result.sections[-1])
+    return StabilityRow(config_name, loop.name, strides, fit.max_abs_eigenvalue, fit.std, fit.pairs,
+                        excited.result.fallen, recovery, fall, time.perf_counter() - started)
+
+
+STABILITY_COLUMNS = ("config", "plant", "max abs eig (std, pairs)", f"strides to recover from {RECOVERY_DROP:g} m/s")
+
+
+def stability_markdown(rows: Sequence[StabilityRow]) -> list[str]:
+    """The stability table in Markdown."""
+    lines = ["| " + " | ".join(STABILITY_COLUMNS) + " |", "|" + " --- |" * len(STABILITY_COLUMNS)]
+    for r in rows:
+        eig = (f"{r.max_abs_eigenvalue:.3f} ({r.eigenvalue_std:.3f}, {r.pairs})" if math.isfinite(r.max_abs_eigenvalue)
+               else f"- (falls: {r.excited_fall})" if r.excited_fall else "- (no fit)")
+        recovery = (str(r.recovery) if r.recovery is not None
+                    else f"- (falls: {r.recovery_fall})" if r.recovery_fall else f"- (not back in {RECOVERY_HORIZON})")
+        lines.append(f"| {r.config} | {r.plant} | {eig} | {recovery} |")
     return lines

@@ -8,7 +8,15 @@ import math
 import sys
 from pathlib import Path
 
-from slip_sim.analysis.sim2sim import CONFIGS, PLANTS, Sim2SimRow, markdown_rows, sim2sim_table
+from slip_sim.analysis.sim2sim import (
+    CONFIGS,
+    PLANTS,
+    Sim2SimRow,
+    markdown_rows,
+    sim2sim_table,
+    stability_markdown,
+    stability_one,
+)
 from slip_sim.cli.common import fail
 from slip_sim.config import default_output, parse_assignments
 
@@ -35,6 +43,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--nominal", action="store_true",
                    help="from each configuration's sensors section (the project's sensor models on either plant's "
                    "state; config/biped_hardware.yaml has one) instead of ideal sensors")
+    p.add_argument("--stability", action="store_true",
+                   help="also, per configuration and plant, max |eig| of the empirical return map of a --strides run "
+                   "with the perturbation series of 'sensed --eig' and the strides to recover from -0.2 m/s at "
+                   "stride 20 (three more runs each: about 3x the time); a second table")
     p.add_argument("--out", default=None, metavar="FILE",
                    help=f"also write the table here (e.g. {default_output('sim2sim.md')})")
     p.add_argument("--figure", default=None, metavar="PNG",
@@ -62,6 +74,15 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:  # --nominal: a configuration without sensors
         fail(PROG, str(exc))
     text = "\n".join(markdown_rows(table)) + "\n"
+    if args.stability:
+        rows = []
+        for row in table.rows:
+            rows.append(stability_one(row.config, row.plant.removesuffix(" (nominal sensors)"), args.strides,
+                                      parse_assignments(args.set, "--set"), nominal=args.nominal))
+            if not args.quiet:
+                print(f"{PROG}: {row.config} on {row.plant}: stability in {rows[-1].wall:.1f} s", file=sys.stderr,
+                      flush=True)
+        text += "\n" + "\n".join(stability_markdown(rows)) + "\n"
     print(text, end="")
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -211,6 +211,22 @@ def test_sim2sim_rows_and_the_physical_contacts_finding() -> None:
     assert len(lines) == 5 and f"falls in stride {physical.strides}" in lines[-1]
 
 
+@pytest.mark.slow
+def test_stability_columns_on_the_projects_plant_and_a_fall_in_one_sided_contact() -> None:
+    """From ideal sensors on the project's plant the empirical max |eig| of config/biped_speed_feedback.yaml
+    is the model's 0.758 to within the fit's spread, and a -0.2 m/s drop is recovered from; in one-sided
+    contact the runs fall and the row says so instead of a number."""
+    from slip_sim.analysis.sim2sim import stability_markdown, stability_one
+
+    project = stability_one("biped_speed_feedback.yaml", "project", 60)
+    assert project.pairs >= 50 and abs(project.max_abs_eigenvalue - 0.758) < 0.05 + 2 * project.eigenvalue_std
+    assert project.recovery is not None and 1 <= project.recovery <= 15 and not project.recovery_fall
+    physical = stability_one("biped_speed_feedback.yaml", "mujoco physical", 60)
+    assert physical.excited_fall and physical.recovery is None and physical.recovery_fall.endswith("hip too low")
+    lines = stability_markdown([project, physical])
+    assert len(lines) == 4 and "- (falls: " in lines[-1] and f"| {project.recovery} |" in lines[2]
+
+
 def test_swing_retraction_moves_the_swing_legs_reference_back_before_the_expected_touchdown() -> None:
     from slip_control.laws.retraction import SwingRetraction
     from slip_sim.shared.signals import BipedObservation
