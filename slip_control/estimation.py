@@ -80,6 +80,10 @@ class BipedEstimatorParameters(Validated):
                               doc="a foot is on the ground above this force")
     contact_off: float = param("contact_off", 0.0, unit="N", low=0.0, high=1e5, low_inclusive=True,
                                doc="and off it below this one (<= contact_on)")
+    touchdown_slip_window: float = param(
+        "touchdown_slip_window", 0.0, unit="s", low=0.0, high=0.2, low_inclusive=True,
+        doc="after a touchdown, the forward speed from the momentum and the leg's force instead of the stance "
+        "leg's odometry, which assumes a still foot (0: odometry from the touchdown on; a foot that skids: ~0.02)")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -140,6 +144,7 @@ class BipedEstimator:
     #: per leg, the ticks it has been kept in stance below ``contact_off`` because still loaded
     kept: list[int] = field(init=False)
     stride_start: float = field(init=False, default=0.0)  # s, the estimated instant the stride began
+    touchdown_time: float = field(init=False, default=-math.inf)  # s, the last touchdown's detection
     previous_x_dot: float = field(init=False, default=0.0)  # m/s, the last tick's
     total_mass: float = field(init=False, default=0.0)  # kg
 
@@ -279,14 +284,20 @@ class BipedEstimator:
         elif self.stance_leg is not None and not contacts[LEGS.index(self.stance_leg)]:
             self.stance_leg = next((leg for i, leg in enumerate(LEGS) if contacts[i]), None)
         relative = body_horizontal_momentum(alpha, alpha_dot, phi[0], phi_dot[0], phi[1], phi_dot[1], self.constants)
+        if landed:
+            self.touchdown_time = now
         if self.stance_leg is not None:
             i = LEGS.index(self.stance_leg)
             length, rate = r.leg_lengths[i], r.leg_rates[i]
-            self.x_dot = rate * math.cos(phi[i]) - length * phi_dot[i] * math.sin(phi[i])
             self.z = length * math.sin(phi[i])
             self.z_dot = rate * math.sin(phi[i]) + length * phi_dot[i] * math.cos(phi[i])
-            self.momentum = self.total_mass * self.x_dot + relative
             self.stance_forces = (self.stance_forces[1], r.foot_forces[i] * math.cos(phi[i]))
+            if now - self.touchdown_time < p.touchdown_slip_window:  # the foot may still skid: the leg's push
+                self.momentum += self.stance_forces[1] * self.period
+                self.x_dot = (self.momentum - relative) / self.total_mass
+            else:
+                self.x_dot = rate * math.cos(phi[i]) - length * phi_dot[i] * math.sin(phi[i])
+                self.momentum = self.total_mass * self.x_dot + relative
         else:
             if lifted:  # the impulse between the last stance tick and liftoff
                 before, last = self.stance_forces
@@ -298,6 +309,10 @@ class BipedEstimator:
             self.z += self.z_dot * self.period
         if not first:
             self.x += self.x_dot * self.period
+        if p.touchdown_slip_window > 0:  # a touchdown's speed from the momentum too, not the skidding foot's odometry
+            for leg in landed:
+                at, _ = instants.get(("touchdown", leg), (now, self.x_dot))
+                instants["touchdown", leg] = (at, self.x_dot)
         self.angles = angles
         if first:
             self.stride_start, self.previous_x_dot = now, self.x_dot

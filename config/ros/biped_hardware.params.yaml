@@ -52,6 +52,7 @@ slip_estimator:
     pitch_filter_tau: 0.05
     contact_on: 50.0
     contact_off: 20.0
+    touchdown_slip_window: 0.0
     control_period: 0.001
     mode: "lockstep"
     reference_timeout: 10.0

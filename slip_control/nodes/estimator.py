@@ -71,7 +71,7 @@ DIAGNOSTIC_NAME = "slip_biped/estimator"
 
 class EstimatorNode(LayerNode):
     ROLE = "estimator"
-    KEYS = ("pitch_filter_tau", "contact_on", "contact_off")
+    KEYS = ("pitch_filter_tau", "contact_on", "contact_off", "touchdown_slip_window")
     gains_class = BipedEstimatorParameters
     CONFIG_DESCRIPTION = "biped model YAML (required): the model, the estimator's defaults, the initial references"
 

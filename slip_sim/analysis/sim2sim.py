@@ -24,10 +24,10 @@ from slip_sim.plants.mujoco.params import CONTACT_MODES
 from slip_sim.plants.mujoco.plant import MujocoBipedPlant
 from slip_sim.runtime.sensors import BipedSensorParameters
 
-#: the five layered configurations of the issue: real-time layer only, + speed feedback, + transition
-#: regulator, + speed regulator, and the hardware configuration
+#: the layered configurations: real-time layer only, + speed feedback, + transition regulator, + speed
+#: regulator, the hardware configuration, and it with the smallest change that runs one-sided contact
 CONFIGS = ("biped.yaml", "biped_speed_feedback.yaml", "biped_transition.yaml", "biped_speed_regulator.yaml",
-           "biped_hardware.yaml")
+           "biped_hardware.yaml", "biped_mujoco.yaml")
 PROJECT = "project"
 #: the plants compared: the project's tick plant, then MuJoCo in each contact mode
 PLANTS = (PROJECT, *(f"mujoco {mode}" for mode in CONTACT_MODES[::-1]))

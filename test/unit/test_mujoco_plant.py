@@ -253,3 +253,17 @@ def test_a_light_foot_runs_the_speed_regulator_100_strides_in_one_sided_contact(
     speeds = [e.mean_speed for e in result.strides[-20:]]
     assert abs(float(np.mean(speeds)) - config.control.commanded_speed) < 0.02
     assert 0.02 < float(np.mean(np.abs(plant.stats.slips))) < 0.05 and plant.stats.contact_breaks > 100
+
+
+@pytest.mark.slow
+def test_the_shipped_mujoco_configuration_runs_one_sided_contact_through_the_estimator() -> None:
+    """config/biped_mujoco.yaml (a 0.02 kg foot and the estimator's touchdown slip window): the unchanged
+    layers, fed by the estimator from MuJoCo's sensors, run physical contact at the commanded speed; without
+    the window the touchdown's speed comes from the skidding foot's odometry (about 3 m/s low) and the
+    transition and speed regulators answer it: the run falls within a few strides (docs/sim2sim.md)."""
+    from slip_sim.analysis.sim2sim import run_one
+
+    shipped = run_one("config/biped_mujoco.yaml", "mujoco physical", 25)
+    assert shipped.survived and abs(np.mean(shipped.speeds[-10:]) - 3.70) < 0.1 and shipped.max_slip > 0.01  # (3.70 by 100)
+    without = run_one("config/biped_mujoco.yaml", "mujoco physical", 25, {"touchdown_slip_window": 0.0})
+    assert not without.survived and without.strides <= 5 and without.fall.endswith("hip too low")
