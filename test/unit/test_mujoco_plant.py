@@ -264,6 +264,7 @@ def test_the_shipped_mujoco_configuration_runs_one_sided_contact_through_the_est
     from slip_sim.analysis.sim2sim import run_one
 
     shipped = run_one("config/biped_mujoco.yaml", "mujoco physical", 25)
-    assert shipped.survived and abs(np.mean(shipped.speeds[-10:]) - 3.70) < 0.1 and shipped.max_slip > 0.01  # (3.70 by 100)
+    # (3.70 by stride 100)
+    assert shipped.survived and abs(np.mean(shipped.speeds[-10:]) - 3.70) < 0.1 and shipped.max_slip > 0.01
     without = run_one("config/biped_mujoco.yaml", "mujoco physical", 25, {"touchdown_slip_window": 0.0})
     assert not without.survived and without.strides <= 5 and without.fall.endswith("hip too low")
