@@ -1,8 +1,8 @@
 """Compile (or load from numba's on-disk cache) the fast engine's kernels for every shipped
 configuration and every scheme (the biped's opt-in RK8, basin-volume's default, too) before anything needs
-them: ``./test.sh`` runs it ahead of the suite, so no
-test process, and no stability monitor in the middle of a live run, compiles a kernel on first use
-(about a minute for all of them on 2 cores; a second or two once cached).
+them: ``./test.sh`` runs it ahead of the suite, so no test process, and no stability monitor in the middle
+of a live run, compiles a kernel on first use (about two minutes for all of them on 2 cores; seconds once
+cached).
 
     .venv/bin/python tools/compile_kernels.py
 """
