@@ -15,7 +15,14 @@ import numpy as np
 
 from slip_control.estimation import BipedEstimatorParameters
 from slip_control.laws.retraction import SwingRetraction
-from slip_sim.analysis.sensing import RecordingController, excitation, fit_map, section_series, strides_to_recover
+from slip_sim.analysis.sensing import (
+    MapFit,
+    RecordingController,
+    excitation,
+    fit_map,
+    section_series,
+    strides_to_recover,
+)
 from slip_sim.closed_loop import registry
 from slip_sim.closed_loop.mujoco_runs import run_mujoco_sensed
 from slip_sim.closed_loop.offline import SensedRun, run_sensed
@@ -228,17 +235,29 @@ def stability_one(config_name: str, plant: str, strides: int = 100, overrides: d
     """:class:`StabilityRow` of one configuration on one plant (three runs: excited, reference, perturbed)."""
     loop = PlantLoop.of(config_name, plant, overrides, nominal)
     started = time.perf_counter()
+    fit = loop_fit(loop, strides, bootstrap)
+    recovery, fall = loop_recovery(loop)
+    return StabilityRow(config_name, loop.name, strides, fit.max_abs_eigenvalue, fit.std, fit.pairs,
+                        fit.fallen, recovery, fall, time.perf_counter() - started)
+
+
+def loop_fit(loop: PlantLoop, strides: int, bootstrap: int = 200) -> MapFit:
+    """The empirical return map's fit of a ``strides``-stride run on ``loop`` under the excitation series."""
     recorder = RecordingController.of(loop.config.control.controller())
     excited, _ = loop.run(recorder, strides, excitation(strides))
-    fit = fit_map(section_series(excited.result, recorder), excited.result.fallen, bootstrap)
-    horizon = RECOVERY_AT + RECOVERY_HORIZON
-    reference, _ = loop.run(loop.config.control.controller(), horizon)
-    perturbed, _ = loop.run(loop.config.control.controller(), horizon, {RECOVERY_AT: (RECOVERY_DROP, 0.0, 0.0)})
+    return fit_map(section_series(excited.result, recorder), excited.result.fallen, bootstrap)
+
+
+def loop_recovery(loop: PlantLoop, d_speed: float = RECOVERY_DROP, at: int = RECOVERY_AT,
+                  horizon: int = RECOVERY_HORIZON) -> tuple[int | None, str]:
+    """(strides to recover from ``d_speed`` at the section ending stride ``at``, or None; the fall of the
+    reference or the perturbed run, '' if neither fell)."""
+    reference, _ = loop.run(loop.config.control.controller(), at + horizon)
+    perturbed, _ = loop.run(loop.config.control.controller(), at + horizon, {at: (d_speed, 0.0, 0.0)})
     fall = reference.result.fallen or perturbed.result.fallen
-    recovery = None if fall else strides_to_recover(perturbed.result.sections[RECOVERY_AT:],
-                                                    reference.result.sections[-1])
-    return StabilityRow(config_name, loop.name, strides, fit.max_abs_eigenvalue, fit.std, fit.pairs,
-                        excited.result.fallen, recovery, fall, time.perf_counter() - started)
+    if fall:
+        return None, fall
+    return strides_to_recover(perturbed.result.sections[at:], reference.result.sections[-1]), ""
 
 
 STABILITY_COLUMNS = ("config", "plant", "max abs eig (std, pairs)", f"strides to recover from {RECOVERY_DROP:g} m/s")

@@ -47,14 +47,19 @@ import numpy as np
 
 from slip_sim.analysis.engines import Engine, make_engine, resolve_engine
 from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
+from slip_sim.analysis.sim2sim import PLANTS, PlantLoop, loop_fit, loop_recovery
 from slip_sim.analysis.survival import STEP_DOWN, PerturbationError, largest, perturbed_section, respond
 from slip_sim.closed_loop import registry
 from slip_sim.config import ConfigError, load_config
 
 OBJECTIVES = ("max-eig", "recovery", "speed-drop", "step-down", "basin-volume", "basin-volume+max-eig")
+#: ``plant``: the model's stride map (the default), or a plant of :data:`slip_sim.analysis.sim2sim.PLANTS`
+#: (the tick plant or MuJoCo through the estimator), where these objectives are measured from runs
+MODEL_PLANT = "model"
+PLANT_OBJECTIVES = ("max-eig", "recovery")
 VOLUME_OBJECTIVES = ("basin-volume", "basin-volume+max-eig")
 REBASED = {"trunk_regulator_gain_deg": "trunk_base_deg", "leg_regulator_gain_deg": "leg_base_deg"}
-PENALTY = 10.0
+PENALTY = 10.0  # above any max |eig| or basin objective; recovery's is its own (Tuner.penalty)
 
 
 def _engine(sim: Any) -> Engine:
@@ -110,9 +115,18 @@ class Tuner:
     def __init__(self, path: str | Path, bounds: Sequence[Bound], objective: str,
                  perturbation: Mapping[str, float] | None = None, horizon: int = 40, max_drop: float = 2.0,
                  progress: Callable[[str], None] | None = None, max_step: float = 0.45,
-                 volume_samples: int = 1024, volume_strides: int = 300, weight: float = 0.5) -> None:
+                 volume_samples: int = 1024, volume_strides: int = 300, weight: float = 0.5,
+                 plant: str = MODEL_PLANT, plant_strides: int = 60) -> None:
         if objective not in OBJECTIVES:
             raise TuneError(f"objective {objective!r}: choose one of {', '.join(OBJECTIVES)}")
+        if plant != MODEL_PLANT and plant not in PLANTS:
+            raise TuneError(f"--plant {plant}: choose one of {MODEL_PLANT}, {', '.join(PLANTS)}")
+        if plant != MODEL_PLANT and objective not in PLANT_OBJECTIVES:
+            raise TuneError(f"--objective {objective} is the model's; on --plant {plant}: "
+                            f"{', '.join(PLANT_OBJECTIVES)}")
+        if plant_strides < 10:
+            raise TuneError(f"--plant-strides {plant_strides}: must be >= 10")
+        self.plant, self.plant_strides = plant, plant_strides
         self.path = Path(path)
         self.base = load_config(self.path)
         if registry.MODEL_SPECS[self.base.model].legs != 2:
@@ -130,7 +144,12 @@ class Tuner:
         self.bounds = list(bounds)
         self.objective = objective
         self.perturbation = dict(perturbation or {"speed_mps": -0.2})
+        if plant != MODEL_PLANT and objective == "recovery" and set(self.perturbation) != {"speed_mps"}:
+            raise TuneError(f"--perturb on --plant {plant}: a speed drop only (speed_mps=DELTA)")
         self.horizon = horizon
+        #: the objective of a point without a gait (invalid, no fixed point, a run that falls): :data:`PENALTY`,
+        #: for ``recovery`` worse than the slowest recovery (``horizon + 10`` strides: not back)
+        self.penalty = PENALTY if objective != "recovery" else max(PENALTY, horizon + 20.0)
         self.max_drop = max_drop
         leg = registry.spec_of(self.base.model).leg_length(self.base.physical)
         if not 0.0 < max_step < leg:
@@ -195,13 +214,15 @@ class Tuner:
         try:
             config = load_config(self.path, overrides=keys)
         except ConfigError as exc:
-            return self._record(Evaluation(keys, PENALTY, None, f"invalid: {exc}"))
+            return self._record(Evaluation(keys, self.penalty, None, f"invalid: {exc}"))
         sim = registry.build(config)
         guess = self._guess if self._guess is not None else self.base_fp.section
         fp = self._fixed_point(sim, guess)
         if fp is None:
-            return self._record(Evaluation(keys, PENALTY, None, "no fixed point"))
-        if self.objective == "max-eig":
+            return self._record(Evaluation(keys, self.penalty, None, "no fixed point"))
+        if self.plant != MODEL_PLANT:
+            value = self._on_plant(keys)
+        elif self.objective == "max-eig":
             value = fp.max_abs_eigenvalue
         elif self.objective == "recovery":
             value = float(self._recovery(sim, fp, self.perturbation))
@@ -213,9 +234,21 @@ class Tuner:
             share = self.basin_share(keys, fp)
             value = -share if self.objective == "basin-volume" else (
                 self.weight * fp.max_abs_eigenvalue - (1.0 - self.weight) * share)
-        if value < PENALTY:
+        if value < self.penalty:
             self._guess = fp.section
         return self._record(Evaluation(keys, value, fp))
+
+    def _on_plant(self, keys: Mapping[str, float]) -> float:
+        """The objective on ``self.plant`` through the estimator and the hardware interface (sim-to-sim):
+        max |eig| of the excited run's fitted return map, or the strides to recover from the speed drop;
+        :attr:`penalty` for a run that falls or a fit that fails."""
+        loop = PlantLoop.of(str(self.path), self.plant, dict(keys))
+        if self.objective == "max-eig":
+            fit = loop_fit(loop, self.plant_strides)
+            ok = math.isfinite(fit.max_abs_eigenvalue) and not fit.fallen
+            return fit.max_abs_eigenvalue if ok else self.penalty
+        recovered, fall = loop_recovery(loop, self.perturbation["speed_mps"], horizon=self.horizon)
+        return self.penalty if fall else float(self.horizon + 10 if recovered is None else recovered)
 
     def basin_share(self, keys: Mapping[str, float], fp: FixedPoint) -> float:
         """The share of the basin-volume box around ``fp`` that returns (the configuration with ``keys``)."""

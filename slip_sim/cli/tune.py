@@ -15,7 +15,8 @@ import json
 import sys
 from collections.abc import Sequence
 
-from slip_sim.analysis.tune import OBJECTIVES, TuneError, Tuner, parse_bound, write_config
+from slip_sim.analysis.sim2sim import PLANTS
+from slip_sim.analysis.tune import MODEL_PLANT, OBJECTIVES, TuneError, Tuner, parse_bound, write_config
 from slip_sim.cli.common import OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.closed_loop import registry
 from slip_sim.config import ConfigError, parse_assignments
@@ -26,6 +27,10 @@ PROG = "slip-tune"
 def stderr_progress(line: str) -> None:
     """One tuning evaluation's line on stderr."""
     print(line, file=sys.stderr, flush=True)
+
+
+#: ``--plant``'s values: the model, or a sim-to-sim plant with its space as a hyphen
+PLANT_CHOICES = (MODEL_PLANT, *(p.replace(" ", "-") for p in PLANTS))
 
 
 def build_parser() -> OneLineParser:
@@ -47,6 +52,14 @@ def build_parser() -> OneLineParser:
                         "basin-volume: the share of the basin-volume box that returns (maximised, "
                         "--volume-samples seeded Sobol samples, RK8); basin-volume+max-eig: "
                         "--weight * max|eig| - (1 - --weight) * that share")
+    parser.add_argument("--plant", choices=PLANT_CHOICES, default=MODEL_PLANT,
+                        help="where the objective is measured: model (default: the stride map's fixed point and "
+                        "linearisation), or from runs through the estimator and the hardware interface on the "
+                        "project's tick plant (project) or the biped in MuJoCo (mujoco-model, mujoco-physical; "
+                        "docs/sim2sim.md): max-eig of the empirical return map of an excited --plant-strides run, "
+                        "recovery from a --perturb speed_mps drop at stride 20; 10-60 s an evaluation")
+    parser.add_argument("--plant-strides", type=int, default=60, metavar="N",
+                        help="with --plant other than model: strides of the excited run (default 60)")
     parser.add_argument("--volume-samples", type=int, default=1024, metavar="N",
                         help="for the basin-volume objectives: samples per trial (default 1024)")
     parser.add_argument("--volume-strides", type=int, default=300, metavar="N",
@@ -79,7 +92,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         perturbation = {k: float(v) for k, v in parse_assignments(args.perturb, "--perturb").items()}  # type: ignore[arg-type]
         tuner = Tuner(args.config, bounds, args.objective, perturbation or None, args.horizon,
                       progress=None if args.quiet else stderr_progress, max_step=args.max_step,
-                      volume_samples=args.volume_samples, volume_strides=args.volume_strides, weight=args.weight)
+                      volume_samples=args.volume_samples, volume_strides=args.volume_strides, weight=args.weight,
+                      plant=args.plant.replace("-", " "), plant_strides=args.plant_strides)
         result = tuner.run(seed=args.seed, maxiter=args.maxiter, popsize=args.popsize)
     except (TuneError, ConfigError, ValueError) as exc:
         fail(PROG, str(exc))

@@ -76,3 +76,32 @@ def test_the_search_evaluates_each_point_once(monkeypatch: pytest.MonkeyPatch) -
     points = [tuple(sorted(values.items())) for values, _ in result.history]
     assert len(points) == len(set(points)) == result.evaluations
     assert result.after.values in [values for values, _ in result.history]
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"objective": "speed-drop", "plant": "mujoco physical"}, "is the model's"),
+    ({"objective": "recovery", "plant": "mujoco physical", "perturbation": {"trunk_angle_deg": -5.0}},
+     "a speed drop only"),
+    ({"objective": "max-eig", "plant": "mujoco"}, "choose one of model"),
+    ({"objective": "max-eig", "plant": "project", "plant_strides": 5}, "must be >= 10"),
+])
+def test_plant_objectives_refuse_what_they_cannot_measure(kwargs: dict[str, object], message: str) -> None:
+    objective = str(kwargs.pop("objective"))
+    with pytest.raises(TuneError, match=message):
+        Tuner(CONFIG / "biped_mujoco.yaml", [Bound("speed_integral_gain", 0.0, 0.5)], objective,
+              **kwargs)  # type: ignore[arg-type]
+
+
+@pytest.mark.slow
+def test_an_objective_measured_in_mujoco_physical_contact() -> None:
+    """slip-tune --plant mujoco-physical: the objective from runs through the estimator on MuJoCo's one-sided
+    contact; config/biped_mujoco.yaml's gain gives a finite max |eig| below 1, a gain that cannot hold the gait
+    the penalty."""
+    tuner = Tuner(CONFIG / "biped_mujoco.yaml", [Bound("speed_integral_gain", 0.0, 0.5)], "max-eig",
+                  plant="mujoco physical", plant_strides=40)
+    shipped = tuner.evaluate({"speed_integral_gain": 0.15})
+    assert 0.5 < shipped.objective < 1.0
+    assert tuner.evaluate({"speed_integral_gain": 0.45}).objective == tuner.penalty  # falls in MuJoCo
+    recovery = Tuner(CONFIG / "biped_mujoco.yaml", [Bound("speed_integral_gain", 0.0, 0.5)], "recovery",
+                     plant="mujoco physical").evaluate({"speed_integral_gain": 0.15})
+    assert 1 <= recovery.objective <= 40  # strides: back (not back: 50, a fall: 60)
