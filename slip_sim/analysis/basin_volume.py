@@ -469,7 +469,8 @@ def build_spec(request: VolumeRequest, prep: Any, center: Sequence[float] | NDAr
         section_in_degrees=tuple(prep.degrees), center=tuple(float(v) for v in center),
         half_widths=tuple(widths.get(n) for n in names), radius=radius, max_strides=request.max_strides,
         sampler=request.sampler, seed=request.seed, engine=prep.engine,
-        engine_label=prep.engine_label if request.loop == "model" else loop_label(request.loop, 1e-3, sensors_name),
+        engine_label=prep.engine_label if request.loop == "model" else loop_label(
+            request.loop, float(prep.config.integrator.control_period), sensors_name),
         outside=request.outside, samples=request.samples, chunk=request.chunk,
         config_name=str(prep.config.source), loop=request.loop, sensors_text=sensors_text, sensors_name=sensors_name)
     if request.loop != "sensed":

@@ -66,7 +66,7 @@ class TickLoopEngine:
     compiles_first_stride = False
 
     def __init__(self, config: Any, loop: str, *, sensors: Any = None, estimator: Any = None,
-                 first_index: int = 0, period: float = 1e-3, sensors_source: str = "") -> None:
+                 first_index: int = 0, period: float | None = None, sensors_source: str = "") -> None:
         from slip_sim.closed_loop import registry
 
         if loop not in ("ticks", "sensed"):
@@ -77,8 +77,8 @@ class TickLoopEngine:
         self.sensors = sensors
         self.estimator = estimator
         self.first_index = first_index
-        self.period = period
-        self.label = loop_label(loop, period, sensors_source)
+        self.period = float(config.integrator.control_period) if period is None else period  # the config's tick
+        self.label = loop_label(loop, self.period, sensors_source)
 
     def _run(self, k: int, section: Vector, max_strides: int, center: Vector | None,
              radius: Vector | None) -> tuple[int, int, Vector]:
