@@ -155,9 +155,9 @@ class VolumeSpec:
         """What iterates samples from ``first_index`` on: the stride engine (``loop == "model"``) or the
         tick loop (:class:`~slip_sim.analysis.tick_loops.TickLoopEngine`)."""
         factory = self.factory()
-        config, _, engine = factory.build({})
         if self.loop == "model":
-            return engine
+            return factory.build({})[2]
+        config = factory.config({})  # (no stride engine: the tick loop builds its plant)
         source = load_config(config_file(self.sensors_text)) if self.sensors_text else config
         return TickLoopEngine(config, self.loop, sensors=source.sensors, estimator=source.estimator,
                               first_index=first_index, sensors_source=self.sensors_name)

@@ -23,15 +23,18 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from slip_sim.analysis.engines import IterateResult
+from slip_sim.closed_loop.offline import run_layered, run_sensed
 from slip_sim.config import ConfigError
 from slip_sim.models.common import Vector
 from slip_sim.runtime.biped_plant import PlantEvent
+from slip_sim.runtime.ticks import RunResult
 
 LOOPS = ("model", "ticks", "sensed")
 
@@ -83,8 +86,6 @@ class TickLoopEngine:
     def _run(self, k: int, section: Vector, max_strides: int, center: Vector | None,
              radius: Vector | None) -> tuple[int, int, Vector]:
         """(returned_at, fell_at, final) of one sample (the ``iterate`` conventions)."""
-        from slip_sim.closed_loop.offline import run_layered, run_sensed
-
         controller = self.config.control.controller()
         physical = len(self.sim.section_names) - len(controller.memory_names())
         reached: list[int] = []
@@ -98,12 +99,7 @@ class TickLoopEngine:
                 return True
             return False
 
-        if self.loop == "ticks":
-            result = run_layered(self.sim, controller, section, self.period, max_strides, until=until)
-        else:
-            sensors = dataclasses.replace(self.sensors, seed=float(int(self.sensors.seed) + 1 + self.first_index + k))
-            result = run_sensed(self.sim, controller, section, self.period, max_strides, sensors, self.estimator,
-                                until=until).result
+        result = self._loop_run(controller, section, max_strides, 1 + self.first_index + k, until)
         strides = result.strides
         if result.fallen:
             return -1, len(strides) + 1, np.full(len(section), math.nan)
@@ -115,18 +111,21 @@ class TickLoopEngine:
         """The mean section over ``strides`` (1-based, inclusive) of the unperturbed run from ``section``,
         the layers' memory as at ``section`` (None if it falls first): where this loop settles, which from
         biased sensors is not the model's fixed point."""
-        from slip_sim.closed_loop.offline import run_layered, run_sensed
-
-        controller = self.config.control.controller()
-        if self.loop == "ticks":
-            result = run_layered(self.sim, controller, section, self.period, strides[1])
-        else:
-            result = run_sensed(self.sim, controller, section, self.period, strides[1], self.sensors,
-                                self.estimator).result
+        result = self._loop_run(self.config.control.controller(), section, strides[1], 0)
         if result.fallen:
             return None
         physical = result.sections[strides[0] - 1:strides[1]].mean(axis=0)
         return np.concatenate([physical, np.asarray(section, dtype=float)[len(physical):]])
+
+    def _loop_run(self, controller: Any, section: Vector, strides: int, seed_offset: int,
+                  until: Callable[[PlantEvent], bool] | None = None) -> RunResult:
+        """``strides`` strides of this loop from ``section``: from the truth, or from the sensors with their
+        ``seed`` + ``seed_offset``."""
+        if self.loop == "ticks":
+            return run_layered(self.sim, controller, section, self.period, strides, until=until)
+        sensors = dataclasses.replace(self.sensors, seed=float(int(self.sensors.seed) + seed_offset))
+        return run_sensed(self.sim, controller, section, self.period, strides, sensors, self.estimator,
+                          until=until).result
 
     def iterate(self, sections: NDArray[np.float64], max_strides: int, center: Vector | None = None,
                 radius: Vector | None = None) -> IterateResult:
