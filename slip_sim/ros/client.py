@@ -44,6 +44,7 @@ def call(node: Node, srv_type: type, name: str, request: object, timeout: float 
             rclpy.spin_until_future_complete(node, future, executor=_executor(node), timeout_sec=wait)
             if future.done() and future.result() is not None:
                 return future.result()
+            client.remove_pending_request(future)  # a late answer to it is not waited for
             if resend_every is None:
                 break
         raise ServiceError(f"service {name} did not answer within {timeout} s")

@@ -90,21 +90,12 @@ class Client:
         self.context.try_shutdown()
 
     def call(self, srv_type: type, name: str, request: Any, timeout: float = 30.0, attempts: int = 1) -> Any:
-        """Call ``name``; an idempotent request may be sent up to ``attempts`` times, each given
-        ``timeout / attempts``: a response sent before the server has matched a new client's reply
-        reader is lost (DDS discovery), and only a new request gets another one."""
-        client = self.node.create_client(srv_type, name)
-        try:
-            assert client.wait_for_service(timeout_sec=timeout), f"no service {name}"
-            for _ in range(attempts):
-                future = client.call_async(request)
-                self.executor.spin_until_future_complete(future, timeout_sec=timeout / attempts)
-                if future.done() and future.result() is not None:
-                    return future.result()
-                client.remove_pending_request(future)
-            raise AssertionError(f"{name} did not answer ({attempts} request(s) in {timeout:g} s)")
-        finally:
-            self.node.destroy_client(client)
+        """Call ``name`` (:func:`slip_sim.ros.client.call` on this client's executor); an idempotent request
+        may be sent up to ``attempts`` times, each given ``timeout / attempts``: a response sent before the
+        server has matched a new client's reply reader is lost (DDS discovery), and only a new request gets
+        another one."""
+        return ros_client.call(self.node, srv_type, name, request, timeout,
+                               resend_every=timeout / attempts if attempts > 1 else None)
 
     def switch(self, activate: list[str]) -> Any:
         request = SetParameters.Request()
