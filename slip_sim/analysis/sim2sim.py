@@ -15,6 +15,7 @@ import numpy as np
 
 from slip_control.estimation import BipedEstimatorParameters
 from slip_control.laws.retraction import SwingRetraction
+from slip_sim.analysis.plant_names import PLANTS, PROJECT
 from slip_sim.analysis.sensing import (
     MapFit,
     RecordingController,
@@ -27,7 +28,6 @@ from slip_sim.closed_loop import registry
 from slip_sim.closed_loop.mujoco_runs import run_mujoco_sensed
 from slip_sim.closed_loop.offline import SensedRun, run_sensed
 from slip_sim.config import ModelConfig, load_config
-from slip_sim.plants.mujoco.params import CONTACT_MODES
 from slip_sim.plants.mujoco.plant import MujocoBipedPlant
 from slip_sim.runtime.sensors import BipedSensorParameters
 
@@ -35,9 +35,6 @@ from slip_sim.runtime.sensors import BipedSensorParameters
 #: regulator, the hardware configuration, and it with the smallest change that runs one-sided contact
 CONFIGS = ("biped.yaml", "biped_speed_feedback.yaml", "biped_transition.yaml", "biped_speed_regulator.yaml",
            "biped_hardware.yaml", "biped_mujoco.yaml")
-PROJECT = "project"
-#: the plants compared: the project's tick plant, then MuJoCo in each contact mode
-PLANTS = (PROJECT, *(f"mujoco {mode}" for mode in CONTACT_MODES[::-1]))
 #: the strides the gait statistics are taken over (the last of a run)
 LAST = 20
 #: the estimator of a configuration without an ``estimator`` section: a real force sensor needs contact

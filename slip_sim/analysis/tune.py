@@ -46,8 +46,8 @@ from typing import Any
 import numpy as np
 
 from slip_sim.analysis.engines import Engine, make_engine, resolve_engine
+from slip_sim.analysis.plant_names import PLANTS
 from slip_sim.analysis.return_map import FixedPoint, FixedPointError, find_fixed_point
-from slip_sim.analysis.sim2sim import PLANTS, PlantLoop, loop_fit, loop_recovery
 from slip_sim.analysis.survival import STEP_DOWN, PerturbationError, largest, perturbed_section, respond
 from slip_sim.closed_loop import registry
 from slip_sim.config import ConfigError, load_config
@@ -242,6 +242,8 @@ class Tuner:
         """The objective on ``self.plant`` through the estimator and the hardware interface (sim-to-sim):
         max |eig| of the excited run's fitted return map, or the strides to recover from the speed drop;
         :attr:`penalty` for a run that falls or a fit that fails."""
+        from slip_sim.analysis.sim2sim import PlantLoop, loop_fit, loop_recovery  # (MuJoCo: only for a plant)
+
         loop = PlantLoop.of(str(self.path), self.plant, dict(keys))
         if self.objective == "max-eig":
             fit = loop_fit(loop, self.plant_strides)

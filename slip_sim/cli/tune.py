@@ -15,7 +15,7 @@ import json
 import sys
 from collections.abc import Sequence
 
-from slip_sim.analysis.sim2sim import PLANTS
+from slip_sim.analysis.plant_names import PLANTS
 from slip_sim.analysis.tune import MODEL_PLANT, OBJECTIVES, TuneError, Tuner, parse_bound, write_config
 from slip_sim.cli.common import OneLineParser, exit_quietly_on_closed_pipe, fail
 from slip_sim.closed_loop import registry
