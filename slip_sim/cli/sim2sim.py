@@ -76,12 +76,13 @@ def run(args: argparse.Namespace) -> int:
     text = "\n".join(markdown_rows(table)) + "\n"
     if args.stability:
         rows = []
-        for row in table.rows:
-            rows.append(stability_one(row.config, row.plant.removesuffix(" (nominal sensors)"), args.strides,
-                                      parse_assignments(args.set, "--set"), nominal=args.nominal))
-            if not args.quiet:
-                print(f"{PROG}: {row.config} on {row.plant}: stability in {rows[-1].wall:.1f} s", file=sys.stderr,
-                      flush=True)
+        for config_name in configs:  # the table's runs, in its order
+            for plant in plants:
+                rows.append(stability_one(config_name, plant, args.strides, parse_assignments(args.set, "--set"),
+                                          nominal=args.nominal))
+                if not args.quiet:
+                    print(f"{PROG}: {config_name} on {rows[-1].plant}: stability in {rows[-1].wall:.1f} s",
+                          file=sys.stderr, flush=True)
         text += "\n" + "\n".join(stability_markdown(rows)) + "\n"
     print(text, end="")
     if args.out:
