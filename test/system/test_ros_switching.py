@@ -112,8 +112,10 @@ def test_the_readme_swap_recipe_works_as_written(tmp_path: Path) -> None:
                 continue
             if words[-1] == "&":
                 log = (tmp_path / f"bg{len(background)}.log").open("wb")
+                # as from a shell: SIGINT (Ctrl-C) at its default, whatever the test worker set (as test_bag_play)
                 background.append(subprocess.Popen(words[:-1], cwd=tmp_path, env=env, stdout=log,
-                                                   stderr=subprocess.STDOUT, start_new_session=True))
+                                                   stderr=subprocess.STDOUT, start_new_session=True,
+                                                   preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)))
                 continue
             if words[1:3] == ["info", "runs/swap_demo"]:  # "after the run": end it as Ctrl-C would
                 os.killpg(background[0].pid, signal.SIGINT)
