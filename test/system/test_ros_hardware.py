@@ -182,8 +182,8 @@ def system(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Harness]:
 def test_hardware_lockstep_run_equals_the_offline_run_from_sensors(system: Harness) -> None:
     """The truth's sections and the estimator's stride events (stamp, mean speed) are the offline
     ``run_sensed`` ones with the same seeded sensors: bit for bit but for the ns stamps."""
-    # /diagnostics is volatile: the estimator's reports of the first ticks (the stale readings of the latency
-    # fill, checked later) reach this client only once its writer matched it
+    # /diagnostics is volatile: the estimator's reports of the first ticks (the stale reading of the latency
+    # fill, checked below) reach this client only once its writer matched it
     system.spin_until(lambda: system.diagnostics.get_publisher_count() >= 3)  # + the controller manager's
     ros_client.pause(system.node, False)
     system.spin_until(lambda: len(system.truth) >= STRIDES and len(system.estimated) >= STRIDES)
@@ -205,6 +205,9 @@ def test_hardware_lockstep_run_equals_the_offline_run_from_sensors(system: Harne
         assert fields["event_time"] == detected.time  # the estimated instant inside the tick (sub-tick timing)
         assert wire.state_from(message)[5] == detected.x_dot  # the speed at it, which the upper layers answer
     assert len(system.estimated) >= STRIDES - 1
+    # the first reading repeats while the one-tick latency fills the pipeline: stale once, as offline
+    stale = [s for s in system.statuses if s["name"] == "slip_biped/estimator" and s["reason"].startswith("stale")]
+    assert stale and stale[-1]["count"] == "1", stale
 
 
 def test_no_control_node_reads_a_truth_topic(system: Harness) -> None:
@@ -258,9 +261,7 @@ def test_malformed_sensor_messages_are_rejected_and_reported(system: Harness) ->
         return {s["reason"].split(":")[0]: s for s in system.statuses if s["name"] == "slip_biped/estimator"}
 
     system.spin_until(lambda: {"imu", "joints"} <= set(reported()), 30)
-    # the first reading repeats while the one-tick latency fills the pipeline: stale, as offline
     statuses = reported()
-    assert statuses["stale"]["count"] == "1"
     assert statuses["imu"]["reason"] == "imu: imu: frame 'base_link', expected 'imu_link'"
     assert statuses["imu"]["count"] == "1" and "rejected sensor message" in statuses["imu"]["message"]
     assert statuses["joints"]["reason"].startswith("joints: joint_states: expected joints"), statuses
