@@ -17,7 +17,7 @@ from slip_sim.analysis.return_map import FixedPoint, find_fixed_point
 from slip_sim.closed_loop import registry
 from slip_sim.config import ModelConfig, config_dir, load_config
 
-H = TypeVar("H")
+H = TypeVar("H", bound="RosTestClient")
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config"
@@ -107,35 +107,46 @@ def activated_system(tmp_path_factory: Any, config: Path, simulator_parameters: 
         rclpy.init()
         harness = harness_factory(group)
         try:
-            client = harness.node.create_client(SetParameters, topics.SWITCH_CONTROLLER)  # type: ignore[attr-defined]
+            client = harness.node.create_client(SetParameters, topics.SWITCH_CONTROLLER)
             assert client.wait_for_service(timeout_sec=30), group.tail("simulator")
-            listing = ros_client.ControllerList(harness.node)  # type: ignore[attr-defined]
+            listing = ros_client.ControllerList(harness.node)
             missing = listing.wait_listed(layers, timeout)
             assert not missing, (missing, [(x.name, x.message) for x in listing.latest or ()])
             listing.close()
-            result = ros_client.switch(harness.node, layers)  # type: ignore[attr-defined]
+            result = ros_client.switch(harness.node, layers)
             assert result.successful, result.reason
             yield harness
         finally:
-            harness.node.destroy_node()  # type: ignore[attr-defined]
+            harness.close()
             rclpy.try_shutdown()
 
 
 class RosTestClient:
     """The one test client of a ROS system (:func:`activated_system`'s ``harness_factory``): a node in this
-    test process that records every ``/diagnostics`` status (``statuses``: name, message and its key/value
-    pairs), spins until a condition holds and drains what is queued. A module's harness subclasses it and
-    adds the subscriptions its tests read."""
+    test process, on an executor of its own, that records every ``/diagnostics`` status (``statuses``: name,
+    message and its key/value pairs), spins until a condition holds and drains what is queued. A module's
+    harness subclasses it and adds the subscriptions its tests read.
 
-    def __init__(self, group: Any, node_name: str, timeout: float = 60.0) -> None:
+    ``domain``: a ROS domain of the client's own (its own context, for a test that starts a system of its
+    own beside the module's); default: this test process's domain (rclpy's default context, initialised by
+    the caller)."""
+
+    def __init__(self, group: Any, node_name: str, timeout: float = 60.0, domain: int | None = None) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
 
         from slip_msgs_py import topics
 
         self.group = group
         self.timeout = timeout
-        self.node = rclpy.create_node(node_name)
+        self.context = None
+        if domain is not None:
+            self.context = rclpy.Context()
+            rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node(node_name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
         self.statuses: list[dict[str, str]] = []
         self.diagnostics = self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name,
                                                          self._on_diagnostics, topics.RELIABLE)
@@ -149,18 +160,23 @@ class RosTestClient:
     def on_status(self, status: Any) -> None:
         """A subclass's hook for each /diagnostics status."""
 
-    def spin_until(self, ready: Callable[[], bool], timeout: float | None = None) -> None:
-        import rclpy
+    def spin_once(self, timeout: float = 0.05) -> None:
+        self.executor.spin_once(timeout_sec=timeout)
 
+    def spin_until(self, ready: Callable[[], bool], timeout: float | None = None) -> None:
         deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
         while not ready():
             assert time.monotonic() < deadline, "timed out waiting for the ROS system"
-            rclpy.spin_once(self.node, timeout_sec=0.05)
+            self.spin_once()
 
     def drain(self, quiet: float = 0.5) -> None:
         """Process every message still queued (the simulator is paused)."""
-        import rclpy
-
         end = time.monotonic() + quiet
         while time.monotonic() < end:
-            rclpy.spin_once(self.node, timeout_sec=0.02)
+            self.spin_once(0.02)
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        if self.context is not None:
+            self.context.try_shutdown()

@@ -31,7 +31,7 @@ from rosbags.highlevel import AnyReader
 from slip_sim.bags.writer import STAMPED_TYPES, BagRecorder
 from slip_sim.ros.launch import ProcessGroup, child_environment, node_command
 
-from support import ROOT, domain, record
+from support import ROOT, RosTestClient, domain, record
 
 pytestmark = pytest.mark.ros
 
@@ -156,25 +156,21 @@ def test_play_with_clock_replays_the_recorded_clock(original: Path, tmp_path: Pa
     assert f"published {total} of {total} messages" in player.stdout
 
 
-class ClockListener:
-    """A subscriber on its own context and thread: every /clock and every JointState on one topic."""
+class ClockListener(RosTestClient):
+    """The test client in a domain of its own, spun on a thread of its own while a player runs: every
+    /clock and every JointState on one topic (raw)."""
 
     def __init__(self, domain_id: int, topic: str) -> None:
-        from rclpy.executors import SingleThreadedExecutor
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
 
         from slip_msgs_py import topics
 
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("slip_test_listener", context=self.context)
+        super().__init__(None, "slip_test_listener", domain=domain_id)
         self.clocks: list[int] = []
         self.raw: list[bytes] = []
         self.node.create_subscription(Clock, "/clock", self._on_clock, topics.RELIABLE)
         self.node.create_subscription(JointState, topic, self.raw.append, topics.RELIABLE, raw=True)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
@@ -184,7 +180,7 @@ class ClockListener:
 
     def _spin(self) -> None:
         while not self.stop.is_set():
-            self.executor.spin_once(timeout_sec=0.05)
+            self.spin_once()
 
     def wait_for(self, count: int, timeout: float = 30.0) -> None:
         deadline = time.monotonic() + timeout
@@ -194,9 +190,7 @@ class ClockListener:
     def close(self) -> None:
         self.stop.set()
         self.thread.join(timeout=5)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        super().close()
 
 
 @pytest.fixture

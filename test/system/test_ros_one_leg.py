@@ -7,7 +7,6 @@ import itertools
 import math
 import os
 import signal
-import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -17,10 +16,8 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
@@ -34,7 +31,7 @@ from slip_sim.ros.launch import ProcessGroup, child_environment, node_command  #
 from slip_sim.runtime.one_leg_plant import OneLegPlant  # noqa: E402
 from slip_sim.shared.node_main import drain  # noqa: E402
 
-from support import CONFIG, build, domain  # noqa: E402
+from support import CONFIG, RosTestClient, build, domain  # noqa: E402
 
 D = math.radians
 
@@ -63,31 +60,20 @@ def _domain(k: int) -> int:
     return domain(106 + k)
 
 
-class Client:
-    """A test client node in its own context (its own domain), recording states, events, diagnostics."""
+class Client(RosTestClient):
+    """The test client in a domain of its own (each test here starts its own system), recording states,
+    events and safety events besides the /diagnostics statuses."""
 
-    def __init__(self, domain: int) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node("slip_test_client", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+    def __init__(self, group: ProcessGroup, domain: int) -> None:
+        super().__init__(group, "slip_test_client", timeout=120.0, domain=domain)
         self.events: dict[str, list[JointState]] = {kind: [] for kind in topics.EVENT_TOPICS}
         self.states: list[JointState] = []
         self.safety: list[JointState] = []
-        self.diagnostics: list[DiagnosticArray] = []
         self.node.create_subscription(JointState, topics.SAFETY.name, self.safety.append, topics.RELIABLE)
         for kind, topic in topics.EVENT_TOPICS.items():
             self.node.create_subscription(JointState, topic.name, self.events[kind].append, topics.RELIABLE)
         self.node.create_subscription(JointState, topics.JOINT_STATES.name, self.states.append, topics.RELIABLE)
-        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, self.diagnostics.append,
-                                      topics.RELIABLE)
         self.command_pub = self.node.create_publisher(JointState, topics.HIP_TORQUE_CMD.name, topics.RELIABLE)
-
-    def close(self) -> None:
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        self.context.try_shutdown()
 
     def call(self, srv_type: type, name: str, request: Any, timeout: float = 30.0, attempts: int = 1) -> Any:
         """Call ``name`` (:func:`slip_sim.ros.client.call` on this client's executor); an idempotent request
@@ -118,16 +104,10 @@ class Client:
     def pause(self, paused: bool) -> None:
         assert self.call(SetBool, topics.PAUSE, SetBool.Request(data=paused), attempts=3).success
 
-    def spin_until(self, ready: Callable[[], bool], timeout: float = 120.0) -> None:
-        deadline = time.monotonic() + timeout
-        while not ready():
-            assert time.monotonic() < deadline, "timed out waiting for the ROS system"
-            self.executor.spin_once(timeout_sec=0.05)
-
     def drain(self, quiet: float = 0.5, limit: float = 20.0) -> None:
         """Take messages until none has come for ``quiet`` s (a loaded machine delivers late), at most ``limit``."""
-        drain(lambda: self.executor.spin_once(timeout_sec=0.02),
-              lambda: len(self.states) + sum(len(v) for v in self.events.values()), quiet, limit, self.context.ok)
+        drain(lambda: self.spin_once(0.02), lambda: len(self.states) + sum(len(v) for v in self.events.values()),
+              quiet, limit, self.context.ok)
 
     def run(self, ready: Callable[[], bool]) -> None:
         self.pause(False)
@@ -153,7 +133,7 @@ def slip_system(name: str, tmp_path: Path, domain: int, real_time: bool = True,
         if real_time:
             group.start("real_time", node_command("slip_control.nodes.one_leg_real_time", name="slip_real_time",
                                                   parameters={"config": config}))
-        client = Client(domain)
+        client = Client(group, domain)
         try:
             client.call(SetBool, topics.PAUSE, SetBool.Request(data=True), timeout=60.0, attempts=6)
             if real_time:
@@ -204,14 +184,14 @@ def test_ros_trunk_slip_lockstep_equals_offline_then_watchdog(tmp_path: Path) ->
         offline = run_slip(sim, law, section, 1e-3, 3, {2: (-0.1, D(1.0), D(5.0))})
         _assert_same_events(client, offline, sim)
         assert client.events["touchdown"][0].header.stamp.sec == 0 and _t(client.events["touchdown"][0]) == 0.0
-        assert not [d for d in client.diagnostics if "watchdog" in d.status[0].message]
+        assert not [s for s in client.statuses if "watchdog" in s["message"]]
 
         real_time = next(p for p in group.processes if p.name == "real_time")
         os.kill(real_time.process.pid, signal.SIGKILL)
         real_time.process.wait(timeout=10)
         start = len(client.states)
         client.run(lambda: len(client.states) >= start + 5)
-        trips = [d for d in client.diagnostics if "watchdog" in d.status[0].message]
+        trips = [s for s in client.statuses if "watchdog" in s["message"]]
         assert len(trips) >= 4
         hip = wire.TRUNK_STATE_NAMES.index("hip")
         for msg in client.states[start + 1:]:
@@ -259,7 +239,7 @@ def test_ros_without_real_time_layer_safe_policy_equals_offline_and_reset(tmp_pa
         _assert_same_events(client, offline, sim)
         hip = wire.TRUNK_STATE_NAMES.index("hip")
         assert all(msg.effort[hip] == 0.0 for msg in client.states)
-        messages = [d.status[0].message for d in client.diagnostics]
+        messages = [s["message"] for s in client.statuses]
         assert any("rejected command" in m for m in messages), messages
         assert any("fall" in m for m in messages), messages
         assert not any("watchdog" in m for m in messages), messages
