@@ -6,6 +6,7 @@ import json
 import re
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -19,9 +20,23 @@ from support import ROOT, domain, record
 pytestmark = pytest.mark.ros
 
 
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Path]:
+    """``recorded(storage)``: a real bring-up run (five processes, 2 strides) recorded to a bag of that
+    storage, once per module: the lossless test and the independent reader's read the same mcap bag."""
+    made: dict[str, Path] = {}
+
+    def bag(storage: str) -> Path:
+        if storage not in made:
+            made[storage] = record(tmp_path_factory.mktemp(f"recorded_{storage}"), storage)
+        return made[storage]
+
+    return bag
+
+
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
-def test_recorded_run_is_lossless_and_decodes(tmp_path: Path, storage: str) -> None:
-    bag = record(tmp_path, storage)
+def test_recorded_run_is_lossless_and_decodes(recorded: Callable[[str], Path], storage: str) -> None:
+    bag = recorded(storage)
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
         stamps: dict[str, list[int]] = {"/slip/joint_states": [], "/clock": [], "/slip/hip_torque_cmd": []}
@@ -61,10 +76,10 @@ def test_recorded_run_is_lossless_and_decodes(tmp_path: Path, storage: str) -> N
         assert r["cost_of_transport"] == pytest.approx(r["hip_work"] / (75 * 9.81 * r["stride_length"]), rel=1e-9)
 
 
-def test_bag_opens_in_the_independent_mcap_reader(tmp_path: Path) -> None:
+def test_bag_opens_in_the_independent_mcap_reader(recorded: Callable[[str], Path]) -> None:
     from mcap_ros2.reader import read_ros2_messages
 
-    bag = record(tmp_path, "mcap")
+    bag = recorded("mcap")
     (mcap_file,) = bag.glob("*.mcap")
     topics: dict[str, int] = {}
     for message in read_ros2_messages(str(mcap_file)):
@@ -91,10 +106,11 @@ def test_bad_bags_give_one_line(tmp_path: Path, content: str) -> None:
 def test_analyze_recovers_the_model_eigenvalue_from_a_perturbation_series(tmp_path: Path) -> None:
     """A ROS run with a series of small perturbations: the empirical return map's max |eig| is the
     model's (config/biped.yaml: 0.915) within 0.02, and the report has the steady state and recoveries.
-    The suite's longest recorded run (70 strides), so composed (`--compose`: the same nodes, topics and
-    bag in one process, twice as fast); the five-process bring-up records the test below."""
-    bag = record(tmp_path, "mcap", "biped.yaml", strides=70, compose=True, extra=(
-        "--perturb-at", "4", "--perturb-every", "8", "--perturb-count", "8", "--perturb-speed",
+    The suite's longest recorded run (46 strides: eight perturbations 5 strides apart; 4 apart the fit's
+    spread is 0.036), so composed (`--compose`: the same nodes, topics and bag in one process, twice as
+    fast); the five-process bring-up records the lossless runs above."""
+    bag = record(tmp_path, "mcap", "biped.yaml", strides=46, compose=True, extra=(
+        "--perturb-at", "4", "--perturb-every", "5", "--perturb-count", "8", "--perturb-speed",
         "0.06", "--perturb-trunk-deg", "1", "--perturb-trunk-rate-deg", "6"))
     proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "analyze", str(bag), "--json",
                            "--bootstrap", "100"], capture_output=True, text=True, cwd=ROOT, timeout=300)
@@ -104,16 +120,17 @@ def test_analyze_recovers_the_model_eigenvalue_from_a_perturbation_series(tmp_pa
     assert report["model"]["max_abs_eigenvalue"] == pytest.approx(0.9148, abs=1e-3)
     assert bag_eig == pytest.approx(report["model"]["max_abs_eigenvalue"], abs=0.02)
     assert report["return_map"]["max_abs_eigenvalue_std"] < 0.02
-    assert [r["stride"] for r in report["recoveries"]] == [4 + 8 * i for i in range(8)]
+    assert [r["stride"] for r in report["recoveries"]] == [4 + 5 * i for i in range(8)]
     assert report["recoveries"][0]["perturbation"]["speed"] == pytest.approx(0.06)
 
 
 def test_final_layered_configuration_through_ros_recovers_like_the_model(tmp_path: Path) -> None:
-    """Thesis ch. 5 through ROS: config/biped_speed_regulator_tuned.yaml (all three layers, each its own
-    process, lockstep 1 kHz) after -0.2 m/s. From the bag alone, `slip-bag analyze` finds the recovery
-    within one stride of the model's (the same perturbation replayed on the model's stride map and
-    measured alike), and the steady speed at the commanded speed (the speed regulator) within 2e-3 m/s."""
-    bag = record(tmp_path, "mcap", "biped_speed_regulator_tuned.yaml", strides=40, extra=(
+    """Thesis ch. 5 through ROS: config/biped_speed_regulator_tuned.yaml (all three layers, lockstep 1 kHz,
+    composed: the same nodes and bag as five processes at half the CPU) after -0.2 m/s. From the bag alone,
+    `slip-bag analyze` finds the recovery within one stride of the model's (the same perturbation replayed
+    on the model's stride map and measured alike), and the steady speed at the commanded speed (the speed
+    regulator) within 2e-3 m/s: 40 strides (after 30 the tail is still 5e-3 short)."""
+    bag = record(tmp_path, "mcap", "biped_speed_regulator_tuned.yaml", strides=40, compose=True, extra=(
         "--perturb-at", "4", "--perturb-speed", "-0.2"))
     proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "analyze", str(bag), "--json",
                            "--bootstrap", "20"], capture_output=True, text=True, cwd=ROOT, timeout=300)

@@ -389,21 +389,21 @@ def _external_bringup(tmp_path: Path, *extra: str) -> subprocess.CompletedProces
 
 def test_bringup_drives_an_external_plant_written_from_the_contract(tmp_path: Path) -> None:
     """docs/examples/external_plant.py (not slip-sim: its own node, messages and tick loop, from
-    docs/hardware.md) is driven by the unchanged control side for 20 strides, every tick commanded, no
+    docs/hardware.md) is driven by the unchanged control side for 8 strides, every tick commanded, no
     safe policy; it runs on after bring-up has stopped until no effort command comes."""
     env = {k: v for k, v in os.environ.items() if k not in ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")}
     env["ROS_DOMAIN_ID"] = str(domain(72))
     plant = subprocess.Popen([sys.executable, str(ROOT / "docs" / "examples" / "external_plant.py"), str(CONFIG_FILE),
-                              "--strides", "40", "--timeout", "2"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              "--strides", "20", "--timeout", "2"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                              text=True, cwd=ROOT, env=env)
     try:
-        proc = _external_bringup(tmp_path, "--strides", "20", "--no-record")
+        proc = _external_bringup(tmp_path, "--strides", "8", "--no-record")
     finally:
         out, _ = plant.communicate(timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr + out
-    assert "slip-bringup: 20 strides" in proc.stdout and "FALL" not in proc.stdout, proc.stdout
+    assert "slip-bringup: 8 strides" in proc.stdout and "FALL" not in proc.stdout, proc.stdout
     strides, ticks, commanded = (int(v) for v in re.findall(r"(\d+) strides, (\d+) ticks, (\d+) commanded", out)[0])
-    assert strides >= 20 and ticks == commanded > 13_000, out  # every tick it published was answered
+    assert strides >= 8 and ticks == commanded > 5_000, out  # every tick it published was answered
     manager = (tmp_path / "logs" / "controller_manager.log").read_text()
     assert "switch (service) before tick 0" in manager and "safe policy" not in manager, manager[-2000:]
 

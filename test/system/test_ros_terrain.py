@@ -22,7 +22,7 @@ def test_a_recorded_step_down_is_seen_and_recovered_from(tmp_path: Path) -> None
     of the leg) at the section ending stride 6. The bag's stride events carry it; `slip-bag analyze`
     reports it as a perturbation with its recovery (8 strides), within one stride of the model's own
     recovery from the same step; the first stride after it equals the offline 1 kHz run's to 1e-9."""
-    bag = record(tmp_path, "mcap", "biped_transition_tuned.yaml", strides=30, compose=True, extra=(
+    bag = record(tmp_path, "mcap", "biped_transition_tuned.yaml", strides=22, compose=True, extra=(
         "--perturb-at", "6", "--perturb-speed", "0", "--perturb-ground", "-0.09"))
     proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "analyze", str(bag), "--json",
                            "--bootstrap", "20"], capture_output=True, text=True, cwd=ROOT, timeout=300)
