@@ -50,25 +50,13 @@ def test_fixed_point_trunk_slip_named_components() -> None:
     assert fp["trunk_rate_deg_s"] == pytest.approx(14.069, rel=1e-3)
 
 
-@pytest.mark.parametrize(
-    "args, fragment",
-    [
-        (("fixed-point", "hopper"), "invalid choice"),
-        (("fixed-point", "actuated-slip", "--set", "relative_stiffness=-2"), "relative_stiffness"),
-        (("fixed-point", "actuated-slip", "--set", "nonsense"), "NAME=VALUE"),
-        (("fixed-point", "actuated-slip", "--guess", "speeed=1"), "speeed"),
-        (("fixed-point", "actuated-slip", "--config", "/no/such.yaml"), "no such file"),
-        (("fixed-point", "actuated-slip", "--config", "config/trunk_slip_case_d.yaml"), "trunk-slip"),
-        (("frobnicate",), "invalid choice"),
-    ],
-)
-def test_user_mistakes_are_one_line_exit_2(args: tuple[str, ...], fragment: str) -> None:
-    proc = run(*args)
+def test_a_mistake_through_the_console_script_is_one_line_exit_2() -> None:
+    """unit/test_cli_mistakes.py runs every mistake's table in-process; once here as a user's process."""
+    proc = run("fixed-point", "actuated-slip", "--set", "relative_stiffness=-2")
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1, proc.stderr
-    assert fragment in lines[0]
+    [line] = proc.stderr.strip().splitlines()
+    assert line.startswith("slip-analyze: error: ") and "relative_stiffness" in line
 
 
 def test_no_convergence_is_a_clear_failure() -> None:
@@ -82,44 +70,6 @@ def test_help_explains() -> None:
     proc = run("fixed-point", "--help")
     assert proc.returncode == 0
     assert "--guess" in proc.stdout and "Newton" in proc.stdout
-
-
-@pytest.mark.parametrize(
-    "args, fragment",
-    [
-        (("--strides", "0"), "--strides"),
-        (("--perturb-every", "0"), "--perturb-every"),
-        (("--layers", "real_time,warp"), "warp"),
-        (("--period", "5"), "--period"),
-        (("/no/such.yaml",), "no such file"),
-        (("--layer", "kalman:x"), "ROLE must be one of"),
-        (("--layer", "real_time:slip_real_time"), "already started"),
-        (("--layer", "real_time:x:/no/such.params.yaml"), "parameter file"),
-        (("--switch-at", "5:slip_real_time_stiff,slip_real_time"), "not started by this run"),
-        (("--switch-at", "five:slip_real_time"), "STRIDE:ACTIVATE"),
-        (("--domain-id", "400"), "--domain-id"),
-        (("config/biped_hardware.yaml", "--compose"), "--compose: with interface: hardware"),
-        (("--chain", "estimator,real_time"), "chaining is the controller manager's"),
-        (("config/biped_hardware.yaml", "--chain", "estimator,real_time", "--layers", "real_time,event"),
-         "needs the estimator and real_time layers"),
-        (("config/biped_hardware.yaml", "--chain", "estimator,real_time", "--on-exit", "real_time=ignore"),
-         "are the controller manager's"),
-        (("config/biped_hardware.yaml", "--chain", "estimator,real_time", "--layer", "real_time:fast"),
-         "outside the chain"),
-        (("--compose", "--on-exit", "real_time=ignore"), "--compose: one process"),
-        (("--background-nice", "25"), "--background-nice 25: a niceness in [0, 19]"),
-        (("config/biped_hardware.yaml", "--compose", "--chain", "estimator,real_time", "--plant", "external"),
-         "--compose: the container composes slip-sim"),
-        (("--perturb-ground", "nan"), "--perturb-ground must be a finite number"),
-        (("--perturb-ground", "-0.95"), "smaller than the leg length 0.9"),
-    ],
-)
-def test_bringup_user_mistakes(args: tuple[str, ...], fragment: str) -> None:
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.bringup", *args], capture_output=True, text=True,
-                          cwd=ROOT, timeout=60)
-    assert proc.returncode == 2
-    assert "Traceback" not in proc.stderr
-    assert fragment in proc.stderr.strip().splitlines()[-1]
 
 
 def test_a_process_group_starts_what_is_off_the_ticks_path_nicer(tmp_path: Path) -> None:

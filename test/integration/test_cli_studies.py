@@ -13,7 +13,7 @@ import yaml
 
 from slip_sim.analysis.return_map import find_fixed_point
 from slip_sim.closed_loop import registry
-from slip_sim.config import ConfigError, load_config
+from slip_sim.config import load_config
 
 from support import CONFIG, ROOT
 
@@ -26,35 +26,6 @@ def test_unknown_figure_is_one_line() -> None:
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
     assert "unknown figure" in proc.stderr and "2.3" in proc.stderr
-
-
-def cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", *args], capture_output=True, text=True,
-                          cwd=ROOT, timeout=120)
-
-
-@pytest.mark.parametrize(
-    "args, fragment",
-    [
-        (("sweep", "actuated-slip", "--range", "stiffnes=10:30:5"), "unknown actuated-slip numeric key"),
-        (("sweep", "actuated-slip", "--range", "relative_stiffness=10:30"), "START:STOP:N"),
-        (("sweep", "actuated-slip", "--range", "relative_stiffness=10:30:x"), "must be an integer"),
-        (("sweep", "actuated-slip", "--range", "relative_stiffness=10:30:3", "--free", "hip_torque"),
-         "as many --target"),
-        (("sweep", "actuated-slip", "--range", "relative_stiffness=-5:30:3"), "relative_stiffness=-5"),
-        (("basin", "trunk-slip", "--x", "spead=3.5:5.5:10", "--y", "trunk_angle_deg=-20:40:10"),
-         "unknown section component"),
-        (("perturb", "biped", "--delta", "speed"), "NAME=VALUE"),
-    ],
-)
-@pytest.mark.ros
-def test_user_mistakes_are_one_line_exit_2(args: tuple[str, ...], fragment: str, tmp_path: Path) -> None:
-    proc = cli(*args, "--out", str(tmp_path / "out"), "--engine", "accurate")
-    assert proc.returncode == 2, proc.stderr
-    assert "Traceback" not in proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1, proc.stderr
-    assert fragment in lines[0]
 
 
 @pytest.mark.ros
@@ -126,27 +97,6 @@ def test_slip_analyze_sensed_settling_refuses_too_few_strides(tmp_path: Path) ->
     assert proc.returncode == 2
     assert "--strides >= 80" in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "s.png").exists()
-
-
-@pytest.mark.parametrize(("terrain", "fragment"), [
-    ("{positions: [2.0, 1.0], heights: [0.1, 0.0]}", "positions[1]=1 is not after positions[0]=2"),
-    ("{positions: [1.0], heights: [.nan]}", "heights[0]=nan: not a finite number"),
-    ("{positions: [1.0], heights: [0.95]}", "heights[0]=0.95: a step of 0.95 is not smaller than the leg length 0.9"),
-    ("{positions: [1.0, 2.0], heights: [0.1]}", "1 heights for 2 positions"),
-    ("{bumps: [1]}", "unknown key 'bumps'"),
-    ("{slope_deg: 60}", "slope_deg=60 is outside"),
-])
-def test_bad_terrain_is_one_line_naming_the_key(tmp_path: Path, terrain: str, fragment: str) -> None:
-    text = (ROOT / "config" / "biped.yaml").read_text() + f"\nterrain: {terrain}\n"
-    path = tmp_path / "bad.yaml"
-    path.write_text(text)
-    with pytest.raises(ConfigError) as caught:
-        load_config(path)
-    assert fragment in str(caught.value) and "[terrain]" in str(caught.value)
-    proc = subprocess.run([sys.executable, "-m", "slip_sim.cli.analyze", "fixed-point", "biped", "--config",
-                           str(path)], capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr and fragment in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1
 
 
 def test_robustness_numbers_of_trunk_slip_combined(tmp_path: Path) -> None:
