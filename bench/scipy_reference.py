@@ -148,6 +148,8 @@ def biped_stride_map(sim: bm.Biped) -> Callable[[Vector], StrideResult]:
     def law(leg: str | None, y: Vector) -> tuple[float, float]:
         return ctrl.torques(bm.observe(leg, y))
 
+    # The set-up of Biped.stride (slip_sim.models.biped), on purpose: the same phases and events, only the
+    # integrator differs (this module's docstring).
     def stride(section: Vector) -> StrideResult:
         section = np.asarray(section, dtype=float)
         n = len(sim.section_names)

@@ -71,6 +71,8 @@ LOADED_TICKS = 3
 
 
 @dataclass(frozen=True)
+# Declared like the sensors' section (slip_sim.runtime.sensors.BipedSensorParameters): a validated
+# `param` per key, each with its own unit, range and meaning.
 class BipedEstimatorParameters(Validated):
     """The ``estimator`` section of a biped configuration."""
 

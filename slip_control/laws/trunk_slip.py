@@ -62,6 +62,8 @@ class LegReset(Protocol):
     def landing_angle(self, trunk_angle: float) -> float: ...
 
 
+# The three stance laws (eqs 4.14, 4.15, 4.17) are alike in shape: frozen gains and one stance_torque
+# each, calling its own scalar law above (what the fast kernels compile).
 @dataclass(frozen=True)
 class ProprioceptiveStancePD:
     """Eq 4.14: tau = K_p (phi - phi_r) + K_d phi_dot."""

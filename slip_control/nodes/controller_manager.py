@@ -52,6 +52,8 @@ from slip_control.nodes.layer_node import USER_ERRORS, tick_settings
 from slip_control.nodes.real_time import RealTimeNode
 from slip_control.nodes.switching import POLL_TICKS, SwitchHost, TickPosition
 from slip_control.runtime.lockstep import take_command, wait_until
+# the safe policy's parts, as the simulator imports them: the manager hosts them in hardware mode, the
+# simulator in truth mode (one implementation, slip_control.runtime.safety)
 from slip_control.runtime.safety import (
     CAUSE_CHAIN,
     CAUSE_FALL,

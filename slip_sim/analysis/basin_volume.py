@@ -124,6 +124,8 @@ def domain_violations(model: str, names: Sequence[str], center_user: Sequence[fl
     return lines
 
 
+# A study's identity (model, configuration text, --set values) is spelled like BasinSpec's and
+# ModelFactory's: the fields a study's digest and its rebuild need; each spec adds its own sampling.
 @dataclass(frozen=True)
 class VolumeSpec:
     """One basin-volume study. ``samples`` (N) is not part of the study's identity: a larger N resumes."""

@@ -71,6 +71,8 @@ def inside(section: Vector, center: Vector, radius: Vector) -> bool:
     return bool(np.all(np.abs(section - center) < radius))
 
 
+# AccurateEngine and FastAdapter implement the Engine protocol above: their signatures and the
+# first lines of iterate (the batch's shape) are the protocol's, the work differs.
 class AccurateEngine:
     """The model's own stride map (``sim.stride``), one initial condition at a time."""
 

@@ -57,15 +57,18 @@ def _number(text: str, flag: str, item: str) -> float:
     return value
 
 
+def _name_and_spec(item: str, flag: str, usage: str) -> tuple[str, str]:
+    """``NAME=SPEC`` -> (NAME, SPEC), both stripped and non-empty (else a one-line :class:`ConfigError`)."""
+    name, equals, spec = (part.strip() for part in item.partition("="))
+    if not equals or not name or not spec:
+        raise ConfigError(f"{flag} {item!r}: {usage}")
+    return name, spec
+
+
 def parse_axis(item: str, flag: str) -> Axis:
     """``NAME=START:STOP:N`` or ``NAME=V1,V2,...`` -> :class:`Axis` (one-line :class:`ConfigError`)."""
     usage = "expected NAME=START:STOP:N (N an integer >= 1) or NAME=V1,V2,..."
-    if "=" not in item:
-        raise ConfigError(f"{flag} {item!r}: {usage}")
-    name, _, spec = item.partition("=")
-    name, spec = name.strip(), spec.strip()
-    if not name or not spec:
-        raise ConfigError(f"{flag} {item!r}: {usage}")
+    name, spec = _name_and_spec(item, flag, usage)
     if ":" in spec:
         parts = spec.split(":")
         if len(parts) != 3:
@@ -88,12 +91,7 @@ def parse_axis(item: str, flag: str) -> Axis:
 
 def parse_value_or_axis(item: str, flag: str) -> tuple[str, float | None, Axis | None]:
     """``NAME=VALUE`` -> (name, value, None); ``NAME=START:STOP:N`` or a list -> (name, None, axis)."""
-    if "=" not in item:
-        raise ConfigError(f"{flag} {item!r}: expected NAME=VALUE or NAME=START:STOP:N")
-    name, _, spec = item.partition("=")
-    name, spec = name.strip(), spec.strip()
-    if not name or not spec:
-        raise ConfigError(f"{flag} {item!r}: expected NAME=VALUE or NAME=START:STOP:N")
+    name, spec = _name_and_spec(item, flag, "expected NAME=VALUE or NAME=START:STOP:N")
     if ":" in spec or "," in spec:
         return name, None, parse_axis(item, flag)
     return name, _number(spec, flag, item), None

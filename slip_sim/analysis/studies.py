@@ -331,6 +331,8 @@ def run_sweep_study(request: SweepRequest, out: str | Path | None = None, *, fre
     return outcome
 
 
+# Each study (sweep, basin, perturbation response) has a request, a spec, an outcome and a runner of
+# the same shape, ending alike (the outcome, its report written): each with its own content.
 # basins -------------------------------------------------------------------------------------------
 
 

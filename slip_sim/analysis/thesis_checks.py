@@ -93,6 +93,7 @@ BIPED = (
     "right_leg_rate_deg_s", "trunk_angle_deg", "trunk_rate_deg_s",
 )
 
+# A table: the cases are alike in shape (title, configuration, checks), as rows are.
 CASES: tuple[Case, ...] = (
     Case(
         "actuated-SLIP, Fig 3.1 (k_rel 11.224, beta 65 deg, tau 0.2236, zeta 0.5923)",

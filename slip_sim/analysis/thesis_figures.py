@@ -28,6 +28,7 @@ import numpy as np
 from slip_sim.analysis.engines import EngineError
 from slip_sim.analysis.parallel import ParallelError, PoolRunner, default_workers
 from slip_sim.analysis.return_map import FixedPointError
+# the study requests and runners, imported as slip-analyze's commands import them
 from slip_sim.analysis.studies import (
     BasinRequest,
     ModelRequest,

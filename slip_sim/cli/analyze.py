@@ -140,6 +140,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# One builder per subcommand. They are alike in shape (add_parser with its texts, then add_argument
+# lines), as argparse declarations are; what they share is in _model_arguments, the rest is each
+# subcommand's own interface.
 def _fixed_point_parser(sub: Subcommands) -> None:
     """The ``fixed-point`` subcommand."""
     fp = sub.add_parser(

@@ -43,6 +43,7 @@ PERTURBATION_OPTIONS = ("perturb_at", "perturb_speed", "perturb_trunk_deg", "per
                         "perturb_count", "perturb_every")
 
 
+# argparse declarations: alike in shape to the other commands' (slip-tune, sim2sim), each option its own.
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog=PROG,

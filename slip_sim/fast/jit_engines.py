@@ -99,6 +99,18 @@ def _event_name(code: int, names: tuple[str, ...]) -> str:
     return names[code]
 
 
+#: the compiled entry points of each (model, RK8?): kernels.py has one per model and scheme, its codes
+#: compile-time constants
+_KERNELS: dict[tuple[str, bool], tuple[StrideKernel, IterateKernel]] = {
+    ("actuated", False): (kn.actuated_stride, kn.actuated_iterate),
+    ("actuated", True): (kn.actuated_stride_rk8, kn.actuated_iterate_rk8),
+    ("trunk", False): (kn.trunk_stride, kn.trunk_iterate),
+    ("trunk", True): (kn.trunk_stride_rk8, kn.trunk_iterate_rk8),
+    ("biped", False): (kn.biped_stride, kn.biped_iterate),
+    ("biped", True): (kn.biped_stride_rk8, kn.biped_iterate_rk8),
+}
+
+
 class _Engine:
     """Shared wrapper: a jitted stride kernel, its iterate kernel, the parameter array ``params`` (the
     kernels' only model input: a new engine per parameter value reuses the compiled code), and the
@@ -228,9 +240,7 @@ class ActuatedSlipEngine(_Engine):
         p[kn.A_BETA] = q.landing_angle
         p[kn.A_TAU] = float(sim.law.hip_torque)  # type: ignore[attr-defined]
         self.params = p
-        rk8 = scheme == "rk8"
-        self._stride_kernel = kn.actuated_stride_rk8 if rk8 else kn.actuated_stride
-        self._iterate_kernel = kn.actuated_iterate_rk8 if rk8 else kn.actuated_iterate
+        self._stride_kernel, self._iterate_kernel = _KERNELS["actuated", scheme == "rk8"]
 
     def _reason(self, phase: int, event: int) -> str:
         names = actuated_slip.STANCE_EVENTS if phase == 1 else actuated_slip.FLIGHT_EVENTS
@@ -311,9 +321,7 @@ class TrunkSlipEngine(_Engine):
         else:
             raise TypeError(f"no fast form of the leg reset {type(flight).__name__}")
         self.params = p
-        rk8 = scheme == "rk8"
-        self._stride_kernel = kn.trunk_stride_rk8 if rk8 else kn.trunk_stride
-        self._iterate_kernel = kn.trunk_iterate_rk8 if rk8 else kn.trunk_iterate
+        self._stride_kernel, self._iterate_kernel = _KERNELS["trunk", scheme == "rk8"]
 
     @staticmethod
     def supported(sim: TrunkSlip) -> bool:
@@ -379,9 +387,7 @@ class BipedEngine(_Engine):
             p[kn.B_SPEED] = 1.0
             p[kn.B_V_CMD], p[kn.B_K_I], p[kn.B_WINDOW] = sp.commanded_speed, sp.gain, sp.reset_window
         self.params = p
-        rk8 = scheme == "rk8"
-        self._stride_kernel = kn.biped_stride_rk8 if rk8 else kn.biped_stride
-        self._iterate_kernel = kn.biped_iterate_rk8 if rk8 else kn.biped_iterate
+        self._stride_kernel, self._iterate_kernel = _KERNELS["biped", scheme == "rk8"]
 
     @staticmethod
     def supported(sim: Biped) -> bool:

@@ -1132,6 +1132,8 @@ def biped_stride_rk8(section: F64, p: F64, out: F64) -> int:
 # per kernel (the parfor pipeline), for no speed-up on a loop whose iterations are whole stride runs.
 
 
+# The iterate entry points, one per (model, scheme) like the stride ones: alike but for the two codes,
+# which must be compile-time constants inside (a factory's closures would share one cache entry).
 @njit(nogil=True, cache=True)
 def actuated_iterate(
     sections: F64, p: F64, max_strides: int, center: F64, radius: F64, use_center: bool, returned_at: I64,

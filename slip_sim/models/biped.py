@@ -76,6 +76,8 @@ FALL_EVENTS = (
 Constants = tuple[float, float, float, float, float, float, float, float, float, float]
 
 
+# Declared like the other models' parameters (trunk_slip.py, actuated_slip.py): one validated `param`
+# per physical constant, each model its own table (its symbols, units and ranges).
 @dataclass(frozen=True)
 class BipedParameters(Validated):
     """Physical parameters, Table 5.1 (stiffness 22 kN/m by default, see docs/conventions.md)."""

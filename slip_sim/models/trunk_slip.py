@@ -265,6 +265,8 @@ class TrunkSlip:
 
         return event_phase("flight", lambda t, y, u: flight_rhs(y, p.gravity), FLIGHT_EVENTS, values)
 
+    # The one-leg models share the stride's frame (the stance foot at its origin) and the stride's
+    # signature with actuated_slip.py; each stride is its own model's phase sequence.
     @staticmethod
     def stance_foot_x(section: Vector) -> float:
         """The stance foot's x in a stride's frame: its origin."""

@@ -177,6 +177,8 @@ class OneLegPlant:
     def _leg_length(self) -> float:
         return self.model.params.leg_length if isinstance(self.model, TrunkSlip) else 1.0
 
+    # Starts as BipedPlant's (a step under the stance foot, then the perturbed section); the section's
+    # layout and the state rebuilt from it are each model's own.
     def _apply_perturbation(self, d_speed: float, d_trunk_angle: float, d_trunk_rate: float, d_ground: float) -> None:
         if d_ground:
             self._set_terrain(self.terrain.with_step_at_foot(self.foot_x, d_ground))
