@@ -52,8 +52,6 @@ from slip_control.nodes.layer_node import USER_ERRORS, tick_settings
 from slip_control.nodes.real_time import RealTimeNode
 from slip_control.nodes.switching import POLL_TICKS, SwitchHost, TickPosition
 from slip_control.runtime.lockstep import take_command, wait_until
-# the safe policy's parts, as the simulator imports them: the manager hosts them in hardware mode, the
-# simulator in truth mode (one implementation, slip_control.runtime.safety)
 from slip_control.runtime.safety import (
     CAUSE_CHAIN,
     CAUSE_FALL,
@@ -72,6 +70,9 @@ from slip_msgs_py import topics
 from slip_sim.closed_loop import registry
 from slip_sim.config import ConfigError, load_config
 from slip_sim.shared.node_main import run_node, stop_requested
+
+# The safe policy's parts are imported as the simulator imports them: one implementation
+# (slip_control.runtime.safety), hosted by the manager in hardware mode and by the simulator in truth mode.
 
 NODE_NAME = "slip_controller_manager"
 DIAGNOSTIC_NAME = "slip_biped/controller_manager"

@@ -28,7 +28,6 @@ import numpy as np
 from slip_sim.analysis.engines import EngineError
 from slip_sim.analysis.parallel import ParallelError, PoolRunner, default_workers
 from slip_sim.analysis.return_map import FixedPointError
-# the study requests and runners, imported as slip-analyze's commands import them
 from slip_sim.analysis.studies import (
     BasinRequest,
     ModelRequest,
@@ -44,6 +43,7 @@ from slip_sim.analysis.studies import (
 from slip_sim.config import ConfigError, config_dir, load_config
 from slip_sim.progress import ProgressSink
 
+# (the study requests and runners above are imported as slip-analyze's commands import them)
 Row = dict[str, Any]
 BIO_STIFFNESS = (7.0, 27.0)  # biologically preferred relative leg stiffness (Figs 2.4, 3.6-3.8)
 BIO_COT = (0.09, 0.2)  # biologically observed mechanical CoT (Fig 2.4)

@@ -114,7 +114,8 @@ _KERNELS: dict[tuple[str, bool], tuple[StrideKernel, IterateKernel]] = {
 class _Engine:
     """Shared wrapper: a jitted stride kernel, its iterate kernel, the parameter array ``params`` (the
     kernels' only model input: a new engine per parameter value reuses the compiled code), and the
-    reasons of falls."""
+    reasons of falls. Each model's engine ends its ``__init__`` alike (its parameters, its kernels
+    from :data:`_KERNELS`) and has a ``supported`` of the same shape: which laws it has a fast form of."""
 
     section_names: tuple[str, ...]
     scheme: str
