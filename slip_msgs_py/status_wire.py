@@ -8,7 +8,8 @@ sender and every receiver, so no module reads another's keys or parses its text:
 * :class:`ActiveLayers`: ``/slip/active_layers``, the active node per role and the last switch's tick;
 * :class:`SwitchReport`: a ``slip_biped/switch`` status on ``/diagnostics``, a switch and its command jump;
 * :class:`RecorderMatched`: ``/slip/recorder_status``, the publishers the recorder has matched per topic;
-* :class:`FallReport`: a ``slip_biped/fall`` status on ``/diagnostics``, a plant's fall and its reason.
+* :class:`FallReport`: a ``slip_biped/fall`` status on ``/diagnostics``, a plant's fall and its reason;
+* :class:`StabilityReport`: ``/slip/stability``, the stability monitor's headline numbers of the run so far.
 
 The decoders take any object with a DiagnosticStatus's fields (``name``, ``message``, ``hardware_id``,
 ``values`` of ``key``/``value``): rclpy's messages and a bag reader's alike."""
@@ -21,6 +22,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+from slip_control.runtime.switching import active_text
 
 #: the keys of :class:`ActiveLayers` that are not roles (the last switch's place)
 SWITCH_POINT_KEYS = ("tick", "time", "stride_index")
@@ -129,14 +132,29 @@ class SwitchReport:
     active: dict[str, str]  # role -> node name ('' = none)
     jump: dict[str, float]  # command field -> this tick's command minus the last one
     typical_change: float = field(default=math.nan)  # median change per tick before it (largest field); nan: none
+    command_unit: str = ""  # the command's unit, for the text ("N m"; '' in bags recorded before it was sent)
 
     def values(self) -> dict[str, object]:
         """The status's key/value pairs."""
         values: dict[str, object] = {"tick": self.tick, "time": repr(self.time), "stride_index": self.stride_index,
-                                     "source": self.source, "typical_tick_change": repr(self.typical_change)}
+                                     "source": self.source, "typical_tick_change": repr(self.typical_change),
+                                     "command_unit": self.command_unit}
         values.update({ACTIVE_PREFIX + role: name for role, name in self.active.items()})
         values.update({JUMP_PREFIX + name: repr(j) for name, j in self.jump.items()})
         return values
+
+    def active_text(self) -> str:
+        """``real_time=slip_real_time, event=-, ...``: the active node per role (- for none)."""
+        return active_text(self.active)
+
+    def jump_text(self) -> str:
+        """``u_l +0.3, u_r -0.01``: the command's jump per field."""
+        return ", ".join(f"{name} {j:+.4g}" for name, j in self.jump.items())
+
+    def summary(self) -> str:
+        """The switch in words, the status's message after ``switch at tick N: ``."""
+        return (f"{self.active_text()}; command jump {self.jump_text()} {self.command_unit} "
+                f"(typical change per tick {self.typical_change:.3g})")
 
     @staticmethod
     def is_report(status: Any) -> bool:
@@ -149,7 +167,7 @@ class SwitchReport:
         return cls(int(values["tick"]), float(values["time"]), int(values["stride_index"]), values.get("source", ""),
                    {k.removeprefix(ACTIVE_PREFIX): v for k, v in values.items() if k.startswith(ACTIVE_PREFIX)},
                    {k.removeprefix(JUMP_PREFIX): float(v) for k, v in values.items() if k.startswith(JUMP_PREFIX)},
-                   float(values.get("typical_tick_change", "nan")))
+                   float(values.get("typical_tick_change", "nan")), values.get("command_unit", ""))
 
 
 @dataclass(frozen=True)
@@ -196,3 +214,42 @@ class FallReport:
         if status.name == SIMULATOR_STATUS and str(status.message).startswith(FALL_MESSAGE_PREFIX):
             return cls(str(status.message).removeprefix(FALL_MESSAGE_PREFIX), math.nan, str(status.hardware_id))
         return None
+
+
+#: the status name of :class:`StabilityReport` on ``/slip/stability``
+STABILITY_STATUS = "slip_biped/stability"
+#: its values (text; '' where not estimated yet), in order
+STABILITY_KEYS = (
+    "stride_index", "strides", "time_s", "speed_mps", "mean_speed_mps", "cost_of_transport",  # (speed: model units)
+    "steady_first_stride", "steady_last_stride", "steady_speed_mps", "max_abs_eigenvalue",
+    "max_abs_eigenvalue_low", "max_abs_eigenvalue_high", "eigenvalue_condition", "identifiable", "pairs",
+    "perturbations", "last_recovery_strides", "skipped_messages",
+)
+
+
+@dataclass(frozen=True)
+class StabilityReport:
+    """The stability monitor's report of the run so far: the headline numbers of ``slip-bag analyze`` as
+    text (:data:`STABILITY_KEYS`) and the one-line headline a person reads."""
+
+    values: Mapping[str, str]
+    headline: str
+    source: str = ""  # the monitor node
+    identifiable: bool = True  # the return map's eigenvalues are identifiable (else the status is a warning)
+
+    @property
+    def strides(self) -> int:
+        """The strides the report covers."""
+        return int(self.values.get("strides") or 0)
+
+    def to_status(self) -> DiagnosticStatus:
+        return make_status(STABILITY_STATUS, self.headline, self.source, {k: self.values[k] for k in STABILITY_KEYS},
+                           level=DiagnosticStatus.OK if self.identifiable else DiagnosticStatus.WARN)
+
+    @classmethod
+    def from_status(cls, status: Any) -> StabilityReport | None:
+        """The report in ``status``, or None if it is no stability report."""
+        if status.name != STABILITY_STATUS:
+            return None
+        values = status_values(status)
+        return cls(values, str(status.message), str(status.hardware_id), values.get("identifiable") != "false")

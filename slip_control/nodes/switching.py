@@ -427,9 +427,7 @@ class SwitchHost:
         (this tick's command minus the last one), beside the median change per tick before it."""
         jump = [float(c) - float(p) for c, p in zip(command, last, strict=True)]
         typical = statistics.median(self.tick_changes) if self.tick_changes else math.nan
-        values = SwitchReport(switch.tick, switch.time, switch.stride_index, switch.source, dict(switch.active),
-                              dict(zip(self.command_fields, jump, strict=True)), typical).values()
-        jumps = ", ".join(f"{name} {j:+.4g}" for name, j in zip(self.command_fields, jump, strict=True))
-        self.diagnostic(DiagnosticStatus.OK, f"switch at tick {switch.tick}: {active_text(switch.active)}; "
-                        f"command jump {jumps} {self.command_unit} (typical change per tick {typical:.3g})",
-                        status_name=topics.SWITCH_STATUS, **values)
+        report = SwitchReport(switch.tick, switch.time, switch.stride_index, switch.source, dict(switch.active),
+                              dict(zip(self.command_fields, jump, strict=True)), typical, self.command_unit)
+        self.diagnostic(DiagnosticStatus.OK, f"switch at tick {switch.tick}: {report.summary()}",
+                        status_name=topics.SWITCH_STATUS, **report.values())

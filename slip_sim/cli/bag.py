@@ -45,10 +45,8 @@ def info(path: str) -> None:
     if found.switches:
         print("layer switches (the active set from that tick on; the command's jump at that tick):")
         for s in found.switches:
-            active = ", ".join(f"{role}={name or '-'}" for role, name in s.active.items())
-            jump = ", ".join(f"{name} {value:+.4g}" for name, value in s.jump.items())
-            print(f"  t={s.time:8.3f} tick {s.tick:7d} stride {s.stride_index:4d}  {active}  "
-                  f"jump {jump} (typical per tick {s.typical_change:.3g}; {s.source})")
+            print(f"  t={s.time:8.3f} tick {s.tick:7d} stride {s.stride_index:4d}  {s.active_text()}  "
+                  f"jump {s.jump_text()} (typical per tick {s.typical_change:.3g}; {s.source})")
     elif found.active_layers is not None:
         print("active layers:")
         for timestamp, message in found.active_layers:

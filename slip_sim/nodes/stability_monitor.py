@@ -5,9 +5,9 @@ reference updates, and to ``/slip/run_config`` (which a replayed bag publishes),
 exactly as the bag reader does (:class:`slip_sim.bags.reader.RunAccumulator`: the same bytes, decoded by
 the same functions). After every stride it runs the bag analysis on what it has
 (:func:`slip_sim.bags.report.analyze_run`, with ``live_bootstrap`` resamples and without the model
-replay) and publishes the headline numbers on ``/slip/stability`` (one ``slip_biped/stability`` status;
-keys in :data:`STATUS_KEYS`). Every ``summary_every`` strides it logs one line. At shutdown it runs the
-full analysis (``bootstrap`` resamples, the model comparison) and writes the report of
+replay) and publishes the headline numbers on ``/slip/stability`` (one ``slip_biped/stability`` status,
+a :class:`~slip_msgs_py.status_wire.StabilityReport`). Every ``summary_every`` strides it logs one line. At
+shutdown it runs the full analysis (``bootstrap`` resamples, the model comparison) and writes the report of
 ``slip-bag analyze --json`` to ``json_out``.
 
 In hardware mode the stride events and joint states on these topics are the state estimator's, as on a
@@ -35,13 +35,14 @@ from pathlib import Path
 from typing import Any
 
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 from std_msgs.msg import String
 
 from slip_msgs_py import topics
+from slip_msgs_py.status_wire import STABILITY_KEYS, StabilityReport, make_status
 from slip_sim.bags.errors import BagError
 from slip_sim.bags.reader import RunAccumulator, stored_model
 from slip_sim.bags.writer import decode_run_config, leading_stamp
@@ -50,15 +51,7 @@ from slip_sim.nodes.recorder import RECORD_QOS, get_message
 from slip_sim.shared.node_main import run_node, spin_then_drain, take_all
 
 NODE_NAME = "slip_stability_monitor"
-STATUS_NAME = "slip_biped/stability"
 DIAGNOSTIC_NAME = "slip_biped/stability_monitor"
-#: the values of a /slip/stability status (strings; '' where not estimated yet)
-STATUS_KEYS = (
-    "stride_index", "strides", "time_s", "speed_mps", "mean_speed_mps", "cost_of_transport",  # (speed: model units)
-    "steady_first_stride", "steady_last_stride", "steady_speed_mps", "max_abs_eigenvalue",
-    "max_abs_eigenvalue_low", "max_abs_eigenvalue_high", "eigenvalue_condition", "identifiable", "pairs",
-    "perturbations", "last_recovery_strides", "skipped_messages",
-)
 REQUIRED_FIELDS = ("stride_index", "stride_time", "stride_length", "mean_speed", "hip_work")
 
 
@@ -173,8 +166,7 @@ class StabilityMonitorNode(Node):
                          skipped_messages=sum(self.skipped.values()))
 
     def _diagnostic(self, level: bytes, message: str, **values: object) -> None:
-        status = DiagnosticStatus(level=level, name=DIAGNOSTIC_NAME, message=message, hardware_id=self.get_name())
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        status = make_status(DIAGNOSTIC_NAME, message, self.get_name(), values, level=level)
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [status]
@@ -208,10 +200,9 @@ class StabilityMonitorNode(Node):
             return
         result = analyze_run(run, self.model, None, self.live_bootstrap, compare=False)
         self.latest = status_values(result.report, sum(self.skipped.values()))
-        status = DiagnosticStatus(name=STATUS_NAME, hardware_id=self.get_name(), message=headline(self.latest))
         rm = result.report.get("return_map")
-        status.level = DiagnosticStatus.OK if rm is None or rm["identifiable"] else DiagnosticStatus.WARN
-        status.values = [KeyValue(key=k, value=self.latest[k]) for k in STATUS_KEYS]
+        status = StabilityReport(self.latest, headline(self.latest), self.get_name(),
+                                 rm is None or bool(rm["identifiable"])).to_status()
         array = DiagnosticArray()
         stamp = run.strides[-1].header.stamp
         array.header.stamp = Time(sec=int(stamp.sec), nanosec=int(stamp.nanosec))  # the stride's sim time
@@ -282,7 +273,7 @@ def _text(value: object, digits: int = 6) -> str:
 
 
 def status_values(report: dict[str, Any], skipped: int) -> dict[str, str]:
-    """The :data:`STATUS_KEYS` values of a report (``slip-bag analyze``'s)."""
+    """The :data:`~slip_msgs_py.status_wire.STABILITY_KEYS` values of a report (``slip-bag analyze``'s)."""
     rows = report["strides"]
     last = rows[-1]
     steady = report.get("steady_state", {})
@@ -302,7 +293,7 @@ def status_values(report: dict[str, Any], skipped: int) -> dict[str, str]:
         "last_recovery_strides": recoveries[-1]["recovery_strides"] if recoveries else None,
         "skipped_messages": skipped,
     }
-    return {k: _text(values[k]) for k in STATUS_KEYS}
+    return {k: _text(values[k]) for k in STABILITY_KEYS}
 
 
 def headline(values: dict[str, str]) -> str:

@@ -421,16 +421,19 @@ class RunListener:
                 self.sink(SwitchRefused(status.message))
                 continue
             report = SwitchReport.from_status(status)
-            self.sink(SwitchReported(report.stride_index, report.time, report.source,
-                                     status.message.partition(": ")[2]))
+            self.sink(SwitchReported(report.stride_index, report.time, report.source, report.summary()))
 
     def on_stability(self, msg: Any) -> None:
+        from slip_msgs_py.status_wire import StabilityReport
+
         summary = self.summary
         for status in msg.status:
-            summary.stability = status.message
-            strides = int(dict((kv.key, kv.value) for kv in status.values).get("strides") or 0)
-            self.sink(MonitorReport(status.message, strides))
-            summary.stability_strides = max(strides, summary.stability_strides)
+            report = StabilityReport.from_status(status)
+            if report is None:
+                continue
+            summary.stability = report.headline
+            self.sink(MonitorReport(report.headline, report.strides))
+            summary.stability_strides = max(report.strides, summary.stability_strides)
 
 
 class PerturbationOptions(Protocol):

@@ -23,6 +23,7 @@ from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
 from slip_msgs_py import one_leg_wire as wire  # noqa: E402
 from slip_msgs_py import topics  # noqa: E402
+from slip_msgs_py.status_wire import FALL_STATUS  # noqa: E402
 from slip_sim.closed_loop import registry  # noqa: E402
 from slip_sim.closed_loop.offline import run_slip  # noqa: E402
 from slip_sim.closed_loop.registry import real_time_law, safe_law  # noqa: E402
@@ -184,14 +185,14 @@ def test_ros_trunk_slip_lockstep_equals_offline_then_watchdog(tmp_path: Path) ->
         offline = run_slip(sim, law, section, 1e-3, 3, {2: (-0.1, D(1.0), D(5.0))})
         _assert_same_events(client, offline, sim)
         assert client.events["touchdown"][0].header.stamp.sec == 0 and _t(client.events["touchdown"][0]) == 0.0
-        assert not [s for s in client.statuses if "watchdog" in s["message"]]
+        assert not [s for s in client.statuses if "trips" in s]  # no watchdog report
 
         real_time = next(p for p in group.processes if p.name == "real_time")
         os.kill(real_time.process.pid, signal.SIGKILL)
         real_time.process.wait(timeout=10)
         start = len(client.states)
         client.run(lambda: len(client.states) >= start + 5)
-        trips = [s for s in client.statuses if "watchdog" in s["message"]]
+        trips = [s for s in client.statuses if "trips" in s]  # the watchdog's reports
         assert len(trips) >= 4
         hip = wire.TRUNK_STATE_NAMES.index("hip")
         for msg in client.states[start + 1:]:
@@ -239,10 +240,10 @@ def test_ros_without_real_time_layer_safe_policy_equals_offline_and_reset(tmp_pa
         _assert_same_events(client, offline, sim)
         hip = wire.TRUNK_STATE_NAMES.index("hip")
         assert all(msg.effort[hip] == 0.0 for msg in client.states)
-        messages = [s["message"] for s in client.statuses]
-        assert any("rejected command" in m for m in messages), messages
-        assert any("fall" in m for m in messages), messages
-        assert not any("watchdog" in m for m in messages), messages
+        statuses = client.statuses  # told apart by their names and keys, not by their text
+        assert any("rejected" in s for s in statuses), statuses  # the rejected command
+        assert any(s["name"] == FALL_STATUS for s in statuses), statuses
+        assert not any("trips" in s for s in statuses), statuses  # no watchdog trip
         takeover = [(_t(m), wire.event_fields(m)["cause"]) for m in client.safety]
         assert takeover == [(0.0, 1.0)]  # from the first tick, for want of a real-time layer
         fell_at = _t(client.events["fall"][-1])

@@ -63,7 +63,7 @@ class Harness(RosTestClient):
         values = {kv.key: kv.value for kv in status.values}
         if status.name == topics.SWITCH_STATUS:
             self.switches.append(values)
-        if status.message.startswith("lockstep: a command came"):
+        if "late_commands" in values:  # a late-command report (its keys, not its text)
             self.late.append(values)
 
     def run_strides(self, n: int) -> None:
