@@ -257,10 +257,10 @@ def test_rk8_verdicts_agree_with_the_replica_small(name: str) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [  # biped.yaml in every run; the others (~8 min of CPU) with -m study
-    name if name == "biped.yaml" else pytest.param(name, marks=pytest.mark.study) for name in LAYERED])
+@pytest.mark.study  # study-sized (~9 min of CPU for the six): ./test.sh -m study; the suite runs the 128-sample check
+@pytest.mark.parametrize("name", LAYERED)
 def test_rk8_verdicts_agree_with_the_replica_10k(name: str) -> None:
-    """The issue's check: >= 99.5 % of 10^4 samples; every disagreement within the radius of a boundary."""
+    """>= 99.5 % of 10^4 samples agree; every disagreement within the radius of a boundary."""
     agreement = compare(spec_of(name, 10_000))
     assert agreement.share >= 0.995, agreement.share
     assert agreement.near_boundary == len(agreement.disagreements), agreement.disagreements

@@ -15,6 +15,7 @@ from slip_msgs_py.status_wire import (
     FallReport,
     LayerAnnouncement,
     RecorderMatched,
+    StabilityReport,
     SwitchPoint,
     SwitchReport,
     make_status,
@@ -55,6 +56,32 @@ def test_a_switch_report_round_trips_and_a_refused_switch_is_no_report() -> None
     no_history = SwitchReport.from_status(make_status("s", "", "", SwitchReport(1, 0.0, 0, "", {}, {}).values()))
     assert math.isnan(no_history.typical_change)
     assert not SwitchReport.is_report(make_status("slip_biped/switch", "scheduled switch refused", "x", {}))
+
+
+def test_a_switch_report_says_what_changed_in_one_line() -> None:
+    """The line bring-up prints and the manager's message carries, from the report's values alone (a
+    decoded report gives the same line: the floats round-trip through repr)."""
+    report = SwitchReport(700, 0.7, 1, "service", {"real_time": "slip_real_time_stiff", "event": ""},
+                          {"left_hip": -12.5, "right_hip": 0.25}, 1.5, "N m")
+    line = ("real_time=slip_real_time_stiff, event=-; command jump left_hip -12.5, right_hip +0.25 N m "
+            "(typical change per tick 1.5)")
+    assert report.summary() == line
+    status = make_status("slip_biped/switch", f"switch at tick 700: {line}", "slip_simulator", report.values())
+    assert SwitchReport.from_status(as_bag_message(status)).summary() == line
+    old = {k: v for k, v in report.values().items() if k != "command_unit"}  # a bag from before the unit key
+    assert SwitchReport.from_status(make_status("slip_biped/switch", "", "", old)).command_unit == ""
+
+
+def test_a_stability_report_round_trips_and_other_statuses_are_none() -> None:
+    from slip_msgs_py.status_wire import STABILITY_KEYS
+
+    values = {k: "" for k in STABILITY_KEYS} | {"strides": "32", "identifiable": "false"}
+    report = StabilityReport(values, "32 strides, v 3.7 m/s", "slip_stability_monitor", identifiable=False)
+    status = report.to_status()
+    assert status.level == status.WARN and [kv.key for kv in status.values] == list(STABILITY_KEYS)
+    decoded = StabilityReport.from_status(as_bag_message(status))
+    assert decoded == report and decoded is not None and decoded.strides == 32
+    assert StabilityReport.from_status(make_status("slip_biped/stability_monitor", "skipped", "x", {})) is None
 
 
 def test_a_controller_entry_says_when_its_node_is_gone() -> None:
