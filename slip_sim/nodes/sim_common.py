@@ -40,15 +40,12 @@ from slip_msgs_py.status_wire import SIMULATOR_STATUS, FallReport
 from slip_sim.config import ConfigError, ModelConfig, load_config
 from slip_sim.nodes.recorder_watch import RECORDER_NODE, RecorderWatch
 from slip_sim.runtime.biped_plant import PlantEvent
+from slip_sim.runtime.perturbations import PerturbationSchedule, parse_request
 from slip_sim.shared.node_main import stop_requested
 
 NODE_NAME = "slip_simulator"
 #: default ``lockstep_timeout`` (wall s)
 LOCKSTEP_TIMEOUT = 10.0
-#: ``/slip/perturb`` fields and their scale to the plant's units (m/s or the model's speed unit, rad, rad/s;
-#: ``d_ground``: a step of the ground at the next section's foot, m or leg lengths, + up)
-PERTURB_SCALE = {"d_speed": 1.0, "d_trunk_angle_deg": math.pi / 180, "d_trunk_rate_deg_s": math.pi / 180,
-                 "d_ground": 1.0}
 
 
 def stride_extras(event: PlantEvent) -> dict[str, float]:
@@ -161,7 +158,7 @@ class SimulatorBase(Node):
             raise ConfigError(f"switch_schedule: {exc}") from None
         #: ``/slip/perturb`` with ``at_stride``: stride -> the plant's perturbation, handed to the plant while
         #: that stride runs (so it is applied at the section ending it); cleared by a reset
-        self.perturb_schedule: dict[int, tuple[float, float, float, float]] = {}
+        self.perturb_schedule = PerturbationSchedule()
 
     def _create_switcher(self, model: str, roles: tuple[str, ...] | None = None) -> None:
         """The controller manager for the layer nodes of ``model``'s wire schema (``roles``: default
@@ -212,7 +209,7 @@ class SimulatorBase(Node):
     def _reset_plant(self) -> None:
         """Back to the configured initial section state (at start and on ``/slip/reset``)."""
         self._start_plant()
-        self.perturb_schedule = {}  # they were for the run that ended
+        self.perturb_schedule = PerturbationSchedule()  # those scheduled were for the run that ended
         self.initial_event_pending = True
         self.commands.clear()
         if self.switch_host is not None:
@@ -277,50 +274,28 @@ class SimulatorBase(Node):
         return response
 
     def _on_perturb(self, request: SetParameters.Request, response: SetParameters.Response) -> SetParameters.Response:
-        """``d_*`` (:data:`PERTURB_SCALE`) at the next section, or with ``at_stride`` N (integer) at the
-        section ending stride N (the bag's stride index), however late the simulator's loop answers."""
-        values = dict.fromkeys(PERTURB_SCALE, 0.0)
-        numeric = (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_DOUBLE)
-        limits = self.PERTURB_LIMITS
-        at_stride: int | None = None
-        for p in request.parameters:
-            if p.name == "at_stride":
-                if p.value.type != ParameterType.PARAMETER_INTEGER:
-                    response.results = [SetParametersResult(successful=False, reason="at_stride takes an integer")]
-                    return response
-                at_stride = int(p.value.integer_value)
-                continue
-            is_double = p.value.type == ParameterType.PARAMETER_DOUBLE
-            value = p.value.double_value if is_double else float(p.value.integer_value)
-            if p.name not in PERTURB_SCALE or p.value.type not in numeric or not math.isfinite(value):
-                response.results = [SetParametersResult(
-                    successful=False, reason=f"perturb takes finite numbers {sorted(PERTURB_SCALE)}; got {p.name!r}")]
-                return response
-            if limits is not None and abs(value) > limits[p.name]:
-                response.results = [SetParametersResult(
-                    successful=False, reason=f"{p.name}={value:g}: |value| must be <= {limits[p.name]:g}")]
-                return response
-            values[p.name] = value * PERTURB_SCALE[p.name]
+        """``d_*`` (:data:`~slip_sim.runtime.perturbations.PERTURB_SCALE`) at the next section, or with
+        ``at_stride`` N (integer) at the section ending stride N (the bag's stride index), however late the
+        simulator's loop answers (:mod:`slip_sim.runtime.perturbations` says what is taken)."""
+        numbers = {ParameterType.PARAMETER_INTEGER: "integer_value", ParameterType.PARAMETER_DOUBLE: "double_value"}
+        fields = [(p.name, getattr(p.value, numbers[p.value.type]) if p.value.type in numbers else None)
+                  for p in request.parameters]
         try:
+            asked = parse_request(fields, self.PERTURB_LIMITS)
+            values = asked.values
+            # the plant refuses what it cannot do (actuated-SLIP: no trunk) with a ValueError
             perturbation = self.plant.checked_perturbation(values["d_speed"], values["d_trunk_angle_deg"],
                                                            values["d_trunk_rate_deg_s"], values["d_ground"])
-        except ValueError as exc:  # the plant refuses it (actuated-SLIP: no trunk)
+            if asked.at_stride is None:
+                self.plant.perturb(*perturbation)
+                reason = "applied at the next Poincare section"
+            else:
+                self.perturb_schedule.add(asked.at_stride, perturbation, self.plant.stride_index)
+                reason = f"scheduled at the section ending stride {asked.at_stride}"
+        except ValueError as exc:  # PerturbationError among them
             response.results = [SetParametersResult(successful=False, reason=str(exc))]
             return response
-        if at_stride is None:
-            self.plant.perturb(*perturbation)
-            response.results = [SetParametersResult(successful=True, reason="applied at the next Poincare section")]
-            return response
-        if at_stride < self.plant.stride_index:
-            reason = f"at_stride={at_stride}: that stride has ended (the run is in stride {self.plant.stride_index})"
-        elif at_stride in self.perturb_schedule:
-            reason = f"at_stride={at_stride}: a perturbation is already scheduled there"
-        else:
-            self.perturb_schedule[at_stride] = perturbation
-            response.results = [SetParametersResult(
-                successful=True, reason=f"scheduled at the section ending stride {at_stride}")]
-            return response
-        response.results = [SetParametersResult(successful=False, reason=reason)]
+        response.results = [SetParametersResult(successful=True, reason=reason)]
         return response
 
     # ----------------------------------------------------------------------------- the loop
@@ -387,8 +362,9 @@ class SimulatorBase(Node):
         host = self.switch_host
         if host is not None and host.schedule:
             host.scheduled_switches(self.plant.stride_index)
-        if self.perturb_schedule and self.plant.stride_index in self.perturb_schedule:
-            self.plant.perturb(*self.perturb_schedule.pop(self.plant.stride_index))
+        due = self.perturb_schedule.pop_due(self.plant.stride_index) if self.perturb_schedule else None
+        if due is not None:
+            self.plant.perturb(*due)
         if self.initial_event_pending:
             self.initial_event_pending = False
             start = PlantEvent("touchdown", self.plant.t, self.plant.state, self.INITIAL_LEG, self.plant.stride_index)
