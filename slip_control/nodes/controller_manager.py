@@ -86,7 +86,14 @@ IDLE_POLL_PERIOD = 0.02
 
 
 class ControllerManagerNode(Node):
-    """The controller manager of ``interface: hardware`` (module doc)."""
+    """The controller manager of ``interface: hardware`` (module doc).
+
+    Large because it is ros2_control's controller manager in one node: the hardware interface's topics in
+    (clock, joints, IMU, feet) and efforts out, the lockstep wait for each tick's command, the watchdog and
+    the safe policy on the hip encoders, switching (its :class:`~slip_control.nodes.switching.SwitchHost`),
+    timing, and the chained fast path that runs the estimator and the real-time layer in its own tick. The
+    decisions are the control runtime's (:mod:`slip_control.runtime`: switching, safety, lockstep, timing),
+    tested without a process; what is here is their wiring to the ROS graph."""
 
     COMMAND_FIELDS = ("left_hip", "right_hip")
 

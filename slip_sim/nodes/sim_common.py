@@ -69,7 +69,16 @@ def destroy_switcher(node: SimulatorBase) -> None:
 #: wall s between the composed runtime's side work (:attr:`SimulatorBase.side_work`)
 SIDE_WORK_PERIOD = 0.005
 class SimulatorBase(Node):
-    """A plant behind the simulator's ROS topics and services (lockstep with the control layers)."""
+    """A plant behind the simulator's ROS topics and services (lockstep with the control layers).
+
+    Large because it is the whole ROS side of a simulator process, and its parts share one tick's state (the
+    plant, the commands waiting by stamp, the pause and reset, the recorder's first-tick wait): parameters,
+    publishers, the pause/reset/perturb services, the lockstep wait and the tick loop. What is not ROS lives
+    outside it and is tested without a process: the plant (:mod:`slip_sim.runtime`), the perturbation
+    requests (:mod:`slip_sim.runtime.perturbations`), switching, the watchdog, the safe policy and the
+    references (:mod:`slip_control.runtime`), the recorder's matches (:mod:`slip_sim.nodes.recorder_watch`).
+    What differs per model is in the subclasses (:class:`slip_sim.nodes.simulator.SimulatorNode`, the
+    one-leg node)."""
 
     #: after sim times in log and service texts: " s" (the biped, SI) or "" (the one-leg models' own unit)
     TIME_UNIT = " s"

@@ -68,7 +68,13 @@ from slip_sim.shared.node_main import run_node
 
 
 class SimulatorNode(SimulatorBase):
-    """The biped plant behind ROS topics and services (lockstep with the control layers)."""
+    """The biped plant behind ROS topics and services (lockstep with the control layers).
+
+    Large because the biped's simulator speaks both interfaces: ``truth`` (the state and events the layers
+    read, its own safe policy on them) and ``hardware`` (the sensor messages of docs/hardware.md, efforts
+    from the controller manager, the truth on ``/slip/truth/*``), each with its publishers, its command
+    path and its first-tick wait; the sensor models, the estimator and the runtime it composes are plain
+    code elsewhere. The ROS side common to every model is :class:`~slip_sim.nodes.sim_common.SimulatorBase`."""
 
     INITIAL_LEG = "left"
     LAYER_ROLES = ROLES

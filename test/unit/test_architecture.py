@@ -267,19 +267,8 @@ MAX_CLASS_LINES = 300
 MAX_CLASS_METHODS = 20
 LARGE_BECAUSE = "Large because"
 SIZE_CHECKED = ("slip_sim", "slip_control")
-#: large classes in modules other changes are rewriting now (their split is issue 29's): the reason is here
-#: until it moves into the class's docstring (or the class is split and its entry goes)
-LARGE_CLASSES = {
-    "slip_sim.nodes.sim_common.SimulatorBase": "the simulator nodes' whole ROS side in one base (parameters, "
-    "services, the tick loop, switching, perturbations, the recorder handshake); being split",
-    "slip_sim.nodes.simulator.SimulatorNode": "the biped's simulator node (truth and hardware interfaces, "
-    "sensors, the composed runtime's hooks); being split with its base",
-    "slip_control.nodes.controller_manager.ControllerManagerNode": "the controller manager's ROS side (the "
-    "hardware interface, the chained fast path, switching, timing); being split",
-    "slip_sim.plants.mujoco.plant.MujocoBipedPlant": "the tick plant interface (reset, step, state, readings, "
-    "perturb) over one MuJoCo model plus its contact bookkeeping (pins, forces, impulses, the hybrid events); "
-    "just merged, its reason to move into its docstring",
-}
+#: large classes whose reason is not (yet) at their top: none; a new entry needs a reason here
+LARGE_CLASSES: dict[str, str] = {}
 
 
 @dataclass(frozen=True)

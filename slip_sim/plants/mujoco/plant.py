@@ -74,7 +74,14 @@ class ContactStats:
 
 
 class MujocoBipedPlant:
-    """The biped of ``biped`` (its parameters; its controller is not used) in MuJoCo with ``params``."""
+    """The biped of ``biped`` (its parameters; its controller is not used) in MuJoCo with ``params``.
+
+    Large because it is the tick plant interface (reset, step, state, readings, perturb: what
+    :class:`~slip_sim.runtime.biped_plant.BipedPlant` offers) over one MuJoCo model, and the hybrid events the
+    control side and the analysis expect (touchdown, liftoff, stride, fall) come from MuJoCo's contacts: the
+    pins of ``model`` contact, the forces and impulses of both contact modes and the fall checks share the
+    model's data and the plant's per-leg contact state. The MJCF and the ``mujoco:`` section are in
+    :mod:`~slip_sim.plants.mujoco.mjcf` and :mod:`~slip_sim.plants.mujoco.params`."""
 
     def __init__(self, biped: Biped, section: Vector, period: float, params: MujocoParameters) -> None:
         if not (math.isfinite(period) and period > 0):
