@@ -70,9 +70,9 @@ LEGS = ("left", "right")
 LOADED_TICKS = 3
 
 
-@dataclass(frozen=True)
 # Declared like the sensors' section (slip_sim.runtime.sensors.BipedSensorParameters): a validated
 # `param` per key, each with its own unit, range and meaning.
+@dataclass(frozen=True)
 class BipedEstimatorParameters(Validated):
     """The ``estimator`` section of a biped configuration."""
 

@@ -148,7 +148,7 @@ class SwitchReport:
         return active_text(self.active)
 
     def jump_text(self) -> str:
-        """``u_l +0.3, u_r -0.01``: the command's jump per field."""
+        """``left_hip -12.5, right_hip +0.25``: the command's jump per field."""
         return ", ".join(f"{name} {j:+.4g}" for name, j in self.jump.items())
 
     def summary(self) -> str:

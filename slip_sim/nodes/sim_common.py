@@ -76,9 +76,9 @@ class SimulatorBase(Node):
     publishers, the pause/reset/perturb services, the lockstep wait and the tick loop. What is not ROS lives
     outside it and is tested without a process: the plant (:mod:`slip_sim.runtime`), the perturbation
     requests (:mod:`slip_sim.runtime.perturbations`), switching, the watchdog, the safe policy and the
-    references (:mod:`slip_control.runtime`), the recorder's matches (:mod:`slip_sim.nodes.recorder_watch`).
-    What differs per model is in the subclasses (:class:`slip_sim.nodes.simulator.SimulatorNode`, the
-    one-leg node)."""
+    references (:mod:`slip_control.runtime`); the recorder's report of its matches is read by
+    :class:`~slip_sim.nodes.recorder_watch.RecorderWatch`. What differs per model is in the subclasses
+    (:class:`slip_sim.nodes.simulator.SimulatorNode`, the one-leg node)."""
 
     #: after sim times in log and service texts: " s" (the biped, SI) or "" (the one-leg models' own unit)
     TIME_UNIT = " s"
