@@ -28,6 +28,26 @@ def build(name: str, **overrides: object) -> tuple[ModelConfig, Any]:
     return config, registry.build(config)
 
 
+#: the one-leg configurations the one-leg tests run (Trunk-SLIP case (d), actuated-SLIP)
+TRUNK_D, ACTUATED = "trunk_slip_case_d.yaml", "actuated_slip.yaml"
+
+
+def one_leg_setup(name: str, **overrides: object) -> tuple[ModelConfig, Any, Any, Any]:
+    """A one-leg configuration: (config, simulator, its guessed section in internal units, its real-time law)."""
+    config, sim = build(name, **overrides)
+    law = registry.real_time_law(config.model, config.physical, config.control)
+    return config, sim, registry.to_internal(sim, config.guess), law
+
+
+def joint_state(names: list[str], position: list[float], effort: list[float]) -> Any:
+    """A ``sensor_msgs/JointState`` with these names, positions and efforts (a command, or a bad one)."""
+    from sensor_msgs.msg import JointState
+
+    msg = JointState()
+    msg.name, msg.position, msg.effort = names, position, effort
+    return msg
+
+
 #: width of a test process's band of ROS domain ids: pytest-xdist worker w uses [w * BAND, (w + 1) * BAND)
 #: (two bands, 0-229), so the ROS systems of parallel workers never share a domain
 DOMAIN_BAND = 115

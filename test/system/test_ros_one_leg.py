@@ -24,35 +24,16 @@ from std_srvs.srv import SetBool, Trigger  # noqa: E402
 from slip_msgs_py import one_leg_wire as wire  # noqa: E402
 from slip_msgs_py import topics  # noqa: E402
 from slip_msgs_py.status_wire import FALL_STATUS  # noqa: E402
-from slip_sim.closed_loop import registry  # noqa: E402
 from slip_sim.closed_loop.offline import run_slip  # noqa: E402
-from slip_sim.closed_loop.registry import real_time_law, safe_law  # noqa: E402
+from slip_sim.closed_loop.registry import safe_law  # noqa: E402
 from slip_sim.ros import client as ros_client  # noqa: E402
 from slip_sim.ros.launch import ProcessGroup, child_environment, node_command  # noqa: E402
 from slip_sim.runtime.one_leg_plant import OneLegPlant  # noqa: E402
 from slip_sim.shared.node_main import drain  # noqa: E402
 
-from support import CONFIG, RosTestClient, build, domain  # noqa: E402
+from support import ACTUATED, CONFIG, TRUNK_D, RosTestClient, domain, joint_state, one_leg_setup  # noqa: E402
 
 D = math.radians
-
-
-TRUNK_D = "trunk_slip_case_d.yaml"
-
-
-ACTUATED = "actuated_slip.yaml"
-
-
-def _setup(name: str, **overrides: object) -> tuple[Any, Any, np.ndarray, Any]:
-    config, sim = build(name, **overrides)
-    return config, sim, registry.to_internal(sim, config.guess), real_time_law(config.model, config.physical,
-                                                                               config.control)
-
-
-def _command(names: list[str], position: list[float], effort: list[float]) -> JointState:
-    msg = JointState()
-    msg.name, msg.position, msg.effort = names, position, effort
-    return msg
 
 
 # ----------------------------------------------------------------------------------- ROS system
@@ -181,7 +162,7 @@ def test_ros_trunk_slip_lockstep_equals_offline_then_watchdog(tmp_path: Path) ->
         client.run_strides(2)
         assert client.perturb(-0.1, 1.0, 5.0).successful
         client.run_strides(1)
-        _, sim, section, law = _setup(TRUNK_D)
+        _, sim, section, law = one_leg_setup(TRUNK_D)
         offline = run_slip(sim, law, section, 1e-3, 3, {2: (-0.1, D(1.0), D(5.0))})
         _assert_same_events(client, offline, sim)
         assert client.events["touchdown"][0].header.stamp.sec == 0 and _t(client.events["touchdown"][0]) == 0.0
@@ -221,7 +202,7 @@ def test_ros_actuated_slip_lockstep_equals_offline(tmp_path: Path) -> None:
         client.run_strides(3)
         ended = client.perturb(0.001, at_stride=1)
         assert not ended.successful and "has ended" in ended.reason
-        _, sim, section, law = _setup(ACTUATED)
+        _, sim, section, law = one_leg_setup(ACTUATED)
         offline = run_slip(sim, law, section, 1e-3, 3, {1: (0.005, 0.0, 0.0), 2: (-0.003, 0.0, 0.0)})
         _assert_same_events(client, offline, sim)
 
@@ -232,9 +213,9 @@ def test_ros_without_real_time_layer_safe_policy_equals_offline_and_reset(tmp_pa
     fall equals the offline run with the safe law to 1e-9. A bad command is rejected on /diagnostics.
     Reset restores the configured section state."""
     with slip_system(TRUNK_D, tmp_path, _domain(2), real_time=False) as (client, _):
-        client.command_pub.publish(_command(["hip", "landing_angle"], [0.0, math.nan], [1.0, 0.0]))
+        client.command_pub.publish(joint_state(["hip", "landing_angle"], [0.0, math.nan], [1.0, 0.0]))
         client.run(lambda: False)
-        config, sim, section, _ = _setup(TRUNK_D)
+        config, sim, section, _ = one_leg_setup(TRUNK_D)
         offline = run_slip(sim, safe_law(config.model, config.physical, config.control), section, 1e-3, 50)
         assert offline.fallen and client.events["fall"]
         _assert_same_events(client, offline, sim)

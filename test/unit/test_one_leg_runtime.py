@@ -18,25 +18,16 @@ from builtin_interfaces.msg import Time  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from slip_msgs_py import one_leg_wire as wire  # noqa: E402
-from slip_sim.closed_loop import registry  # noqa: E402
 from slip_sim.closed_loop.offline import run_slip  # noqa: E402
-from slip_sim.closed_loop.registry import real_time_law, safe_law  # noqa: E402
+from slip_sim.closed_loop.registry import safe_law  # noqa: E402
 from slip_sim.models import actuated_slip, trunk_slip  # noqa: E402
 from slip_sim.nodes.node_args import configured_model  # noqa: E402
 from slip_sim.runtime.one_leg_plant import OneLegPlant  # noqa: E402
 from slip_sim.shared.signals import OneLegObservation  # noqa: E402
 
-from support import CONFIG, build  # noqa: E402
+from support import ACTUATED, CONFIG, TRUNK_D, joint_state, one_leg_setup  # noqa: E402
 
 D = math.radians
-TRUNK_D = "trunk_slip_case_d.yaml"
-ACTUATED = "actuated_slip.yaml"
-
-
-def _setup(name: str, **overrides: object) -> tuple[Any, Any, np.ndarray, Any]:
-    config, sim = build(name, **overrides)
-    return config, sim, registry.to_internal(sim, config.guess), real_time_law(config.model, config.physical,
-                                                                               config.control)
 
 
 def _stride_map(sim: Any, section: np.ndarray, n: int) -> list[Any]:
@@ -54,7 +45,7 @@ def _stride_map(sim: Any, section: np.ndarray, n: int) -> list[Any]:
 def test_actuated_slip_plant_equals_the_stride_map(period: float) -> None:
     """Constant stance torque: the hold changes nothing, so any period gives the continuous stride map
     (the RK4 steps are only cut differently at the ticks; flight is ballistic, exact in RK4)."""
-    _, sim, section, law = _setup(ACTUATED)
+    _, sim, section, law = one_leg_setup(ACTUATED)
     run = run_slip(sim, law, section, period, 3)
     ref = _stride_map(sim, section, 3)
     assert [e.stride_index for e in run.strides] == [0, 1, 2]
@@ -73,7 +64,7 @@ def test_trunk_slip_plant_converges_to_the_continuous_stride_map(name: str, slop
     """PD stance torque held per period: the section error over 3 strides is first order in the period
     (halving T halves it, to 10 %) and below ``slope * T`` (rad, m/s, rad/s; case c's law uses the leg
     rate, which jumps at touchdown, hence its larger constant)."""
-    _, sim, section, law = _setup(name)
+    _, sim, section, law = one_leg_setup(name)
     ref = np.array([r.section for r in _stride_map(sim, section, 3)])
     periods = (2e-3, 1e-3, 5e-4, 2.5e-4)
     errors = []
@@ -103,7 +94,7 @@ def test_energy_balance_per_stride(name: str, overrides: dict[str, float], secti
                                    tol: float, period: float) -> None:
     """Undamped leg: touchdown-to-touchdown energy change = hip work - spring energy left at liftoff
     (the massless leg lifts off compressed) for the held torques, to ``tol`` (J / dimensionless)."""
-    config, sim, guess, law = _setup(name, **overrides)
+    config, sim, guess, law = one_leg_setup(name, **overrides)
     plant = OneLegPlant(sim, guess if section is None else np.array(section), period)
     e_touchdown = _energy(config.model, sim, plant.y, 0.0)
     strides, spring = 0, math.nan
@@ -121,7 +112,7 @@ def test_energy_balance_per_stride(name: str, overrides: dict[str, float], secti
 
 
 def test_perturbation_applies_at_the_next_section() -> None:
-    _, sim, section, law = _setup(TRUNK_D)
+    _, sim, section, law = one_leg_setup(TRUNK_D)
     plain = run_slip(sim, law, section, 1e-3, 3)
     kick = (-0.1, D(1.0), D(5.0))
     kicked = run_slip(sim, law, section, 1e-3, 3, {1: kick})
@@ -132,7 +123,7 @@ def test_perturbation_applies_at_the_next_section() -> None:
     np.testing.assert_allclose(kicked.strides[1].section, expected, rtol=0, atol=1e-14)
     assert np.abs(kicked.strides[2].section - plain.strides[2].section).max() > 1e-3
 
-    _, asim, asection, alaw = _setup(ACTUATED)
+    _, asim, asection, alaw = one_leg_setup(ACTUATED)
     kicked = run_slip(asim, alaw, asection, 1e-3, 2, {0: (0.01, 0.0, 0.0)})
     assert kicked.strides[0].perturbation == (0.01, 0.0, 0.0)
     kicked_section = asim.stride(asection).section + np.array([0.01, 0.0])
@@ -144,7 +135,7 @@ def test_perturbation_applies_at_the_next_section() -> None:
 
 def test_a_command_change_that_crosses_a_guard_fires_it_at_the_tick() -> None:
     """A large negative hip torque makes the vertical ground force negative at once: liftoff at the tick."""
-    _, sim, section, law = _setup(TRUNK_D)
+    _, sim, section, law = one_leg_setup(TRUNK_D)
     plant = OneLegPlant(sim, section, 1e-3)
     for _ in range(5):
         assert plant.step(law.command(plant.observation())) == []
@@ -154,7 +145,7 @@ def test_a_command_change_that_crosses_a_guard_fires_it_at_the_tick() -> None:
 
 
 def test_safe_policy_falls_and_a_fallen_plant_refuses_to_step() -> None:
-    config, sim, section, _ = _setup(TRUNK_D)
+    config, sim, section, _ = one_leg_setup(TRUNK_D)
     run = run_slip(sim, safe_law(config.model, config.physical, config.control), section, 1e-3, 50)
     assert run.fallen.startswith(("stance", "flight"))
     assert run.events[-1].kind == "fall"
@@ -175,7 +166,7 @@ def test_safe_policy_falls_and_a_fallen_plant_refuses_to_step() -> None:
 
 @pytest.mark.parametrize("name", [TRUNK_D, ACTUATED])
 def test_wire_round_trip_is_exact(name: str) -> None:
-    config, sim, section, law = _setup(name)
+    config, sim, section, law = one_leg_setup(name)
     plant = OneLegPlant(sim, section, 1e-3)
     for _ in range(200):  # into flight
         plant.step(law.command(plant.observation()))
@@ -195,18 +186,14 @@ def test_wire_round_trip_is_exact(name: str) -> None:
     assert wire.command_from(command) == (1_000_000_005, -12.5, D(67.0))
 
 
-def _command(names: list[str], position: list[float], effort: list[float]) -> JointState:
-    msg = JointState()
-    msg.name, msg.position, msg.effort = names, position, effort
-    return msg
 
 
 @pytest.mark.parametrize("msg, match", [
-    (_command(["left_hip", "right_hip"], [], [1.0, 2.0]), "expected names"),
-    (_command(["hip", "landing_angle"], [1.0], [1.0, 0.0]), "2 efforts and 2 positions"),
-    (_command(["hip", "landing_angle"], [0.0, 1.0], [math.nan, 0.0]), "non-finite"),
-    (_command(["hip", "landing_angle"], [0.0, math.inf], [1.0, 0.0]), "non-finite"),
-    (_command(["hip", "landing_angle"], [0.0, -0.2], [1.0, 0.0]), r"outside \(0, pi\)"),
+    (joint_state(["left_hip", "right_hip"], [], [1.0, 2.0]), "expected names"),
+    (joint_state(["hip", "landing_angle"], [1.0], [1.0, 0.0]), "2 efforts and 2 positions"),
+    (joint_state(["hip", "landing_angle"], [0.0, 1.0], [math.nan, 0.0]), "non-finite"),
+    (joint_state(["hip", "landing_angle"], [0.0, math.inf], [1.0, 0.0]), "non-finite"),
+    (joint_state(["hip", "landing_angle"], [0.0, -0.2], [1.0, 0.0]), r"outside \(0, pi\)"),
 ])
 def test_wire_rejects_bad_commands(msg: JointState, match: str) -> None:
     with pytest.raises(wire.WireError, match=match):
@@ -214,10 +201,10 @@ def test_wire_rejects_bad_commands(msg: JointState, match: str) -> None:
 
 
 def test_wire_rejects_bad_states() -> None:
-    msg = _command(["base_x", "base_z"], [0.0, 1.0], [])
+    msg = joint_state(["base_x", "base_z"], [0.0, 1.0], [])
     with pytest.raises(wire.WireError, match="expected the joint names"):
         wire.observation_from(msg)
-    config, sim, section, _ = _setup(TRUNK_D)
+    config, sim, section, _ = one_leg_setup(TRUNK_D)
     plant = OneLegPlant(sim, section, 1e-3)
     msg = wire.state_message(0, config.model, plant.state, plant.observation(), plant.leg_readings(), 0.0)
     msg.velocity = list(msg.velocity[:3])
