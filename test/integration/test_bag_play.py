@@ -63,9 +63,8 @@ def read_bag(bag: Path) -> tuple[Messages, dict[str, str]]:
 
 def wait_discoverable(domain_id: int, group: ProcessGroup, timeout: float = 60.0) -> None:
     """Wait until the recorder's node and its subscriptions are visible in ``domain_id``'s graph."""
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id)
-    node = rclpy.create_node("slip_test_probe", context=context, start_parameter_services=False)
+    probe = RosTestClient(group, "slip_test_probe", domain=domain_id)
+    node = probe.node
     try:
         deadline = time.monotonic() + timeout
         while not ("slip_recorder" in node.get_node_names() and node.count_subscribers("/slip/joint_states")):
@@ -73,8 +72,7 @@ def wait_discoverable(domain_id: int, group: ProcessGroup, timeout: float = 60.0
             assert time.monotonic() < deadline, "the recorder did not become discoverable"
             time.sleep(0.1)
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        probe.close()
 
 
 def cpu_ticks(pid: int) -> int:

@@ -157,22 +157,19 @@ def test_a_killed_recorder_bag_is_repaired(tmp_path: Path, storage: str) -> None
     import signal
     import time
 
-    import rclpy
-
     from slip_control.runtime.switching import DEFAULT_LAYER_NODES
     from slip_sim.bags.writer import COMMIT_EVERY
     from slip_sim.ros import client as ros_client
     from slip_sim.ros.launch import ProcessGroup, child_environment, node_command, start_system
 
-    from support import CONFIG
+    from support import CONFIG, RosTestClient
 
     dom = domain(90)
     bag = tmp_path / "killed"
     config = CONFIG / "biped.yaml"
     env = child_environment(dom, str(tmp_path / "ros"))
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=dom)
-    node = rclpy.create_node("slip_test_kill", context=context)
+    probe = RosTestClient(None, "slip_test_kill", domain=dom)
+    node = probe.node
     try:
         with ProcessGroup(env, tmp_path / "logs") as group:
             start_system(group, config, ["real_time"], {"wait_for_recorder": True})
@@ -190,8 +187,7 @@ def test_a_killed_recorder_bag_is_repaired(tmp_path: Path, storage: str) -> None
             os.kill(recorder.process.pid, signal.SIGKILL)
             recorder.process.wait(timeout=10)
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        probe.close()
     assert not (bag / "metadata.yaml").exists()
     info = subprocess.run([sys.executable, "-m", "slip_sim.cli.bag", "info", str(bag)],
                           capture_output=True, text=True, cwd=ROOT, timeout=60)

@@ -19,7 +19,7 @@ from rosbags.highlevel import AnyReader
 from slip_msgs_py import biped_wire as wire
 from slip_msgs_py import topics
 
-from support import CONFIG, ROOT, domain
+from support import CONFIG, ROOT, RosTestClient, domain
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -45,27 +45,17 @@ def test_killed_real_time_layer_gives_the_safe_policy_and_a_new_one_takes_over(t
     dom = domain(130)
     config = CONFIG / "biped_speed_feedback.yaml"
     env = child_environment(dom, str(tmp_path / "ros"))
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=dom)
-    node = rclpy.create_node("slip_test_faults", context=context)
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
-    executor.add_node(node)
+    probe = RosTestClient(None, "slip_test_faults", domain=dom)
+    node = probe.node
     safety: list[dict[str, float]] = []
     strides: list[int] = []
     falls: list[Any] = []
-    diagnostics: list[str] = []
     node.create_subscription(JointState, topics.SAFETY.name, lambda m: safety.append(wire.event_fields(m)),
                              topics.RELIABLE)
     node.create_subscription(JointState, topics.STRIDE.name,
                              lambda m: strides.append(int(wire.event_fields(m)["stride_index"])), topics.RELIABLE)
     node.create_subscription(JointState, topics.FALL.name, falls.append, topics.RELIABLE)
-    from diagnostic_msgs.msg import DiagnosticArray
-
-    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name,
-                             lambda m: diagnostics.extend(s.message for s in m.status), topics.RELIABLE)
-
-    def spin() -> None:
-        executor.spin_once(timeout_sec=0.05)
+    spin = probe.spin_once
 
     try:
         with ProcessGroup(env, tmp_path / "logs") as group:
@@ -82,7 +72,8 @@ def test_killed_real_time_layer_gives_the_safe_policy_and_a_new_one_takes_over(t
             first.process.wait(timeout=10)
             wait_for(lambda: any(e["safe_policy"] == 1.0 for e in safety), spin, 30, "the safety event")
             assert safety[-1]["cause"] == 2.0
-            wait_for(lambda: any("watchdog" in d for d in diagnostics), spin, 30, "the watchdog diagnostic")
+            wait_for(lambda: any("trips" in status for status in probe.statuses), spin, 30,
+                     "the watchdog diagnostic")  # told by its keys, not its text
             group.start("real_time_2", node_command(NODE_MODULES["real_time"], name="slip_real_time",
                                                     parameters={"config": str(config)}))
             deadline = time.monotonic() + 60
@@ -98,8 +89,7 @@ def test_killed_real_time_layer_gives_the_safe_policy_and_a_new_one_takes_over(t
             assert not falls
             ros_client.pause(node, True)
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        probe.close()
 
 
 def bringup(tmp_path: Path, *args: str) -> subprocess.Popen[str]:

@@ -18,7 +18,7 @@ from typing import Any
 
 import pytest
 
-from support import CONFIG, ROOT, domain
+from support import CONFIG, ROOT, RosTestClient, domain
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -125,9 +125,7 @@ def test_bad_stride_events_are_counted_skipped_and_reported(tmp_path: Path) -> N
     """Into a monitor process: good states and strides, then a stride event with a NaN field, one without
     its fields, one with a stride index that does not increase and one with the wrong joints; each is
     reported on /diagnostics, and a good stride after them is still analysed."""
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
     from slip_msgs_py import biped_wire as wire
@@ -137,14 +135,9 @@ def test_bad_stride_events_are_counted_skipped_and_reported(tmp_path: Path) -> N
     monitor = subprocess.Popen([sys.executable, "-m", "slip_sim.nodes.stability_monitor"],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT, env=env,
                                start_new_session=True)
-    previous = os.environ["ROS_DOMAIN_ID"]
-    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
-    context = rclpy.Context()
-    rclpy.init(context=context)
+    probe = RosTestClient(None, "bad_events", domain=int(env["ROS_DOMAIN_ID"]))
     try:
-        node = rclpy.create_node("bad_events", context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
+        node = probe.node
         reports: list[str] = []
         statuses: list[dict[str, str]] = []
         node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, lambda m: reports.extend(
@@ -154,10 +147,7 @@ def test_bad_stride_events_are_counted_skipped_and_reported(tmp_path: Path) -> N
         pub_state = node.create_publisher(JointState, topics.JOINT_STATES.name, topics.RELIABLE)
         pub_stride = node.create_publisher(JointState, topics.STRIDE.name, topics.RELIABLE)
 
-        def spin(seconds: float) -> None:
-            end = time.monotonic() + seconds
-            while time.monotonic() < end:
-                executor.spin_once(timeout_sec=0.02)
+        spin = probe.drain  # spin for that many seconds
 
         deadline = time.monotonic() + 60
         while min(pub_state.get_subscription_count(), pub_stride.get_subscription_count()) < 1:
@@ -201,8 +191,7 @@ def test_bad_stride_events_are_counted_skipped_and_reported(tmp_path: Path) -> N
             spin(0.1)
         assert monitor.poll() is None  # it goes on
     finally:
-        os.environ["ROS_DOMAIN_ID"] = previous
-        rclpy.try_shutdown(context=context)
+        probe.close()
         os.killpg(monitor.pid, signal.SIGINT)
         monitor.wait(timeout=60)
     text = "\n".join(reports)
