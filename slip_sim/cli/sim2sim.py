@@ -69,8 +69,9 @@ def run(args: argparse.Namespace) -> int:
         fail(PROG, f"--plants: unknown {bad}; allowed: {', '.join(PLANTS)}")
     configs = list(CONFIGS) if args.configs == ["all"] else args.configs
     try:
-        table = sim2sim_table(configs, plants, args.strides, parse_assignments(args.set, "--set"),
-                              None if args.quiet else _progress, nominal=args.nominal)
+        overrides = parse_assignments(args.set, "--set")
+        table = sim2sim_table(configs, plants, args.strides, overrides, None if args.quiet else _progress,
+                              nominal=args.nominal)
     except ValueError as exc:  # --nominal: a configuration without sensors
         fail(PROG, str(exc))
     text = "\n".join(markdown_rows(table)) + "\n"
@@ -78,8 +79,7 @@ def run(args: argparse.Namespace) -> int:
         rows = []
         for config_name in configs:  # the table's runs, in its order
             for plant in plants:
-                rows.append(stability_one(config_name, plant, args.strides, parse_assignments(args.set, "--set"),
-                                          nominal=args.nominal))
+                rows.append(stability_one(config_name, plant, args.strides, overrides, nominal=args.nominal))
                 if not args.quiet:
                     print(f"{PROG}: {config_name} on {rows[-1].plant}: stability in {rows[-1].wall:.1f} s",
                           file=sys.stderr, flush=True)
