@@ -5,7 +5,7 @@
 source "$(dirname "${BASH_SOURCE[0]}")/tools/bootstrap.sh"
 slip_bootstrap
 cd "$ROOT"
-# every fast-engine kernel compiled (a fresh checkout: ~70 s) or loaded (~2 s) before the tests: otherwise
+# every fast-engine kernel compiled (a fresh checkout: ~70 s on 2 cores) or loaded (~2 s) before the tests: otherwise
 # several test processes compile the same kernel, and a stability monitor compiles during its live run
 "$VENV/bin/python" tools/compile_kernels.py
 exec "$VENV/bin/python" -m pytest -n "${SLIP_TEST_WORKERS:-2}" --dist loadfile "$@"

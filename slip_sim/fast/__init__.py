@@ -50,6 +50,16 @@ class FastEngine(Protocol):
 
     section_names: tuple[str, ...]
 
+    @property
+    def kernel_name(self) -> str:
+        """Its stride kernel's name (one per model and scheme)."""
+        ...
+
+    @property
+    def stride_compiles(self) -> bool:
+        """Whether its first stride compiles the kernel (neither in this process nor in the cache)."""
+        ...
+
     def stride(self, section: np.ndarray, terrain: np.ndarray | None = None) -> StrideResult:
         """One stride (fields as the accurate engine fills them; ``events`` empty), on ``terrain``
         (packed, in the stride's frame; default the simulator's ground)."""

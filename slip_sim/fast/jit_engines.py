@@ -133,6 +133,12 @@ class _Engine:
         return len(self.section_names)
 
     @property
+    def kernel_name(self) -> str:
+        """Its stride kernel's name, one per model and scheme: every engine of that name runs the same
+        compiled code (a new parameter value compiles nothing)."""
+        return str(self._stride_kernel.__name__)  # (a numba dispatcher keeps its function's name)
+
+    @property
     def stride_compiles(self) -> bool:
         """Whether the first :meth:`stride` compiles its kernel (not compiled in this process, nor in
         numba's on-disk cache for these sources): ~30 s of CPU for the biped's replica."""

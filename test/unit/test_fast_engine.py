@@ -399,6 +399,21 @@ def test_parameters_are_an_array_one_compilation_serves_a_sweep() -> None:
     assert len(kernels.trunk_stride_rk8.signatures) == max(before, 1)
 
 
+def test_one_kernel_name_per_model_and_scheme() -> None:
+    """What tools/compile_kernels.py compiles once each: every configuration of a model shares its
+    scheme's kernel, the schemes and the models do not."""
+    def names(config: str) -> tuple[str, ...]:
+        _, sim = build(config)
+        engines = (fast_engine_for(sim), fast_engine_for(sim, exact=True), fast_engine_for(sim, scheme="rk8"))
+        return tuple(e.kernel_name for e in engines if e is not None)
+
+    assert names("biped.yaml") == names("biped_speed_regulator.yaml") == ("biped_stride", "biped_stride",
+                                                                        "biped_stride_rk8")
+    assert names("trunk_slip_case_a.yaml") == names("trunk_slip_case_d.yaml")
+    assert set(names("trunk_slip_case_d.yaml")) == {"trunk_stride", "trunk_stride_rk8"}
+    assert set(names("actuated_slip.yaml")) == {"actuated_stride", "actuated_stride_rk8"}
+
+
 # ------------------------------------------------------------------------------------------------
 # the on-disk cache
 # ------------------------------------------------------------------------------------------------
