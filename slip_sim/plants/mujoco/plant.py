@@ -30,19 +30,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import mujoco  # type: ignore[import-untyped]
 import numpy as np
 
 from slip_sim.models.biped import Biped, observe, section_values
 from slip_sim.models.common import Vector, as_state
 from slip_sim.models.terrain import Terrain
-from slip_sim.plants.mujoco.mjcf import SIDES, biped_mjcf
+from slip_sim.plants.mujoco.body import MujocoBiped
+from slip_sim.plants.mujoco.mjcf import SIDES
 from slip_sim.plants.mujoco.params import MujocoParameters
 from slip_sim.runtime.biped_plant import PlantEvent
 from slip_sim.shared.signals import BipedObservation, BipedReadings
-
-#: the ``efc_type`` of an equality constraint's rows (the pins of ``contact: model``)
-EQUALITY = mujoco.mjtConstraint.mjCNSTR_EQUALITY
 
 #: s a stance foot must be out of contact before it counts as lifted off (physical contact)
 LIFTOFF_DEBOUNCE = 2e-3
@@ -74,14 +71,11 @@ class ContactStats:
 
 
 class MujocoBipedPlant:
-    """The biped of ``biped`` (its parameters; its controller is not used) in MuJoCo with ``params``.
-
-    Large because it is the tick plant interface (reset, step, state, readings, perturb: what
-    :class:`~slip_sim.runtime.biped_plant.BipedPlant` offers) over one MuJoCo model, and the hybrid events the
-    control side and the analysis expect (touchdown, liftoff, stride, fall) come from MuJoCo's contacts: the
-    pins of ``model`` contact, the forces and impulses of both contact modes and the fall checks share the
-    model's data and the plant's per-leg contact state. The MJCF and the ``mujoco:`` section are in
-    :mod:`~slip_sim.plants.mujoco.mjcf` and :mod:`~slip_sim.plants.mujoco.params`."""
+    """The biped of ``biped`` (its parameters; its controller is not used) in MuJoCo with ``params``: the
+    tick plant interface (reset, step, state, readings, perturb: what
+    :class:`~slip_sim.runtime.biped_plant.BipedPlant` offers) and the hybrid events the control side and the
+    analysis expect (touchdown, liftoff, stride, fall), from MuJoCo's contacts. What it reads and writes of
+    MuJoCo's model and data is :class:`~slip_sim.plants.mujoco.body.MujocoBiped` (``body``)."""
 
     def __init__(self, biped: Biped, section: Vector, period: float, params: MujocoParameters) -> None:
         if not (math.isfinite(period) and period > 0):
@@ -90,43 +84,22 @@ class MujocoBipedPlant:
         self.params = params
         self.period = period
         self.substeps = params.substeps(period)
-        self.pinned_contact = params.contact == "model"
-        self.xml = biped_mjcf(biped.params, params)
-        self.model = mujoco.MjModel.from_xml_string(self.xml)
-        self.data = mujoco.MjData(self.model)
-        m = self.model
-        joint = {name: m.joint(name) for name in ("root_x", "root_z", "pitch", "left_hip", "right_hip",
-                                                  "left_shank", "right_shank")}
-        self._qpos = {name: int(j.qposadr[0]) for name, j in joint.items()}
-        self._dof = {name: int(j.dofadr[0]) for name, j in joint.items()}
-        self._foot_body = {side: m.body(f"{side}_foot").id for side in SIDES}
-        self._foot_geom = {side: m.geom(f"{side}_foot").id for side in SIDES}
-        self._pin = {side: m.equality(f"{side}_pin").id for side in SIDES} if self.pinned_contact else {}
-        self._dt = float(m.opt.timestep)
+        self.body = MujocoBiped(biped.params, params)
+        self.pinned_contact = self.body.pinned_contact
+        self.xml, self.model, self.data = self.body.xml, self.body.model, self.body.data
+        self._dt = self.body.dt
         self._arm_time = PIN_ARM_TIME_CONSTANTS * params.contact_time_constant
         #: the ground (flat, height 0 at the feet's centres), for the markers
         self.terrain = Terrain()
-        #: each sensor's first index in ``data.sensordata``
-        self._at = {m.sensor(i).name: int(m.sensor_adr[i]) for i in range(m.nsensor)}
         self.reset(section)
 
     # state -------------------------------------------------------------------------------------
     def reset(self, section: Vector) -> None:
         """Start at the section state ``section[:7]`` (as ``BipedPlant.reset``: just after a left touchdown,
         the hip at x = 0), the left foot on the ground at rest, both shanks at their rest length."""
-        m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
         state = self.biped.initial_state(np.asarray(section, dtype=float)[:7])
-        x, yy, alpha, phi_l, phi_r, xd, yd, ad, pld, prd = (float(v) for v in state)
-        q, v = self._qpos, self._dof
-        d.qpos[q["root_x"]], d.qpos[q["root_z"]], d.qpos[q["pitch"]] = x, yy, alpha
-        d.qpos[q["left_hip"]] = 0.5 * math.pi - phi_l - alpha
-        d.qpos[q["right_hip"]] = 0.5 * math.pi - phi_r - alpha
-        d.qvel[v["root_x"]], d.qvel[v["root_z"]], d.qvel[v["pitch"]] = xd, yd, ad
-        d.qvel[v["left_hip"]], d.qvel[v["right_hip"]] = -pld - ad, -prd - ad
-        # the left foot at rest on the ground: the shank compresses at the hip's speed along the leg
-        d.qvel[v["left_shank"]] = -(xd * math.cos(phi_l) + yd * math.sin(phi_l))
-        mujoco.mj_forward(m, d)
+        body = self.body
+        body.start_at(state)
         self.tick = 0
         self.t = 0.0
         self.hip_work = 0.0
@@ -135,24 +108,23 @@ class MujocoBipedPlant:
         self.fallen = ""
         self.stride_index = 0
         self.phase_start = 0.0
-        self.stride_start = (0.0, x, 0.0)
+        self.stride_start = (0.0, float(state[0]), 0.0)
         self.stats = ContactStats()
         self.applied = (0.0, 0.0)
         self.pending_perturbation: tuple[float, float, float] | None = None
         self._out_of_contact = 0.0
-        self._touchdown_foot_x = self.foot_position("left")[0]
+        self._touchdown_foot_x = body.foot_position("left")[0]
         self._impulse: list[float] = [0.0, 0.0, 0.0]  # x, z, time left (s)
         self._armed = False
-        self._time = float(d.time)  # MuJoCo's clock, as it should be
+        self._time = body.clock  # MuJoCo's clock, as it should be
         self._last_state = self.state  # at the last tick's end
-        self._fresh = True
         self._swing_clear = True  # (the start is in stance)
         if self.pinned_contact:
-            self._pin_at("left")
+            body.set_pin("left", True)
         else:
-            self._set_contact("left", True)
-            self._set_contact("right", False)
-        mujoco.mj_forward(m, d)
+            body.set_contact("left", True)
+            body.set_contact("right", False)
+        body.forward()
         self.last_section: Vector = np.array(section_values(as_state(self.state)))
 
     @property
@@ -162,14 +134,7 @@ class MujocoBipedPlant:
     @property
     def state(self) -> Vector:
         """The model's 10-state [x, y, alpha, phi_l, phi_r, x_dot, y_dot, alpha_dot, phi_l_dot, phi_r_dot]."""
-        q, v = self.data.qpos.tolist(), self.data.qvel.tolist()
-        i, j = self._qpos, self._dof
-        alpha, ad = q[i["pitch"]], v[j["pitch"]]
-        return np.array([
-            q[i["root_x"]], q[i["root_z"]], alpha,
-            0.5 * math.pi - q[i["left_hip"]] - alpha, 0.5 * math.pi - q[i["right_hip"]] - alpha,
-            v[j["root_x"]], v[j["root_z"]], ad, -v[j["left_hip"]] - ad, -v[j["right_hip"]] - ad,
-        ])
+        return self.body.state
 
     @property
     def y(self) -> Vector:
@@ -178,48 +143,20 @@ class MujocoBipedPlant:
 
     def foot_position(self, side: str) -> tuple[float, float]:
         """(x, z) of the foot's centre (the model's point foot), m."""
-        p = self.data.xpos[self._foot_body[side]]
-        return float(p[0]), float(p[2])
+        return self.body.foot_position(side)
 
     def observation(self) -> BipedObservation:
         return observe(self.stance_leg, self.state)
 
-    def _refresh(self) -> None:
-        """The acceleration stage (and its sensors: accelerometer, forces) of the state now; after a
-        tick it is its last step's."""
-        if not self._fresh:
-            mujoco.mj_forwardSkip(self.model, self.data, mujoco.mjtStage.mjSTAGE_VEL, 0)
-            self._fresh = True
-
-    def _sensor_data(self) -> list[float]:
-        """MuJoCo's sensor readings of the state now (index them with ``self._at``)."""
-        self._refresh()
-        values: list[float] = self.data.sensordata.tolist()
-        return values
-
     def leg_readings(self) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
-        """(lengths, rates, forces) of the (left, right) shanks from MuJoCo's sensors: the leg length is
-        l0 minus the shank's compression; the force along the leg (+ compressing) is minus the foot
-        sensor's z (the shank's force on the foot, in the foot's frame whose z points up the leg)."""
-        return self._legs(self._sensor_data())
-
-    def _legs(self, s: list[float]) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
-        l0, at = self.biped.params.leg_length, self._at
-        return ((l0 - s[at["left_shank_pos"]], l0 - s[at["right_shank_pos"]]),
-                (-s[at["left_shank_vel"]], -s[at["right_shank_vel"]]),
-                (-s[at["left_foot_force"] + 2], -s[at["right_foot_force"] + 2]))
+        """(lengths, rates, forces) of the (left, right) shanks from MuJoCo's sensors
+        (:meth:`MujocoBiped.leg_readings <slip_sim.plants.mujoco.body.MujocoBiped.leg_readings>`)."""
+        return self.body.leg_readings()
 
     def readings(self) -> BipedReadings:
         """The tick's measurements from MuJoCo's sensors (ideal: no noise, bias or latency), in the
-        model's conventions (docs/hardware.md): hip encoders, IMU (its orientation as (x, y, z, w)), the
-        legs' compression force, length and rate, and the hip torques applied over the last tick."""
-        s, at = self._sensor_data(), self._at
-        quat, accel = at["imu_quat"], at["imu_accel"]
-        lengths, rates, forces = self._legs(s)
-        return BipedReadings(
-            self.tick, (s[at["left_hip_pos"]], s[at["right_hip_pos"]]), (s[at["left_hip_vel"]], s[at["right_hip_vel"]]),
-            (s[quat + 1], s[quat + 2], s[quat + 3], s[quat]), s[at["imu_gyro"] + 1], (s[accel], s[accel + 2]),
-            forces, lengths, rates, (s[at["left_hip_effort"]], s[at["right_hip_effort"]]))
+        model's conventions (docs/hardware.md)."""
+        return self.body.readings(self.tick)
 
     # perturbations -----------------------------------------------------------------------------
     def perturb(self, d_speed: float = 0.0, d_trunk_angle: float = 0.0, d_trunk_rate: float = 0.0,
@@ -236,87 +173,31 @@ class MujocoBipedPlant:
             raise ValueError("d_ground: the MuJoCo plant's ground is flat (a step is not modelled)")
         return (d_speed, d_trunk_angle, d_trunk_rate, 0.0)
 
-    def _apply_perturbation(self, d_speed: float, d_trunk_angle: float, d_trunk_rate: float) -> None:
-        d, q, v = self.data, self._qpos, self._dof
-        d.qvel[v["root_x"]] += d_speed
-        d.qpos[q["pitch"]] += d_trunk_angle
-        d.qvel[v["pitch"]] += d_trunk_rate
-        for side in SIDES:
-            d.qpos[q[f"{side}_hip"]] -= d_trunk_angle
-            d.qvel[v[f"{side}_hip"]] -= d_trunk_rate
-        mujoco.mj_forward(self.model, d)
-
-    # contact -------------------------------------------------------------------------------------
-    def _pin_at(self, side: str) -> None:
-        """Pin the foot where its centre is now (it acts from the next step on)."""
-        pin = self._pin[side]
-        self.model.eq_data[pin, 3:6] = self.data.xpos[self._foot_body[side]]
-        self.data.eq_active[pin] = 1
-        self._armed = False
-
-    def _pin_force(self, side: str) -> tuple[float, float]:
-        """The pin's force on the foot (x, z), N (0, 0 while it is off)."""
-        d, pin = self.data, self._pin[side]
-        # MuJoCo puts the equality rows first; one pin is active at a time, so its three rows are 0-2 (checked;
-        # otherwise searched: the search over every row cost 20 us of the tick's ~100 us, 2026-12-22)
-        if (d.nefc >= 3 and d.efc_type[0] == EQUALITY and d.efc_type[2] == EQUALITY and d.efc_id[0] == pin
-                and d.efc_id[2] == pin):
-            return float(d.efc_force[0]), float(d.efc_force[2])
-        rows = np.nonzero((d.efc_type[:d.nefc] == EQUALITY) & (d.efc_id[:d.nefc] == pin))[0]
-        if len(rows) != 3:
-            return 0.0, 0.0
-        return float(d.efc_force[rows[0]]), float(d.efc_force[rows[2]])
-
-    def _contact_force(self, side: str) -> tuple[float, float] | None:
-        """The ground's force on the foot (x, z) in world axes, None while the sphere has no contact."""
-        d, geom = self.data, self._foot_geom[side]
-        total: np.ndarray | None = None
-        wrench = np.zeros(6)
-        for i in range(d.ncon):
-            contact = d.contact[i]
-            if geom not in (contact.geom1, contact.geom2):
-                continue
-            mujoco.mj_contactForce(self.model, d, i, wrench)
-            world = contact.frame.reshape(3, 3).T @ wrench[:3]  # on geom2, from geom1
-            if contact.geom1 == geom:
-                world = -world
-            total = world if total is None else total + world
-        return None if total is None else (float(total[0]), float(total[2]))
-
-    def _foot_force(self, side: str) -> tuple[float, float] | None:
-        """The ground's (or the pin's) force on a foot, None while it has none."""
-        if self.pinned_contact:
-            return self._pin_force(side) if self.data.eq_active[self._pin[side]] else None
-        return self._contact_force(side)
-
     # stepping ------------------------------------------------------------------------------------
     def step(self, command: tuple[float, float] | Vector) -> list[PlantEvent]:
         """Advance one control period holding ``command`` = (u_l, u_r) (clipped to the torque limit, a
         non-finite one as 0); return the gait events in it."""
         if self.fallen:
             raise RuntimeError(f"the robot has fallen ({self.fallen}); reset it first")
-        m, d = self.model, self.data
+        body = self.body
         limit = self.params.hip_torque_limit
         u = (_clipped(float(command[0]), limit), _clipped(float(command[1]), limit))
         self.applied = u
         self.stats.peak_hip_torque = max(self.stats.peak_hip_torque, abs(u[0]), abs(u[1]))
-        d.ctrl[0], d.ctrl[1] = u
+        body.set_torques(u)
         events: list[PlantEvent] = []
         dt = self._dt
-        left_hip, right_hip = self._qpos["left_hip"], self._qpos["right_hip"]
-        hips = d.qpos[left_hip], d.qpos[right_hip]
+        hips = body.hip_angles()
         for _ in range(self.substeps):
-            # step2 then step1: the positions, velocities, contacts and their sensors are this step's
-            mujoco.mj_step2(m, d)
-            mujoco.mj_step1(m, d)
+            body.step()
             self.t += dt
             self._time += dt
-            if not (math.isfinite(d.time) and abs(d.time - self._time) < 0.5 * dt):
+            if not self._clock_ok():
                 break  # MuJoCo reset a bad state: no contact events from the reset one (a numerical fall below)
             events += self._contact_events(dt)
         # the hip work of a held torque: u times the hip joint's travel (q = the motor's angle)
-        self.hip_work += float(u[0] * (d.qpos[left_hip] - hips[0]) + u[1] * (d.qpos[right_hip] - hips[1]))
-        self._fresh = False  # the acceleration-stage sensors are the last step's (see readings())
+        after = body.hip_angles()
+        self.hip_work += float(u[0] * (after[0] - hips[0]) + u[1] * (after[1] - hips[1]))
         self.tick += 1
         self.t = self.tick * self.period
         reason = self._fall_reason()
@@ -324,11 +205,14 @@ class MujocoBipedPlant:
             events.append(self._fall(reason))
         return events
 
+    def _clock_ok(self) -> bool:
+        """MuJoCo's clock is where the steps put it: it resets a state whose position, velocity or
+        acceleration went bad (and warns), and its clock goes back to 0."""
+        clock = self.body.clock
+        return math.isfinite(clock) and abs(clock - self._time) < 0.5 * self._dt
+
     def _fall_reason(self) -> str:
-        d = self.data
-        # MuJoCo resets a state whose position, velocity or acceleration went bad (and warns): its clock
-        # goes back to 0
-        if not (math.isfinite(d.time) and abs(d.time - self._time) < 0.5 * self._dt):
+        if not self._clock_ok():
             return NUMERICAL
         state = self._last_state = self.state
         l0 = self.biped.params.leg_length
@@ -343,39 +227,35 @@ class MujocoBipedPlant:
             return "phase timeout"
         return ""
 
-    def _set_contact(self, side: str, on: bool) -> None:
-        """Physical contact: the foot's sphere touches the ground (on) or passes through it (the swing)."""
-        geom = self._foot_geom[side]
-        self.model.geom_contype[geom] = self.model.geom_conaffinity[geom] = 1 if on else 0
-
     def _contact_events(self, dt: float) -> list[PlantEvent]:
-        d = self.data
+        body = self.body
         events: list[PlantEvent] = []
         if self._impulse[2] > 0:
             self._accumulate_impulse(dt)
         if self.stance_leg is None and not self._swing_clear:
             # the swing foot is retracted (it passes through the ground) until it is above it in flight
-            if d.xpos[self._foot_body[self.swing_leg], 2] > 0.0:
+            if body.foot_position(self.swing_leg)[1] > 0.0:
                 self._swing_clear = True
                 if not self.pinned_contact:
-                    self._set_contact(self.swing_leg, True)
+                    body.set_contact(self.swing_leg, True)
             return events
         if self.pinned_contact:
             if self.stance_leg is not None:
-                fz = self._pin_force(self.stance_leg)[1]
+                fz = body.pin_force(self.stance_leg)[1]
                 if fz > PIN_ARM_FORCE and self.t - self.phase_start >= self._arm_time:
                     self._armed = True
                 elif fz < 0 and self._armed:
                     leg = self.stance_leg
-                    d.eq_active[self._pin[leg]] = 0
+                    body.set_pin(leg, False)
                     events.append(self._liftoff(leg))
-            elif d.xpos[self._foot_body[self.swing_leg], 2] <= 0.0:
+            elif body.foot_position(self.swing_leg)[1] <= 0.0:
                 leg = self.swing_leg
-                self._pin_at(leg)
+                body.set_pin(leg, True)
+                self._armed = False
                 events += self._touchdown(leg)
             return events
         # only the watched foot's contact is on (the other foot's swing passes through the ground)
-        touching = d.ncon > 0
+        touching = body.touching
         if self.stance_leg is None:
             if touching:
                 events += self._touchdown(self.swing_leg)
@@ -391,7 +271,7 @@ class MujocoBipedPlant:
         return events
 
     def _accumulate_impulse(self, dt: float) -> None:
-        force = self._foot_force(self.stance_leg or self.swing_leg)
+        force = self.body.foot_force(self.stance_leg or self.swing_leg)
         if force is not None:
             self._impulse[0] += force[0] * dt
             self._impulse[1] += force[1] * dt
@@ -408,7 +288,7 @@ class MujocoBipedPlant:
         self._out_of_contact = 0.0
         self._swing_clear = False
         if not self.pinned_contact:
-            self._set_contact(leg, False)
+            self.body.set_contact(leg, False)
         return event
 
     def _touchdown(self, leg: str) -> list[PlantEvent]:
@@ -420,7 +300,7 @@ class MujocoBipedPlant:
         if leg == "left":  # the perturbation first: the stride event's section includes it (as BipedPlant's)
             applied = self.pending_perturbation or (0.0, 0.0, 0.0)
             if self.pending_perturbation is not None:
-                self._apply_perturbation(*self.pending_perturbation)
+                self.body.kick(*self.pending_perturbation)
                 self.pending_perturbation = None
             events.append(self._stride_done(applied))
         events.append(PlantEvent("touchdown", self.t, self.state, leg, self.stride_index))
