@@ -1,7 +1,8 @@
 """Test-wide settings: localhost-only ROS 2 discovery, a unique domain per test process, a log dir; and the
 test levels, one folder each: ``unit/`` (plain code in this process), ``integration/`` (processes and
 bags), ``system/`` (whole ROS systems). Each test gets its folder's marker (``-m unit`` runs that level),
-and a test in ``unit/`` that starts processes (the ``ros`` marker) is a collection error.
+and a test in ``unit/`` that starts processes (the ``ros`` marker) is a collection error. The ``study``
+tests run only when a ``-m`` expression names them.
 
 A test process's domains lie in its own band of ``support.DOMAIN_BAND`` ids: pytest-xdist worker ``gwN``
 (``./test.sh`` runs two) in band ``N % 2``, a serial run in band 0. Inside the band the process's own
@@ -81,3 +82,11 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             misfiled.append(f"{item.nodeid}: starts processes (marked ros) but lives in unit/")
     if misfiled:
         raise pytest.UsageError("tests outside their level:\n  " + "\n  ".join(misfiled))
+    # the study-sized checks run only when a -m expression names them (./test.sh -m study), whatever else it
+    # selects: -m unit is the unit level without them (as an addopts "-m 'not study'" would not be, since a
+    # -m of one's own replaces it)
+    if "study" not in (config.option.markexpr or ""):
+        studies = [item for item in items if item.get_closest_marker("study") is not None]
+        if studies:
+            config.hook.pytest_deselected(items=studies)
+            items[:] = [item for item in items if item.get_closest_marker("study") is None]
