@@ -94,8 +94,7 @@ class OneLegSimulatorNode(SimulatorBase):
         try:
             stamp, torque, beta = wire.command_from(msg)
         except wire.WireError as exc:
-            self.rejected_commands += 1
-            self._diagnostic(DiagnosticStatus.WARN, f"rejected command: {exc}", rejected=self.rejected_commands)
+            self._reject_command(exc)
             return
         self.commands[stamp] = (torque, beta)
         self.commands_received += 1

@@ -252,6 +252,13 @@ class SimulatorBase(Node):
         """Real-time mode: wait for the tick's wall-clock time (only the biped has the mode)."""
 
     # --------------------------------------------------------------------------- reporting
+    def _reject_command(self, exc: Exception) -> None:
+        """A command message that does not decode: counted, and reported on /diagnostics the first time and
+        every 1000th (at most about once a second at 1 kHz)."""
+        self.rejected_commands += 1
+        if self.rejected_commands == 1 or self.rejected_commands % 1000 == 0:
+            self._diagnostic(DiagnosticStatus.WARN, f"rejected command: {exc}", rejected=self.rejected_commands)
+
     def _diagnostic(self, level: bytes, message: str, status_name: str = SIMULATOR_STATUS,
                     **values: object) -> None:
         status = DiagnosticStatus(level=level, name=status_name, message=message, hardware_id=NODE_NAME)

@@ -204,11 +204,6 @@ class SimulatorNode(SimulatorBase):
             return
         self._accept_command(self.sensor_stamp, u_l, u_r)
 
-    def _reject_command(self, exc: Exception) -> None:
-        self.rejected_commands += 1
-        if self.rejected_commands == 1 or self.rejected_commands % 1000 == 0:  # at most ~1/s at 1 kHz
-            self._diagnostic(DiagnosticStatus.WARN, f"rejected command: {exc}", rejected=self.rejected_commands)
-
     def _accept_command(self, stamp: int, u_l: float, u_r: float) -> None:
         limit = self.max_torque
         if abs(u_l) > limit or abs(u_r) > limit:
