@@ -1,9 +1,9 @@
 """Compile (or load from numba's on-disk cache) the fast engine's kernels for every shipped
 configuration and every scheme (the biped's opt-in RK8, basin-volume's default, too) before anything needs
 them: ``./test.sh`` runs it ahead of the suite, so no test process, and no stability monitor in the middle
-of a live run, compiles a kernel on first use. The six kernels that need compiling are compiled side by
-side, one process per core (about a minute for all of them on 2 cores, two in one process); then every
-configuration's engine is loaded from the cache (seconds).
+of a live run, compiles a kernel on first use. The kernels that need compiling (six from an empty cache:
+one per model and scheme) are compiled side by side, a process per core (about 70 s on 2 cores, 120 s in
+one process); then every configuration's engine is loaded from the cache (seconds).
 
     .venv/bin/python tools/compile_kernels.py
 """
