@@ -90,14 +90,8 @@ class OneLegSimulatorNode(SimulatorBase):
         self.last_torques = self.plant.last_command
 
     # ------------------------------------------------------------------------------ callbacks
-    def _on_command(self, msg: JointState) -> None:
-        try:
-            stamp, torque, beta = wire.command_from(msg)
-        except wire.WireError as exc:
-            self._reject_command(exc)
-            return
-        self.commands[stamp] = (torque, beta)
-        self.commands_received += 1
+    def _decode_command(self, msg: JointState) -> tuple[int, float, float]:
+        return wire.command_from(msg)  # (stamp, tau, beta)
 
     # ------------------------------------------------------------------------------- the loop
     def _message(self, stamp: int, state: Vector, in_stance: bool, out: JointState | None = None) -> JointState:

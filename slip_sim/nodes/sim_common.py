@@ -230,7 +230,22 @@ class SimulatorBase(Node):
         raise NotImplementedError
 
     def _on_command(self, msg: JointState) -> None:
-        raise NotImplementedError
+        """A command of the real-time layer: kept for its tick, or rejected and counted."""
+        try:
+            stamp, first, second = self._decode_command(msg)
+        except wire.WireError as exc:
+            self._reject_command(exc)
+            return
+        self._accept_command(stamp, first, second)
+
+    def _decode_command(self, msg: JointState) -> tuple[int, float, float]:
+        """(stamp ns, the command's two fields) in the model's wire schema (the biped's here)."""
+        return wire.command_from(msg)
+
+    def _accept_command(self, stamp: int, first: float, second: float) -> None:
+        """A decoded command (``COMMAND_FIELDS``), kept for the tick of ``stamp``."""
+        self.commands[stamp] = (first, second)
+        self.commands_received += 1
 
     def _publish_state(self, stamp: int) -> None:
         raise NotImplementedError

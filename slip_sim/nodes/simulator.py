@@ -187,14 +187,6 @@ class SimulatorNode(SimulatorBase):
         self.last_torques = (0.0, 0.0)
 
     # ------------------------------------------------------------------------------ callbacks
-    def _on_command(self, msg: JointState) -> None:
-        try:
-            stamp, u_l, u_r = wire.command_from(msg)
-        except wire.WireError as exc:
-            self._reject_command(exc)
-            return
-        self._accept_command(stamp, u_l, u_r)
-
     def _on_effort(self, msg: Float64MultiArray) -> None:
         """``interface: hardware``: an effort command answers the tick whose sensors went out last."""
         try:
@@ -205,6 +197,7 @@ class SimulatorNode(SimulatorBase):
         self._accept_command(self.sensor_stamp, u_l, u_r)
 
     def _accept_command(self, stamp: int, u_l: float, u_r: float) -> None:
+        """Saturated at ``max_hip_torque`` (counted, reported the first time and every 1000th), then kept."""
         limit = self.max_torque
         if abs(u_l) > limit or abs(u_r) > limit:
             self.saturated_commands += 1
@@ -212,8 +205,7 @@ class SimulatorNode(SimulatorBase):
                 self._diagnostic(DiagnosticStatus.WARN, f"saturated command ({u_l:.4g}, {u_r:.4g}) N m to "
                                  f"max_hip_torque={limit:g}", saturated=self.saturated_commands)
             u_l, u_r = min(max(u_l, -limit), limit), min(max(u_r, -limit), limit)
-        self.commands[stamp] = (u_l, u_r)
-        self.commands_received += 1
+        super()._accept_command(stamp, u_l, u_r)
 
     def _on_reference(self, msg: JointState, layer: str) -> None:
         try:
