@@ -34,11 +34,10 @@ from collections.abc import Mapping, Sequence
 from typing import ClassVar
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.publisher import Publisher
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
@@ -60,6 +59,7 @@ from slip_sim.closed_loop import registry
 from slip_sim.config import ConfigError
 from slip_sim.nodes.node_args import configured_legs
 from slip_sim.nodes.one_leg_simulator import OneLegSimulatorNode
+from slip_sim.nodes.robot_topics import RobotTopics
 from slip_sim.nodes.sim_common import NODE_NAME as NODE_NAME  # the same node name for every model
 from slip_sim.nodes.sim_common import SimulatorBase, destroy_switcher, spin_simulator, stride_extras
 from slip_sim.runtime.biped_plant import BipedPlant, PlantEvent
@@ -70,11 +70,12 @@ from slip_sim.shared.node_main import run_node
 class SimulatorNode(SimulatorBase):
     """The biped plant behind ROS topics and services (lockstep with the control layers).
 
-    Large because the biped's simulator speaks both interfaces: ``truth`` (the state and events the layers
-    read, its own safe policy on them) and ``hardware`` (the sensor messages of docs/hardware.md, efforts
-    from the controller manager, the truth on ``/slip/truth/*``), each with its publishers, its command
-    path and its first-tick wait; the sensor models, the estimator and the runtime it composes are plain
-    code elsewhere. The ROS side common to every model is :class:`~slip_sim.nodes.sim_common.SimulatorBase`."""
+    Large because the biped's simulator speaks both interfaces, ``truth`` (the state and events the layers
+    read, its own safe policy on them) and ``hardware`` (the truth on ``/slip/truth/*``), each with its
+    command path and its first-tick wait (a little over 300 lines): the robot's topics of ``hardware`` are
+    :class:`~slip_sim.nodes.robot_topics.RobotTopics`; the sensor models, the estimator and the runtime it
+    composes are plain code elsewhere. The ROS side common to every model is
+    :class:`~slip_sim.nodes.sim_common.SimulatorBase`."""
 
     INITIAL_LEG = "left"
     LAYER_ROLES = ROLES
@@ -133,8 +134,8 @@ class SimulatorNode(SimulatorBase):
             self._create_switcher("biped")
 
         self._create_common_interfaces(truth_only=self.hardware)
-        if self.hardware:
-            self._create_hardware_interfaces()
+        #: ``interface: hardware``: the robot's topics (sensors out, efforts in)
+        self.robot = RobotTopics(self, self.config.sensors, self._on_effort) if self.hardware else None
         odom = topics.TRUTH_ODOM if self.hardware else topics.ODOM
         self.pub_odom = self.create_publisher(Odometry, odom.name, topics.RELIABLE)
         self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS.name, topics.RELIABLE)
@@ -162,19 +163,6 @@ class SimulatorNode(SimulatorBase):
         if self.switch_host is not None:
             self.switch_host.publish_active_layers()
 
-    def _create_hardware_interfaces(self) -> None:
-        """``interface: hardware``: the sensor topics and the effort command of a ros2_control robot."""
-        self.pub_joints = self.create_publisher(JointState, topics.HW_JOINT_STATES.name, topics.RELIABLE)
-        self.pub_imu = self.create_publisher(Imu, topics.IMU.name, topics.RELIABLE)
-        self.pub_wrenches = [self.create_publisher(WrenchStamped, t.name, topics.RELIABLE)
-                             for t in topics.FOOT_WRENCHES]
-        self.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS.name, self._on_effort, topics.RELIABLE)
-        p = self.config.sensors
-        self.imu_variances = (p.pitch_noise ** 2, p.gyro_noise ** 2, p.accel_noise ** 2)
-        self.sensor_msgs: tuple[JointState | None, Imu | None, WrenchStamped | None, WrenchStamped | None] = (
-            None, None, None, None)
-        self.sensor_stamp = 0  # the tick whose sensors went out last: an effort command arriving now answers it
-
     # ---------------------------------------------------------------------------------- state
     def _start_plant(self) -> None:
         self.plant = BipedPlant(self.biped, self.initial_section, self.period, self.config.terrain)
@@ -194,7 +182,8 @@ class SimulatorNode(SimulatorBase):
         except wire.WireError as exc:
             self._reject_command(exc)
             return
-        self._accept_command(self.sensor_stamp, u_l, u_r)
+        assert self.robot is not None  # (subscribed by it)
+        self._accept_command(self.robot.stamp, u_l, u_r)
 
     def _accept_command(self, stamp: int, u_l: float, u_r: float) -> None:
         """Saturated at ``max_hip_torque`` (counted, reported the first time and every 1000th), then kept."""
@@ -214,27 +203,11 @@ class SimulatorNode(SimulatorBase):
             self._diagnostic(DiagnosticStatus.WARN, f"rejected {layer} reference update: {exc}")
 
     # ------------------------------------------------------------------------------- the loop
-    def _publish_sensors(self, stamp: int, lengths: tuple[float, float], rates: tuple[float, float],
-                         forces: tuple[float, float]) -> None:
-        """``interface: hardware``: the tick's sensor readings (stamped with the time they were taken)."""
-        readings = self.sensors.read(self.plant.tick, self.plant.y, lengths, rates, forces, self.last_torques)
-        taken = wire.seconds_to_ns(readings.stamp * self.period)
-        joints, imu, left, right = self.sensor_msgs
-        joints = hw.joint_states_message(taken, readings, joints)
-        imu = hw.imu_message(taken, readings, self.imu_variances, imu)
-        left = hw.wrench_message(taken, readings.foot_forces[0], 0, left)
-        right = hw.wrench_message(taken, readings.foot_forces[1], 1, right)
-        self.sensor_msgs = (joints, imu, left, right)
-        self.sensor_stamp = stamp
-        self.pub_joints.publish(joints)
-        self.pub_imu.publish(imu)
-        self.pub_wrenches[0].publish(left)
-        self.pub_wrenches[1].publish(right)
-
     def _publish_state(self, stamp: int) -> None:
         lengths, rates, forces = self.plant.leg_readings()
-        if self.hardware:  # the estimator holds the references; the truth's are the initial ones
-            self._publish_sensors(stamp, lengths, rates, forces)
+        if self.robot is not None:  # the estimator holds the references; the truth's are the initial ones
+            readings = self.sensors.read(self.plant.tick, self.plant.y, lengths, rates, forces, self.last_torques)
+            self.robot.publish(stamp, readings, self.period)
         msg = wire.state_message(stamp, self.plant.y, self.plant.stance_leg,
                                  wire.LegReadings(lengths, rates, forces), self.last_torques, self.references.refs,
                                  self.state_msg)
@@ -363,33 +336,24 @@ class SimulatorNode(SimulatorBase):
 
     def _republish_tick(self) -> None:
         super()._republish_tick()
-        if self.hardware and self.sensor_msgs[0] is not None:  # the same readings: the sensors are not read again
-            joints, imu, left, right = self.sensor_msgs
-            self.pub_joints.publish(joints)
-            self.pub_imu.publish(imu)
-            self.pub_wrenches[0].publish(left)
-            self.pub_wrenches[1].publish(right)
+        if self.robot is not None:
+            self.robot.republish()
 
     def _await_readers(self) -> None:
         """``interface: hardware``: before the first tick, until every reader the graph shows of ``/clock``
         and the sensor topics is matched (volatile topics: a reader matched late would miss the first
         tick), at most ``READERS_WAIT`` wall s (the contract of any lockstep plant, docs/hardware.md)."""
-        if not self.hardware:
+        robot = self.robot
+        if robot is None:
             return
-        publishers = [self.pub_clock, self.pub_joints, self.pub_imu, *self.pub_wrenches]
-
-        def matched() -> bool:
-            return all(p.get_subscription_count() >= max(1, len(self.get_subscriptions_info_by_topic(p.topic_name)))
-                       for p in publishers)
-
-        if not self.spin_until(matched, READERS_WAIT):
+        if not self.spin_until(lambda: robot.readers_matched([self.pub_clock]), READERS_WAIT):
             self.get_logger().warning(f"the sensor topics' readers not all matched within {READERS_WAIT:g} s; "
                                       "running anyway")
 
     def _recorded_publishers(self) -> list[tuple[Publisher, int]]:
-        if not self.hardware:
+        if self.robot is None:
             return super()._recorded_publishers()
-        sensors = [self.pub_joints, self.pub_imu, *self.pub_wrenches]  # the recorder, and the estimator if active
+        sensors = self.robot.publishers  # the recorder, and the estimator if active
         need = 1  # the recorder; the control side's readers as the graph shows them
         return [(self.pub_clock, need), (self.pub_state, 1), *((p, 1) for p in self.pub_events.values()),
                 *((p, need) for p in sensors)]
