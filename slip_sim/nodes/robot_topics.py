@@ -2,7 +2,8 @@
 Each tick's four sensor messages (``/joint_states``, ``/imu/data``, ``/left_foot/wrench``,
 ``/right_foot/wrench``) are published from the sensor models' readings and once more, unchanged, for a
 layer activated while a lockstep tick waits. The effort command answers the tick whose sensors went out
-last, and the first tick waits until the control side's readers of these topics are matched."""
+last, and the first tick waits until the control side's readers of these topics are matched and an effort
+publisher is (docs/hardware.md's contract of a lockstep plant)."""
 
 from __future__ import annotations
 
@@ -30,15 +31,13 @@ class RobotTopics:
         self.joints = node.create_publisher(JointState, topics.HW_JOINT_STATES.name, topics.RELIABLE)
         self.imu = node.create_publisher(Imu, topics.IMU.name, topics.RELIABLE)
         self.wrenches = [node.create_publisher(WrenchStamped, t.name, topics.RELIABLE) for t in topics.FOOT_WRENCHES]
-        node.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS.name, on_effort, topics.RELIABLE)
+        self.publishers: tuple[Publisher, ...] = (self.joints, self.imu, *self.wrenches)
+        self.efforts = node.create_subscription(Float64MultiArray, topics.EFFORT_COMMANDS.name, on_effort,
+                                                topics.RELIABLE)
         self.imu_variances = (sensors.pitch_noise ** 2, sensors.gyro_noise ** 2, sensors.accel_noise ** 2)
         self.messages: tuple[JointState | None, Imu | None, WrenchStamped | None, WrenchStamped | None] = (
             None, None, None, None)
         self.stamp = 0  # the tick whose sensors went out last: an effort command arriving now answers it
-
-    @property
-    def publishers(self) -> list[Publisher]:
-        return [self.joints, self.imu, *self.wrenches]
 
     def publish(self, stamp: int, readings: BipedReadings, period: float) -> None:
         """Tick ``stamp``'s sensor messages, stamped with the time the readings were taken (the messages
@@ -61,7 +60,9 @@ class RobotTopics:
             publisher.publish(message)
 
     def readers_matched(self, also: Sequence[Publisher] = ()) -> bool:
-        """Every reader the graph shows of these topics (and of ``also``'s) is matched, and each has one."""
+        """Every reader the graph shows of these topics (and of ``also``'s) is matched, and each has one; and
+        an effort publisher is matched (the controller manager makes it when the layers are activated)."""
         node = self.node
-        return all(p.get_subscription_count() >= max(1, len(node.get_subscriptions_info_by_topic(p.topic_name)))
-                   for p in [*also, *self.publishers])
+        return self.efforts.get_publisher_count() >= 1 and all(
+            p.get_subscription_count() >= max(1, len(node.get_subscriptions_info_by_topic(p.topic_name)))
+            for p in [*also, *self.publishers])

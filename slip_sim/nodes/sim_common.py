@@ -432,7 +432,7 @@ class SimulatorBase(Node):
 
     def _await_readers(self) -> None:
         """Before the first tick: the plant's side of the contract (nothing here; the biped's hardware
-        interface waits until the control side's readers of its tick are matched)."""
+        interface waits until the control side's readers of its tick, and an effort publisher, are matched)."""
 
     def _recorded_publishers(self) -> list[tuple[Publisher, int]]:
         """Our publishers the first tick waits for, each with the subscriptions it needs (the recorder's;
@@ -455,15 +455,15 @@ class SimulatorBase(Node):
                 self.wall_start = None
                 executor.spin_once(timeout_sec=0.002 if self.companion is not None else 0.02)
                 continue
+            if not self.readers_checked:  # first: the recorder's wait counts the publishers this node sees then
+                self.readers_checked = True
+                self._await_readers()
             if self.wait_for_recorder:
                 if not self.spin_until(self._recorder_matched, 30.0):
                     self.get_logger().warning(f"recorder not matched on every topic within 30 s "
                                               f"({self.recorder and self.recorder.matched}); running anyway")
                 self.spin_until(lambda: False, 0.5)  # the publisher ends of those pairs match about as fast
                 self.wait_for_recorder = False
-            if not self.readers_checked:
-                self.readers_checked = True
-                self._await_readers()
             self.tick()
             if self.mode == "real_time":
                 self._pace()

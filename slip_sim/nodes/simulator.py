@@ -342,13 +342,14 @@ class SimulatorNode(SimulatorBase):
     def _await_readers(self) -> None:
         """``interface: hardware``: before the first tick, until every reader the graph shows of ``/clock``
         and the sensor topics is matched (volatile topics: a reader matched late would miss the first
-        tick), at most ``READERS_WAIT`` wall s (the contract of any lockstep plant, docs/hardware.md)."""
+        tick) and an effort publisher is (the recorder's wait then counts it too), at most ``READERS_WAIT``
+        wall s (the contract of any lockstep plant, docs/hardware.md)."""
         robot = self.robot
         if robot is None:
             return
         if not self.spin_until(lambda: robot.readers_matched([self.pub_clock]), READERS_WAIT):
-            self.get_logger().warning(f"the sensor topics' readers not all matched within {READERS_WAIT:g} s; "
-                                      "running anyway")
+            self.get_logger().warning(f"not every sensor topic's reader, or no effort publisher, matched within "
+                                      f"{READERS_WAIT:g} s; running anyway")
 
     def _recorded_publishers(self) -> list[tuple[Publisher, int]]:
         if self.robot is None:

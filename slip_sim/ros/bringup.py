@@ -35,7 +35,6 @@ from slip_sim.ros.bringup_events import (
     ResetAfterFall,
     RunFailed,
     RunFinished,
-    RunWarning,
     Sink,
     StrideCompleted,
     SwitchRefused,
@@ -300,29 +299,6 @@ class Bringup:
             raise RuntimeError(f"could not activate the layers: {result.reason}")
         self.sink(LayersActive(result.reason, self.log_dir,
                                tuple((p.name, p.process.pid) for p in group.processes)))
-        if self.settings.record and getattr(self.settings.config, "interface", "truth") == "hardware":
-            self.wait_for_recorded_efforts(node, group)
-
-    def wait_for_recorded_efforts(self, node: Any, group: Any) -> None:
-        """Until the recorder has matched the controller manager's effort publisher, which the activation
-        made (the plant's first tick waits for the recorder to match the publishers the plant sees, and a
-        plant that does not yet see that new one would lose the first efforts from the bag); at most
-        ``timeout`` s, then a warning."""
-        import rclpy
-
-        from slip_msgs_py import topics
-        from slip_sim.nodes.recorder_watch import RecorderWatch
-
-        watch = RecorderWatch(node)
-        efforts = [topics.EFFORT_COMMANDS.name]
-        deadline = time.monotonic() + self.settings.timeout
-        while not (node.count_publishers(efforts[0]) >= 1 and watch.has_matched(node, efforts)):
-            _check_alive(group, math.inf)
-            if time.monotonic() > deadline:
-                self.sink(RunWarning(f"the recorder has not matched {efforts[0]} within {self.settings.timeout:g} s: "
-                                     "the bag may lack the first efforts"))
-                break
-            rclpy.spin_once(node, timeout_sec=0.05)
 
     def loop(self, node: Any, group: Any, supervisor: RunSupervisor) -> None:
         """Run the strides: perturb, resume the simulator (or wait for the external plant), spin and
